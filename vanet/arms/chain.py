@@ -1,0 +1,217 @@
+"""Kinematic chains from URDF through pytorch-kinematics: the second kinematics backend.
+
+Points are addressed as on the planar arm: ``VirtualPoint(link=k, at=a)`` is the point at fraction
+``a`` of the way from the origin of movable joint k's child frame to the origin of the next movable
+joint (or of the chain's end frame). Jacobians come from autograd through pytorch-kinematics' forward
+kinematics, one backward pass per task coordinate.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+
+import pytorch_kinematics as pk
+import torch
+
+from vanet.arms.link import Link
+from vanet.errors import ArmError
+from vanet.virtual import VirtualPoint
+
+
+def _resolve(urdf: str | Path, base: Path | None) -> Path:
+    """Find a URDF: as given, relative to ``base``, or among the package's bundled assets."""
+    candidates = [Path(urdf)]
+    if base is not None:
+        candidates.append(base / urdf)
+    candidates.append(Path(str(resources.files("vanet") / "assets" / Path(urdf).name)))
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise ArmError(f"urdf: file {str(urdf)!r} not found")
+
+
+def _origin_matrix(xyz: Sequence[float], rpy: Sequence[float]) -> torch.Tensor:
+    """URDF origin as a float64 homogeneous transform: translation xyz, rotation Rz(y) Ry(p) Rx(r)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
+    mat = torch.tensor(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, xyz[0]],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr, xyz[1]],
+            [-sp, cp * sr, cp * cr, xyz[2]],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+        dtype=torch.float64,
+    )
+    return mat
+
+
+def _float64_chain(urdf_text: bytes, end: str) -> pk.SerialChain:
+    """Build the serial chain with every joint origin read in float64.
+
+    pytorch-kinematics parses origins in float32 (an error of ~1e-8 m on a 0.8 m link), so the
+    origins are re-read here and the chain rebuilt from the corrected frames in float64.
+    """
+    chain = pk.build_chain_from_urdf(urdf_text)
+    origins = {}
+    for joint in ET.fromstring(urdf_text).iter("joint"):
+        node = joint.find("origin")
+        attrs = node.attrib if node is not None else {}
+        xyz = [float(v) for v in attrs.get("xyz", "0 0 0").split()]
+        rpy = [float(v) for v in attrs.get("rpy", "0 0 0").split()]
+        origins[joint.get("name")] = _origin_matrix(xyz, rpy)
+    stack = [chain._root]
+    while stack:
+        frame = stack.pop()
+        if frame.joint.name in origins:
+            frame.joint.offset = pk.Transform3d(
+                matrix=origins[frame.joint.name], dtype=torch.float64
+            )
+        if frame.link.offset is not None:
+            frame.link.offset = frame.link.offset.to("cpu", dtype=torch.float64)
+        frame.joint.axis = frame.joint.axis.to(torch.float64)
+        stack.extend(frame.children)
+    return pk.SerialChain(chain, end, dtype=torch.float64)
+
+
+class ChainArm:
+    """A serial chain built with pytorch-kinematics from a URDF.
+
+    Args:
+        chain: The pytorch-kinematics serial chain.
+        planar: Task coordinates are (x, y) in the base frame (the chain turns about z), else (x, y, z).
+        orientation: Append the orientation: for a planar chain the link angle φ = atan2(R_10, R_00)
+            [rad] (wrapped to (-π, π]); spatial orientation is not supported yet.
+        links: Per-link dynamic parameters, if known (planar arms from :func:`planar_urdf`).
+        name: A name for messages and files.
+    """
+
+    def __init__(
+        self,
+        chain: pk.SerialChain,
+        planar: bool = True,
+        orientation: bool = False,
+        links: Sequence[Link] | None = None,
+        name: str = "chain",
+    ):
+        if orientation and not planar:
+            raise ArmError("orientation task coordinates are only supported for planar chains")
+        self.chain = chain.to(dtype=torch.float64)
+        self.planar = planar
+        self.orientation = orientation
+        self.links = tuple(links) if links is not None else None
+        self.name = name
+        self._frames, self._reach = self._link_segments()
+        lo, hi = self.chain.get_joint_limits()
+        self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: str | Path,
+        end: str | None = None,
+        links: Sequence[Link] | None = None,
+        orientation: bool = False,
+        planar: bool | None = None,
+        base: Path | None = None,
+    ) -> ChainArm:
+        """Build from a URDF file (path, relative to ``base``, or a bundled asset name).
+
+        ``end`` names the chain's end frame (default ``end_effector``); ``planar`` defaults to True
+        when per-link parameters are given.
+        """
+        path = _resolve(urdf, base)
+        text = path.read_bytes()
+        try:
+            chain = _float64_chain(text, end or "end_effector")
+        except Exception as exc:  # noqa: BLE001 - pytorch-kinematics raises many kinds
+            raise ArmError(f"{path}: cannot build a chain ({exc})") from exc
+        is_planar = links is not None if planar is None else planar
+        return cls(chain, planar=is_planar, orientation=orientation, links=links, name=path.stem)
+
+    def _link_segments(self) -> tuple[list[str], torch.Tensor]:
+        """Movable frames and, per frame, the next joint's origin in that frame, (m, 3) [m]."""
+        frames = self.chain._serial_frames
+        movable = [i for i, f in enumerate(frames) if f.joint.joint_type != "fixed"]
+        names, reach = [], []
+        for a, i in enumerate(movable):
+            stop = movable[a + 1] if a + 1 < len(movable) else len(frames) - 1
+            t = torch.eye(4, dtype=torch.float64)
+            for f in frames[i + 1 : stop + 1]:
+                if f.joint.offset is not None:
+                    t = t @ f.joint.offset.get_matrix()[0].to(torch.float64)
+                if f is not frames[stop] and f.link.offset is not None:
+                    t = t @ f.link.offset.get_matrix()[0].to(torch.float64)
+            names.append(frames[i].name)
+            reach.append(t[:3, 3])
+        return names, torch.stack(reach)
+
+    @property
+    def n_joints(self) -> int:
+        """m, the number of movable joints."""
+        return len(self._frames)
+
+    @property
+    def task_dim(self) -> int:
+        """l: 2 or 3 for a planar chain (with orientation), 3 for a spatial one."""
+        return (2 if self.planar else 3) + (1 if self.orientation else 0)
+
+    def limits(self, like: torch.Tensor | None = None) -> torch.Tensor:
+        """Joint limits from the URDF [rad], (m, 2)."""
+        return self._limits if like is None else self._limits.to(like)
+
+    def lengths(self, like: torch.Tensor | None = None) -> torch.Tensor:
+        """Distance from each joint to the next [m], (m,)."""
+        out = self._reach.norm(dim=-1)
+        return out if like is None else out.to(like)
+
+    def _check(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> None:
+        if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
+            raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
+        for p in points:
+            if p.link > self.n_joints:
+                raise ArmError(f"point on link {p.link} is outside the {self.n_joints}-link chain")
+
+    def points(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
+        """Task coordinates of the given chain points: ``(B, m) -> (B, n, l)``."""
+        self._check(theta, points)
+        chain = self.chain.to(dtype=theta.dtype, device=theta.device)
+        frames = chain.forward_kinematics(theta, end_only=False)
+        out = []
+        for p in points:
+            mat = frames[self._frames[p.link - 1]].get_matrix()  # (B, 4, 4)
+            local = p.at * self._reach[p.link - 1].to(theta)  # (3,)
+            pos = mat[:, :3, :3] @ local + mat[:, :3, 3]  # (B, 3)
+            coords = pos[:, :2] if self.planar else pos
+            if self.orientation:
+                phi = torch.atan2(mat[:, 1, 0], mat[:, 0, 0])
+                coords = torch.cat((coords, phi[:, None]), dim=-1)
+            out.append(coords)
+        return torch.stack(out, dim=1)
+
+    def jacobian(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
+        """Jacobians by autograd: ``(B, m) -> (B, n, l, m)``."""
+        with torch.enable_grad():
+            th = theta.detach().requires_grad_(True)
+            x = self.points(th, points)  # (B, n, l)
+            flat = x.reshape(x.shape[0], -1)
+            rows = [
+                torch.autograd.grad(flat[:, r].sum(), th, retain_graph=True)[0]
+                for r in range(flat.shape[1])
+            ]
+        jac = torch.stack(rows, dim=1)  # (B, n l, m)
+        return jac.reshape(x.shape[0], x.shape[1], x.shape[2], -1)
+
+    def __repr__(self) -> str:
+        return f"ChainArm(name={self.name!r}, joints={self.n_joints}, l={self.task_dim})"

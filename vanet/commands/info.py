@@ -1,0 +1,66 @@
+"""``vanet info CONFIG``: the arm, the virtual points and the case analysis of Fig. 2."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import yaml
+
+from vanet.config import SceneConfig, load_config
+
+HELP = "print the arm, the virtual points and the case analysis (Fig. 2) at θ(0)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """CONFIG and ``--set`` (info writes nothing)."""
+    from vanet.cli import add_config_arguments
+
+    add_config_arguments(p, out=False)
+
+
+def schema_for(path: str | Path) -> type:
+    """The schema of the command whose section the config has (SceneConfig if none)."""
+    from vanet.cli import available_commands
+
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return SceneConfig  # load_config reports the problem with the file
+    for module in available_commands().values():
+        section = getattr(module, "SECTION", None)
+        if section is not None and isinstance(data, dict) and section in data:
+            return module.SCHEMA
+    return SceneConfig
+
+
+def describe(cfg) -> str:
+    """A few lines on the arm, the virtual points and the case at θ(0)."""
+    arm = cfg.arm.build()
+    vset = SceneConfig.virtual_arm_set(cfg)
+    theta0 = SceneConfig.initial_posture(cfg)
+    report = vset.analyse(theta0)
+    lines = [f"arm      {arm!r}  ({cfg.arm.backend} backend)"]
+    for k, lk in enumerate(cfg.arm.links, start=1):
+        lines.append(
+            f"  link {k}: {lk.length:g} m, {lk.mass:g} kg, limits [{lk.limits[0]:.4f}, "
+            f"{lk.limits[1]:.4f}] rad"
+        )
+    lines.append(f"points   n = {vset.n}")
+    x0 = vset.forward(theta0[None])[0]
+    for i, p in enumerate(vset.points, start=1):
+        xs = ", ".join(f"{v:.4f}" for v in x0[i - 1].tolist())
+        lines.append(f"  {i:2d}: {p.label(arm.n_joints):16s} X(0) = ({xs})")
+    lines.append(f"theta0   [{', '.join(f'{t:.6f}' for t in theta0.tolist())}] rad")
+    lines.append(
+        f"case     {report.case.value} (rank J_v = {report.rank}, l n = {report.rows}, m = {report.joints})"
+    )
+    lines.append(f"         {report.reason}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the config with its command's schema and print :func:`describe`."""
+    cfg = load_config(args.config, schema_for(args.config), args.overrides)
+    print(describe(cfg))
+    return 0

@@ -1,0 +1,416 @@
+"""Strict YAML configs parsed into frozen dataclasses.
+
+Every config file is a mapping checked against a dataclass schema: unknown keys, missing keys, wrong
+types and invalid values are refused with one line naming the file, the key and the reason
+(:class:`~vanet.errors.ConfigError`). Floats may be written as expressions of ``pi`` (``pi/6``,
+``-pi``). A section may name another YAML file instead of a mapping (``arm: arms/planar5.yaml``),
+resolved relative to the including file. Command-line overrides are ``key.sub=value`` strings whose
+value is read as YAML.
+
+The shared sections live here (:class:`ArmConfig`, :class:`PointConfig`, :class:`SceneConfig`); each
+command module defines its own top-level schema from them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, Literal, TypeVar, Union
+
+import torch
+import yaml
+
+from vanet.arms.link import Link
+from vanet.arms.planar import PlanarArm
+from vanet.errors import ArmError, ConfigError
+from vanet.virtual import VirtualArmSet, VirtualPoint
+
+T = TypeVar("T")
+_PI_EXPR = re.compile(r"^[-+*/ ().0-9e]*(pi)?[-+*/ ().0-9e]*$")
+
+# ----------------------------------------------------------------------------------------------
+# Generic strict conversion
+
+
+def _float(value: Any, key: str) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{key}: expected a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str) and "pi" in value and _PI_EXPR.match(value.strip()):
+        try:
+            return float(eval(value, {"__builtins__": {}}, {"pi": math.pi}))  # noqa: S307
+        except Exception as exc:  # noqa: BLE001 - any failure is a bad expression
+            raise ValueError(f"{key}: cannot read {value!r} as a number") from exc
+    raise ValueError(f"{key}: expected a number, got {value!r}")
+
+
+def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
+    """Convert YAML ``value`` to type ``tp`` or raise ValueError naming ``key``."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        others = [a for a in args if a is not type(None)]
+        errors = []
+        for a in others:
+            try:
+                return _convert(a, value, key, base)
+            except ValueError as exc:
+                errors.append(str(exc))
+        raise ValueError(errors[0] if len(errors) == 1 else f"{key}: invalid value {value!r}")
+    if origin is Literal:
+        if value not in args:
+            choices = ", ".join(repr(a) for a in args)
+            raise ValueError(f"{key}: must be one of {choices}, got {value!r}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, key, base)
+    if tp is float:
+        return _float(value, key)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{key}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{key}: expected a string, got {value!r}")
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{key}: expected a list, got {value!r}")
+        if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+            if len(value) != len(args):
+                raise ValueError(f"{key}: expected {len(args)} items, got {len(value)}")
+            return tuple(
+                _convert(a, v, f"{key}[{i}]", base) for i, (a, v) in enumerate(zip(args, value))
+            )
+        item = args[0] if args else Any
+        return tuple(_convert(item, v, f"{key}[{i}]", base) for i, v in enumerate(value))
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{key}: expected a mapping, got {value!r}")
+        kt, vt = args if args else (str, Any)
+        return {
+            _convert(kt, k, key, base): _convert(vt, v, f"{key}.{k}", base)
+            for k, v in value.items()
+        }
+    raise TypeError(f"unsupported config type {tp!r} at {key}")
+
+
+def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
+    """Build dataclass ``cls`` from a mapping (or an included YAML file's mapping)."""
+    if isinstance(value, str) and hasattr(cls, "from_string"):
+        value = cls.from_string(value, key)  # type: ignore[attr-defined]
+    elif isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
+        path = (base / value).resolve()
+        if not path.is_file():
+            raise ValueError(f"{key}: included file {value!r} not found (looked in {base})")
+        value = _read_yaml(path)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{key or 'config'}: expected a mapping, got {value!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    prefix = f"{key}." if key else ""
+    for k in value:
+        if k not in fields:
+            raise ValueError(f"{prefix}{k}: unknown key (expected one of: {', '.join(fields)})")
+    kwargs = {}
+    for name, f in fields.items():
+        if name in value:
+            kwargs[name] = _convert(hints[name], value[name], f"{prefix}{name}", base)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ValueError(f"{prefix}{name}: missing required key")
+    try:
+        obj = cls(**kwargs)
+        check = getattr(obj, "check", None)
+        if check is not None:
+            check()
+    except ArmError as exc:
+        raise ValueError(f"{key or 'config'}: {exc}") from exc
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(prefix) and prefix else f"{prefix}{msg}") from exc
+    return obj
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        with open(path) as fh:
+            return yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}:{where} not valid YAML") from exc
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
+
+
+def _inline(node: Any, key: str, base: Path | None) -> Any:
+    """Replace an included YAML file name at ``node[key]`` by its mapping, so overrides reach it."""
+    value = node[key]
+    if isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
+        path = (base / value).resolve()
+        if path.is_file():
+            node[key] = _read_yaml(path)
+    return node[key]
+
+
+def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = None) -> dict:
+    """Apply ``a.b.c=value`` overrides (value parsed as YAML) to a nested mapping, in place.
+
+    Sections given as included files (relative to ``base``) are inlined first.
+    """
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item}: expected key=value")
+        path, raw = item.split("=", 1)
+        keys = path.strip().split(".")
+        node = data
+        for k in keys[:-1]:
+            if isinstance(node, list) and k.isdigit() and int(k) < len(node):
+                node = node[int(k)]
+            elif (
+                isinstance(node, dict)
+                and k in node
+                and isinstance(_inline(node, k, base), (dict, list))
+            ):
+                node = node[k]
+            elif isinstance(node, dict) and k not in node:
+                node = node.setdefault(k, {})
+            else:
+                raise ConfigError(f"--set {item}: {k!r} is not a section")
+        last = keys[-1]
+        value = yaml.safe_load(raw)
+        if isinstance(node, list):
+            if not (last.isdigit() and int(last) < len(node)):
+                raise ConfigError(f"--set {item}: {last!r} is not an index of the list")
+            node[int(last)] = value
+        else:
+            node[last] = value
+    return data
+
+
+def load_config(path: str | Path, cls: type[T], overrides: Iterable[str] = ()) -> T:
+    """Read ``path`` and build the frozen dataclass ``cls``; raise ConfigError on any problem."""
+    path = Path(path)
+    data = _read_yaml(path)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    data = apply_overrides(data, overrides, path.parent)
+    data.setdefault("name", path.stem)
+    return parse_config(data, cls, source=str(path), base=path.parent)
+
+
+def parse_config(
+    data: Mapping, cls: type[T], source: str = "<config>", base: Path | None = None
+) -> T:
+    """Build ``cls`` from an in-memory mapping, with errors naming ``source``."""
+    try:
+        return _build(cls, dict(data), "", base)
+    except ValueError as exc:
+        raise ConfigError(f"{source}: {exc}") from exc
+
+
+def to_dict(cfg: Any) -> Any:
+    """The resolved config as plain YAML-able data (includes inlined)."""
+    if dataclasses.is_dataclass(cfg):
+        return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    if isinstance(cfg, (list, tuple)):
+        return [to_dict(v) for v in cfg]
+    if isinstance(cfg, dict):
+        return {k: to_dict(v) for k, v in cfg.items()}
+    return cfg
+
+
+def dump_yaml(cfg: Any) -> str:
+    """The resolved config as YAML text."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=False)
+
+
+# ----------------------------------------------------------------------------------------------
+# Shared sections
+
+
+@dataclasses.dataclass(frozen=True)
+class LinkConfig:
+    """One link: length [m], mass [kg], centre of mass [m], inertia [kg m^2], limits [rad]."""
+
+    length: float
+    mass: float = 1.0
+    com: float | None = None
+    inertia: float | None = None
+    limits: tuple[float, float] = (-math.pi, math.pi)
+
+    def check(self) -> None:
+        """Refuse non-positive lengths and masses and empty joint ranges."""
+        if not self.length > 0:
+            raise ValueError(f"length: must be > 0, got {self.length}")
+        if not self.mass > 0:
+            raise ValueError(f"mass: must be > 0, got {self.mass}")
+        if self.com is not None and not 0 <= self.com <= self.length:
+            raise ValueError(f"com: must lie on the link, in [0, {self.length}], got {self.com}")
+        if self.inertia is not None and self.inertia < 0:
+            raise ValueError(f"inertia: must be >= 0, got {self.inertia}")
+        if not self.limits[0] < self.limits[1]:
+            raise ValueError(f"limits: min must be < max, got [{self.limits[0]}, {self.limits[1]}]")
+
+    def to_link(self) -> Link:
+        """The :class:`~vanet.arms.Link` this section describes."""
+        return Link(self.length, self.mass, self.com, self.inertia, self.limits)
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmConfig:
+    """The actual arm.
+
+    Attributes:
+        name: The arm's name.
+        links: The links from the base outwards (planar arms).
+        backend: ``analytic`` (eqs. (20)-(23)) or ``urdf`` (pytorch-kinematics on ``urdf``).
+        urdf: URDF file of the same chain, relative to this config file's folder or the package's
+            bundled ``assets``; required by the ``urdf`` backend.
+        orientation: Task coordinates include the link angle (l = 3) instead of position only.
+    """
+
+    links: tuple[LinkConfig, ...]
+    name: str = "arm"
+    backend: Literal["analytic", "urdf"] = "analytic"
+    urdf: str | None = None
+    orientation: bool = False
+
+    def check(self) -> None:
+        """Refuse an empty chain and the URDF backend without a URDF."""
+        if not self.links:
+            raise ValueError("links: an arm needs at least one link")
+        if self.backend == "urdf" and self.urdf is None:
+            raise ValueError("urdf: the urdf backend needs a URDF file")
+
+    def build(self, base: Path | None = None):
+        """The kinematic model: a :class:`PlanarArm` or, with ``backend: urdf``, a ChainArm."""
+        links = [lk.to_link() for lk in self.links]
+        if self.backend == "analytic":
+            return PlanarArm(links, orientation=self.orientation, name=self.name)
+        from vanet.arms.chain import ChainArm  # deferred: pytorch-kinematics is slow to import
+
+        return ChainArm.from_urdf(self.urdf, links=links, orientation=self.orientation, base=base)
+
+
+@dataclasses.dataclass(frozen=True)
+class PointConfig:
+    """A virtual end-point: ``{joint: j}``, ``{link: k, at: a}``, ``{midpoint: k}`` or ``end-effector``.
+
+    In YAML the string ``end-effector`` (or ``end``) stands for the end of the last link.
+    """
+
+    link: int | None = None
+    at: float = 1.0
+    joint: int | None = None
+    midpoint: int | None = None
+
+    @classmethod
+    def from_string(cls, value: str, key: str) -> dict:
+        """Read ``end-effector`` / ``end``."""
+        if value in ("end-effector", "end"):
+            return {"link": -1}
+        raise ValueError(f"{key}: unknown point {value!r} (use end-effector, {{joint: j}}, ...)")
+
+    def check(self) -> None:
+        """Exactly one of link, joint and midpoint."""
+        given = [k for k in ("link", "joint", "midpoint") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of link, joint, midpoint")
+        if self.joint is not None and self.joint < 2:
+            raise ValueError(f"joint: must be >= 2 (joint 1 is at the base), got {self.joint}")
+        if self.link is not None and self.link != -1 and self.link < 1:
+            raise ValueError(f"link: must be >= 1, got {self.link}")
+        if self.midpoint is not None and self.midpoint < 1:
+            raise ValueError(f"midpoint: must be >= 1, got {self.midpoint}")
+        if not 0 < self.at <= 1:
+            raise ValueError(f"at: must be in (0, 1], got {self.at}")
+
+    def to_point(self, n_links: int) -> VirtualPoint:
+        """The :class:`VirtualPoint` on an ``n_links``-link chain."""
+        if self.joint is not None:
+            return VirtualPoint.joint(self.joint)
+        if self.midpoint is not None:
+            return VirtualPoint.midpoint(self.midpoint)
+        link = n_links if self.link == -1 else self.link
+        return VirtualPoint(int(link), self.at)
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    """What every run shares: the arm, the virtual end-points and the initial posture.
+
+    Attributes:
+        name: Run name (default: the config file's stem); outputs go to ``runs/<name>/``.
+        arm: The arm, inline or as an included YAML file.
+        points: The virtual end-points, one per subsystem; the actual end-effector is usually last.
+        theta0: Initial posture θ(0) [rad], within the joint limits.
+    """
+
+    name: str
+    arm: ArmConfig
+    points: tuple[PointConfig, ...] = (PointConfig(link=-1),)
+    theta0: tuple[float, ...] | None = None
+
+    def check(self) -> None:
+        """Cross-checks: points on the chain, θ(0) of the right length and within the limits."""
+        check_scene(self)
+
+    def build_arm(self):
+        """The kinematic model of :attr:`arm`."""
+        return self.arm.build()
+
+    def virtual_points(self) -> tuple[VirtualPoint, ...]:
+        """The virtual end-points as :class:`VirtualPoint` objects."""
+        return tuple(p.to_point(len(self.arm.links)) for p in self.points)
+
+    def virtual_arm_set(self) -> VirtualArmSet:
+        """The :class:`VirtualArmSet` of the scene."""
+        return VirtualArmSet(self.build_arm(), self.virtual_points())
+
+    def initial_posture(self) -> torch.Tensor:
+        """θ(0) as a (m,) float64 tensor (zeros clipped into the limits if not given)."""
+        if self.theta0 is not None:
+            return torch.tensor(self.theta0, dtype=torch.float64)
+        lims = torch.tensor([lk.limits for lk in self.arm.links], dtype=torch.float64)
+        return torch.zeros(len(self.arm.links), dtype=torch.float64).clamp(lims[:, 0], lims[:, 1])
+
+
+def check_scene(cfg: Any) -> None:
+    """Validate the fields a scene shares (used by every top-level schema with arm/points/theta0)."""
+    m = len(cfg.arm.links)
+    for i, p in enumerate(cfg.points):
+        try:
+            vp = p.to_point(m)
+        except ArmError as exc:
+            raise ValueError(f"points[{i}]: {exc}") from exc
+        if vp.link > m:
+            what = f"joint {p.joint}" if p.joint is not None else f"link {vp.link}"
+            raise ValueError(f"points[{i}]: {what} is outside the {m}-link chain")
+    theta0 = getattr(cfg, "theta0", None)
+    if theta0 is not None:
+        if len(theta0) != m:
+            raise ValueError(f"theta0: expected {m} joint angles, got {len(theta0)}")
+        for j, (t, lk) in enumerate(zip(theta0, cfg.arm.links)):
+            lo, hi = lk.limits
+            if not lo <= t <= hi:
+                raise ValueError(
+                    f"theta0[{j}]: {t:g} rad is outside joint {j + 1}'s limits [{lo:g}, {hi:g}]"
+                )

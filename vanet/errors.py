@@ -1,0 +1,21 @@
+"""The one exception base class of vanet and its user-facing subclasses."""
+
+
+class VanetError(Exception):
+    """Base class of every error vanet raises on purpose.
+
+    The message is one line that names the file, key or value at fault and the reason, so that the
+    command-line entry points can print it without a traceback.
+    """
+
+
+class ConfigError(VanetError):
+    """A configuration file, key or override is invalid."""
+
+
+class ArmError(VanetError):
+    """An arm model is built with invalid parameters or asked for something it does not have."""
+
+
+class CheckpointError(VanetError):
+    """A checkpoint file is missing, corrupt or does not match the requested arm or network."""

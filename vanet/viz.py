@@ -1,0 +1,136 @@
+"""Pictures in the paper's manner: stick figures of the arm along a motion, and curves against s or t.
+
+Matplotlib only, with the non-interactive Agg backend, so every function works headless and returns
+the figure it drew (and saves it when given a path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+
+def _np(x) -> np.ndarray:
+    return x.detach().cpu().numpy() if hasattr(x, "detach") else np.asarray(x)
+
+
+def stick_figure(
+    joints,
+    points=None,
+    goals=None,
+    every: int | None = None,
+    obstacles: Sequence[tuple[float, float, float]] = (),
+    title: str | None = None,
+    ax: Axes | None = None,
+    path: str | Path | None = None,
+) -> Figure:
+    """Draw the arm along a motion, as in Figs. 8-10, 12 and 14.
+
+    Args:
+        joints: (T, m + 1, 2) base, joint and end-effector positions [m] along the motion.
+        points: (T, n, 2) virtual end-points along the motion, marked at the final posture and traced.
+        goals: (n, 2) or (2,) desired positions, marked "G" (NaN rows are skipped).
+        every: Draw every ``every``-th posture (default: about 12 postures in all).
+        obstacles: Circles (x, y, radius) [m].
+        title: Axes title.
+        ax: Axes to draw into (default: a new figure).
+        path: Save the figure here (PNG) if given.
+
+    Returns:
+        The figure.
+    """
+    joints = _np(joints)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5, 5))
+    else:
+        fig = ax.figure
+    t = joints.shape[0]
+    step = every or max(1, t // 12)
+    idx = list(range(0, t, step))
+    if idx[-1] != t - 1:
+        idx.append(t - 1)
+    for k, i in enumerate(idx):
+        last = i == t - 1
+        shade = 0.75 * (1 - k / max(1, len(idx) - 1))
+        ax.plot(
+            joints[i, :, 0],
+            joints[i, :, 1],
+            "-o" if last else "-",
+            color="k" if last else str(shade),
+            lw=2.0 if last else 0.8,
+            ms=3,
+            zorder=3 if last else 2,
+        )
+    ax.plot(joints[:, -1, 0], joints[:, -1, 1], ":", color="tab:blue", lw=1, label="end-effector")
+    if points is not None:
+        pts = _np(points)
+        for j in range(pts.shape[1]):
+            ax.plot(pts[:, j, 0], pts[:, j, 1], ":", color="tab:orange", lw=0.8)
+        ax.plot(pts[-1, :, 0], pts[-1, :, 1], "s", color="tab:orange", ms=4, label="virtual points")
+    if goals is not None:
+        g = np.atleast_2d(_np(goals))
+        g = g[~np.isnan(g).any(axis=1)]
+        ax.plot(g[:, 0], g[:, 1], "x", color="tab:red", ms=8, mew=2)
+        for gx, gy in np.unique(np.round(g, 9), axis=0):
+            ax.annotate("G", (gx, gy), textcoords="offset points", xytext=(5, 5), color="tab:red")
+    for ox, oy, r in obstacles:
+        ax.add_patch(plt.Circle((ox, oy), r, color="0.6", alpha=0.6, zorder=1))
+    ax.plot([0], [0], "k^", ms=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, lw=0.3)
+    if title:
+        ax.set_title(title)
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
+
+
+def curves(
+    x,
+    series: Mapping[str, object],
+    xlabel: str,
+    log: Sequence[str] = (),
+    title: str | None = None,
+    path: str | Path | None = None,
+) -> Figure:
+    """One panel per named series against ``x`` (e.g. V, E, λ, A against s; H, μ against t).
+
+    Args:
+        x: (T,) abscissa.
+        series: Name -> (T,) or (T, k) values; a (T, k) series draws k lines.
+        xlabel: Label of the abscissa.
+        log: Names of the series drawn on a log scale.
+        title: Figure title.
+        path: Save the figure here (PNG) if given.
+
+    Returns:
+        The figure.
+    """
+    x = _np(x)
+    fig, axes = plt.subplots(
+        len(series), 1, figsize=(6, 1.8 * len(series)), sharex=True, squeeze=False
+    )
+    for ax, (name, y) in zip(axes[:, 0], series.items()):
+        y = _np(y)
+        ax.plot(x, y.reshape(len(x), -1), lw=1)
+        if name in log:
+            ax.set_yscale("log")
+        ax.set_ylabel(name)
+        ax.grid(True, lw=0.3)
+    axes[-1, 0].set_xlabel(xlabel)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
