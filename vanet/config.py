@@ -142,7 +142,10 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         raise ValueError(f"{key or 'config'}: {exc}") from exc
     except ValueError as exc:
         msg = str(exc)
-        raise ValueError(msg if msg.startswith(prefix) and prefix else f"{prefix}{msg}") from exc
+        head = re.split(r"[.\[:]", msg, maxsplit=1)[0]
+        if head in fields:  # "field: reason" -> "key.field: reason"
+            raise ValueError(f"{prefix}{msg}") from exc
+        raise ValueError(f"{key or 'config'}: {msg}") from exc
     return obj
 
 
@@ -401,9 +404,13 @@ def check_scene(cfg: Any) -> None:
             vp = p.to_point(m)
         except ArmError as exc:
             raise ValueError(f"points[{i}]: {exc}") from exc
+        if p.joint is not None and p.joint > m:
+            raise ValueError(
+                f"points[{i}]: joint {p.joint} is outside the {m}-link chain "
+                f"(joints 2..{m}; the tip is end-effector)"
+            )
         if vp.link > m:
-            what = f"joint {p.joint}" if p.joint is not None else f"link {vp.link}"
-            raise ValueError(f"points[{i}]: {what} is outside the {m}-link chain")
+            raise ValueError(f"points[{i}]: link {vp.link} is outside the {m}-link chain")
     theta0 = getattr(cfg, "theta0", None)
     if theta0 is not None:
         if len(theta0) != m:

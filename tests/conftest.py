@@ -1,0 +1,38 @@
+"""Shared fixtures: seeded generators and the paper's arms."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from vanet.arms import Link, PlanarArm
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+
+TABLE1 = [
+    Link(0.8, 1.0, 0.4, 0.053333),
+    Link(1.5, 1.2, 0.75, 0.225),
+    Link(0.5, 0.5, 0.25, 0.0104166),
+]
+TABLE2 = [Link(0.4, 1.0, 0.2, 0.013333) for _ in range(5)]
+
+
+@pytest.fixture
+def gen() -> torch.Generator:
+    """A seeded torch generator."""
+    return torch.Generator().manual_seed(1997)
+
+
+@pytest.fixture
+def planar5() -> PlanarArm:
+    """The paper's 5-link arm (Fig. 1, Table II): 0.4 m links, |θ| <= π."""
+    return PlanarArm(TABLE2, name="planar5")
+
+
+@pytest.fixture
+def planar3() -> PlanarArm:
+    """The 3-link arm of Table I."""
+    return PlanarArm(TABLE1, name="planar3_table1")
