@@ -34,7 +34,9 @@ def test_bad_config_exits_2_with_one_line(tmp_path, capsys):
     bad.write_text(yaml.safe_dump(BAD_SCENE))
     assert main(["info", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"vanet: error: {bad}: theta0[1]: 9 rad is outside joint 2's limits [-3.14159, 3.14159]"]
+    assert err == [
+        f"vanet: error: {bad}: theta0[1]: 9 rad is outside joint 2's limits [-3.14159, 3.14159]"
+    ]
 
 
 @pytest.mark.parametrize(
