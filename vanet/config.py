@@ -14,6 +14,7 @@ command module defines its own top-level schema from them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import types
@@ -282,35 +283,56 @@ class ArmConfig:
     """The actual arm.
 
     Attributes:
+        links: The links from the base outwards (planar arms; optional for a spatial URDF).
         name: The arm's name.
-        links: The links from the base outwards (planar arms).
         backend: ``analytic`` (eqs. (20)-(23)) or ``urdf`` (pytorch-kinematics on ``urdf``).
-        urdf: URDF file of the same chain, relative to this config file's folder or the package's
-            bundled ``assets``; required by the ``urdf`` backend.
+        urdf: URDF file of the chain: a path, or the name of a URDF bundled in ``vanet/assets``;
+            required by the ``urdf`` backend.
+        end: The URDF frame that ends the chain (default ``end_effector``).
         orientation: Task coordinates include the link angle (l = 3) instead of position only.
     """
 
-    links: tuple[LinkConfig, ...]
+    links: tuple[LinkConfig, ...] = ()
     name: str = "arm"
     backend: Literal["analytic", "urdf"] = "analytic"
     urdf: str | None = None
+    end: str | None = None
     orientation: bool = False
 
     def check(self) -> None:
-        """Refuse an empty chain and the URDF backend without a URDF."""
-        if not self.links:
-            raise ValueError("links: an arm needs at least one link")
+        """Refuse an empty planar chain and the URDF backend without a URDF."""
+        if self.backend == "analytic" and not self.links:
+            raise ValueError("links: an analytic arm needs at least one link")
         if self.backend == "urdf" and self.urdf is None:
             raise ValueError("urdf: the urdf backend needs a URDF file")
+        if self.backend == "urdf":
+            self.build()  # a missing or broken URDF is a config error
 
-    def build(self, base: Path | None = None):
-        """The kinematic model: a :class:`PlanarArm` or, with ``backend: urdf``, a ChainArm."""
+    @functools.cached_property
+    def _model(self):
         links = [lk.to_link() for lk in self.links]
         if self.backend == "analytic":
             return PlanarArm(links, orientation=self.orientation, name=self.name)
         from vanet.arms.chain import ChainArm  # deferred: pytorch-kinematics is slow to import
 
-        return ChainArm.from_urdf(self.urdf, links=links, orientation=self.orientation, base=base)
+        return ChainArm.from_urdf(
+            self.urdf, end=self.end, links=links or None, orientation=self.orientation
+        )
+
+    def build(self):
+        """The kinematic model: a :class:`PlanarArm` or, with ``backend: urdf``, a ChainArm."""
+        return self._model
+
+    @property
+    def n_joints(self) -> int:
+        """m, the number of joints."""
+        return len(self.links) if self.links else self.build().n_joints
+
+    def joint_limits(self) -> list[tuple[float, float]]:
+        """(θ_min, θ_max) per joint [rad]."""
+        if self.links:
+            return [lk.limits for lk in self.links]
+        return [tuple(row) for row in self.build().limits().tolist()]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -382,7 +404,7 @@ class SceneConfig:
 
     def virtual_points(self) -> tuple[VirtualPoint, ...]:
         """The virtual end-points as :class:`VirtualPoint` objects."""
-        return tuple(p.to_point(len(self.arm.links)) for p in self.points)
+        return tuple(p.to_point(self.arm.n_joints) for p in self.points)
 
     def virtual_arm_set(self) -> VirtualArmSet:
         """The :class:`VirtualArmSet` of the scene."""
@@ -392,13 +414,13 @@ class SceneConfig:
         """θ(0) as a (m,) float64 tensor (zeros clipped into the limits if not given)."""
         if self.theta0 is not None:
             return torch.tensor(self.theta0, dtype=torch.float64)
-        lims = torch.tensor([lk.limits for lk in self.arm.links], dtype=torch.float64)
-        return torch.zeros(len(self.arm.links), dtype=torch.float64).clamp(lims[:, 0], lims[:, 1])
+        lims = torch.tensor(self.arm.joint_limits(), dtype=torch.float64)
+        return torch.zeros(self.arm.n_joints, dtype=torch.float64).clamp(lims[:, 0], lims[:, 1])
 
 
 def check_scene(cfg: Any) -> None:
     """Validate the fields a scene shares (used by every top-level schema with arm/points/theta0)."""
-    m = len(cfg.arm.links)
+    m = cfg.arm.n_joints
     for i, p in enumerate(cfg.points):
         try:
             vp = p.to_point(m)
@@ -415,8 +437,7 @@ def check_scene(cfg: Any) -> None:
     if theta0 is not None:
         if len(theta0) != m:
             raise ValueError(f"theta0: expected {m} joint angles, got {len(theta0)}")
-        for j, (t, lk) in enumerate(zip(theta0, cfg.arm.links)):
-            lo, hi = lk.limits
+        for j, (t, (lo, hi)) in enumerate(zip(theta0, cfg.arm.joint_limits())):
             if not lo <= t <= hi:
                 raise ValueError(
                     f"theta0[{j}]: {t:g} rad is outside joint {j + 1}'s limits [{lo:g}, {hi:g}]"

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from importlib import resources
 from pathlib import Path
 
 import pytorch_kinematics as pk
@@ -21,13 +20,16 @@ from vanet.arms.link import Link
 from vanet.errors import ArmError
 from vanet.virtual import VirtualPoint
 
+#: URDFs shipped with vanet.
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
+
 
 def _resolve(urdf: str | Path, base: Path | None) -> Path:
     """Find a URDF: as given, relative to ``base``, or among the package's bundled assets."""
     candidates = [Path(urdf)]
     if base is not None:
         candidates.append(base / urdf)
-    candidates.append(Path(str(resources.files("vanet") / "assets" / Path(urdf).name)))
+    candidates.append(ASSETS / Path(urdf).name)
     for c in candidates:
         if c.is_file():
             return c

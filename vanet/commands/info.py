@@ -41,7 +41,7 @@ def describe(cfg) -> str:
     theta0 = SceneConfig.initial_posture(cfg)
     report = vset.analyse(theta0)
     lines = [f"arm      {arm!r}  ({cfg.arm.backend} backend)"]
-    for k, lk in enumerate(cfg.arm.links, start=1):
+    for k, lk in enumerate(cfg.arm.links, start=1):  # planar arms list their links
         lines.append(
             f"  link {k}: {lk.length:g} m, {lk.mass:g} kg, limits [{lk.limits[0]:.4f}, "
             f"{lk.limits[1]:.4f}] rad"
