@@ -51,6 +51,16 @@ def _float(value: Any, key: str) -> float:
     raise ValueError(f"{key}: expected a number, got {value!r}")
 
 
+def _tag(tp: Any) -> str | None:
+    """The value of a dataclass's ``type: Literal[...]`` field, if it has one."""
+    if not dataclasses.is_dataclass(tp):
+        return None
+    hint = typing.get_type_hints(tp).get("type")
+    if typing.get_origin(hint) is Literal and len(typing.get_args(hint)) == 1:
+        return typing.get_args(hint)[0]
+    return None
+
+
 def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
     """Convert YAML ``value`` to type ``tp`` or raise ValueError naming ``key``."""
     origin = typing.get_origin(tp)
@@ -61,6 +71,14 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
         if value is None and type(None) in args:
             return None
         others = [a for a in args if a is not type(None)]
+        tagged = {_tag(a): a for a in others if _tag(a) is not None}
+        if tagged and len(tagged) == len(others):  # a union chosen by its ``type`` key
+            kind = value.get("type") if isinstance(value, Mapping) else None
+            if kind not in tagged:
+                raise ValueError(
+                    f"{key}.type: must be one of {', '.join(map(repr, tagged))}, got {kind!r}"
+                )
+            return _convert(tagged[kind], value, key, base)
         errors = []
         for a in others:
             try:
