@@ -12,6 +12,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import pytorch_kinematics as pk
 import torch
@@ -87,6 +88,25 @@ def _float64_chain(urdf_text: bytes, end: str) -> pk.SerialChain:
     return pk.SerialChain(chain, end, dtype=torch.float64)
 
 
+class ChainStructure(NamedTuple):
+    """The fixed part of a serial chain of m revolute joints.
+
+    Frame 0 is the base, frame j (1 .. m) the child frame of movable joint j, frame m + 1 the end
+    frame. Frame j's pose is ``T_j(θ) = T_{j-1}(θ) · Trans(o_{j-1}) · R_{j-1} · Rot(a_j, θ_j)`` (with
+    no rotation for the end frame), so that movable joint j's origin sits at o_{j-1} in frame j-1.
+
+    Attributes:
+        axes: (m, 3) unit joint axes a_j, each in its own frame.
+        rotations: (m + 1, 3, 3) fixed rotations R_j from frame j to frame j + 1 at θ_{j+1} = 0.
+        offsets: (m + 1, 3) origin o_j of frame j + 1 in frame j [m]; ``offsets[0]`` is where the
+            first joint sits in the base frame, ``offsets[1:]`` are the link offsets.
+    """
+
+    axes: torch.Tensor
+    rotations: torch.Tensor
+    offsets: torch.Tensor
+
+
 class ChainArm:
     """A serial chain built with pytorch-kinematics from a URDF.
 
@@ -114,7 +134,8 @@ class ChainArm:
         self.orientation = orientation
         self.links = tuple(links) if links is not None else None
         self.name = name
-        self._frames, self._reach = self._link_segments()
+        self._frames, self._structure = self._link_segments()
+        self._reach = self._structure.offsets[1:]  # (m, 3)
         lo, hi = self.chain.get_joint_limits()
         self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
 
@@ -142,22 +163,26 @@ class ChainArm:
         is_planar = links is not None if planar is None else planar
         return cls(chain, planar=is_planar, orientation=orientation, links=links, name=path.stem)
 
-    def _link_segments(self) -> tuple[list[str], torch.Tensor]:
-        """Movable frames and, per frame, the next joint's origin in that frame, (m, 3) [m]."""
+    def _link_segments(self) -> tuple[list[str], ChainStructure]:
+        """Movable frames and the chain's fixed structure, read from its frames at θ = 0."""
         frames = self.chain._serial_frames
-        movable = [i for i, f in enumerate(frames) if f.joint.joint_type != "fixed"]
-        names, reach = [], []
-        for a, i in enumerate(movable):
-            stop = movable[a + 1] if a + 1 < len(movable) else len(frames) - 1
-            t = torch.eye(4, dtype=torch.float64)
-            for f in frames[i + 1 : stop + 1]:
-                if f.joint.offset is not None:
-                    t = t @ f.joint.offset.get_matrix()[0].to(torch.float64)
-                if f is not frames[stop] and f.link.offset is not None:
-                    t = t @ f.link.offset.get_matrix()[0].to(torch.float64)
-            names.append(frames[i].name)
-            reach.append(t[:3, 3])
-        return names, torch.stack(reach)
+        movable = [f for f in frames if f.joint.joint_type != "fixed"]
+        zero = torch.zeros(1, len(movable), dtype=torch.float64)
+        poses = self.chain.forward_kinematics(zero, end_only=False)
+        world = [torch.eye(4, dtype=torch.float64)]  # base, movable frames, end frame
+        world += [poses[f.name].get_matrix()[0] for f in (*movable, frames[-1])]
+        rel = torch.stack([torch.linalg.solve(a, b) for a, b in zip(world[:-1], world[1:])])
+        axes = torch.stack([f.joint.axis.to(torch.float64) for f in movable])
+        axes = axes / axes.norm(dim=-1, keepdim=True)
+        return [f.name for f in movable], ChainStructure(axes, rel[:, :3, :3], rel[:, :3, 3])
+
+    def structure(self) -> ChainStructure:
+        """The fixed structure of the chain: joint axes, fixed rotations and link offsets.
+
+        With T_j the pose of movable frame j (T_0 the base frame, T_{m+1} the end frame), the chain
+        is T_j(θ) = T_{j-1}(θ) Trans(o_{j-1}) R_{j-1} Rot(a_j, θ_j), see :class:`ChainStructure`.
+        """
+        return self._structure
 
     @property
     def n_joints(self) -> int:

@@ -1,0 +1,139 @@
+"""Spatial arms: the KUKA iiwa 14 from URDF, the spatial structured network, generation on 7 DOF."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import CONFIGS
+from scipy.spatial.transform import Rotation
+
+from vanet.arms.chain import ChainArm
+from vanet.config import ArmConfig, load_config
+from vanet.errors import ArmError
+from vanet.networks import NETWORKS
+from vanet.networks.spatial import SpatialNetwork
+from vanet.virtual import VirtualPoint
+
+# The iiwa 14 R820 as written in vanet/assets/iiwa14.urdf: per joint, the origin's offset along z
+# from the previous joint [m] and the axis; then the flange 0.045 m above joint 7.
+Z_OFFSETS = [0.1575, 0.2025, 0.2045, 0.2155, 0.1845, 0.2155, 0.081]
+FLANGE = 0.045
+AXES = [(0, 0, 1), (0, 1, 0), (0, 0, 1), (0, -1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
+LIMITS_DEG = [170, 120, 170, 120, 170, 120, 175]
+JOINTS = tuple(VirtualPoint(k) for k in range(1, 8))  # joints 2..7 and the flange
+POINTS = JOINTS + (VirtualPoint.midpoint(3), VirtualPoint(7, 0.3), VirtualPoint(1, 0.25))
+
+
+@pytest.fixture(scope="module")
+def iiwa() -> ChainArm:
+    """The shipped 7-DOF arm, through its config."""
+    return load_config(CONFIGS / "arms" / "iiwa14.yaml", ArmConfig).build()
+
+
+def within_limits(gen: torch.Generator, b: int, margin: float = 0.0) -> torch.Tensor:
+    """Random postures inside the iiwa's limits [rad], (b, 7)."""
+    hi = torch.tensor([math.radians(d) for d in LIMITS_DEG], dtype=torch.float64) - margin
+    return (torch.rand(b, 7, generator=gen, dtype=torch.float64) * 2 - 1) * hi
+
+
+def reference_frames(theta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """Independent FK: the product of the URDF's transforms, Trans(0, 0, z_k) Rot(a_k, θ_k).
+
+    Returns the 4x4 pose of each joint frame (after its rotation) and the flange position.
+    """
+    t = np.eye(4)
+    poses = []
+    for z, axis, th in zip(Z_OFFSETS, AXES, theta):
+        step = np.eye(4)
+        step[2, 3] = z
+        turn = np.eye(4)
+        turn[:3, :3] = Rotation.from_rotvec(np.array(axis, dtype=float) * th).as_matrix()
+        t = t @ step @ turn
+        poses.append(t)
+    return poses, t[:3, :3] @ np.array([0.0, 0.0, FLANGE]) + t[:3, 3]
+
+
+def reference_point(theta: np.ndarray, p: VirtualPoint) -> np.ndarray:
+    """Point at fraction ``at`` from joint k's origin to joint k+1's (the flange after joint 7)."""
+    poses, flange = reference_frames(theta)
+    start = poses[p.link - 1][:3, 3]
+    stop = flange if p.link == 7 else poses[p.link][:3, 3]
+    return start + p.at * (stop - start)
+
+
+def reference_jacobian(theta: np.ndarray, p: VirtualPoint) -> np.ndarray:
+    """Geometric Jacobian of a point: column j is ω_j × (x − o_j) for the joints that move it."""
+    poses, _ = reference_frames(theta)
+    x = reference_point(theta, p)
+    jac = np.zeros((3, 7))
+    for j in range(p.link):
+        omega = poses[j][:3, :3] @ np.array(AXES[j], dtype=float)
+        jac[:, j] = np.cross(omega, x - poses[j][:3, 3])
+    return jac
+
+
+def test_urdf_has_the_published_parameters(iiwa):
+    zero = torch.zeros(1, 7, dtype=torch.float64)
+    stretched = iiwa.points(zero, JOINTS)[0]
+    heights = torch.tensor([0.36, 0.5645, 0.78, 0.9645, 1.18, 1.261, 1.306], dtype=torch.float64)
+    expected = torch.zeros(7, 3, dtype=torch.float64)
+    expected[:, 2] = heights
+    torch.testing.assert_close(stretched, expected, rtol=0, atol=1e-12)  # decimal data, exact
+    limits = [[-math.radians(d), math.radians(d)] for d in LIMITS_DEG]
+    torch.testing.assert_close(
+        iiwa.limits(), torch.tensor(limits, dtype=torch.float64), rtol=0, atol=1e-12
+    )
+    assert iiwa.task_dim == 3 and iiwa.n_joints == 7 and not iiwa.planar
+    # shoulder->elbow 0.42, elbow->wrist 0.40, wrist->flange 0.126 [m]
+    seg = [0.5645 - 0.36 + 0.78 - 0.5645, 1.18 - 0.78, 1.306 - 1.18]
+    assert seg == pytest.approx([0.42, 0.40, 0.126], abs=1e-12)
+
+
+def test_fk_equals_product_of_urdf_transforms(iiwa, gen):
+    theta = within_limits(gen, 16)
+    x = iiwa.points(theta, POINTS)
+    ref = np.stack([[reference_point(t, p) for p in POINTS] for t in theta.numpy()])
+    torch.testing.assert_close(x, torch.from_numpy(ref), rtol=0, atol=1e-9)  # the issue's bar
+
+
+def test_jacobian_equals_geometric_jacobian(iiwa, gen):
+    theta = within_limits(gen, 8)
+    jac = iiwa.jacobian(theta, POINTS)
+    ref = np.stack([[reference_jacobian(t, p) for p in POINTS] for t in theta.numpy()])
+    torch.testing.assert_close(jac, torch.from_numpy(ref), rtol=0, atol=1e-9)  # the issue's bar
+
+
+def test_structure_holds_the_urdf_offsets(iiwa):
+    s = iiwa.structure()
+    torch.testing.assert_close(s.axes, torch.tensor(AXES, dtype=torch.float64))
+    offsets = torch.zeros(8, 3, dtype=torch.float64)
+    offsets[:, 2] = torch.tensor([*Z_OFFSETS, FLANGE], dtype=torch.float64)
+    torch.testing.assert_close(s.offsets, offsets, rtol=0, atol=1e-15)  # read in float64
+    torch.testing.assert_close(s.rotations, torch.eye(3, dtype=torch.float64).expand(8, 3, 3))
+
+
+def test_spatial_network_is_registered_and_exact(iiwa, gen):
+    assert NETWORKS["spatial"] is SpatialNetwork
+    net = SpatialNetwork.exact(iiwa, POINTS)
+    theta = within_limits(gen, 32)
+    # the same products of rotations in another order: float64 rounding of ~1 m, seen ~1e-16
+    torch.testing.assert_close(net(theta), iiwa.points(theta, POINTS), rtol=0, atol=1e-12)
+    torch.testing.assert_close(net.learned_link_lengths(), iiwa.lengths(), rtol=0, atol=1e-15)
+    # the generation mode differentiates the network with respect to θ
+    jac = torch.autograd.functional.jacobian(lambda t: net(t[None])[0], theta[0])
+    torch.testing.assert_close(jac, iiwa.jacobian(theta[:1], POINTS)[0], rtol=0, atol=1e-12)
+    sub = net.select([2, 0])
+    assert sub.offsets is net.offsets and sub.points == (POINTS[2], POINTS[0])
+    torch.testing.assert_close(sub(theta), net(theta)[:, [2, 0]], rtol=0, atol=0)
+
+
+def test_spatial_network_refuses_what_it_cannot_model(iiwa):
+    with pytest.raises(ArmError, match="spatial ChainArm"):
+        SpatialNetwork(ChainArm.from_urdf("planar5.urdf", planar=True), JOINTS[:5])
+    with pytest.raises(ArmError, match=r"shape \(7, 3\)"):
+        SpatialNetwork(iiwa, JOINTS, offsets=torch.zeros(6, 3, dtype=torch.float64))
+    with pytest.raises(ArmError, match="outside the 7-link chain"):
+        SpatialNetwork(iiwa, [VirtualPoint(8)])
