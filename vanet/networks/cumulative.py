@@ -1,0 +1,172 @@
+r"""The structurally customised network of Fig. 5(a), eqs. (20)/(21), and what Fig. 5(b) shares.
+
+Both Fig. 5 networks have the same first three layers, with fixed weights 1.0:
+
+1. m linear input units, the joint angles θ_1 .. θ_m;
+2. m linear units summing them, φ_k = Σ_{j<=k} θ_j;
+3. 2m sinusoidal units, cos φ_k = sin(φ_k + π/2) and sin φ_k.
+
+The third→fourth-layer weights are the only trainable ones. A weight w connects the pair (cos φ_k,
+sin φ_k) to a fourth-layer pair (x, y) of units: one weight per link term l_k (cos φ_k, sin φ_k) of
+(20)/(21), where one l_k multiplies both coordinates. In Fig. 5(a) every subsystem i has its own
+weights w^i_1 .. w^i_k for the links up to its point, and its outputs sum them with weight 1.0:
+
+.. math::
+
+    x_v^i = \sum_{k=1}^{K_i} w^i_k \cos φ_k, \qquad y_v^i = \sum_{k=1}^{K_i} w^i_k \sin φ_k.
+
+A point at fraction a along link K (a midpoint) is X = P_{K-1} + a l_K (cos φ_K, sin φ_K), so its
+last weight learns a l_K; :meth:`SinusoidalNetwork.learned_link_lengths` divides it back out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from vanet.errors import ArmError
+from vanet.networks.base import KinematicsNetwork
+from vanet.virtual import VirtualPoint
+
+
+def point_tag(point: VirtualPoint, n_links: int) -> str:
+    """A short name of a point without spaces, for weight names: ``joint2``, ``link3@0.5``."""
+    if point.at == 1.0:
+        return point.label(n_links).replace(" ", "")
+    return f"link{point.link}@{point.at:g}"
+
+
+class SinusoidalNetwork(KinematicsNetwork):
+    """Layers 1-3 of Fig. 5 and its trainable third→fourth-layer weights (base of 5(a) and 5(b)).
+
+    The trainable weights are one flat vector; weight p belongs to link ``weight_link[p]`` and
+    learns ``weight_fraction[p]`` times that link's length. ``contributions`` (n, n_w) says which
+    weights output i depends on. A subclass says how the weights are wired (:meth:`_wiring`) and
+    how the fourth layer feeds the outputs (:meth:`forward`).
+
+    Args:
+        points: The virtual end-points of the held subsystems.
+        n_joints: m.
+        task_dim: l; the Fig. 5 networks model planar positions, so it must be 2.
+        init: (low, high): initial weights uniform in [low, high) (the paper: [0, 1]).
+        generator: Random generator of the initial weights.
+        dtype: Dtype of the weights.
+
+    Attributes:
+        weight: (n_w,) the trainable weights [m].
+        weight_names: A name per weight (TensorBoard tags).
+    """
+
+    #: The paper's figure, for plots.
+    figure: str = ""
+
+    def __init__(
+        self,
+        points: Sequence[VirtualPoint],
+        n_joints: int,
+        task_dim: int = 2,
+        init: tuple[float, float] = (0.0, 1.0),
+        generator: torch.Generator | None = None,
+        dtype: torch.dtype = torch.float64,
+    ):
+        if task_dim != 2:
+            raise ArmError(
+                f"the Fig. 5 networks model planar positions (l = 2), got l = {task_dim}"
+            )
+        for p in points:
+            if p.link > n_joints:
+                raise ArmError(f"point on link {p.link} is outside the {n_joints}-link chain")
+        super().__init__(points, n_joints, task_dim)
+        links, fractions, names, contributions = self._wiring()
+        self.weight_names = tuple(names)
+        self.init = init
+        self.register_buffer("weight_link", torch.tensor(links), persistent=False)
+        self.register_buffer(
+            "weight_fraction", torch.tensor(fractions, dtype=dtype), persistent=False
+        )
+        self.register_buffer("contributions", contributions.to(dtype), persistent=False)
+        self.weight = nn.Parameter(torch.empty(len(names), dtype=dtype))
+        self.reset_parameters(generator)
+
+    def _wiring(self) -> tuple[list[int], list[float], list[str], torch.Tensor]:
+        """Per weight its link (1-based), fraction and name; and the (n, n_w) contributions."""
+        raise NotImplementedError
+
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+        """Initial weights uniform in [low, high) of ``init``."""
+        lo, hi = self.init
+        with torch.no_grad():
+            u = torch.rand(self.weight.shape, generator=generator, dtype=self.weight.dtype)
+            self.weight.copy_(lo + (hi - lo) * u)
+
+    def weight_targets(self, lengths: torch.Tensor) -> torch.Tensor:
+        """The value each weight converges to, fraction x link length: ``(m,) -> (n_w,)`` [m]."""
+        return self.weight_fraction * lengths.to(self.weight)[self.weight_link - 1]
+
+    def set_link_lengths(self, lengths: torch.Tensor) -> None:
+        """Set every weight to its target (the exact kinematics, as in Sec. III-C.2)."""
+        with torch.no_grad():
+            self.weight.copy_(self.weight_targets(lengths))
+
+    def learned_link_lengths(self) -> torch.Tensor:
+        """Each subsystem's estimate of each link length, (n, m) [m]; NaN for links past its point.
+
+        Row i divides the weights output i uses on link k by the fractions of link k they stand for.
+        """
+        onehot = nn.functional.one_hot(self.weight_link - 1, self.n_joints).to(self.weight)
+        w = self.weight.detach()
+        num = self.contributions @ (w[:, None] * onehot)  # (n, m)
+        den = self.contributions @ (self.weight_fraction[:, None] * onehot)
+        return torch.where(den > 0, num / torch.where(den > 0, den, 1.0), torch.nan)
+
+    def terms(self, theta: torch.Tensor) -> torch.Tensor:
+        """Layers 1-4: every weighted link term w_p (cos φ_k, sin φ_k): ``(B, m) -> (B, n_w, 2)``."""
+        if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
+            raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
+        phi = torch.cumsum(theta, dim=-1)  # (B, m) layer 2
+        units = torch.stack((phi.cos(), phi.sin()), dim=-1)  # (B, m, 2) layer 3
+        return self.weight.to(theta.dtype)[:, None] * units[:, self.weight_link - 1]
+
+
+class CumulativeNetwork(SinusoidalNetwork):
+    """Fig. 5(a), eqs. (20)/(21): every subsystem sums its own weighted link terms.
+
+    Subsystem i with its point on link K (fraction a) has K weights w^i_1 .. w^i_K, learning
+    l_1 .. l_{K-1} and a l_K; n subsystems on joints 2 .. m and the end-effector have m(m+1)/2.
+    Arguments as :class:`SinusoidalNetwork`.
+    """
+
+    kind = "cumulative"
+    figure = "Fig. 5(a)"
+
+    def _wiring(self):
+        rows, links, fractions, names = [], [], [], []
+        for i, p in enumerate(self.points):
+            for k in range(1, p.link + 1):
+                rows.append(i)
+                links.append(k)
+                fractions.append(p.at if k == p.link else 1.0)
+                names.append(f"{point_tag(p, self.n_joints)}/link{k}")
+        contributions = torch.zeros(self.n_points, len(rows))
+        contributions[torch.tensor(rows, dtype=torch.long), torch.arange(len(rows))] = 1.0
+        return links, fractions, names, contributions
+
+    def forward(self, theta: torch.Tensor) -> torch.Tensor:
+        """Eqs. (20)/(21): ``(B, m) -> (B, n, 2)`` [m]; layer 5 sums each subsystem's terms."""
+        return torch.einsum("ip,bpd->bid", self.contributions.to(theta.dtype), self.terms(theta))
+
+    def select(self, indices: Sequence[int]) -> CumulativeNetwork:
+        """The subsystems ``indices`` with copies of their own weights."""
+        points = [self.points[i] for i in indices]
+        net = CumulativeNetwork(
+            points, self.n_joints, self.task_dim, self.init, dtype=self.weight.dtype
+        )
+        keep = self.contributions[list(indices)] > 0  # (n', n_w): weights of each kept subsystem
+        with torch.no_grad():
+            net.weight.copy_(torch.cat([self.weight[row] for row in keep]))
+        return net
+
+
+__all__ = ["CumulativeNetwork", "SinusoidalNetwork", "point_tag"]

@@ -1,0 +1,112 @@
+"""The multilayer network of Fig. 3: one per subsystem, linear input and output units, sigmoid hidden.
+
+"The NN of the subsystem i is of a multilayer type that uses a joint angle vector of the actual arm
+as an input signal and task space coordinates of the virtual end-point as an output signal ... A
+linear output function is used for the input and output units and a sigmoidal function is used for
+the hidden units" (Sec. III-A.1). The n subsystem networks are independent; they are stored stacked,
+(n, fan_in, fan_out) per layer, so that all of them run as one batched product.
+
+The linear input units map the training domain of each joint onto [-1, 1] (fixed weights and
+offsets, not trained), so that the logistic hidden units start away from saturation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from vanet.errors import ArmError
+from vanet.networks.base import KinematicsNetwork
+from vanet.virtual import VirtualPoint
+
+
+class MLPNetwork(KinematicsNetwork):
+    """Fig. 3: n multilayer networks with m inputs, sigmoid hidden layers and l linear outputs.
+
+    Args:
+        points: The virtual end-points of the held subsystems.
+        n_joints: m, the number of input units.
+        task_dim: l, the number of output units per subsystem.
+        hidden: Widths of the hidden layers.
+        domain: (m, 2) range [rad] of each joint that the input units map onto [-1, 1]; default
+            [-1, 1] itself (no scaling).
+        generator: Random generator of the initial weights (uniform in ±1/sqrt(fan_in)).
+        dtype: Dtype of the weights.
+
+    Attributes:
+        weights: Per layer (n, fan_in, fan_out) weights.
+        biases: Per layer (n, 1, fan_out) biases.
+    """
+
+    kind = "mlp"
+    figure = "Fig. 3"
+
+    def __init__(
+        self,
+        points: Sequence[VirtualPoint],
+        n_joints: int,
+        task_dim: int,
+        hidden: Sequence[int] = (64, 64),
+        domain: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
+        dtype: torch.dtype = torch.float64,
+    ):
+        super().__init__(points, n_joints, task_dim)
+        if not hidden or min(hidden) < 1:
+            raise ArmError(f"the Fig. 3 network needs hidden layers of width >= 1, got {hidden}")
+        self.hidden = tuple(hidden)
+        if domain is None:
+            domain = torch.tensor([[-1.0, 1.0]]).expand(n_joints, 2)
+        domain = domain.to(dtype)
+        self.register_buffer("center", domain.mean(dim=-1))
+        self.register_buffer("scale", (domain[:, 1] - domain[:, 0]) / 2)
+        dims = [n_joints, *self.hidden, task_dim]
+        n = self.n_points
+        self.weights = nn.ParameterList(
+            nn.Parameter(torch.empty(n, a, b, dtype=dtype)) for a, b in zip(dims[:-1], dims[1:])
+        )
+        self.biases = nn.ParameterList(
+            nn.Parameter(torch.empty(n, 1, b, dtype=dtype)) for b in dims[1:]
+        )
+        self.reset_parameters(generator)
+
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+        """Weights and biases uniform in ±1/sqrt(fan_in), as ``torch.nn.Linear``."""
+        with torch.no_grad():
+            for w, b in zip(self.weights, self.biases):
+                bound = 1.0 / math.sqrt(w.shape[1])
+                for p in (w, b):
+                    u = torch.rand(p.shape, generator=generator, dtype=p.dtype)
+                    p.copy_(bound * (2 * u - 1))
+
+    def forward(self, theta: torch.Tensor) -> torch.Tensor:
+        """Every subsystem's network: ``(B, m) -> (B, n, l)``."""
+        if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
+            raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
+        x = (theta - self.center.to(theta)) / self.scale.to(theta)  # linear input units
+        h = x.expand(self.n_points, *x.shape)  # (n, B, m)
+        last = len(self.weights) - 1
+        for k, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b.to(theta.dtype), h, w.to(theta.dtype))
+            if k < last:
+                h = torch.sigmoid(h)
+        return h.transpose(0, 1)  # (B, n, l)
+
+    def select(self, indices: Sequence[int]) -> MLPNetwork:
+        """The subsystems ``indices`` with copies of their own networks."""
+        idx = list(indices)
+        dtype = self.weights[0].dtype
+        points = [self.points[i] for i in idx]
+        net = MLPNetwork(points, self.n_joints, self.task_dim, self.hidden, dtype=dtype)
+        with torch.no_grad():
+            net.center.copy_(self.center)
+            net.scale.copy_(self.scale)
+            for dst, src in zip([*net.weights, *net.biases], [*self.weights, *self.biases]):
+                dst.copy_(src[idx])
+        return net
+
+
+__all__ = ["MLPNetwork"]
