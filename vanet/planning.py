@@ -1,0 +1,199 @@
+"""The end-point trajectory planning (ETP) part of each subsystem (Sec. III-A, Fig. 4(b)).
+
+Every subsystem k plans its own desired virtual end-point X_v^{k*} and weighting matrix W^k (7) from
+its own information only: its initial point, its current point and the time variable s. The
+generator calls each planner once per accepted step and holds the plan fixed within the step, so
+that the Lyapunov function V (9) is a function of the state alone during a step.
+
+The fixed-target planners of Figs. 8 and 9 live here: a goal (``goal``), the initial position
+(``hold``) and the manipulator base (``base``). The weight schedule of Fig. 8 makes W inversely
+proportional to the distance between the point and its target (the paper's [9]), which turns the
+subsystem's error into an exact penalty: E = ½ w |X* - X| pulls with a constant force at any
+distance, so the point reaches its target exactly instead of stopping at a penalty equilibrium (see
+``docs/generation.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from typing import Literal, NamedTuple
+
+import torch
+
+
+class Plan(NamedTuple):
+    """What a planner answers for one step.
+
+    Attributes:
+        target: (B, l) desired virtual end-point X_v^{k*} [m].
+        weight: (B, l) diagonal of the weighting matrix W^k (7), >= 0.
+    """
+
+    target: torch.Tensor
+    weight: torch.Tensor
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """One subsystem's planner, chosen by ``kind`` from :data:`PLANNERS`.
+
+    Attributes:
+        kind: ``goal`` (a fixed desired point), ``hold`` (the initial position) or ``base`` (the
+            manipulator base, the origin of the task coordinates).
+        goal: The desired point [m] of a ``goal`` planner, l coordinates.
+        weight: w of W = diag(w) (7): one value for every coordinate or one per coordinate.
+        schedule: ``constant`` (W = diag(w)) or ``inverse-distance`` (W = diag(w) / |X* - X|, the
+            paper's schedule of Fig. 8).
+        min_distance: Distance floor [m] of the ``inverse-distance`` schedule: within it W stays
+            w / min_distance, so the error is smooth at the target (no chattering).
+        required: Whether the point must reach its target for the motion to count as converged
+            (default: goal planners yes, hold and base planners no: they state preferences).
+    """
+
+    kind: str = "goal"
+    goal: tuple[float, ...] | None = None
+    weight: float | tuple[float, ...] = 1.0
+    schedule: Literal["constant", "inverse-distance"] = "constant"
+    min_distance: float = 1e-5
+    required: bool | None = None
+
+    def check(self) -> None:
+        """A known kind, a goal exactly for ``goal`` planners, positive weights and floor."""
+        if self.kind not in PLANNERS:
+            raise ValueError(f"kind: must be one of {', '.join(PLANNERS)}, got {self.kind!r}")
+        if (self.goal is None) == (self.kind == "goal"):
+            need = "needs" if self.kind == "goal" else "takes no"
+            raise ValueError(f"goal: a {self.kind!r} planner {need} goal")
+        weights = self.weight if isinstance(self.weight, tuple) else (self.weight,)
+        if not weights or any(not w >= 0 for w in weights) or not any(w > 0 for w in weights):
+            raise ValueError(f"weight: must be >= 0 and not all zero, got {self.weight!r}")
+        if not self.min_distance > 0:
+            raise ValueError(f"min_distance: must be > 0, got {self.min_distance}")
+
+
+class Planner(ABC):
+    """The ETP part of one subsystem: X_v^{k*} and W^k from the subsystem's own point only.
+
+    :meth:`plan` must depend only on its arguments and the initial point: the generator may call
+    it again for a state it has already planned (after a rejected step).
+
+    Args:
+        weight: (l,) or scalar w of W = diag(w).
+        schedule: ``constant`` or ``inverse-distance`` (W = diag(w) / max(|X* - X|, min_distance)).
+        min_distance: Floor [m] of the inverse-distance schedule.
+        required: Whether the point must reach its target for convergence (None: the class's
+            :attr:`required`).
+    """
+
+    #: Whether points of this planner must reach their targets for the motion to converge.
+    required: bool = True
+
+    def __init__(
+        self,
+        weight: float | tuple[float, ...] = 1.0,
+        schedule: str = "constant",
+        min_distance: float = 1e-5,
+        required: bool | None = None,
+    ):
+        self.weight = weight
+        self.schedule = schedule
+        self.min_distance = min_distance
+        if required is not None:
+            self.required = required
+        self.x0: torch.Tensor | None = None
+
+    def reset(self, x0: torch.Tensor) -> None:
+        """Start a motion whose initial virtual end-point is ``x0`` (B, l) [m]."""
+        self.x0 = x0
+
+    @abstractmethod
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """Desired point (B, l) [m] for the current point ``x`` (B, l) at time variable ``s`` (B,)."""
+
+    def plan(self, x: torch.Tensor, s: torch.Tensor) -> Plan:
+        """The step's plan for the current point ``x`` (B, l) at ``s`` (B,)."""
+        target = self.target(x, s)
+        w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
+        if self.schedule == "inverse-distance":
+            dist = (target - x).norm(dim=-1, keepdim=True).clamp_min(self.min_distance)
+            w = w / dist
+        return Plan(target, w)
+
+    @classmethod
+    def from_config(cls, cfg: PlannerConfig, task_dim: int) -> Planner:
+        """Build the planner of ``cfg`` for points with ``task_dim`` coordinates."""
+        return cls(**cls._kwargs(cfg, task_dim))
+
+    @staticmethod
+    def _kwargs(cfg: PlannerConfig, task_dim: int) -> dict:
+        if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
+            raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
+        return {
+            "weight": cfg.weight,
+            "schedule": cfg.schedule,
+            "min_distance": cfg.min_distance,
+            "required": cfg.required,
+        }
+
+
+class GoalPlanner(Planner):
+    """A fixed desired point G (Figs. 8 and 9).
+
+    Args:
+        goal: (l,) or (B, l) desired point [m].
+        **kwargs: Weight and schedule, as :class:`Planner`.
+    """
+
+    def __init__(self, goal, **kwargs):
+        super().__init__(**kwargs)
+        self.goal = goal
+
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """G, broadcast to (B, l)."""
+        return torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
+
+    @classmethod
+    def from_config(cls, cfg: PlannerConfig, task_dim: int) -> GoalPlanner:
+        """A goal planner; the goal must have ``task_dim`` coordinates."""
+        if len(cfg.goal) != task_dim:
+            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+        return cls(cfg.goal, **cls._kwargs(cfg, task_dim))
+
+
+class HoldPlanner(Planner):
+    """Keep the initial position: X^{k*} = X^k(0) (Fig. 8(c)); a preference, not required."""
+
+    required = False
+
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """X^k(0), (B, l)."""
+        if self.x0 is None:
+            raise RuntimeError("HoldPlanner.target called before reset(x0)")
+        return self.x0
+
+
+class BasePlanner(Planner):
+    """Pull toward the manipulator base, the origin of the task coordinates (Fig. 8(d)).
+
+    A preference, not required.
+    """
+
+    required = False
+
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """The origin, (B, l)."""
+        return torch.zeros_like(x)
+
+
+#: Planner kinds by name, as YAML writes them.
+PLANNERS: dict[str, type[Planner]] = {
+    "goal": GoalPlanner,
+    "hold": HoldPlanner,
+    "base": BasePlanner,
+}
+
+
+def build_planner(cfg: PlannerConfig, task_dim: int) -> Planner:
+    """The planner ``cfg`` names, for points with ``task_dim`` coordinates."""
+    return PLANNERS[cfg.kind].from_config(cfg, task_dim)
