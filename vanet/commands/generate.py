@@ -1,0 +1,230 @@
+"""``vanet generate CONFIG``: the trajectory-generation mode (Sec. III-A.2, III-C.2) into ``runs/<name>/``.
+
+Writes ``trajectory.npz`` (+ ``.json`` sidecar), ``config.yaml``, ``stick_figure.png`` (the arm along
+the motion, virtual points marked, goal G) and ``curves.png`` (V, E, λ, A against s), and prints one
+line per batch element (a summary table for large batches).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from collections import Counter
+from pathlib import Path
+
+import torch
+
+from vanet import viz
+from vanet.config import SceneConfig, check_scene, load_config
+from vanet.errors import ConfigError
+from vanet.generation import Generator, SolverConfig, Status, Trajectory
+from vanet.io import default_out, run_directory, save_npz
+from vanet.networks import ExactNetwork
+from vanet.networks.base import KinematicsNetwork
+from vanet.planning import GoalPlanner, PlannerConfig, build_planner
+
+HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
+SECTION = "generation"
+#: Batches up to this size get one summary line per element; larger ones a table.
+LINES = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class GenerationConfig:
+    """The ``generation`` section.
+
+    Attributes:
+        network: ``exact`` (the kinematics as a network: the paper's choice, Sec. III-C.2) or the
+            path of a training checkpoint (``runs/<name>/checkpoint.pt``) holding every point.
+        planners: One planner per virtual end-point, in the order of ``points``.
+        fixed: Joints (1-based) clamped by (26), e.g. failed joints.
+        goals: A batch: each goal replaces the goal of every ``goal`` planner (one element each).
+        random_goals: A batch of this many goals, the end-effector positions of postures drawn
+            uniformly within the joint limits (so every goal is reachable).
+        seed: Seed of ``random_goals``.
+        solver: Integration and stopping options.
+    """
+
+    network: str = "exact"
+    planners: tuple[PlannerConfig, ...] = ()
+    fixed: tuple[int, ...] = ()
+    goals: tuple[tuple[float, ...], ...] = ()
+    random_goals: int = 0
+    seed: int = 0
+    solver: SolverConfig = SolverConfig()
+
+    def check(self) -> None:
+        """Goals and random goals are exclusive; at most one batch source."""
+        if self.goals and self.random_goals:
+            raise ValueError("goals: give goals or random_goals, not both")
+        if self.random_goals < 0:
+            raise ValueError(f"random_goals: must be >= 0, got {self.random_goals}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GenerateConfig(SceneConfig):
+    """A generation run: the scene (arm, virtual end-points, θ(0)) and the ``generation`` section."""
+
+    generation: GenerationConfig = GenerationConfig()
+
+    def check(self) -> None:
+        """The scene, one planner per point, fixed joints on the arm, θ(0) inside free limits."""
+        check_scene(self)
+        gen = self.generation
+        if len(gen.planners) != len(self.points):
+            raise ValueError(
+                f"generation.planners: one planner per point: {len(self.points)} points, "
+                f"{len(gen.planners)} planners"
+            )
+        m = self.arm.n_joints
+        for i, j in enumerate(gen.fixed):
+            if not 1 <= j <= m:
+                raise ValueError(f"generation.fixed[{i}]: joint {j} is not one of 1..{m}")
+        theta0 = self.initial_posture()
+        for j, (t, (lo, hi)) in enumerate(zip(theta0.tolist(), self.arm.joint_limits())):
+            if (t in (lo, hi)) and (j + 1) not in gen.fixed:
+                raise ValueError(
+                    f"theta0[{j}]: {t:g} rad is at joint {j + 1}'s limit, where ḡ' = 0 (24): "
+                    "the joint could never move; start inside the limits or fix it"
+                )
+        lam = gen.solver.lambda0
+        if isinstance(lam, tuple) and len(lam) not in (1, len(self.points)):
+            raise ValueError(
+                f"generation.solver.lambda0: expected 1 or {len(self.points)} values, got {len(lam)}"
+            )
+        for i, g in enumerate(gen.goals):
+            if len(g) != self.arm.build().task_dim:
+                raise ValueError(
+                    f"generation.goals[{i}]: expected {self.arm.build().task_dim} values"
+                )
+
+
+SCHEMA = GenerateConfig
+
+
+def load_networks(cfg: GenerateConfig, arm) -> KinematicsNetwork:
+    """The subsystems' network: exact, or the trained one of a checkpoint, in ``points`` order."""
+    points = cfg.virtual_points()
+    if cfg.generation.network == "exact":
+        return ExactNetwork(arm, points)
+    from vanet.checkpoint import load_network
+
+    net = load_network(cfg.generation.network, arm=arm)
+    missing = [p.label(arm.n_joints) for p in points if p not in net.points]
+    if missing:
+        raise ConfigError(
+            f"generation.network: {cfg.generation.network} has no subsystem for "
+            f"{', '.join(missing)}"
+        )
+    return net.select([net.points.index(p) for p in points])
+
+
+def batch_goals(cfg: GenerateConfig, arm) -> torch.Tensor | None:
+    """(B, l) goals of a batch run, or None for a single run."""
+    gen = cfg.generation
+    if gen.goals:
+        return torch.tensor(gen.goals, dtype=torch.float64)
+    if gen.random_goals:
+        rng = torch.Generator().manual_seed(gen.seed)
+        lims = arm.limits().to(torch.float64)
+        u = torch.rand(gen.random_goals, arm.n_joints, generator=rng, dtype=torch.float64)
+        theta = lims[:, 0] + u * (lims[:, 1] - lims[:, 0])
+        points = cfg.virtual_points()
+        return arm.points(theta, [points[-1]])[:, 0]
+    return None
+
+
+def build(cfg: GenerateConfig) -> tuple[Generator, torch.Tensor]:
+    """The generator of ``cfg`` and its initial postures θ(0) (B, m)."""
+    arm = cfg.arm.build()
+    goals = batch_goals(cfg, arm)
+    planners = []
+    for pc in cfg.generation.planners:
+        planner = build_planner(pc, arm.task_dim)
+        if goals is not None and isinstance(planner, GoalPlanner):
+            planner.goal = goals
+        planners.append(planner)
+    fixed = torch.zeros(arm.n_joints, dtype=torch.bool)
+    fixed[[j - 1 for j in cfg.generation.fixed]] = True
+    network = load_networks(cfg, arm)
+    gen = Generator.from_network(
+        network, planners, arm.limits().to(torch.float64), cfg.generation.solver, fixed
+    )
+    theta0 = cfg.initial_posture()
+    return gen, theta0.expand(1 if goals is None else goals.shape[0], -1)
+
+
+def summary(traj: Trajectory, labels: list[str]) -> list[str]:
+    """One line per element (or a table for large batches): status, steps, s, worst errors."""
+    err = traj.error  # (B, n)
+    if len(traj.status) <= LINES:
+        lines = []
+        for b, st in enumerate(traj.status):
+            worst = int(err[b].argmax())
+            lines.append(
+                f"[{b}] {st.value}: {int(traj.steps[b])} steps, s = {float(traj.s[b, -1]):.4g}, "
+                f"{labels[-1]} error {1000 * float(err[b, -1]):.3g} mm, largest "
+                f"{1000 * float(err[b, worst]):.3g} mm ({labels[worst]})"
+            )
+        return lines
+    counts = Counter(st.value for st in traj.status)
+    ee = err[:, -1]
+    lines = [f"{len(traj.status)} elements: " + ", ".join(f"{k} {v}" for k, v in counts.items())]
+    lines.append(
+        f"{labels[-1]} error [mm]: median {1000 * float(ee.median()):.3g}, max "
+        f"{1000 * float(ee.max()):.3g}; within 1 mm: {float((ee < 1e-3).double().mean()):.1%}; "
+        f"steps: median {int(traj.steps.median())}, max {int(traj.steps.max())}"
+    )
+    return lines
+
+
+def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
+    """trajectory.npz (+ sidecar), stick_figure.png and curves.png of element 0."""
+    arm = cfg.arm.build()
+    save_npz(out / "trajectory.npz", traj.arrays(), meta=cfg)
+    first = traj.element(0)
+    goal_rows = torch.tensor([pc.kind == "goal" for pc in cfg.generation.planners])
+    goals = first.targets[0, -1].clone()
+    goals[~goal_rows] = math.nan
+    joints = arm.joint_positions(first.theta[0])[..., :2]
+    title = f"{cfg.name}: {first.status[0].value}"
+    if len(traj.status) > 1:
+        title += f" (element 0 of {len(traj.status)})"
+    fig = viz.stick_figure(joints, first.points[0][..., :2], goals[:, :2], title=title)
+    fig.savefig(out / "stick_figure.png", dpi=120, bbox_inches="tight")
+    series = {"V": first.V[0], "E": first.E[0], "λ": first.lam[0], "A": first.A[0]}
+    fig = viz.curves(first.s[0], series, "s", log=("V", "E", "A"), title=cfg.name)
+    fig.savefig(out / "curves.png", dpi=120, bbox_inches="tight")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``."""
+    from vanet.cli import add_config_arguments
+
+    add_config_arguments(p)
+    for action in p._actions:  # CONFIG may be given as --config
+        if action.dest == "config":
+            action.nargs, action.required, action.default = "?", False, None
+    p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the config, generate, write the run directory and print the summary."""
+    path = args.config_option or args.config
+    if path is None:
+        raise ConfigError("generate: give a CONFIG (e.g. configs/fig8a.yaml)")
+    cfg = load_config(path, GenerateConfig, args.overrides)
+    out = Path(args.out) if args.out else default_out(cfg.name)
+    gen, theta0 = build(cfg)
+    traj = gen.run(theta0, progress=not args.quiet)
+    with run_directory(out, cfg) as stage:
+        write_outputs(stage, cfg, traj)
+    labels = [p.label(cfg.arm.n_joints) for p in cfg.virtual_points()]
+    for line in summary(traj, labels):
+        print(line)
+    if any(st is not Status.CONVERGED for st in traj.status):
+        print("; ".join(f"{st.value}: {st.describe()}" for st in set(traj.status)))
+    print(f"run in {out}/")
+    return 0
