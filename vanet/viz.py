@@ -134,3 +134,41 @@ def curves(
     if path is not None:
         fig.savefig(path, dpi=120, bbox_inches="tight")
     return fig
+
+
+def learning_curves(
+    runs: Mapping[str, tuple[object, object]],
+    xlabel: str = "learning iterations",
+    ylabel: str = "learning error E_v [m²]",
+    title: str | None = None,
+    path: str | Path | None = None,
+) -> Figure:
+    """Learning histories of several networks on one log-scale axis, in the manner of Fig. 6.
+
+    The first run is drawn solid, the second dashed (Fig. 6: Fig. 5(a) solid, 5(b) dashed), further
+    runs dotted and dash-dotted.
+
+    Args:
+        runs: Label -> (iterations (T,), learning error E_v (T,)).
+        xlabel: Label of the abscissa.
+        ylabel: Label of the ordinate.
+        title: Axes title.
+        path: Save the figure here (PNG) if given.
+
+    Returns:
+        The figure.
+    """
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for (label, (x, y)), style in zip(runs.items(), ["-", "--", ":", "-."] * len(runs)):
+        ax.plot(_np(x), _np(y), style, color="k", lw=1.2, label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend()
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
