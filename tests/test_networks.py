@@ -127,6 +127,13 @@ def test_select_holds_only_those_subsystems(cls, indices, gen):
 
 
 @pytest.mark.parametrize("cls", [*FIG5, MLPNetwork])
+def test_select_of_a_frozen_network_stays_frozen(cls, gen):
+    net = make(cls, PAPER, 5, gen).requires_grad_(False).eval()
+    part = net.select([3])
+    assert not part.training and not any(p.requires_grad for p in part.parameters())
+
+
+@pytest.mark.parametrize("cls", [*FIG5, MLPNetwork])
 def test_batched_equals_looped(cls, gen):
     net = make(cls, PAPER, 5, gen)
     theta = postures(gen, 5, count=9)

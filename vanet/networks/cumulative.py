@@ -166,7 +166,7 @@ class CumulativeNetwork(SinusoidalNetwork):
         keep = self.contributions[list(indices)] > 0  # (n', n_w): weights of each kept subsystem
         with torch.no_grad():
             net.weight.copy_(torch.cat([self.weight[row] for row in keep]))
-        return net
+        return net.requires_grad_(self.weight.requires_grad).train(self.training)  # frozen stays so
 
 
 __all__ = ["CumulativeNetwork", "SinusoidalNetwork", "point_tag"]

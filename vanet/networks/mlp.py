@@ -106,7 +106,9 @@ class MLPNetwork(KinematicsNetwork):
             net.scale.copy_(self.scale)
             for dst, src in zip([*net.weights, *net.biases], [*self.weights, *self.biases]):
                 dst.copy_(src[idx])
-        return net
+        return net.requires_grad_(self.weights[0].requires_grad).train(
+            self.training
+        )  # frozen stays so
 
 
 __all__ = ["MLPNetwork"]

@@ -103,7 +103,7 @@ class RecursiveNetwork(SinusoidalNetwork):
         ]
         with torch.no_grad():
             net.weight.copy_(torch.stack(new))
-        return net
+        return net.requires_grad_(self.weight.requires_grad).train(self.training)  # frozen stays so
 
 
 __all__ = ["RecursiveNetwork"]
