@@ -12,9 +12,13 @@ from scipy.spatial.transform import Rotation
 
 from vanet.arms.chain import ChainArm
 from vanet.config import ArmConfig, load_config
+from vanet.data import DataConfig, make_data
 from vanet.errors import ArmError
-from vanet.networks import NETWORKS
-from vanet.networks.spatial import SpatialNetwork
+from vanet.generation import Generator, SolverConfig, Status
+from vanet.networks import NETWORKS, ExactNetwork
+from vanet.networks.spatial import SpatialNetwork, axis_rotation
+from vanet.planning import GoalPlanner
+from vanet.training import TrainingConfig, iterate, rmse
 from vanet.virtual import VirtualPoint
 
 # The iiwa 14 R820 as written in vanet/assets/iiwa14.urdf: per joint, the origin's offset along z
@@ -137,3 +141,104 @@ def test_spatial_network_refuses_what_it_cannot_model(iiwa):
         SpatialNetwork(iiwa, JOINTS, offsets=torch.zeros(6, 3, dtype=torch.float64))
     with pytest.raises(ArmError, match="outside the 7-link chain"):
         SpatialNetwork(iiwa, [VirtualPoint(8)])
+
+
+def test_trained_spatial_network_recovers_the_link_offsets(iiwa):
+    data, validation = make_data(
+        DataConfig(sampling="random", samples=1024, validation=256), iiwa, JOINTS
+    )
+    settings = TrainingConfig(lr=1e-3, batch_size=64, momentum=0.9)  # per-pattern SGD
+    gen = torch.Generator().manual_seed(0)
+    net = SpatialNetwork(iiwa, JOINTS, generator=gen)  # offsets uniform in [0, 1), as Fig. 5's
+    before = rmse(net, validation).max()
+    optimizer = torch.optim.SGD(net.parameters(), lr=settings.lr, momentum=settings.momentum)
+    for _ in range(20):
+        iterate(net, optimizer, data, settings, gen)
+    error = (net.learned_offsets() - iiwa.structure().offsets[1:]).abs().max()
+    assert error < 1e-3  # the issue's bar; E_v is a quadratic in the offsets, seen ~1e-7 m
+    assert rmse(net, validation).max() < 1e-3 * before  # and the kinematics with them
+
+
+def test_offsets_along_a_joint_axis_are_seen_only_by_that_joint(iiwa, gen):
+    """Why training needs every joint as a point: moving joint 3's origin along its own axis
+    (o_2 and o_3 shifted by ±c along z) changes joint 3's position and no point beyond it."""
+    true = iiwa.structure().offsets[1:]
+    shift = torch.zeros(7, 3, dtype=torch.float64)
+    shift[1, 2], shift[2, 2] = 0.05, -0.05  # o_2: joint 2 -> 3, o_3: joint 3 -> 4, both along z
+    theta = within_limits(gen, 16)
+    a = SpatialNetwork(iiwa, JOINTS, offsets=true)(theta)
+    b = SpatialNetwork(iiwa, JOINTS, offsets=true + shift)(theta)
+    torch.testing.assert_close(b[:, 2:], a[:, 2:], rtol=0, atol=1e-12)  # joint 4 .. flange
+    assert ((b[:, 1] - a[:, 1]).norm(dim=-1) - 0.05).abs().max() < 1e-12  # joint 3 moved 5 cm
+
+
+READY = torch.tensor([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], dtype=torch.float64)  # θ(0) [rad]
+EE, ELBOW, WRIST = VirtualPoint(7), VirtualPoint.joint(4), VirtualPoint.joint(6)
+
+
+def generate(arm, points, planners, theta0, fixed=None):
+    """The generation mode on the exact network, stopping at 1 mm."""
+    net = ExactNetwork(arm, points)
+    solver = SolverConfig(tol=1e-3)
+    return Generator.from_network(net, planners, arm.limits(), solver, fixed).run(theta0)
+
+
+def limits_held(arm, traj) -> bool:
+    """(25) at every accepted step of every element."""
+    lo, hi = arm.limits().unbind(-1)
+    return bool(((traj.theta >= lo) & (traj.theta <= hi)).all())
+
+
+def test_generation_reaches_random_goals_within_1mm_with_limits_held(iiwa, gen):
+    theta = within_limits(gen, 6)
+    # Bend the elbow by >= 0.5 rad: goals >= 2 cm inside the reach. Within ~1 cm of full stretch
+    # the flow comes to rest short of the goal (J loses rank there; docs/spatial.md).
+    theta[:, 3] = theta[:, 3].sign() * theta[:, 3].abs().clamp_min(0.5)
+    goals = iiwa.points(theta, [EE])[:, 0]
+    traj = generate(
+        iiwa, [EE], [GoalPlanner(goals, schedule="inverse-distance")], READY.expand(6, 7)
+    )
+    assert traj.status == (Status.CONVERGED,) * 6
+    reached = iiwa.points(traj.theta[:, -1], [EE])[:, 0]
+    assert (reached - goals).norm(dim=-1).max() <= 1e-3  # the issue's 1 mm, by the arm's own FK
+    assert limits_held(iiwa, traj)
+
+
+def test_elbow_virtual_point_places_the_elbow_as_asked(iiwa):
+    """The elbow swivels about the shoulder-wrist line with the flange held: ask for ±0.6 rad."""
+    ref = torch.tensor([[0.4, 0.8, 0.0, -1.3, 0.0, 0.6, 0.0]], dtype=torch.float64)
+    elbow, wrist, goal = iiwa.points(ref, [ELBOW, WRIST, EE])[0]
+    shoulder = torch.tensor([0.0, 0.0, 0.36], dtype=torch.float64)
+    axis = (wrist - shoulder) / (wrist - shoulder).norm()
+    turn = axis_rotation(axis, torch.tensor([0.6, -0.6], dtype=torch.float64))
+    asked = shoulder + turn @ (elbow - shoulder)  # (2, 3), on the elbow's circle: reachable
+    planners = [
+        GoalPlanner(asked, schedule="inverse-distance"),
+        GoalPlanner(goal.expand(2, 3), schedule="inverse-distance"),
+    ]
+    traj = generate(iiwa, [ELBOW, EE], planners, READY.expand(2, 7))
+    alone = generate(
+        iiwa, [EE], [GoalPlanner(goal[None], schedule="inverse-distance")], READY[None]
+    )
+    assert traj.status == (Status.CONVERGED,) * 2 and alone.status == (Status.CONVERGED,)
+    final = iiwa.points(traj.theta[:, -1], [ELBOW, EE])
+    assert (final[:, 1] - goal).norm(dim=-1).max() <= 1e-3  # the flange reaches G in both
+    assert (final[:, 0] - asked).norm(dim=-1).max() <= 1e-3  # and each elbow where asked
+    assert (final[0, 0] - final[1, 0]).norm() > 0.2  # 2 r sin 0.6 = 0.28 m apart
+    free_elbow = iiwa.points(alone.theta[:, -1], [ELBOW])[0, 0]
+    assert (free_elbow - asked).norm(dim=-1).min() > 0.05  # without the point it ends elsewhere
+    assert limits_held(iiwa, traj)
+
+
+def test_fixed_joint_never_moves_on_the_7dof_arm(iiwa):
+    """(26) with joint 1 failed: the other six joints still reach a goal in its plane."""
+    target = READY + torch.tensor([0.0, 0.4, 0.3, 0.5, -0.2, -0.3, 0.0], dtype=torch.float64)
+    goal = iiwa.points(target[None], [EE])[:, 0]
+    fixed = torch.zeros(7, dtype=torch.bool)
+    fixed[0] = True
+    traj = generate(
+        iiwa, [EE], [GoalPlanner(goal, schedule="inverse-distance")], READY[None], fixed
+    )
+    assert traj.status == (Status.CONVERGED,)
+    assert (traj.theta[0, :, 0] == READY[0]).all()  # clamped exactly
+    assert (iiwa.points(traj.theta[:, -1], [EE])[0, 0] - goal[0]).norm() <= 1e-3

@@ -227,6 +227,20 @@ class ChainArm:
             out.append(coords)
         return torch.stack(out, dim=1)
 
+    def joint_positions(self, theta: torch.Tensor) -> torch.Tensor:
+        """Joint 1's origin, every further joint and the chain's end: ``(B, m) -> (B, m + 1, p)``.
+
+        p is 2 for a planar chain, 3 for a spatial one [m] (no orientation coordinate).
+        """
+        first = VirtualPoint(1, 1.0)
+        self._check(theta, [first])
+        ends = [VirtualPoint(k, 1.0) for k in range(1, self.n_joints + 1)]
+        chain = self.chain.to(dtype=theta.dtype, device=theta.device)
+        base = chain.forward_kinematics(theta, end_only=False)[self._frames[0]].get_matrix()
+        start = base[:, :3, 3][:, None, : 2 if self.planar else 3]  # (B, 1, p)
+        tips = self.points(theta, ends)[..., : 2 if self.planar else 3]  # (B, m, p)
+        return torch.cat((start, tips), dim=1)
+
     def jacobian(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
         """Jacobians by autograd: ``(B, m) -> (B, n, l, m)``."""
         with torch.enable_grad():
