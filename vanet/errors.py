@@ -19,3 +19,7 @@ class ArmError(VanetError):
 
 class CheckpointError(VanetError):
     """A checkpoint file is missing, corrupt or does not match the requested arm or network."""
+
+
+class ExchangeError(VanetError):
+    """Subsystems in other processes stopped answering (a rank died or stalled past the timeout)."""
