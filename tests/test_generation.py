@@ -4,55 +4,508 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+import scipy.optimize
 import torch
+from conftest import CONFIGS
 
+from vanet.arms import Link, PlanarArm
+from vanet.cli import main
+from vanet.commands.generate import GenerateConfig, build
+from vanet.config import load_config
+from vanet.errors import ArmError
 from vanet.generation import Generator, SolverConfig, Status, output, output_inverse
 from vanet.networks import ExactNetwork
-from vanet.planning import GoalPlanner
+from vanet.planning import BasePlanner, GoalPlanner, HoldPlanner
 from vanet.virtual import VirtualPoint
 
-THETA0 = torch.full((5,), 0.3, dtype=torch.float64)
+THETA0 = torch.full((5,), 0.3, dtype=torch.float64)  # the figures' start (configs/fig8a.yaml)
 GOAL = (-0.2, 0.6)
+EE = VirtualPoint(5)
+NINE = [
+    VirtualPoint.midpoint(1),
+    VirtualPoint.joint(2),
+    VirtualPoint.midpoint(2),
+    VirtualPoint.joint(3),
+    VirtualPoint.midpoint(3),
+    VirtualPoint.joint(4),
+    VirtualPoint.midpoint(4),
+    VirtualPoint.joint(5),
+    VirtualPoint.midpoint(5),
+]
 
 
-def energy(arm, points, traj, b: int, i: int, plan: int) -> float:
-    """V (9) at row i of element b with the plan (targets, weights) of row ``plan``, from the arm."""
-    theta = traj.theta[b, i]
-    x = arm.points(theta[None], points)[0]
-    e = traj.targets[b, plan] - x
-    big_e = 0.5 * (traj.weights[b, plan] * e * e).sum(-1)
-    d = traj.theta[b, 0] - theta
-    return float((traj.lam[b, i] * big_e).sum() + 0.5 * d @ d)
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """Small tensors: two intra-op threads on a shared 2-core machine only contend."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
-def goal_run(arm, theta0=THETA0, goal=GOAL, **solver):
-    points = [VirtualPoint(arm.n_joints)]
-    planner = GoalPlanner(goal, weight=1.0, schedule="inverse-distance")
+def goal_planner(goal=GOAL) -> GoalPlanner:
+    return GoalPlanner(goal, weight=1.0, schedule="inverse-distance")
+
+
+def generate(arm, points, planners, theta0=THETA0, fixed=None, lambda0=None, **solver):
     gen = Generator.from_network(
-        ExactNetwork(arm, points), [planner], arm.limits(), SolverConfig(**solver)
+        ExactNetwork(arm, points), planners, arm.limits(), SolverConfig(**solver), fixed
     )
-    return points, gen.run(theta0)
+    return gen.run(theta0, lambda0)
 
 
-def test_output_function_round_trip_and_limits(planar5):
+def figure(name: str):
+    """The run of configs/<name>.yaml and its arm."""
+    cfg = load_config(CONFIGS / f"{name}.yaml", GenerateConfig)
+    gen, theta0 = build(cfg)
+    return cfg.arm.build(), cfg.virtual_points(), gen.run(theta0)
+
+
+def lyapunov(arm, points, theta0, theta, lam, targets, weights) -> float:
+    """V (9) = Σ λ^k E^k + ½|θ(0) - θ|² from the arm's kinematics (θ (m,), λ (n,), plan (n, l))."""
+    e = targets - arm.points(theta[None], points)[0]
+    d = theta0 - theta
+    return float((lam * 0.5 * (weights * e * e).sum(-1)).sum() + 0.5 * d @ d)
+
+
+def energy(arm, points, traj, i: int, plan: int, b: int = 0) -> float:
+    """V at row i of element b with the plan (targets, weights) of row ``plan``."""
+    return lyapunov(
+        arm,
+        points,
+        traj.theta[b, 0],
+        traj.theta[b, i],
+        traj.lam[b, i],
+        traj.targets[b, plan],
+        traj.weights[b, plan],
+    )
+
+
+def assert_v_monotone_and_limits(arm, points, traj, b: int = 0) -> None:
+    limits = arm.limits()
+    assert (traj.theta[b] >= limits[:, 0]).all() and (traj.theta[b] <= limits[:, 1]).all()
+    for i in range(int(traj.steps[b])):
+        # Each accepted step lowers V (9) at the step's plan; W is replanned between steps.
+        assert energy(arm, points, traj, i + 1, i, b) <= energy(arm, points, traj, i, i, b)
+
+
+def lagrangian_pull(arm, points, theta, lam, targets, weights) -> torch.Tensor:
+    """Δ^TΛ = Σ λ^k J^kᵀ W^k (X^k* - X^k) from the arm's analytic Jacobians (12)."""
+    jac = arm.jacobian(theta[None], points)[0]  # (n, l, m)
+    e = targets - arm.points(theta[None], points)[0]
+    return torch.einsum("n,nlm,nl->m", lam, jac, weights * e)
+
+
+# -- the output function (24) ------------------------------------------------------------------
+
+
+def test_output_function_round_trip_and_limits():
     limits = torch.tensor([[-math.pi, math.pi], [-0.5, 1.0]], dtype=torch.float64)
     theta = torch.tensor([[0.3, 0.2], [-3.0, -0.49]], dtype=torch.float64)
-    u = output_inverse(theta, limits)
-    # Round trip of asin/sin in float64: a few ulps of the joint range.
-    assert torch.allclose(output(u, limits), theta, atol=1e-14)
-    wild = torch.linspace(-50, 50, 1001, dtype=torch.float64)[:, None].expand(-1, 2)
-    th = output(wild, limits)
+    # asin/sin round trip in float64: a few ulps of the joint range.
+    assert torch.allclose(output(output_inverse(theta, limits), limits), theta, atol=1e-14)
+    th = output(torch.linspace(-50, 50, 1001, dtype=torch.float64)[:, None].expand(-1, 2), limits)
     assert (th >= limits[:, 0]).all() and (th <= limits[:, 1]).all()  # (25) for any u
 
 
-@pytest.mark.parametrize("integrator", ["implicit-euler", "heun", "rkf45", "euler"])
-def test_end_effector_reaches_goal_with_v_monotone_and_limits(planar5, integrator):
-    points, traj = goal_run(planar5, integrator=integrator)
+def test_start_at_a_limit_is_refused_unless_fixed(planar5):
+    theta0 = THETA0.clone()
+    theta0[2] = math.pi
+    with pytest.raises(ArmError, match=r"theta0\[0\]\[2\].*exactly at joint 3's limits"):
+        generate(planar5, [EE], [goal_planner()], theta0)
+    traj = generate(planar5, [EE], [goal_planner()], theta0, fixed=torch.tensor([0, 0, 1, 0, 0]))
+    assert (traj.theta[0, :, 2] == math.pi).all()
+
+
+# -- the derived gain: V decreases at the derived rate -----------------------------------------
+
+
+@pytest.mark.parametrize("gain", ["quadratic", "linear"])
+def test_measured_dv_ds_equals_the_derived_rate(gain):
+    """dV/ds = -η/2 |Δ^TΛ|² (quadratic) or -η/2 |Δ^TΛ| (linear, (11) as printed).
+
+    Central differences of V (from the arm's kinematics) along the flow direction at states with
+    two subsystems, unequal λ^k, a joint near a tight limit and a fixed joint.
+    """
+    arm = PlanarArm([Link(0.4) for _ in range(3)] + [Link(0.4, limits=(-0.4, 0.4))] * 2)
+    points = [VirtualPoint.joint(3), EE]
+    planners = [goal_planner((0.1, 0.7)), HoldPlanner(weight=0.5)]
+    solver = SolverConfig(gain=gain, eta=0.7)
+    fixed = torch.tensor([0, 1, 0, 0, 0], dtype=torch.bool)
+    gen = Generator.from_network(ExactNetwork(arm, points), planners, arm.limits(), solver, fixed)
+    theta0 = torch.tensor([[0.3, 0.4, 0.5, 0.35, -0.2]], dtype=torch.float64)
+    x0 = arm.points(theta0, points)
+    for planner, x in zip(planners, x0[0]):
+        planner.reset(x[None])
+    limits = arm.limits()
+    for theta, lam in (
+        ([0.3, 0.4, 0.5, 0.35, -0.2], [3.0, 7.0]),  # s = 0: θ = θ(0)
+        ([0.9, 0.4, 1.4, 0.39, 0.3], [12.0, 5.0]),  # joint 4 next to its limit 0.4
+    ):
+        theta = torch.tensor([theta], dtype=torch.float64)
+        lam = torch.tensor([lam], dtype=torch.float64)
+        x = arm.points(theta, points)
+        plans = [pl.plan(x[:, k], torch.zeros(1)) for k, pl in enumerate(planners)]
+        targets = torch.stack([p.target for p in plans], 1)
+        weights = torch.stack([p.weight for p in plans], 1)
+        y = torch.cat((output_inverse(theta, limits), lam), -1)
+        free = (~fixed).double()
+        ydot = gen.flow(y, gen.kinematics(y[:, :5]), theta0, free, targets, weights).ydot
+
+        def v(z, targets=targets, weights=weights):
+            theta = output(z[:, :5], limits)[0]
+            return lyapunov(arm, points, theta0[0], theta, z[0, 5:], targets[0], weights[0])
+
+        step = 1e-6 / float(ydot.abs().max())
+        measured = (v(y + step * ydot) - v(y - step * ydot)) / (2 * step)
+        pull = lagrangian_pull(arm, points, theta[0], lam[0], targets[0], weights[0]).norm()
+        rate = pull**2 if gain == "quadratic" else pull
+        # Central differences at a relative step of 1e-6: truncation ~1e-12, rounding ~1e-10.
+        assert measured == pytest.approx(-0.5 * solver.eta * float(rate), rel=1e-6)
+
+
+# -- the paper's figures -----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def fig8a():
+    return figure("fig8a")
+
+
+def test_fig8a_reaches_the_goal_rotating_every_joint(fig8a):
+    arm, points, traj = fig8a
     assert traj.status == (Status.CONVERGED,)
-    assert float(traj.error[0, 0]) < 1e-4  # the solver's tol (0.1 mm)
-    limits = planar5.limits()
-    assert (traj.theta >= limits[:, 0]).all() and (traj.theta <= limits[:, 1]).all()
-    for i in range(int(traj.steps[0])):
-        # Each accepted step lowers V at the step's fixed plan (W is updated between steps).
-        assert energy(planar5, points, traj, 0, i + 1, i) <= energy(planar5, points, traj, 0, i, i)
+    assert float(traj.error[0, -1]) < 1e-3  # the issue's 1 mm (the run stops at tol = 0.1 mm)
+    assert ((traj.theta[0, -1] - traj.theta[0, 0]).abs() > 0.05).all()  # "by rotating all joints"
+    assert_v_monotone_and_limits(arm, points, traj)
+
+
+def test_fig8b_the_third_joint_reaches_the_goal_too():
+    arm, points, traj = figure("fig8b")
+    assert traj.status == (Status.CONVERGED,)
+    assert (traj.error[0] < 1e-3).all()  # joint 3 and the end-effector, 1 mm
+    # Joint 3 and the end-effector at one point: links 3-5 close an equilateral triangle.
+    assert traj.theta[0, -1, 3:].tolist() == pytest.approx([2 * math.pi / 3] * 2, abs=5e-3)
+    assert_v_monotone_and_limits(arm, points, traj)
+
+
+def test_fig8c_virtual_points_are_pulled_toward_the_goal(fig8a):
+    arm, points, traj = figure("fig8c")
+    assert traj.status == (Status.CONVERGED,)
+    assert float(traj.error[0, -1]) < 1e-3
+    moved = traj.points[0, -1, :9] - traj.points[0, 0, :9]
+    toward = (moved * (torch.tensor(GOAL, dtype=torch.float64) - traj.points[0, 0, :9])).sum(-1)
+    # They aim to stay, yet most of them (the outer ones, which the end-effector drags) move toward
+    # G, and the whole set does on average.
+    assert (toward > 0).sum() >= 6 and float(toward.sum()) > 0
+    # ... and their error (7) ends lower than where Fig. 8(a) leaves the same points: they compete.
+    free = arm.points(fig8a[2].theta[0, -1][None], NINE)[0] - traj.points[0, 0, :9]
+    assert float((moved**2).sum()) < float((free**2).sum())
+    assert_v_monotone_and_limits(arm, points, traj)
+
+
+def test_fig8d_virtual_points_end_nearer_the_base_than_in_fig8a(fig8a):
+    arm, points, traj = figure("fig8d")
+    assert traj.status == (Status.CONVERGED,)
+    assert float(traj.error[0, -1]) < 1e-3
+    plain = arm.points(fig8a[2].theta[0, -1][None], NINE)[0].norm(dim=-1)
+    wound = traj.points[0, -1, :9].norm(dim=-1)
+    assert (wound <= plain + 1e-9).all() and float(wound.sum()) < 0.8 * float(plain.sum())
+    assert_v_monotone_and_limits(arm, points, traj)
+
+
+def test_fig9_reaches_the_goal_within_the_restricted_ranges(fig8a):
+    arm, points, traj = figure("fig9")
+    assert traj.status == (Status.CONVERGED,)
+    assert float(traj.error[0, -1]) < 1e-3
+    assert (traj.theta[0, :, 3].abs() <= math.pi / 6).all()
+    assert (traj.theta[0, :, 4].abs() <= math.pi / 9).all()
+    # Fig. 8(a) ends outside these ranges: the redundant joints found another posture.
+    assert float(fig8a[2].theta[0, -1, 3]) > math.pi / 6
+    assert_v_monotone_and_limits(arm, points, traj)
+
+
+@pytest.mark.parametrize("integrator", ["heun", "rkf45", "euler"])
+def test_every_integrator_reaches_the_goal_with_v_monotone(planar5, integrator):
+    traj = generate(planar5, [EE], [goal_planner()], integrator=integrator)
+    assert traj.status == (Status.CONVERGED,)
+    assert float(traj.error[0, 0]) < 1e-4  # tol
+    assert_v_monotone_and_limits(planar5, [EE], traj)
+
+
+def test_fixed_joints_never_move_and_the_others_still_reach(planar5):
+    fixed = torch.tensor([1, 0, 0, 1, 0], dtype=torch.bool)
+    traj = generate(planar5, [EE], [goal_planner()], fixed=fixed)
+    assert traj.status == (Status.CONVERGED,)
+    # (26): u_j never changes, so θ_j stays exactly at its first value (θ(0) up to the asin/sin
+    # round trip of u(0) = ḡ^{-1}(θ(0)), a few ulps).
+    assert (traj.theta[0, :, fixed] == traj.theta[0, 0, fixed]).all()
+    assert torch.allclose(traj.theta[0, 0, fixed], THETA0[fixed], rtol=0, atol=1e-15)
+    assert_v_monotone_and_limits(planar5, [EE], traj)
+
+
+# -- the kinematic meaning of the equilibrium (Sec. III-B) -------------------------------------
+
+
+def minimum_norm_discrepancy(arm, theta0, eps: float, **solver) -> tuple[float, float]:
+    """|dθ - J⁺ dX*| and |J⁺ dX*| for a goal eps [m] from the end-effector (16)."""
+    x0 = arm.points(theta0[None], [EE])[0, 0]
+    d_x = eps * torch.tensor([0.6, -0.8], dtype=torch.float64)
+    traj = generate(
+        arm, [EE], [goal_planner(tuple((x0 + d_x).tolist()))], theta0, tol=1e-10, **solver
+    )
+    assert traj.status == (Status.CONVERGED,)
+    jac = arm.jacobian(theta0[None], [EE])[0, 0]
+    return traj.theta[0, -1] - theta0, d_x, jac
+
+
+def test_small_displacement_equilibrium_is_the_minimum_norm_solution(planar5):
+    """(16): dθ = J⁺ dX* to first order, for a θ(0) with equal |θ_j| (uniform ḡ')."""
+    errors = []
+    for eps in (2e-3, 1e-3):
+        d_theta, d_x, jac = minimum_norm_discrepancy(planar5, THETA0, eps)
+        min_norm = torch.linalg.pinv(jac) @ d_x
+        errors.append(float((d_theta - min_norm).norm()))
+        # A first-order match leaves a relative error of order eps (measured 0.8 eps [1/m]).
+        assert errors[-1] < 2.0 * eps * float(min_norm.norm())
+    # ... and the discrepancy is second order: halving dX* quarters it.
+    assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.15)
+
+
+def test_nonuniform_output_slopes_give_the_g_weighted_minimum_norm(planar5):
+    """With unequal ḡ'_j the flow du/ds ∝ ḡ' p reaches dθ = G Jᵀ (J G Jᵀ)⁻¹ dX*, G = ḡ'² (16')."""
+    theta0 = torch.tensor([0.3, 1.5, -0.5, 2.5, 0.1], dtype=torch.float64)
+    slope = (
+        0.5
+        * (planar5.limits()[:, 1] - planar5.limits()[:, 0])
+        * torch.cos(output_inverse(theta0[None], planar5.limits())[0])
+    )
+    for eps in (2e-3, 1e-3):
+        d_theta, d_x, jac = minimum_norm_discrepancy(
+            planar5, theta0, eps, integrator="heun", atol=1e-7
+        )
+        g = torch.diag(slope**2)
+        weighted = g @ jac.T @ torch.linalg.solve(jac @ g @ jac.T, d_x)
+        euclid = torch.linalg.pinv(jac) @ d_x
+        # First order in eps again (measured 1.0 eps [1/m]); the Euclidean J⁺ dX* is 50% off.
+        assert float((d_theta - weighted).norm()) < 2.0 * eps * float(weighted.norm())
+        assert float((d_theta - euclid).norm()) > 0.3 * float(euclid.norm())
+
+
+SETS = {
+    # 4 points x 2 coordinates = 8 > 5 joints (Fig. 2(b)).
+    "over-constrained": [VirtualPoint.joint(2), VirtualPoint.joint(3), VirtualPoint.joint(4), EE],
+    # One joint between joint 5 and the end-effector: rank J_v = 3 < 4 (Fig. 2(c)).
+    "singular": [VirtualPoint.joint(5), EE],
+}
+
+
+def least_squares_run(arm, points, d_x, weights, lambda0):
+    x0 = arm.points(THETA0[None], points)[0]
+    planners = [
+        GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+        for k in range(len(points))
+    ]
+    return generate(arm, points, planners, lambda0=lambda0, tol=1e-10)
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_least_squares_equilibrium_matches_19(planar5, name):
+    """Small displacement: a stationary point of V (p = Δ^TΛ + θ(0) - θ = 0), hence δ = -d/λ ≈ 0
+    for large λ, and dθ = (19) = (W½ J_v)⁺ W½ dX* to first order."""
+    points = SETS[name]
+    rng = torch.Generator().manual_seed(3)
+    n = len(points)
+    weights = (0.1 + 0.9 * torch.rand(n, 1, generator=rng, dtype=torch.float64)).expand(n, 2)
+    direction = torch.randn(n, 2, generator=rng, dtype=torch.float64)
+    jac = planar5.jacobian(THETA0[None], points)[0].reshape(2 * n, 5)
+    root = weights.reshape(-1).sqrt()
+    errors = []
+    for eps in (2e-3, 1e-3):
+        d_x = eps * direction
+        traj = least_squares_run(planar5, points, d_x, weights, lambda0=1e6)
+        assert traj.status == (Status.STATIONARY,)
+        theta = traj.theta[0, -1]
+        d = THETA0 - theta
+        x_star = traj.targets[0, -1]
+        p = lagrangian_pull(planar5, points, theta, traj.lam[0, -1], x_star, weights) + d
+        assert float(p.norm()) < 1e-4 * float(d.norm())  # V is stationary in θ
+        delta0 = lagrangian_pull(
+            planar5, points, THETA0, torch.ones(n, dtype=torch.float64), x_star, weights
+        )
+        delta = lagrangian_pull(
+            planar5, points, theta, torch.ones(n, dtype=torch.float64), x_star, weights
+        )
+        assert float(delta.norm()) < 1e-5 * float(delta0.norm())  # δ ≈ 0 (it is -d/λ, λ = 1e6)
+        ls = torch.linalg.pinv(root[:, None] * jac, rtol=1e-10) @ (root * d_x.reshape(-1))
+        errors.append(float((-d - ls).norm()))
+        # First order: relative error of order eps (measured 36 eps and 6 eps [1/m]).
+        assert errors[-1] < 100.0 * eps * float(ls.norm())
+    assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.2)  # second-order discrepancy
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_least_squares_error_matches_scipy_from_the_same_start(planar5, name):
+    points = SETS[name]
+    n = len(points)
+    rng = torch.Generator().manual_seed(5)
+    weights = (0.1 + 0.9 * torch.rand(n, 1, generator=rng, dtype=torch.float64)).expand(n, 2)
+    d_x = 0.1 * torch.randn(n, 2, generator=rng, dtype=torch.float64)  # 10 cm: not small
+    traj = least_squares_run(planar5, points, d_x, weights, lambda0=1e6)
+    assert traj.status == (Status.STATIONARY,)
+    targets = traj.targets[0, -1]
+
+    def weighted_error(t):
+        e = targets - planar5.points(torch.as_tensor(t)[None], points)[0]
+        return float(0.5 * (weights * e * e).sum())
+
+    def gradient(t):
+        theta = torch.as_tensor(t)
+        return -lagrangian_pull(
+            planar5, points, theta, torch.ones(n, dtype=torch.float64), targets, weights
+        ).numpy()
+
+    ref = scipy.optimize.minimize(
+        weighted_error, THETA0.numpy(), jac=gradient, method="BFGS", options={"gtol": 1e-12}
+    )
+    e_gen = weighted_error(traj.theta[0, -1])
+    # The equilibrium is the Tikhonov point of parameter 1/λ: E exceeds the least-squares minimum
+    # by O(|dθ|² / λ) (here ~1e-6 relative with λ = 1e6); both start from θ(0) and find one basin.
+    assert e_gen == pytest.approx(ref.fun, rel=1e-4)
+    if name == "over-constrained":  # a unique minimum; the singular set's minima form a manifold
+        assert np.allclose(traj.theta[0, -1].numpy(), ref.x, atol=1e-3)
+
+
+# -- statuses ----------------------------------------------------------------------------------
+
+
+def test_a_joint_limit_trap_is_a_local_minimum_not_convergence(planar5):
+    """G is reachable (it is where θ* puts the end-effector), but from θ(0) the flow turns joint 1
+    the other way round and pins it at its limit π: A → ∞ with p held by the limit."""
+    theta_star = torch.tensor([[-1.8, -0.3, -0.3, 0.0, 0.0]], dtype=torch.float64)
+    goal = tuple(planar5.points(theta_star, [EE])[0, 0].tolist())
+    traj = generate(planar5, [EE], [goal_planner(goal)])
+    assert traj.status == (Status.LOCAL_MINIMUM,)
+    assert float(traj.error[0, 0]) > 0.05  # far from converged
+    assert float(traj.theta[0, -1, 0]) == pytest.approx(math.pi, abs=1e-3)
+    assert math.isinf(float(traj.A[0, -1])) or float(traj.A[0, -1]) > 1e6
+
+
+@pytest.mark.parametrize("lambda0", [10.0, 1e3])
+def test_out_of_reach_goal_ends_stationary_stretched_toward_it(planar5, lambda0):
+    goal = torch.tensor([3.0, 4.0], dtype=torch.float64)  # 5 m away; the arm reaches 2 m
+    traj = generate(planar5, [EE], [goal_planner(tuple(goal.tolist()))], lambda0=lambda0)
+    assert traj.status == (Status.STATIONARY,)
+    for f in ("theta", "points", "V", "E", "lam", "delta", "targets", "weights"):
+        assert torch.isfinite(getattr(traj, f)).all(), f
+    # Least-squares reach, short of the full stretch by the posture term's pull ½|θ(0) - θ|²,
+    # which the pull λ W δ outweighs as 1/λ: measured 5.5 mm at λ = 10, 1 µm at λ = 1e3.
+    ee = traj.points[0, -1, 0]
+    short = 1e-2 if lambda0 == 10.0 else 1e-5
+    assert 2.0 - short < float(ee.norm()) <= 2.0
+    assert float(torch.dot(ee, goal) / (ee.norm() * goal.norm())) > 1 - short  # pointing at G
+
+
+def test_batched_equals_looped(planar5):
+    goals = torch.tensor([[-0.2, 0.6], [1.0, 0.5], [0.3, -1.2], [3.0, 4.0]], dtype=torch.float64)
+    theta0 = THETA0 + 0.1 * torch.arange(4, dtype=torch.float64)[:, None]
+    batch = generate(planar5, [EE], [goal_planner(goals)], theta0)
+    for b in range(4):
+        one = generate(planar5, [EE], [goal_planner(tuple(goals[b].tolist()))], theta0[b])
+        mine = batch.element(b)
+        assert mine.status == one.status and int(mine.steps[0]) == int(one.steps[0])
+        # The same operations per element; only batched reductions may round differently.
+        assert torch.allclose(mine.theta, one.theta, rtol=0, atol=1e-12)
+        assert torch.allclose(mine.V, one.V, rtol=1e-12, atol=0)
+
+
+def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
+    points = [VirtualPoint.joint(3), *NINE[5:], EE]
+    planners = [BasePlanner(weight=0.3) for _ in points[:-1]] + [goal_planner()]
+    trajs = []
+    for split in (False, True):
+        gen = Generator.from_network(
+            ExactNetwork(planar5, points), planners, planar5.limits(), SolverConfig(), split=split
+        )
+        trajs.append(gen.run(THETA0))
+    assert trajs[0].status == trajs[1].status and torch.equal(trajs[0].steps, trajs[1].steps)
+    # Sums of per-holder partial sums in another order: rounding only.
+    assert torch.allclose(trajs[0].theta, trajs[1].theta, rtol=0, atol=1e-12)
+
+
+# -- trained networks --------------------------------------------------------------------------
+
+
+def test_trained_checkpoint_and_exact_network_reach_equilibria_within_the_training_error(tmp_path):
+    from vanet.checkpoint import FILE
+    from vanet.training import TrainConfig, train
+
+    overrides = ["training.iterations=10", "training.checkpoint_every=1000"]
+    result = train(
+        load_config(CONFIGS / "train.yaml", TrainConfig, overrides), tmp_path, progress=False
+    )
+    weight_error = result.weight_error()
+    assert 1e-4 < weight_error < 1e-2  # a network visibly off the true kinematics
+    cfg = load_config(
+        CONFIGS / "fig8a.yaml", GenerateConfig, [f"generation.network={tmp_path / FILE}"]
+    )
+    gen, theta0 = build(cfg)
+    trained = gen.run(theta0)
+    arm, _, exact = figure("fig8a")
+    assert trained.status == exact.status == (Status.CONVERGED,)
+    # The trained network's end-effector is at G; the true one is off by the network's error there,
+    # at most Σ_j |w_j - l_j| <= 5 max |w - l| for the Fig. 5(b) network.
+    true_ee = arm.points(trained.theta[0, -1][None], [EE])[0, 0]
+    miss = float((true_ee - torch.tensor(GOAL, dtype=torch.float64)).norm())
+    assert miss <= 5 * weight_error + 1e-4
+    # Both equilibria are nearby (the flow is smooth in the network's weights).
+    assert float((trained.theta[0, -1] - exact.theta[0, -1]).norm()) < 100 * weight_error
+
+
+# -- the command -------------------------------------------------------------------------------
+
+
+def test_generate_command_writes_the_run_directory(tmp_path, capsys):
+    out = tmp_path / "fig8a"
+    assert main(["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(out), "--quiet"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {
+        "trajectory.npz",
+        "trajectory.json",
+        "config.yaml",
+        "stick_figure.png",
+        "curves.png",
+    } <= names
+    data = np.load(out / "trajectory.npz")
+    for key in ("s", "theta", "points", "V", "E", "lambda", "A", "status"):
+        assert key in data.files
+    assert data["status"].tolist() == ["converged"]
+    assert "converged" in capsys.readouterr().out
+
+
+def test_random_goal_batch_prints_a_table_and_a_bad_config_leaves_nothing(tmp_path, capsys):
+    out = tmp_path / "batch"
+    args = ["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(out), "--quiet"]
+    assert main([*args, "--set", "generation.random_goals=40"]) == 0
+    text = capsys.readouterr().out
+    assert "40 elements" in text and "within 1 mm" in text
+    assert np.load(out / "trajectory.npz")["theta"].shape[0] == 40
+    bad = tmp_path / "bad"
+    assert (
+        main(
+            [
+                "generate",
+                str(CONFIGS / "fig8c.yaml"),
+                "--out",
+                str(bad),
+                "--set",
+                "generation.fixed=[7]",
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "generation.fixed[0]: joint 7 is not one of 1..5" in err
+    assert not bad.exists()
