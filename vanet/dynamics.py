@@ -1,0 +1,311 @@
+"""Rigid-body dynamics (27) of a planar serial arm, and ODE integrators chosen by name.
+
+The plant of Sec. IV is
+
+.. math::  M(θ) θ̈ + h(θ, θ̇) + G(θ) = τ    (27)
+
+for a planar chain of revolute joints with relative angles θ (as in :class:`~vanet.arms.PlanarArm`).
+The paper used Appel's method; any correct formulation gives the same equations. Here they come from
+the Lagrangian in the absolute link angles φ = T θ (T lower-triangular ones, φ_k = Σ_{j<=k} θ_j).
+With r_{ki} the lever of link i's angle on the centre of mass of link k (l_i for i < k, c_k for
+i = k, 0 beyond), the kinetic energy is ½ φ̇ᵀ (A ∘ cos(φ_i − φ_j)) φ̇ with the constant matrix
+
+.. math::  A = Rᵀ diag(m) R + diag(I),   b = Rᵀ m,
+
+and Lagrange's equations give, in φ and then in θ (τ_θ = Tᵀ τ_φ):
+
+.. math::  M_φ = A ∘ cos(φ_i − φ_j),   h_{φ,i} = Σ_j A_{ij} sin(φ_i − φ_j) φ̇_j²,
+           G_{φ,i} = g b_i cos φ_i,
+           M = Tᵀ M_φ T,   h = Tᵀ h_φ,   G = Tᵀ G_φ.
+
+M and h are built from the same A, so they cannot disagree: h is exactly the Christoffel term of M
+(checked against autograd of M in ``tests/test_dynamics.py``), so θ̇ᵀ(Ṁ − 2C)θ̇ = 0. Gravity acts
+along −y (vertical plane) with ``gravity`` = g [m/s²]; ``gravity = 0`` is the horizontal plane.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import torch
+
+from vanet.arms.planar import PlanarArm
+from vanet.errors import ArmError, VanetError
+
+#: Standard gravity [m/s²].
+STANDARD_GRAVITY = 9.80665
+
+#: The right-hand side of an ODE, ẏ = f(t, y), with y of shape (B, d).
+Rhs = Callable[[float, torch.Tensor], torch.Tensor]
+
+
+class JointStops:
+    """Mechanical stops at the joint limits: a stiff one-sided contact per joint.
+
+    Beyond a limit, with penetration p (θ − θ_max above, θ − θ_min below), the stop pushes back with
+    the Hunt-Crossley law τ_j = −(k p + c |p| θ̇_j), clipped so that it never pulls. The force is
+    continuous at contact (an adaptive step does not collapse there), it stores U = ½ k Σ p² and it
+    dissipates −(θ̇ᵀτ + U̇) >= 0 (c |p| θ̇² while pushing; k p θ̇ <= 0 once clipped), so it adds
+    to the plant's energy without breaking any energy argument.
+
+    Args:
+        limits: (m, 2) joint limits (θ_min, θ_max) [rad].
+        stiffness: k [N m/rad], > 0.
+        damping: c [N m s/rad²], >= 0.
+    """
+
+    def __init__(self, limits: torch.Tensor, stiffness: float, damping: float):
+        if not (stiffness > 0 and damping >= 0):
+            raise ArmError(
+                f"joint stops need stiffness > 0, damping >= 0, got {stiffness}, {damping}"
+            )
+        self.lower, self.upper = limits[:, 0], limits[:, 1]
+        self.stiffness, self.damping = float(stiffness), float(damping)
+
+    def penetration(self, theta: torch.Tensor) -> torch.Tensor:
+        """p: how far each joint is beyond its limit, signed (0 within): ``(B, m) -> (B, m)`` [rad]."""
+        return theta - theta.clamp(self.lower.to(theta), self.upper.to(theta))
+
+    def evaluate(
+        self, theta: torch.Tensor, dtheta: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+        """The stops' torque, stored energy and dissipation at a state; None within the limits.
+
+        Returns:
+            τ (B, m) [N m], U (B,) [J] and −(θ̇ᵀτ + U̇) (B,) [W], or None while every joint is
+            within its limits.
+        """
+        p = self.penetration(theta)
+        if not bool((p != 0).any()):
+            return None
+        push = -(self.stiffness * p + self.damping * p.abs() * dtheta)
+        torque = push * (push * p <= 0)  # a stop only pushes
+        energy = 0.5 * self.stiffness * (p * p).sum(-1)
+        dissipation = -((torque + self.stiffness * p) * dtheta).sum(-1)
+        return torque, energy, dissipation
+
+
+class PlanarDynamics:
+    """M(θ), h(θ, θ̇) and G(θ) of (27) for a planar arm, from its links' parameters (Tables I, II).
+
+    Args:
+        arm: The arm; each link gives length l [m], mass [kg], centre of mass c [m] from its proximal
+            joint and inertia I [kg m²] about the centre of mass.
+        gravity: g [m/s²] along −y; 0 for an arm moving in the horizontal plane.
+        stops: Mechanical stops at the joint limits (None: the joints turn freely).
+        dtype: Floating type of the constants (float64 by default).
+    """
+
+    def __init__(
+        self,
+        arm: PlanarArm,
+        gravity: float = 0.0,
+        stops: JointStops | None = None,
+        dtype: torch.dtype = torch.float64,
+    ):
+        if not isinstance(arm, PlanarArm):
+            raise ArmError(f"dynamics need a planar arm (link masses and inertias), got {arm!r}")
+        if gravity < 0:
+            raise ArmError(f"gravity must be >= 0 (it acts along -y), got {gravity}")
+        self.arm = arm
+        self.gravity = float(gravity)
+        self.stops = stops
+        m = arm.n_joints
+        length = torch.tensor([lk.length for lk in arm.links], dtype=dtype)
+        com = torch.tensor([lk.com for lk in arm.links], dtype=dtype)
+        mass = torch.tensor([lk.mass for lk in arm.links], dtype=dtype)
+        inertia = torch.tensor([lk.inertia for lk in arm.links], dtype=dtype)
+        k = torch.arange(m)
+        lever = torch.where(k[:, None] > k[None, :], length[None, :], 0.0) + torch.diag(com)  # R
+        self._a = lever.T @ (mass[:, None] * lever) + torch.diag(inertia)  # (m, m)
+        self._gb = self.gravity * (lever.T @ mass)  # g b, (m,)
+        self._t = torch.tril(torch.ones(m, m, dtype=dtype))  # φ = T θ
+
+    @property
+    def n_joints(self) -> int:
+        """m, the number of joints."""
+        return self.arm.n_joints
+
+    def _inertia(self, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """M = Tᵀ (A ∘ cos(φ_i − φ_j)) T and A ∘ sin(φ_i − φ_j), each (B, m, m)."""
+        a, t = self._a.to(phi), self._t.to(phi)
+        diff = phi[:, :, None] - phi[:, None, :]
+        return t.T @ (a * diff.cos()) @ t, a * diff.sin()
+
+    def _coriolis(self, a_sin: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
+        dphi = torch.cumsum(dtheta, dim=-1)
+        return (a_sin @ (dphi * dphi)[..., None])[..., 0] @ self._t.to(dtheta)  # Tᵀ h_φ
+
+    def _gravity(self, phi: torch.Tensor) -> torch.Tensor:
+        return (self._gb.to(phi) * phi.cos()) @ self._t.to(phi)  # Tᵀ G_φ
+
+    def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
+        """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
+        return self._inertia(torch.cumsum(theta, dim=-1))[0]
+
+    def coriolis(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
+        """Coriolis and centrifugal term h(θ, θ̇) = C(θ, θ̇) θ̇: ``(B, m), (B, m) -> (B, m)`` [N m]."""
+        return self._coriolis(self._inertia(torch.cumsum(theta, dim=-1))[1], dtheta)
+
+    def gravity_torque(self, theta: torch.Tensor) -> torch.Tensor:
+        """Gravity term G(θ) = ∂U/∂θ: ``(B, m) -> (B, m)`` [N m] (zeros in the horizontal plane)."""
+        return self._gravity(torch.cumsum(theta, dim=-1))
+
+    def terms(
+        self, theta: torch.Tensor, dtheta: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(M, h, G) at once, sharing φ: ``(B, m, m), (B, m), (B, m)``."""
+        phi = torch.cumsum(theta, dim=-1)
+        mass, a_sin = self._inertia(phi)
+        return mass, self._coriolis(a_sin, dtheta), self._gravity(phi)
+
+    def kinetic_energy(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
+        """K = ½ θ̇ᵀ M(θ) θ̇ (35): ``(B, m), (B, m) -> (B,)`` [J]."""
+        return 0.5 * (dtheta[:, None, :] @ self.mass_matrix(theta) @ dtheta[:, :, None])[:, 0, 0]
+
+    def potential_energy(self, theta: torch.Tensor) -> torch.Tensor:
+        """Gravity's potential energy g Σ_k m_k y_k (zero at the base) plus the stops' U: ``(B,)`` [J]."""
+        energy = torch.cumsum(theta, dim=-1).sin() @ self._gb.to(theta)
+        stops = None if self.stops is None else self.stops.evaluate(theta, torch.zeros_like(theta))
+        return energy if stops is None else energy + stops[1]
+
+    def acceleration(
+        self, theta: torch.Tensor, dtheta: torch.Tensor, tau: torch.Tensor
+    ) -> torch.Tensor:
+        """θ̈ = M⁻¹ (τ + τ_stops − h − G), from (27): ``(B, m) x 3 -> (B, m)`` [rad/s²]."""
+        mass, h, g = self.terms(theta, dtheta)
+        stops = None if self.stops is None else self.stops.evaluate(theta, dtheta)
+        if stops is not None:
+            tau = tau + stops[0]
+        return torch.linalg.solve(mass, tau - h - g)
+
+
+# ----------------------------------------------------------------------------------------------
+# Integrators
+
+
+class Step(NamedTuple):
+    """One accepted step of an integrator.
+
+    Attributes:
+        y: (B, d) state at ``t + dt``.
+        dt: The step taken [s].
+        dt_next: The step to try next [s].
+    """
+
+    y: torch.Tensor
+    dt: float
+    dt_next: float
+
+
+class Integrator:
+    """An explicit one-step ODE integrator: ``step(f, t, y, dt) -> Step``.
+
+    Args:
+        dt: (Initial) step [s], > 0.
+    """
+
+    def __init__(self, dt: float):
+        if not dt > 0:
+            raise VanetError(f"integrator dt must be > 0, got {dt}")
+        self.dt = float(dt)
+
+    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:  # pragma: no cover
+        """Advance ``y`` from ``t`` by (at most) ``dt``."""
+        raise NotImplementedError
+
+
+class RK4(Integrator):
+    """The classical fourth-order Runge-Kutta method with a fixed step (global error O(dt⁴))."""
+
+    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:
+        """One RK4 step of exactly ``dt``."""
+        k1 = f(t, y)
+        k2 = f(t + dt / 2, y + dt / 2 * k1)
+        k3 = f(t + dt / 2, y + dt / 2 * k2)
+        k4 = f(t + dt, y + dt * k3)
+        return Step(y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), dt, self.dt)
+
+
+class EmbeddedRK(Integrator):
+    """Adaptive embedded Runge-Kutta pair whose last stage is the new state (FSAL).
+
+    A step is accepted when the embedded error estimate, scaled by ``atol + rtol |y|``, has RMS <= 1;
+    otherwise it is retried with a smaller step. The next step follows the usual controller
+    dt · min(5, max(0.2, 0.9 err^(−1/order))). Subclasses give the tableau (c, a, e) and ``order``
+    (that of the error estimate plus one); the last row of ``a`` is the solution's weights.
+
+    Args:
+        dt: Initial step [s].
+        rtol: Relative tolerance, > 0.
+        atol: Absolute tolerance, > 0.
+        dt_min: Smallest step allowed before giving up [s].
+    """
+
+    c: tuple[float, ...] = ()
+    a: tuple[tuple[float, ...], ...] = ()
+    e: tuple[float, ...] = ()
+    order: int = 1
+
+    def __init__(self, dt: float, rtol: float = 1e-6, atol: float = 1e-8, dt_min: float = 1e-9):
+        super().__init__(dt)
+        if not (rtol > 0 and atol > 0):
+            raise VanetError(f"integrator rtol and atol must be > 0, got {rtol}, {atol}")
+        self.rtol, self.atol, self.dt_min = float(rtol), float(atol), float(dt_min)
+        self._last: tuple[torch.Tensor, torch.Tensor] | None = None  # FSAL: (y, f(t, y))
+
+    @staticmethod
+    def _combine(y: torch.Tensor, dt: float, weights, k: list[torch.Tensor]) -> torch.Tensor:
+        return y + dt * sum(w * ki for w, ki in zip(weights, k) if w != 0.0)
+
+    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:
+        """One accepted step of at most ``dt`` (retried smaller until the error test passes)."""
+        first = self._last[1] if self._last is not None and self._last[0] is y else f(t, y)
+        while True:
+            k = [first]
+            for c, a in zip(self.c[1:], self.a[1:]):
+                y_new = self._combine(y, dt, a, k)  # the last stage is the solution
+                k.append(f(t + c * dt, y_new))
+            err = self._combine(torch.zeros_like(y), dt, self.e, k)
+            scale = self.atol + self.rtol * torch.maximum(y.abs(), y_new.abs())
+            norm = float((err / scale).square().mean().sqrt())
+            if norm != norm:  # NaN: the state left the representable range
+                raise VanetError(f"integrator: non-finite state at t = {t:.6g} s")
+            factor = min(5.0, max(0.2, 0.9 * norm ** (-1 / self.order))) if norm > 0 else 5.0
+            if norm <= 1.0:
+                self._last = (y_new, k[-1])  # f(t + dt, y_new): the next step's first stage
+                return Step(y_new, dt, dt * factor)
+            dt *= factor
+            if dt < self.dt_min:
+                raise VanetError(f"integrator: step below {self.dt_min:g} s at t = {t:.6g} s")
+
+
+class Dopri5(EmbeddedRK):
+    """Dormand-Prince 5(4), seven stages with FSAL (six evaluations a step)."""
+
+    c = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+    a = (
+        (),
+        (1 / 5,),
+        (3 / 40, 9 / 40),
+        (44 / 45, -56 / 15, 32 / 9),
+        (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+        (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+        (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+    )
+    e = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+    order = 5
+
+
+class Bosh3(EmbeddedRK):
+    """Bogacki-Shampine 3(2), four stages with FSAL (three evaluations a step)."""
+
+    c = (0.0, 1 / 2, 3 / 4, 1.0)
+    a = ((), (1 / 2,), (0.0, 3 / 4), (2 / 9, 1 / 3, 4 / 9))
+    e = (-5 / 72, 1 / 12, 1 / 9, -1 / 8)
+    order = 3
+
+
+#: Integrators by name, for configs (``integrator: {name: dopri5, dt: 0.001}``).
+INTEGRATORS: dict[str, type[Integrator]] = {"rk4": RK4, "dopri5": Dopri5, "bosh3": Bosh3}
