@@ -265,6 +265,7 @@ class SubsystemGroup:
             raise ArmError(f"{network.n_points} subsystems but {len(planners)} planners")
         self.network = network.requires_grad_(False).eval()
         self.planners = tuple(planners)
+        self._units: dict = {}
 
     @property
     def n(self) -> int:
@@ -297,8 +298,11 @@ class SubsystemGroup:
         copies = theta.detach().repeat(k, 1).requires_grad_(True)  # (k B, m)
         with torch.enable_grad():
             x = self.network(copies)  # (k B, n_h, l)
-            unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
-            (grad,) = torch.autograd.grad(x, copies, unit.expand(k, b, *x.shape[1:]).flatten(0, 1))
+            key = (b, x.dtype, x.device)
+            if key not in self._units:  # the unit cotangents, (k B, n_h, l)
+                unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
+                self._units = {key: unit.expand(k, b, *x.shape[1:]).flatten(0, 1)}
+            (grad,) = torch.autograd.grad(x, copies, self._units[key])
         jac = grad.reshape(k, b, m).transpose(0, 1).reshape(b, *x.shape[1:], m)
         return Kinematics(x[:b].detach(), jac)
 
@@ -307,24 +311,33 @@ class SubsystemGroup:
     ) -> Contribution:
         """The group's errors (7), δ^k (12) and partial sums for multipliers ``lam`` (B, n_h)."""
         e = targets - kin.points  # (B, n_h, l)
-        we = weights * e
+        we = weights * e  # W^k e^k
         energy = 0.5 * (we * e).sum(-1)  # (B, n_h)
-        jac = kin.jacobian
-        delta = (jac * we[..., None]).sum(2)  # δ^k = J^kᵀ W^k e^k, (B, n_h, m)
-        flat = jac.flatten(1, 2)  # (B, n_h l, m)
-        lw = (lam[..., None] * weights).flatten(1)  # (B, n_h l)
-        gauss_newton = flat.transpose(1, 2) @ (lw[..., None] * flat)  # Σ λ^k J^kᵀ W^k J^k
-        sums = torch.cat(
+        lam_w = lam[..., None] * weights
+        flat = kin.jacobian.flatten(1, 2)  # J_v^k stacked, (B, n_h l, m)
+        # One product for Σ λ^k J^kᵀ W^k e^k, Σ J^kᵀ W^k e^k (the sums of δ^k (12)) and the
+        # Gauss-Newton matrix Σ λ^k J^kᵀ W^k J^k: Jᵀ [λ W e | W e | λ W J], (B, m, 2 + m).
+        right = torch.cat(
             (
-                (lam[..., None] * delta).sum(1),
-                delta.sum(1),
-                energy.sum(-1, keepdim=True),
-                (lam * energy).sum(-1, keepdim=True),
-                gauss_newton.flatten(1),
+                (lam_w * e).flatten(1)[..., None],
+                we.flatten(1)[..., None],
+                lam_w.flatten(1)[..., None] * flat,
             ),
             -1,
         )
-        return Contribution(sums, energy, (e * (weights > 0)).norm(dim=-1))
+        prod = flat.transpose(1, 2) @ right
+        sums = torch.cat(
+            (
+                prod[..., 0],
+                prod[..., 1],
+                energy.sum(-1, keepdim=True),
+                (lam * energy).sum(-1, keepdim=True),
+                prod[..., 2:].flatten(1),
+            ),
+            -1,
+        )
+        error = torch.linalg.vector_norm(e * (weights > 0), dim=-1)
+        return Contribution(sums, energy, error)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -391,6 +404,7 @@ class Generator:
         self.fixed = fixed
         self.exchange = exchange or InProcessExchange()
         self.integrator = INTEGRATORS[solver.integrator](atol=solver.atol, rtol=solver.rtol)
+        self._cache: dict = {}
         bounds = [0]
         for g in self.groups:
             bounds.append(bounds[-1] + g.n)
@@ -416,9 +430,19 @@ class Generator:
 
     # -- the motion equations ------------------------------------------------------------------
 
+    def _bounds(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """θ_min, r/2 (m,) and the largest r/2 of (24), in ``like``'s dtype and device (cached)."""
+        key = (like.dtype, like.device)
+        if key not in self._cache:
+            limits = self.limits.to(like)
+            half = 0.5 * (limits[:, 1] - limits[:, 0])
+            self._cache[key] = (limits[:, 0], half, half.max())
+        return self._cache[key]
+
     def kinematics(self, u: torch.Tensor) -> list[Kinematics]:
         """Every holder's points and Jacobians at θ = ḡ(u)."""
-        theta = output(u, self.limits.to(u))
+        lo, half, _ = self._bounds(u)
+        theta = half * torch.sin(u) + half + lo  # (24)
         return [g.kinematics(theta) for g in self.groups]
 
     def flow(self, y, kins, theta0, free, targets, weights) -> _Flow:
@@ -426,7 +450,7 @@ class Generator:
         opt = self.solver
         m = theta0.shape[-1]
         u, lam = y[:, :m], y[:, m:]
-        limits = self.limits.to(y)
+        lo, half, half_r = self._bounds(y)
         parts = [
             g.contribution(kin, lam[:, sl], targets[:, sl], weights[:, sl])
             for g, kin, sl in zip(self.groups, kins, self._slices)
@@ -435,41 +459,36 @@ class Generator:
         lam_delta, delta = sums[:, :m], sums[:, m : 2 * m]  # Δ^TΛ and δ, (B, m)
         sum_e, lam_e = sums[:, 2 * m], sums[:, 2 * m + 1]
         gauss_newton = sums[:, 2 * m + 2 :].reshape(-1, m, m)
-        d = theta0 - output(u, limits)  # θ(0) - θ
+        d = theta0 - (half * torch.sin(u) + half + lo)  # θ(0) - θ, (24)
         p = lam_delta + d
-        slope = output_slope(u, limits)
-        gp = slope * free * p  # ḡ'p with the fixed joints' ḡ'_j = 0 (26)
-        n_ld, n_delta, n_d = lam_delta.norm(dim=-1), delta.norm(dim=-1), d.norm(dim=-1)
-        pull = 0.5 * n_ld**2 if opt.gain == "quadratic" else 0.5 * n_ld
-        num = pull + n_delta * n_d  # numerator of A
+        slope = half * torch.cos(u)  # ḡ'
+        scaled = slope * free  # ḡ' with the fixed joints' ḡ'_j = 0 (26)
+        gp = scaled * p
+        n_ld, n_delta, n_d = torch.linalg.vector_norm(torch.stack((lam_delta, delta, d)), dim=-1)
+        num = (0.5 * n_ld**2 if opt.gain == "quadratic" else 0.5 * n_ld) + n_delta * n_d
         gp2 = (gp * gp).sum(-1)
         moving = gp2 > 0
-        gain = torch.where(moving, num / torch.where(moving, gp2, 1.0), 0.0)
-        du = opt.eta * gain[:, None] * gp  # (4)
+        gain = torch.where(moving, num / torch.where(moving, gp2, 1.0), 0.0)  # A
         has_e = sum_e > 0
-        dlam = torch.where(has_e, opt.eta * n_delta * n_d / torch.where(has_e, sum_e, 1.0), 0.0)
-        ydot = torch.cat((du, dlam[:, None].expand_as(lam)), -1)  # (6): one rate for every λ^i
-        scaled = slope * free
+        dlam = torch.where(has_e, n_delta * n_d / torch.where(has_e, sum_e, 1.0), 0.0)
+        # (4), and (6) with one rate for every λ^i.
+        ydot = opt.eta * torch.cat((gain[:, None] * gp, dlam[:, None].expand_as(lam)), -1)
         eye = torch.eye(m, dtype=y.dtype, device=y.device)
-        stiff = -(opt.eta * gain)[:, None, None] * (
+        stiff = (-opt.eta * gain)[:, None, None] * (
             scaled[:, :, None] * (gauss_newton + eye) * scaled[:, None, :]
         )
         energy = self.exchange.gather([c.E for c in parts])
-        grad = torch.cat((-slope * p, energy), -1)  # ∂V/∂u = -ḡ'p, ∂V/∂λ^k = E^k
         forces = n_ld + n_d
-        half_r = 0.5 * (limits[:, 1] - limits[:, 0]).max()
-        at_rest = (forces > 0) & (gp2 * opt.trap_gain <= (half_r * forces) ** 2)
-        blocked = (free * p).norm(dim=-1) > BLOCKED * forces
         inf = torch.full_like(num, torch.inf)
         return _Flow(
             kins=kins,
             ydot=ydot,
             stiff=stiff,
-            grad=grad,
+            grad=torch.cat((-slope * p, energy), -1),  # ∂V/∂u = -ḡ'p, ∂V/∂λ^k = E^k
             V=lam_e + 0.5 * (d * d).sum(-1),  # (9) with identical copies θ^k
             A=torch.where(moving, gain, torch.where(num > 0, inf, 0.0)),
-            at_rest=at_rest,
-            blocked=blocked,
+            at_rest=(forces > 0) & (gp2 * opt.trap_gain <= (half_r * forces) ** 2),
+            blocked=torch.linalg.vector_norm(free * p, dim=-1) > BLOCKED * forces,
             delta=n_delta,
             sum_e=sum_e,
             E=energy,
@@ -530,7 +549,7 @@ class Generator:
         b, m = theta0.shape
         kins = self.kinematics(y[:, :m])
         for g, kin in zip(self.groups, kins):
-            g.reset(kin.points.clone())  # the loop below updates kins in place
+            g.reset(kin.points)
         required = self.exchange.gather([g.required[None] for g in self.groups])[0]
         required = (required if required.any() else ~required).to(theta0.device)
         s = torch.zeros(b, dtype=theta0.dtype, device=theta0.device)
@@ -550,38 +569,33 @@ class Generator:
             def take(x, idx=idx, every=every):
                 return x if every else x[idx]
 
+            def put(full, value, idx=idx, every=every):
+                return value if every else full.index_copy(0, idx, value)
+
             points = self.exchange.gather([k.points for k in kins])
             targets, weights = (take(x) for x in self._plan(points, s))
-            ya, kins_a, th0, fr = (
-                take(y),
-                [Kinematics(*map(take, k)) for k in kins],
-                take(theta0),
-                take(free),
-            )
+            ya, th0, fr = take(y), take(theta0), take(free)
+            kins_a = [Kinematics(take(k.points), take(k.jacobian)) for k in kins]
             fl = self.flow(ya, kins_a, th0, fr, targets, weights)
+            lo, half, _ = self._bounds(y)
+            row = {
+                "s": take(s),
+                "theta": half * torch.sin(ya[:, :m]) + half + lo,
+                "points": take(points),
+                "V": fl.V,
+                "E": fl.E,
+                "lam": ya[:, m:],
+                "A": fl.A,
+                "delta": fl.delta,
+                "targets": targets,
+                "weights": weights,
+            }
             new_rows = take(fresh)
-            records.append(
-                (
-                    idx[new_rows],
-                    {
-                        key: val[new_rows]
-                        for key, val in (
-                            ("s", take(s)),
-                            ("theta", output(ya[:, :m], self.limits.to(y))),
-                            ("points", take(points)),
-                            ("V", fl.V),
-                            ("E", fl.E),
-                            ("lam", ya[:, m:]),
-                            ("A", fl.A),
-                            ("delta", fl.delta),
-                            ("targets", targets),
-                            ("weights", weights),
-                        )
-                    },
-                )
-            )
+            if not bool(new_rows.all()):
+                row = {key: val[new_rows] for key, val in row.items()}
+            records.append((idx[new_rows], row))
             done = self._verdict(fl, required, take(steps), take(h), take(s))
-            status[idx] = torch.where(done >= 0, done, running)
+            status = put(status, torch.where(done >= 0, done, running))
             act = done < 0
             bar.update(1)
             bar.set_postfix(running=int(act.sum()))
@@ -596,15 +610,15 @@ class Generator:
             model = (fl.grad * (prop.y - ya)).sum(-1)  # first-order change of V
             ok = act & (err <= 1.0) & torch.isfinite(prop.y).all(-1) & torch.isfinite(prop.at.V)
             ok = ok & (prop.at.V <= fl.V + self.integrator.decrease * model)
-            y[idx] = torch.where(ok[:, None], prop.y, ya)
-            for k, new, old in zip(kins, prop.at.kins, kins_a):
-                merged = _merge(ok, new, old)
-                k.points[idx], k.jacobian[idx] = merged.points, merged.jacobian
-            s[idx] = torch.where(ok, take(s) + ha, take(s))
-            steps[idx] = take(steps) + ok.long()
-            h[idx] = torch.where(act, self.integrator.resize(ha, err, ok), ha)
-            fresh = torch.zeros_like(fresh)
-            fresh[idx] = ok
+            y = put(y, torch.where(ok[:, None], prop.y, ya))
+            kins = [
+                Kinematics(*(put(full, m_) for full, m_ in zip(k, _merge(ok, new, old))))
+                for k, new, old in zip(kins, prop.at.kins, kins_a)
+            ]
+            s = put(s, torch.where(ok, take(s) + ha, take(s)))
+            steps = put(steps, take(steps) + ok.long())
+            h = put(h, torch.where(act, self.integrator.resize(ha, err, ok), ha))
+            fresh = put(torch.zeros_like(fresh), ok)
         bar.close()
         return _collect(records, steps, tuple(_CODES[int(c)] for c in status))
 
