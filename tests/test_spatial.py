@@ -11,6 +11,7 @@ from conftest import CONFIGS
 from scipy.spatial.transform import Rotation
 
 from vanet.arms.chain import ChainArm
+from vanet.cli import main
 from vanet.config import ArmConfig, load_config
 from vanet.data import DataConfig, make_data
 from vanet.errors import ArmError
@@ -145,17 +146,17 @@ def test_spatial_network_refuses_what_it_cannot_model(iiwa):
 
 def test_trained_spatial_network_recovers_the_link_offsets(iiwa):
     data, validation = make_data(
-        DataConfig(sampling="random", samples=1024, validation=256), iiwa, JOINTS
+        DataConfig(sampling="random", samples=512, validation=256), iiwa, JOINTS
     )
-    settings = TrainingConfig(lr=1e-3, batch_size=64, momentum=0.9)  # per-pattern SGD
+    settings = TrainingConfig(lr=1e-3, batch_size=32, momentum=0.9)  # per-pattern SGD
     gen = torch.Generator().manual_seed(0)
     net = SpatialNetwork(iiwa, JOINTS, generator=gen)  # offsets uniform in [0, 1), as Fig. 5's
     before = rmse(net, validation).max()
     optimizer = torch.optim.SGD(net.parameters(), lr=settings.lr, momentum=settings.momentum)
-    for _ in range(20):
+    for _ in range(12):
         iterate(net, optimizer, data, settings, gen)
     error = (net.learned_offsets() - iiwa.structure().offsets[1:]).abs().max()
-    assert error < 1e-3  # the issue's bar; E_v is a quadratic in the offsets, seen ~1e-7 m
+    assert error < 1e-3  # the issue's bar; E_v is a quadratic in the offsets, seen 5e-5 m
     assert rmse(net, validation).max() < 1e-3 * before  # and the kinematics with them
 
 
@@ -176,10 +177,10 @@ READY = torch.tensor([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], dtype=torch.float64) 
 EE, ELBOW, WRIST = VirtualPoint(7), VirtualPoint.joint(4), VirtualPoint.joint(6)
 
 
-def generate(arm, points, planners, theta0, fixed=None):
+def generate(arm, points, planners, theta0, fixed=None, lambda0=10.0):
     """The generation mode on the exact network, stopping at 1 mm."""
     net = ExactNetwork(arm, points)
-    solver = SolverConfig(tol=1e-3)
+    solver = SolverConfig(tol=1e-3, lambda0=lambda0)
     return Generator.from_network(net, planners, arm.limits(), solver, fixed).run(theta0)
 
 
@@ -190,15 +191,12 @@ def limits_held(arm, traj) -> bool:
 
 
 def test_generation_reaches_random_goals_within_1mm_with_limits_held(iiwa, gen):
-    theta = within_limits(gen, 6)
-    # Bend the elbow by >= 0.5 rad: goals >= 2 cm inside the reach. Within ~1 cm of full stretch
-    # the flow comes to rest short of the goal (J loses rank there; docs/spatial.md).
-    theta[:, 3] = theta[:, 3].sign() * theta[:, 3].abs().clamp_min(0.5)
-    goals = iiwa.points(theta, [EE])[:, 0]
-    traj = generate(
-        iiwa, [EE], [GoalPlanner(goals, schedule="inverse-distance")], READY.expand(6, 7)
-    )
-    assert traj.status == (Status.CONVERGED,) * 6
+    goals = iiwa.points(within_limits(gen, 8), [EE])[:, 0]
+    planner = GoalPlanner(goals, schedule="inverse-distance")
+    # λ(0) = 100: with 10, goals within ~1.5 cm of full stretch stop 8-36 mm short, where the
+    # posture term of V (9) balances the weak pull of a nearly stretched arm (docs/spatial.md).
+    traj = generate(iiwa, [EE], [planner], READY.expand(8, 7), lambda0=100.0)
+    assert traj.status == (Status.CONVERGED,) * 8
     reached = iiwa.points(traj.theta[:, -1], [EE])[:, 0]
     assert (reached - goals).norm(dim=-1).max() <= 1e-3  # the issue's 1 mm, by the arm's own FK
     assert limits_held(iiwa, traj)
@@ -242,3 +240,24 @@ def test_fixed_joint_never_moves_on_the_7dof_arm(iiwa):
     assert traj.status == (Status.CONVERGED,)
     assert (traj.theta[0, :, 0] == READY[0]).all()  # clamped exactly
     assert (iiwa.points(traj.theta[:, -1], [EE])[0, 0] - goal[0]).norm() <= 1e-3
+
+
+def test_generate_command_on_the_iiwa_config(tmp_path, capsys):
+    """`vanet generate configs/iiwa14_generate.yaml`: the flange at G with the elbow kept up."""
+    assert (
+        main(
+            [
+                "generate",
+                str(CONFIGS / "iiwa14_generate.yaml"),
+                "--out",
+                str(tmp_path / "r"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert "[0] converged" in capsys.readouterr().out
+    with np.load(tmp_path / "r" / "trajectory.npz") as run:
+        final, targets = run["points"][0, -1], run["targets"][0, -1]  # (n, 3): elbow, flange
+    assert np.linalg.norm(final - targets, axis=-1).max() <= 1e-3  # both within 1 mm
+    assert (tmp_path / "r" / "stick_figure.png").is_file()
