@@ -41,7 +41,7 @@ from typing import Literal, NamedTuple
 import torch
 from tqdm.auto import tqdm
 
-from vanet.errors import ArmError
+from vanet.errors import ArmError, ConfigError
 from vanet.exchange import Exchange, InProcessExchange
 from vanet.integrators import INTEGRATORS
 from vanet.networks.base import KinematicsNetwork
@@ -262,7 +262,7 @@ class SubsystemGroup:
 
     def __init__(self, network: KinematicsNetwork, planners: Sequence[Planner]):
         if len(planners) != network.n_points:
-            raise ArmError(f"{network.n_points} subsystems but {len(planners)} planners")
+            raise ConfigError(f"{network.n_points} subsystems but {len(planners)} planners")
         self.network = network.requires_grad_(False).eval()
         self.planners = tuple(planners)
         self._units: dict = {}
@@ -397,7 +397,7 @@ class Generator:
         try:
             solver.check()
         except ValueError as exc:
-            raise ArmError(f"solver.{exc}") from exc
+            raise ConfigError(f"solver.{exc}") from exc
         self.groups = tuple(groups)
         self.limits = limits
         self.solver = solver
