@@ -110,6 +110,8 @@ def test_bad_config_is_one_line_naming_file_key_reason(tmp_path, case, path, val
 def test_valid_config_and_its_objects():
     cfg = parse_config(BASE, SceneConfig)
     assert cfg.arm.links[0].limits == (-math.pi, math.pi)  # "pi" expressions
+    short = parse_config({**BASE, "arm": {"links": [{"length": "4e-1"}] * 3}}, SceneConfig)
+    assert short.arm.links[0].length == 0.4  # YAML reads 4e-1 (no dot) as a string
     assert cfg.virtual_points() == (
         VirtualPoint(1, 1.0),
         VirtualPoint(3, 0.5),

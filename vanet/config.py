@@ -43,6 +43,11 @@ def _float(value: Any, key: str) -> float:
         raise ValueError(f"{key}: expected a number, got {value!r}")
     if isinstance(value, (int, float)):
         return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)  # YAML 1.1 reads 1e-2 (no dot) as a string
+        except ValueError:
+            pass
     if isinstance(value, str) and "pi" in value and _PI_EXPR.match(value.strip()):
         try:
             return float(eval(value, {"__builtins__": {}}, {"pi": math.pi}))  # noqa: S307
