@@ -193,7 +193,7 @@ def limits_held(arm, traj) -> bool:
 def test_generation_reaches_random_goals_within_1mm_with_limits_held(iiwa, gen):
     goals = iiwa.points(within_limits(gen, 8), [EE])[:, 0]
     planner = GoalPlanner(goals, schedule="inverse-distance")
-    # λ(0) = 100: with 10, goals within ~1.5 cm of full stretch stop 8-36 mm short, where the
+    # λ(0) = 100: with 10, goals within ~3 cm of full stretch stop 1-40 mm short, where the
     # posture term of V (9) balances the weak pull of a nearly stretched arm (docs/spatial.md).
     traj = generate(iiwa, [EE], [planner], READY.expand(8, 7), lambda0=100.0)
     assert traj.status == (Status.CONVERGED,) * 8
