@@ -88,13 +88,15 @@ def test_urdf_has_the_published_parameters(iiwa):
     expected[:, 2] = heights
     torch.testing.assert_close(stretched, expected, rtol=0, atol=1e-12)  # decimal data, exact
     limits = [[-math.radians(d), math.radians(d)] for d in LIMITS_DEG]
-    torch.testing.assert_close(
-        iiwa.limits(), torch.tensor(limits, dtype=torch.float64), rtol=0, atol=1e-12
-    )
+    limits = torch.tensor(limits, dtype=torch.float64)
+    torch.testing.assert_close(iiwa.limits(), limits, rtol=0, atol=1e-12)  # 17 digits in the URDF
     assert iiwa.task_dim == 3 and iiwa.n_joints == 7 and not iiwa.planar
-    # shoulder->elbow 0.42, elbow->wrist 0.40, wrist->flange 0.126 [m]
-    seg = [0.5645 - 0.36 + 0.78 - 0.5645, 1.18 - 0.78, 1.306 - 1.18]
-    assert seg == pytest.approx([0.42, 0.40, 0.126], abs=1e-12)
+    # the published link offsets: base->shoulder 0.36, shoulder->elbow 0.42, elbow->wrist 0.40,
+    # wrist->flange 0.126 [m] (shoulder = joint 2, elbow = joint 4, wrist = joint 6)
+    z = stretched[[0, 2, 4, 6], 2]
+    offsets = torch.cat((z[:1], z.diff()))
+    expected = torch.tensor([0.36, 0.42, 0.40, 0.126], dtype=torch.float64)
+    torch.testing.assert_close(offsets, expected, rtol=0, atol=1e-12)  # sums of decimals
 
 
 def test_fk_equals_product_of_urdf_transforms(iiwa, gen):
@@ -113,11 +115,12 @@ def test_jacobian_equals_geometric_jacobian(iiwa, gen):
 
 def test_structure_holds_the_urdf_offsets(iiwa):
     s = iiwa.structure()
-    torch.testing.assert_close(s.axes, torch.tensor(AXES, dtype=torch.float64))
+    torch.testing.assert_close(s.axes, torch.tensor(AXES, dtype=torch.float64), rtol=0, atol=0)
     offsets = torch.zeros(8, 3, dtype=torch.float64)
     offsets[:, 2] = torch.tensor([*Z_OFFSETS, FLANGE], dtype=torch.float64)
     torch.testing.assert_close(s.offsets, offsets, rtol=0, atol=1e-15)  # read in float64
-    torch.testing.assert_close(s.rotations, torch.eye(3, dtype=torch.float64).expand(8, 3, 3))
+    eye = torch.eye(3, dtype=torch.float64).expand(8, 3, 3)
+    torch.testing.assert_close(s.rotations, eye, rtol=0, atol=1e-15)  # rpy = 0, through a solve
 
 
 def test_spatial_network_is_registered_and_exact(iiwa, gen):
@@ -126,13 +129,15 @@ def test_spatial_network_is_registered_and_exact(iiwa, gen):
     theta = within_limits(gen, 32)
     # the same products of rotations in another order: float64 rounding of ~1 m, seen ~1e-16
     torch.testing.assert_close(net(theta), iiwa.points(theta, POINTS), rtol=0, atol=1e-12)
-    torch.testing.assert_close(net.learned_link_lengths(), iiwa.lengths(), rtol=0, atol=1e-15)
+    lengths = net.learned_link_lengths()
+    torch.testing.assert_close(lengths, iiwa.lengths(), rtol=0, atol=1e-15)  # the same norms
     # the generation mode differentiates the network with respect to θ
     jac = torch.autograd.functional.jacobian(lambda t: net(t[None])[0], theta[0])
-    torch.testing.assert_close(jac, iiwa.jacobian(theta[:1], POINTS)[0], rtol=0, atol=1e-12)
+    ref = iiwa.jacobian(theta[:1], POINTS)[0]
+    torch.testing.assert_close(jac, ref, rtol=0, atol=1e-12)  # both exact up to rounding
     sub = net.select([2, 0])
     assert sub.offsets is net.offsets and sub.points == (POINTS[2], POINTS[0])
-    torch.testing.assert_close(sub(theta), net(theta)[:, [2, 0]], rtol=0, atol=0)
+    torch.testing.assert_close(sub(theta), net(theta)[:, [2, 0]], rtol=0, atol=0)  # same ops
 
 
 def test_spatial_network_refuses_what_it_cannot_model(iiwa):
@@ -169,6 +174,7 @@ def test_offsets_along_a_joint_axis_are_seen_only_by_that_joint(iiwa, gen):
     theta = within_limits(gen, 16)
     a = SpatialNetwork(iiwa, JOINTS, offsets=true)(theta)
     b = SpatialNetwork(iiwa, JOINTS, offsets=true + shift)(theta)
+    # float64 rounding of ~1 m positions: 1e-12 is far below the 5 cm shift
     torch.testing.assert_close(b[:, 2:], a[:, 2:], rtol=0, atol=1e-12)  # joint 4 .. flange
     assert ((b[:, 1] - a[:, 1]).norm(dim=-1) - 0.05).abs().max() < 1e-12  # joint 3 moved 5 cm
 
