@@ -152,7 +152,7 @@ def test_measured_dv_ds_equals_the_derived_rate(gain):
         weights = torch.stack([p.weight for p in plans], 1)
         y = torch.cat((output_inverse(theta, limits), lam), -1)
         free = (~fixed).double()
-        ydot = gen.flow(y, gen.kinematics(y[:, :5]), theta0, free, targets, weights).ydot
+        ydot = gen.flow(y, gen.kinematics(y[:, :5]), theta0, free, [(targets, weights)]).ydot
 
         def v(z, targets=targets, weights=weights):
             theta = output(z[:, :5], limits)[0]

@@ -4,11 +4,13 @@ A *holder* is one frozen network together with the subsystems it serves (one per
 distributed setting, one or more in-process). Each holder computes partial sums over its own
 subsystems from its own network; the exchange adds the partial sums of all holders. Everything the
 motion equations (4)-(6) need is such a sum (Σ λ^k δ^k, Σ δ^k, Σ E^k, Σ λ^k E^k), so the exchange
-is the only place where subsystems meet. Per-subsystem values that are only recorded (E^k, the
-points X_v^k) are gathered in subsystem order.
+is the only place where subsystems meet. Per-subsystem values that are recorded or checked (E^k,
+the points X_v^k, their errors) are gathered in subsystem order.
 
-:class:`InProcessExchange` holds every holder in one process. A ``torch.distributed`` exchange,
-with one holder per rank and an all-reduce for :meth:`Exchange.sum`, implements the same contract.
+:class:`InProcessExchange` holds every holder in one process. ``vanet.parallel.DistributedExchange``
+(one block of subsystems per rank, an all-reduce per round) implements the same contract; a
+generator whose holders are one rank's block learns the whole system's size and its block's place
+from :meth:`Exchange.layout`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,14 @@ import torch
 
 class Exchange(ABC):
     """How per-holder partial results become the whole system's."""
+
+    @abstractmethod
+    def layout(self, local: int) -> tuple[int, int]:
+        """Where the ``local`` subsystems held here sit in the whole system.
+
+        Returns:
+            (n, first): the whole system's number of subsystems, the index of the first local one.
+        """
 
     @abstractmethod
     def sum(self, partials: Sequence[torch.Tensor]) -> torch.Tensor:
@@ -44,9 +54,23 @@ class Exchange(ABC):
             (B, n, ...) values of every subsystem.
         """
 
+    def gather_many(self, *parts: Sequence[torch.Tensor]) -> tuple[torch.Tensor, ...]:
+        """:meth:`gather` of each argument (one round where communication is involved)."""
+        return tuple(self.gather(p) for p in parts)
+
+    def sum_and_gather(
+        self, partials: Sequence[torch.Tensor], *parts: Sequence[torch.Tensor]
+    ) -> tuple[torch.Tensor, ...]:
+        """:meth:`sum` of ``partials`` and :meth:`gather` of each of ``parts``, in one round."""
+        return (self.sum(partials), *self.gather_many(*parts))
+
 
 class InProcessExchange(Exchange):
     """Every holder lives in this process: sums and concatenations of tensors."""
+
+    def layout(self, local: int) -> tuple[int, int]:
+        """All ``local`` subsystems are the whole system: (local, 0)."""
+        return local, 0
 
     def sum(self, partials: Sequence[torch.Tensor]) -> torch.Tensor:
         """Σ over the local holders: ``[(B, c)] -> (B, c)``."""

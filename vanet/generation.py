@@ -351,7 +351,7 @@ class _Flow:
     kins: list[Kinematics]
     ydot: torch.Tensor  # (B, m + n) = (du/ds, dΛ/ds)
     stiff: torch.Tensor  # (B, m, m) Gauss-Newton ∂u̇/∂u
-    grad: torch.Tensor  # (B, m + n) ∂V/∂y
+    grad: torch.Tensor  # (B, m) ∂V/∂u = -ḡ'p (∂V/∂λ^k = E^k, and every λ^k moves alike)
     V: torch.Tensor  # (B,)
     A: torch.Tensor  # (B,)
     at_rest: torch.Tensor  # (B,) bool: Â above trap_gain
@@ -365,14 +365,13 @@ class _Flow:
 class _Problem:
     """The flow with the step's plan fixed, as the integrators see it."""
 
-    def __init__(self, gen: Generator, theta0, free, targets, weights):
-        self.gen, self.theta0, self.free = gen, theta0, free
-        self.targets, self.weights = targets, weights
+    def __init__(self, gen: Generator, theta0, free, plans):
+        self.gen, self.theta0, self.free, self.plans = gen, theta0, free, plans
         self.control = theta0.shape[-1]
 
     def evaluate(self, y: torch.Tensor) -> _Flow:
         kins = self.gen.kinematics(y[:, : self.control])
-        return self.gen.flow(y, kins, self.theta0, self.free, self.targets, self.weights)
+        return self.gen.flow(y, kins, self.theta0, self.free, self.plans)
 
 
 class Generator:
@@ -408,7 +407,8 @@ class Generator:
         bounds = [0]
         for g in self.groups:
             bounds.append(bounds[-1] + g.n)
-        self.n = bounds[-1]
+        #: The whole system's number of subsystems and the index of the first one held here.
+        self.n, self.first = self.exchange.layout(bounds[-1])
         self._slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
     @classmethod
@@ -445,17 +445,27 @@ class Generator:
         theta = half * torch.sin(u) + half + lo  # (24)
         return [g.kinematics(theta) for g in self.groups]
 
-    def flow(self, y, kins, theta0, free, targets, weights) -> _Flow:
-        """Eqs. (4)-(9) at state y = (u, Λ) (B, m + n) for the plan (targets, weights)."""
+    def flow(self, y, kins, theta0, free, plans) -> _Flow:
+        """Eqs. (4)-(9) at state y = (u, Λ) for the holders' plans.
+
+        Args:
+            y: (B, m + n_local) input-unit states and the held subsystems' multipliers.
+            kins: Each holder's :class:`Kinematics` at θ = ḡ(u).
+            theta0: (B, m) θ(0).
+            free: (B, m) 1 for the joints that move, 0 for the fixed ones (26).
+            plans: Each holder's (targets, weights), (B, n_h, l) each.
+        """
         opt = self.solver
         m = theta0.shape[-1]
         u, lam = y[:, :m], y[:, m:]
         lo, half, half_r = self._bounds(y)
         parts = [
-            g.contribution(kin, lam[:, sl], targets[:, sl], weights[:, sl])
-            for g, kin, sl in zip(self.groups, kins, self._slices)
+            g.contribution(kin, lam[:, sl], *plan)
+            for g, kin, sl, plan in zip(self.groups, kins, self._slices, plans)
         ]
-        sums = self.exchange.sum([c.sums for c in parts])
+        sums, energy, error = self.exchange.sum_and_gather(
+            [c.sums for c in parts], [c.E for c in parts], [c.error for c in parts]
+        )
         lam_delta, delta = sums[:, :m], sums[:, m : 2 * m]  # Δ^TΛ and δ, (B, m)
         sum_e, lam_e = sums[:, 2 * m], sums[:, 2 * m + 1]
         gauss_newton = sums[:, 2 * m + 2 :].reshape(-1, m, m)
@@ -477,14 +487,13 @@ class Generator:
         stiff = (-opt.eta * gain)[:, None, None] * (
             scaled[:, :, None] * (gauss_newton + eye) * scaled[:, None, :]
         )
-        energy = self.exchange.gather([c.E for c in parts])
         forces = n_ld + n_d
         inf = torch.full_like(num, torch.inf)
         return _Flow(
             kins=kins,
             ydot=ydot,
             stiff=stiff,
-            grad=torch.cat((-slope * p, energy), -1),  # ∂V/∂u = -ḡ'p, ∂V/∂λ^k = E^k
+            grad=-slope * p,
             V=lam_e + 0.5 * (d * d).sum(-1),  # (9) with identical copies θ^k
             A=torch.where(moving, gain, torch.where(num > 0, inf, 0.0)),
             at_rest=(forces > 0) & (gp2 * opt.trap_gain <= (half_r * forces) ** 2),
@@ -492,20 +501,13 @@ class Generator:
             delta=n_delta,
             sum_e=sum_e,
             E=energy,
-            error=self.exchange.gather([c.error for c in parts]),
-        )
-
-    def _plan(self, points: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        plans = [g.plan(points[:, sl], s) for g, sl in zip(self.groups, self._slices)]
-        return (
-            self.exchange.gather([t for t, _ in plans]),
-            self.exchange.gather([w for _, w in plans]),
+            error=error,
         )
 
     # -- the run -------------------------------------------------------------------------------
 
     def _start(self, theta0: torch.Tensor, lambda0) -> tuple[torch.Tensor, torch.Tensor]:
-        """The state y(0) = (u(0), Λ(0)) (B, m + n) and the free-joint mask (B, m)."""
+        """The state y(0) = (u(0), Λ(0)) (B, m + n_local) and the free-joint mask (B, m)."""
         b, m = theta0.shape
         limits = self.limits.to(theta0)
         fixed = torch.zeros(m, dtype=torch.bool) if self.fixed is None else self.fixed
@@ -525,7 +527,8 @@ class Generator:
         if lam.ndim == 1 and lam.numel() not in (1, self.n):
             raise ArmError(f"lambda0: expected 1 or {self.n} values, got {lam.numel()}")
         lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
-        y = torch.cat((output_inverse(theta0, limits), lam), -1)
+        local = lam[:, self.first : self.first + self._slices[-1].stop]  # the held subsystems'
+        y = torch.cat((output_inverse(theta0, limits), local), -1)
         return y, (~fixed).to(theta0.dtype)
 
     def run(self, theta0: torch.Tensor, lambda0=None, progress: bool = False) -> Trajectory:
@@ -537,11 +540,14 @@ class Generator:
         Args:
             theta0: (B, m) or (m,) initial postures [rad], within the limits; a joint exactly at a
                 limit has ḡ' = 0 and is refused unless fixed.
-            lambda0: λ^i(0) as a scalar, (n,) or (B, n) (default: ``solver.lambda0``).
+            lambda0: λ^i(0) of the whole system as a scalar, (n,) or (B, n) (default:
+                ``solver.lambda0``); a holder of some subsystems keeps theirs.
             progress: Show a progress bar on stderr.
 
         Returns:
-            The :class:`Trajectory`, with a :class:`Status` per batch element.
+            The :class:`Trajectory`, with a :class:`Status` per batch element. An exception raised
+            during the run (e.g. a lost rank) carries the trajectory so far as ``partial``
+            (elements still running have the status ``running``).
         """
         opt = self.solver
         theta0 = theta0.reshape(-1, theta0.shape[-1])
@@ -560,67 +566,81 @@ class Generator:
         fresh = torch.ones(b, dtype=torch.bool, device=theta0.device)
         records: list[tuple[torch.Tensor, dict[str, torch.Tensor]]] = []
         bar = tqdm(desc="generation", unit="it", disable=not progress, leave=False)
-        while True:
-            idx = (status == running).nonzero()[:, 0]
-            if idx.numel() == 0:
-                break
-            every = idx.numel() == b
+        try:
+            while True:
+                idx = (status == running).nonzero()[:, 0]
+                if idx.numel() == 0:
+                    break
+                every = idx.numel() == b
 
-            def take(x, idx=idx, every=every):
-                return x if every else x[idx]
+                def take(x, idx=idx, every=every):
+                    return x if every else x[idx]
 
-            def put(full, value, idx=idx, every=every):
-                return value if every else full.index_copy(0, idx, value)
+                def put(full, value, idx=idx, every=every):
+                    return value if every else full.index_copy(0, idx, value)
 
-            points = self.exchange.gather([k.points for k in kins])
-            targets, weights = (take(x) for x in self._plan(points, s))
-            ya, th0, fr = take(y), take(theta0), take(free)
-            kins_a = [Kinematics(take(k.points), take(k.jacobian)) for k in kins]
-            fl = self.flow(ya, kins_a, th0, fr, targets, weights)
-            lo, half, _ = self._bounds(y)
-            row = {
-                "s": take(s),
-                "theta": half * torch.sin(ya[:, :m]) + half + lo,
-                "points": take(points),
-                "V": fl.V,
-                "E": fl.E,
-                "lam": ya[:, m:],
-                "A": fl.A,
-                "delta": fl.delta,
-                "targets": targets,
-                "weights": weights,
-            }
-            new_rows = take(fresh)
-            if not bool(new_rows.all()):
-                row = {key: val[new_rows] for key, val in row.items()}
-            records.append((idx[new_rows], row))
-            done = self._verdict(fl, required, take(steps), take(h), take(s))
-            status = put(status, torch.where(done >= 0, done, running))
-            act = done < 0
-            bar.update(1)
-            bar.set_postfix(running=int(act.sum()))
-            if not act.any():
-                continue
-            ha = take(h)
-            speed = fl.ydot[:, :m].abs().amax(-1)  # the first step moves u by first_step at most
-            ha = torch.where(ha > 0, ha, opt.first_step / torch.where(speed > 0, speed, 1.0))
-            problem = _Problem(self, th0, fr, targets, weights)
-            prop = self.integrator.step(problem, ya, fl, torch.where(act, ha, 0.0))
-            err = torch.nan_to_num(prop.error, nan=torch.inf)
-            model = (fl.grad * (prop.y - ya)).sum(-1)  # first-order change of V
-            ok = act & (err <= 1.0) & torch.isfinite(prop.y).all(-1) & torch.isfinite(prop.at.V)
-            ok = ok & (prop.at.V <= fl.V + self.integrator.decrease * model)
-            y = put(y, torch.where(ok[:, None], prop.y, ya))
-            kins = [
-                Kinematics(*(put(full, m_) for full, m_ in zip(k, _merge(ok, new, old))))
-                for k, new, old in zip(kins, prop.at.kins, kins_a)
-            ]
-            s = put(s, torch.where(ok, take(s) + ha, take(s)))
-            steps = put(steps, take(steps) + ok.long())
-            h = put(h, torch.where(act, self.integrator.resize(ha, err, ok), ha))
-            fresh = put(torch.zeros_like(fresh), ok)
-        bar.close()
-        return _collect(records, steps, tuple(_CODES[int(c)] for c in status))
+                # Each holder's planners see their own points (the whole batch: they keep X(0)).
+                plans = [tuple(map(take, g.plan(k.points, s))) for g, k in zip(self.groups, kins)]
+                ya, th0, fr = take(y), take(theta0), take(free)
+                kins_a = [Kinematics(take(k.points), take(k.jacobian)) for k in kins]
+                fl = self.flow(ya, kins_a, th0, fr, plans)
+                points, targets, weights, lam = self.exchange.gather_many(
+                    [k.points for k in kins_a],
+                    [t for t, _ in plans],
+                    [w for _, w in plans],
+                    [ya[:, m:]],
+                )
+                lo, half, _ = self._bounds(y)
+                row = {
+                    "s": take(s),
+                    "theta": half * torch.sin(ya[:, :m]) + half + lo,
+                    "points": points,
+                    "V": fl.V,
+                    "E": fl.E,
+                    "lam": lam,
+                    "A": fl.A,
+                    "delta": fl.delta,
+                    "targets": targets,
+                    "weights": weights,
+                }
+                new_rows = take(fresh)
+                if not bool(new_rows.all()):
+                    row = {key: val[new_rows] for key, val in row.items()}
+                records.append((idx[new_rows], row))
+                done = self._verdict(fl, required, take(steps), take(h), take(s))
+                status = put(status, torch.where(done >= 0, done, running))
+                act = done < 0
+                bar.update(1)
+                bar.set_postfix(running=int(act.sum()))
+                if not act.any():
+                    continue
+                ha = take(h)
+                speed = fl.ydot[:, :m].abs().amax(-1)  # the first step moves u by first_step
+                ha = torch.where(ha > 0, ha, opt.first_step / torch.where(speed > 0, speed, 1.0))
+                problem = _Problem(self, th0, fr, plans)
+                prop = self.integrator.step(problem, ya, fl, torch.where(act, ha, 0.0))
+                err = torch.nan_to_num(prop.error, nan=torch.inf)
+                change = prop.y - ya  # every λ^k changes by the same amount (6)
+                model = (fl.grad * change[:, :m]).sum(-1) + fl.sum_e * change[:, m]  # ~ΔV
+                ok = act & (err <= 1.0) & torch.isfinite(prop.y).all(-1)
+                ok = ok & torch.isfinite(prop.at.V)
+                ok = ok & (prop.at.V <= fl.V + self.integrator.decrease * model)
+                y = put(y, torch.where(ok[:, None], prop.y, ya))
+                kins = [
+                    Kinematics(*(put(full, part) for full, part in zip(k, _merge(ok, new, old))))
+                    for k, new, old in zip(kins, prop.at.kins, kins_a)
+                ]
+                s = put(s, torch.where(ok, take(s) + ha, take(s)))
+                steps = put(steps, take(steps) + ok.long())
+                h = put(h, torch.where(act, self.integrator.resize(ha, err, ok), ha))
+                fresh = put(torch.zeros_like(fresh), ok)
+        except Exception as exc:
+            if records:  # the motion up to the failure, e.g. for a lost rank's partial file
+                exc.partial = _collect(records, status)  # type: ignore[attr-defined]
+            raise
+        finally:
+            bar.close()
+        return _collect(records, status)
 
     def _verdict(self, fl: _Flow, required, steps, h, s) -> torch.Tensor:
         """The status code each element would stop with now (-1: keep going)."""
@@ -648,17 +668,18 @@ def _merge(ok: torch.Tensor, new: Kinematics, old: Kinematics) -> Kinematics:
     )
 
 
-def _collect(
-    records: list[tuple[torch.Tensor, dict[str, torch.Tensor]]],
-    steps: torch.Tensor,
-    status: tuple[Status, ...],
-) -> Trajectory:
-    """Each element's recorded rows in order, padded with its last row: (B, T, ...) fields."""
+def _collect(records: list[tuple[torch.Tensor, dict[str, torch.Tensor]]], status) -> Trajectory:
+    """Each element's recorded rows in order, padded with its last row: (B, T, ...) fields.
+
+    Element b's rows are its initial state and every accepted step's state, so it took
+    (rows - 1) steps.
+    """
     ids = torch.cat([i for i, _ in records])  # (R,) element of each recorded row
     order = torch.sort(ids, stable=True).indices  # grouped by element, in time order
-    count = torch.bincount(ids, minlength=steps.numel())  # steps + 1
+    count = torch.bincount(ids, minlength=status.numel())
     start = torch.cumsum(count, 0) - count
     j = torch.arange(int(count.max()), device=ids.device)
     rows = order[start[:, None] + torch.minimum(j[None, :], count[:, None] - 1)]  # (B, T)
     fields = {key: torch.cat([r[key] for _, r in records])[rows] for key in records[0][1]}
-    return Trajectory(**fields, steps=steps, status=status)
+    codes = tuple(_CODES[int(c)] for c in status)
+    return Trajectory(**fields, steps=count - 1, status=codes)

@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -18,7 +20,8 @@ import torch
 from vanet import viz
 from vanet.config import SceneConfig, check_scene, load_config
 from vanet.errors import ConfigError
-from vanet.generation import Generator, SolverConfig, Status, Trajectory
+from vanet.exchange import Exchange
+from vanet.generation import Generator, SolverConfig, Status, SubsystemGroup, Trajectory
 from vanet.io import default_out, run_directory, save_npz
 from vanet.networks import ExactNetwork
 from vanet.networks.base import KinematicsNetwork
@@ -130,29 +133,51 @@ def batch_goals(cfg: GenerateConfig, arm) -> torch.Tensor | None:
         lims = arm.limits().to(torch.float64)
         u = torch.rand(gen.random_goals, arm.n_joints, generator=rng, dtype=torch.float64)
         theta = lims[:, 0] + u * (lims[:, 1] - lims[:, 0])
-        points = cfg.virtual_points()
-        return arm.points(theta, [points[-1]])[:, 0]
+        return arm.points(theta, [cfg.virtual_points()[-1]])[:, 0]
     return None
 
 
-def build(cfg: GenerateConfig) -> tuple[Generator, torch.Tensor]:
-    """The generator of ``cfg`` and its initial postures θ(0) (B, m)."""
+def build(
+    cfg: GenerateConfig,
+    subsystems: Sequence[int] | None = None,
+    goals: Sequence[int] | None = None,
+    exchange: Exchange | None = None,
+) -> tuple[Generator, torch.Tensor]:
+    """The generator of ``cfg`` and its initial postures θ(0) (B, m).
+
+    Args:
+        cfg: The resolved config.
+        subsystems: Hold only these subsystems (0-based, contiguous, in order): their networks,
+            planners and multipliers; the others are reached through ``exchange``.
+        goals: Solve only these batch elements (0-based).
+        exchange: How the holders' sums are added (default: in-process).
+    """
     arm = cfg.arm.build()
-    goals = batch_goals(cfg, arm)
+    batch = batch_goals(cfg, arm)
+    elements = range(1 if batch is None else batch.shape[0])
+    if goals is not None:
+        elements = [elements[i] for i in goals]
+        batch = None if batch is None else batch[list(elements)]
+    held = range(len(cfg.points)) if subsystems is None else list(subsystems)
     planners = []
-    for pc in cfg.generation.planners:
-        planner = build_planner(pc, arm.task_dim)
-        if goals is not None and isinstance(planner, GoalPlanner):
-            planner.goal = goals
+    for k in held:
+        planner = build_planner(cfg.generation.planners[k], arm.task_dim)
+        if batch is not None and isinstance(planner, GoalPlanner):
+            planner.goal = batch
         planners.append(planner)
     fixed = torch.zeros(arm.n_joints, dtype=torch.bool)
     fixed[[j - 1 for j in cfg.generation.fixed]] = True
     network = load_networks(cfg, arm)
-    gen = Generator.from_network(
-        network, planners, arm.limits().to(torch.float64), cfg.generation.solver, fixed
+    if subsystems is not None:
+        network = network.select(list(held))
+    gen = Generator(
+        [SubsystemGroup(network, planners)],
+        arm.limits().to(torch.float64),
+        cfg.generation.solver,
+        fixed,
+        exchange,
     )
-    theta0 = cfg.initial_posture()
-    return gen, theta0.expand(1 if goals is None else goals.shape[0], -1)
+    return gen, cfg.initial_posture().expand(len(elements), -1)
 
 
 def summary(traj: Trajectory, labels: list[str]) -> list[str]:
@@ -199,7 +224,7 @@ def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``."""
+    """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``, ``--nproc``, ``--split``."""
     from vanet.cli import add_config_arguments
 
     add_config_arguments(p)
@@ -208,6 +233,39 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             action.nargs, action.required, action.default = "?", False, None
     p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--nproc",
+        type=int,
+        default=1,
+        help="run in N processes on this machine (vanet.parallel; default 1: in-process)",
+    )
+    p.add_argument(
+        "--split",
+        choices=("subsystems", "goals"),
+        default="subsystems",
+        help="with --nproc: give each process a block of subsystems or of the batch's goals",
+    )
+    p.add_argument(
+        "--timeout", type=float, default=30.0, help="with --nproc: a lost process ends the run [s]"
+    )
+
+
+def generate(cfg: GenerateConfig, args: argparse.Namespace, out: Path) -> Trajectory:
+    """In-process, or over ``--nproc`` processes (or the ranks of torchrun) via vanet.parallel."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if args.nproc <= 1 and world <= 1:
+        gen, theta0 = build(cfg)
+        return gen.run(theta0, progress=not args.quiet)
+    from vanet import parallel
+
+    labels = [p.label(cfg.arm.n_joints) for p in cfg.virtual_points()]
+    goals = batch_goals(cfg, cfg.arm.build())
+    batch = 1 if goals is None else goals.shape[0]
+    partial = out.with_name(f"{out.name}.partial")  # where a lost process's run is saved
+    task = (build, (cfg,), labels, batch, args.split, args.timeout, partial, not args.quiet)
+    if world > 1:  # started by torchrun: this process is one rank
+        return parallel.generate(*task).trajectory
+    return parallel.spawn(parallel.generate, args.nproc, task, timeout=args.timeout)[0].trajectory
 
 
 def run(args: argparse.Namespace) -> int:
@@ -217,8 +275,11 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("generate: give a CONFIG (e.g. configs/fig8a.yaml)")
     cfg = load_config(path, GenerateConfig, args.overrides)
     out = Path(args.out) if args.out else default_out(cfg.name)
-    gen, theta0 = build(cfg)
-    traj = gen.run(theta0, progress=not args.quiet)
+    traj = generate(cfg, args, out)
+    if traj is None:  # a torchrun rank other than the first of a goal-sharded run
+        return 0
+    if int(os.environ.get("RANK", "0")) != 0:  # torchrun: one rank writes
+        return 0
     with run_directory(out, cfg) as stage:
         write_outputs(stage, cfg, traj)
     labels = [p.label(cfg.arm.n_joints) for p in cfg.virtual_points()]
