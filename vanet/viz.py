@@ -172,3 +172,43 @@ def learning_curves(
     if path is not None:
         fig.savefig(path, dpi=120, bbox_inches="tight")
     return fig
+
+
+def control_curves(
+    runs: Mapping[str, object], title: str | None = None, path: str | Path | None = None
+) -> Figure:
+    """Fig. 13 and the energy of Sec. IV against t, one line per run.
+
+    Panels: H (34), μ = γ(q), the squared sum of joint displacements ½|θ(0) − θ|² (first term of
+    (47)), the manipulability √det(J Jᵀ) (first term of (48)) and the end-effector's distance to its
+    goal.
+
+    Args:
+        runs: Name -> a :class:`vanet.control.ControlResult` (anything with ``t``, ``H``, ``mu``,
+            ``displacement``, ``manipulability``, ``points`` and ``targets``).
+        title: Figure title.
+        path: Save the figure here (PNG) if given.
+
+    Returns:
+        The figure.
+    """
+    panels = ("H [J]", "μ", "½|θ(0) − θ|² [rad²]", "manipulability", "end-effector error [m]")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(6, 1.8 * len(panels)), sharex=True)
+    for name, r in runs.items():
+        error = np.linalg.norm(_np(r.points)[:, -1] - _np(r.targets)[-1], axis=-1)
+        values = (r.H, r.mu, r.displacement, r.manipulability, error)
+        for ax, y in zip(axes, values):
+            ax.plot(_np(r.t), _np(y), lw=1, label=name)
+    for ax, label in zip(axes, panels):
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+    axes[-1].set_yscale("log")
+    axes[-1].set_xlabel("t [s]")
+    if len(runs) > 1:
+        axes[0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
