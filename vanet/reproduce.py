@@ -195,7 +195,7 @@ class Motion:
         links: The link each point lies on.
         limits: (m, 2) joint limits [rad].
         fixed: The fixed joints (1-based), (26).
-        obstacles: Circles (x, y, r) [m] of the task space.
+        obstacles: The obstacles of the task space (:mod:`vanet.obstacles`).
         status: How the motion ended.
         steps: Accepted integration steps.
         energy: (T,) V (9) or H (34).
@@ -214,7 +214,7 @@ class Motion:
     links: tuple[int, ...]
     limits: torch.Tensor
     fixed: tuple[int, ...]
-    obstacles: tuple[tuple[float, float, float], ...]
+    obstacles: tuple
     status: str
     steps: int
     energy: torch.Tensor
@@ -238,10 +238,9 @@ class Motion:
     @property
     def clearance(self) -> torch.Tensor:
         """(T,) smallest link-obstacle distance [m] at every row (+inf without obstacles)."""
-        from vanet.obstacles import Circle, clearance
+        from vanet.obstacles import clearance
 
-        circles = [Circle((x, y), r) for x, y, r in self.obstacles]
-        return clearance(self.joints, circles)
+        return clearance(self.joints, self.obstacles)
 
 
 def _generation_motion(cfg) -> Motion:
@@ -260,23 +259,17 @@ def _generation_motion(cfg) -> Motion:
         joints=arm.joint_positions(traj.theta[0])[..., :2],
         points=traj.points[0],
         targets=traj.targets[0, -1],
-        goal=torch.tensor([pc.kind not in ("hold", "base") for pc in planners]),
+        goal=torch.tensor([pc.goal is not None for pc in planners]),
         labels=tuple(p.label(arm.n_joints) for p in points),
         links=tuple(p.link for p in points),
         limits=arm.limits().to(torch.float64),
         fixed=tuple(cfg.generation.fixed),
-        obstacles=_circles(cfg),
+        obstacles=tuple(cfg.generation.obstacles),
         status=traj.status[0].value,
         steps=int(traj.steps[0]),
         energy=traj.V[0],
         raw=traj,
     )
-
-
-def _circles(cfg) -> tuple[tuple[float, float, float], ...]:
-    """The circular obstacles of a generation config, as (x, y, r) [m]."""
-    obstacles = getattr(cfg.generation, "obstacles", ())
-    return tuple((o.center[0], o.center[1], o.radius) for o in obstacles)
 
 
 def _control_motion(cfg) -> Motion:
@@ -338,7 +331,7 @@ def _draw_motion(mo: Motion, title: str, path: Path) -> None:
         mo.joints,
         points=mo.points[..., :2] if mo.virtual else None,
         goals=goals,
-        obstacles=mo.obstacles,
+        obstacles=[(*o.center, o.radius) for o in mo.obstacles if o.type == "circle"],
         title=f"{title}: {mo.status}",
         path=path,
     )
@@ -430,7 +423,8 @@ def fixed_joints_hold(mo: Motion) -> Check:
     idx = [j - 1 for j in mo.fixed]
     moved = float((mo.theta[:, idx] - mo.theta[0, idx]).abs().max())
     return Check(
-        f"(26): the fixed joints {', '.join(map(str, mo.fixed))} never move",
+        f"(26): fixed joint{'s' if len(mo.fixed) > 1 else ''} "
+        f"{', '.join(map(str, mo.fixed))} never move{'' if len(mo.fixed) > 1 else 's'}",
         moved == 0.0,
         f"largest motion {fmt(moved, 'rad')}",
     )
@@ -965,6 +959,15 @@ def reproduce(
         One :class:`Result` per figure.
     """
     configs = Path(configs)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small tensors: threads only contend, and one gives the same numbers
+    try:
+        return _run(figures, configs, images, quick, progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run(figures, configs: Path, images, quick: bool, progress: bool) -> list[Result]:
     runs: dict[str, Any] = {}
     results = []
     bar = tqdm(figures, desc="reproduce", unit="fig", file=sys.stderr, disable=not progress)
@@ -1069,7 +1072,7 @@ def _section(r: Result) -> list[str]:
         lines += [_row(c.claim, c.measured, "✓" if c.passed else "✗") for c in r.checks]
         lines.append("")
     word, _, reason = r.verdict.partition(": ")
-    lines.append(f"**Verdict: {word}.**" + (f" {reason[0].upper()}{reason[1:]}." if reason else ""))
+    lines.append(f"**Verdict: {word}**" + (f" — {reason}." if reason else "."))
     return lines
 
 
