@@ -1,27 +1,29 @@
-"""Parallel and distributed subsystems on ``torch.distributed`` (Fig. 4(a), Sec. III-A.2).
+"""Parallel and distributed subsystems on ``torch.distributed`` (Fig. 4(a), Sec. III-B).
 
 "The joint angle of the actual arm ... can be computed through exchanging the steepest descent
 direction δ^k of the error function among subsystems" (Sec. III-B). Here the subsystems live in
 several processes (*ranks*): rank r owns a contiguous block of subsystems (:func:`partition`),
 builds only their networks (:meth:`~vanet.networks.base.KinematicsNetwork.select`) and keeps its
-own copy of θ, u and of its subsystems' λ^k. Each step the ranks all-reduce their partial sums
-(Σ λ^k δ^k, Σ δ^k, Σ E^k, Σ λ^k E^k: :class:`DistributedExchange`), so every copy follows the
-same law with the same numbers and the copies stay identical, as the analysis of Sec. III-B
-assumes (θ^1 = ... = θ^n).
+own copy of u, θ = ḡ(u) and Λ. The ranks all-reduce their partial sums (Σ λ^k δ^k, Σ δ^k, Σ E^k,
+Σ λ^k E^k, Σ λ^k J^kᵀW^kJ^k) and per-subsystem records in one round per flow evaluation
+(:class:`DistributedExchange`), so every copy follows the same law with the same bits and the
+copies stay identical, as the analysis of Sec. III-B assumes (θ^1 = ... = θ^n).
 
-A second kind of parallelism shards many independent goals across ranks (:func:`shard`); each
-rank solves its shard in-process and the shards are merged into one trajectory
+A second kind of parallelism shards many independent goals across ranks (:func:`partition` of
+the batch); each rank solves its shard in-process and the shards are merged into one trajectory
 (:func:`merge_batches`).
 
 Ranks are started by :func:`spawn` (loopback only: ``vanet generate CONFIG --nproc N``) or by
 ``torchrun``; either way :func:`process_group` joins them (gloo on CPU, nccl on CUDA) through the
 store at ``MASTER_ADDR:MASTER_PORT``, which outlives any rank (the spawner's or torchrun's agent).
+:func:`generate` is one rank's share of a run.
 
 Faults. With ``timeout`` T, a collective waits T/2 for the other ranks; a rank that sees it fail
 (a peer died: at once; a peer stalled: after T/2) calls the roll: every surviving rank reports in
 the store, and whoever has not reported within another T/2 is lost. The survivors raise
 :class:`~vanet.errors.ExchangeError` naming the lost ranks' subsystems, so a dead or stalled rank
-ends the others within T; :func:`spawn` then kills what is left, so no process outlives it.
+ends the others within T, and the lowest survivor saves the trajectory so far; :func:`spawn`
+then kills what is left, so no process outlives it. See ``docs/parallel.md``.
 """
 
 from __future__ import annotations
@@ -224,12 +226,13 @@ def _reason(exc: BaseException) -> str:
 
 
 class DistributedExchange(Exchange):
-    """Holders in several ranks: all-reduce of the partial sums, all-gather of the records.
+    """Holders in several ranks: one all-reduce per round of sums and records.
 
-    The contract of :class:`~vanet.exchange.InProcessExchange` across processes: :meth:`sum`
-    adds this rank's holders and all-reduces (every rank gets the same bits, so the copies of
-    θ, u and Λ stay identical); :meth:`gather` concatenates every rank's per-subsystem values in
-    subsystem order.
+    The contract of :class:`~vanet.exchange.InProcessExchange` across processes. A round
+    (:meth:`sum_and_gather`) all-reduces one flat buffer: this rank's sum over its holders, and
+    each record placed in a zero-filled (B, n, ...) tensor at this rank's subsystems. Every rank
+    fills only its own subsystems, so the all-reduce adds each record to zeros and the records
+    arrive exactly; every rank gets the same bits, so the copies of θ, u and Λ stay identical.
 
     Args:
         group: The joined group.
@@ -247,6 +250,7 @@ class DistributedExchange(Exchange):
         self.owners = tuple(owners)
         if len(self.owners) != group.me.world:
             raise ValueError(f"{len(self.owners)} blocks of subsystems for {group.me.world} ranks")
+        self.n = self.owners[-1].stop
         self.labels = labels
         self.seconds = 0.0
         self.calls = 0
@@ -257,25 +261,55 @@ class DistributedExchange(Exchange):
         """The subsystems this rank holds."""
         return self.owners[self.group.me.rank]
 
+    def layout(self, local: int) -> tuple[int, int]:
+        """(n, first) of this rank's block; ``local`` must be its size."""
+        if local != len(self.mine):
+            raise ValueError(
+                f"rank {self.group.me.rank} holds {len(self.mine)} subsystems, not {local}"
+            )
+        return self.n, self.mine.start
+
     def sum(self, partials: Sequence[torch.Tensor]) -> torch.Tensor:
-        """Σ over this rank's holders, then all-reduced over the ranks: ``[(B, c)] -> (B, c)``."""
-        total = partials[0].clone()
-        for p in partials[1:]:
-            total += p
-        self._collective(dist.all_reduce, total)
-        return total
+        """Σ over this rank's holders, all-reduced over the ranks: ``[(B, c)] -> (B, c)``."""
+        return self._round(partials, ())[0]
 
     def gather(self, parts: Sequence[torch.Tensor]) -> torch.Tensor:
-        """Every rank's ``(B, n_r, ...)`` values, concatenated in subsystem order: ``(B, n, ...)``."""
-        local = parts[0] if len(parts) == 1 else torch.cat(list(parts), dim=1)
-        if local.shape[1] != len(self.mine):
-            raise ValueError(f"rank holds {len(self.mine)} subsystems, got {local.shape[1]}")
-        width = max(len(o) for o in self.owners)  # all-gather needs equal shapes: pad
-        padded = local.new_zeros((local.shape[0], width, *local.shape[2:]))
-        padded[:, : local.shape[1]] = local
-        bufs = [torch.empty_like(padded) for _ in self.owners]
-        self._collective(dist.all_gather, bufs, padded)
-        return torch.cat([b[:, : len(o)] for b, o in zip(bufs, self.owners)], dim=1)
+        """Every rank's ``(B, n_r, ...)`` values, in subsystem order: ``(B, n, ...)``."""
+        return self._round(None, (parts,))[0]
+
+    def gather_many(self, *parts: Sequence[torch.Tensor]) -> tuple[torch.Tensor, ...]:
+        """:meth:`gather` of each argument in one all-reduce."""
+        return self._round(None, parts)
+
+    def sum_and_gather(
+        self, partials: Sequence[torch.Tensor], *parts: Sequence[torch.Tensor]
+    ) -> tuple[torch.Tensor, ...]:
+        """:meth:`sum` and :meth:`gather` of each of ``parts`` in one all-reduce."""
+        return self._round(partials, parts)
+
+    def _round(self, partials, parts) -> tuple[torch.Tensor, ...]:
+        local = [p[0] if len(p) == 1 else torch.cat(list(p), dim=1) for p in parts]
+        pieces = []
+        if partials is not None:
+            total = partials[0]
+            for p in partials[1:]:
+                total = total + p
+            pieces.append(total)
+        first, last = self.mine.start, self.mine.stop
+        for rec in local:
+            if rec.shape[1] != last - first:
+                raise ValueError(f"rank holds {last - first} subsystems, got {rec.shape[1]}")
+            full = rec.new_zeros((rec.shape[0], self.n, *rec.shape[2:]))
+            full[:, first:last] = rec
+            pieces.append(full)
+        dtype = pieces[0].dtype if pieces[0].is_floating_point() else torch.float64
+        flat = torch.cat([p.reshape(-1).to(dtype) for p in pieces])
+        self._collective(dist.all_reduce, flat)
+        out, at = [], 0
+        for p in pieces:
+            out.append(flat[at : at + p.numel()].view(p.shape).to(p.dtype))
+            at += p.numel()
+        return tuple(out)
 
     def _collective(self, op: Callable[..., Any], *args: Any) -> None:
         start = time.perf_counter()
@@ -483,9 +517,8 @@ def _child(env: dict[str, str], threads: int, parent: int, fn, args, pipe) -> No
     """A spawned rank: torchrun's environment, then ``fn(*args)``; the outcome goes up ``pipe``."""
     _die_with_parent(parent)
     os.environ.update(env)
-    if _LOOPBACK:
-        os.environ.setdefault("GLOO_SOCKET_IFNAME", _LOOPBACK)
-        os.environ.setdefault("NCCL_SOCKET_IFNAME", _LOOPBACK)
+    if _LOOPBACK:  # the spawner's group never leaves this machine
+        os.environ["GLOO_SOCKET_IFNAME"] = os.environ["NCCL_SOCKET_IFNAME"] = _LOOPBACK
     torch.set_num_threads(threads)
     try:
         out: tuple = ("ok", fn(*args))
