@@ -13,9 +13,10 @@ import importlib
 import importlib.util
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from types import ModuleType
 
-from vanet.errors import VanetError
+from vanet.errors import ConfigError, VanetError
 
 #: Command name -> module. Modules not present (yet) are left out of the parser.
 COMMANDS = {
@@ -36,9 +37,16 @@ def available_commands() -> dict[str, ModuleType]:
     return found
 
 
-def add_config_arguments(p: argparse.ArgumentParser, out: bool = True) -> None:
-    """CONFIG, ``--set`` overrides and ``--out``: the arguments the commands share."""
-    p.add_argument("config", help="YAML config file")
+def add_config_arguments(
+    p: argparse.ArgumentParser, out: bool = True, default: str | None = None
+) -> None:
+    """CONFIG (positional or ``--config``), ``--set`` overrides and ``--out``: the shared arguments.
+
+    Read the chosen file with :func:`config_path`.
+    """
+    help_text = "YAML config file" + (f" (default: {default})" if default else "")
+    p.add_argument("config", nargs="?", default=None, help=help_text)
+    p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
     p.add_argument(
         "--set",
         dest="overrides",
@@ -49,6 +57,23 @@ def add_config_arguments(p: argparse.ArgumentParser, out: bool = True) -> None:
     )
     if out:
         p.add_argument("--out", default=None, help="output directory (default: runs/<name>/)")
+
+
+def config_path(args: argparse.Namespace, default: str | Path | None = None) -> str:
+    """The config file named by CONFIG or ``--config`` (else ``default``).
+
+    A relative ``default`` is looked up in the current directory, then beside the package (the
+    repository's ``configs/``), so the scripts work from any directory of a checkout.
+    """
+    path = args.config_option or args.config
+    if path is None and default is not None:
+        path = default
+        beside = Path(__file__).resolve().parents[1] / default
+        if not Path(default).is_file() and beside.is_file():
+            path = beside
+    if path is None:
+        raise ConfigError("no config given: pass CONFIG or --config CONFIG")
+    return str(path)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -18,6 +18,7 @@ from pathlib import Path
 import torch
 
 from vanet import viz
+from vanet.cli import config_path
 from vanet.config import SceneConfig, check_scene, load_config
 from vanet.errors import ConfigError
 from vanet.exchange import Exchange
@@ -228,10 +229,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from vanet.cli import add_config_arguments
 
     add_config_arguments(p)
-    for action in p._actions:  # CONFIG may be given as --config
-        if action.dest == "config":
-            action.nargs, action.required, action.default = "?", False, None
-    p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--nproc",
@@ -270,9 +267,7 @@ def generate(cfg: GenerateConfig, args: argparse.Namespace, out: Path) -> Trajec
 
 def run(args: argparse.Namespace) -> int:
     """Load the config, generate, write the run directory and print the summary."""
-    path = args.config_option or args.config
-    if path is None:
-        raise ConfigError("generate: give a CONFIG (e.g. configs/fig8a.yaml)")
+    path = config_path(args)
     cfg = load_config(path, GenerateConfig, args.overrides)
     out = Path(args.out) if args.out else default_out(cfg.name)
     traj = generate(cfg, args, out)

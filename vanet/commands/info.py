@@ -61,6 +61,9 @@ def describe(cfg) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Load the config with its command's schema and print :func:`describe`."""
-    cfg = load_config(args.config, schema_for(args.config), args.overrides)
+    from vanet.cli import config_path
+
+    path = config_path(args)
+    cfg = load_config(path, schema_for(path), args.overrides)
     print(describe(cfg))
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from vanet.cli import config_path
 from vanet.config import load_config
 from vanet.io import default_out
 from vanet.training import TrainConfig, TrainResult, train, train_comparison
@@ -20,12 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (optional; also ``--config``), ``--set``, ``--out``, ``--resume``, ``--quiet``."""
     from vanet.cli import add_config_arguments
 
-    add_config_arguments(p)
-    for action in p._actions:  # CONFIG may be left out (the default) or given as --config
-        if action.dest == "config":
-            action.nargs, action.required, action.default = "?", False, None
-            action.help = f"YAML config file (default: {DEFAULT_CONFIG})"
-    p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
+    add_config_arguments(p, default=DEFAULT_CONFIG)
     p.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
     )
@@ -50,7 +46,7 @@ def summary(label: str, result: TrainResult) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Load the config, train (one network or the ``compare`` list) and print a summary."""
-    path = args.config_option or args.config or DEFAULT_CONFIG
+    path = config_path(args, DEFAULT_CONFIG)
     cfg = load_config(path, TrainConfig, args.overrides)
     out = Path(args.out) if args.out else default_out(cfg.name)
     if cfg.compare:
