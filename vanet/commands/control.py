@@ -8,7 +8,6 @@ from pathlib import Path
 
 from vanet.config import load_config
 from vanet.control import ControlConfig, ControlResult, run_config
-from vanet.errors import ConfigError
 from vanet.io import default_out, run_directory, save_npz
 
 HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14)"
@@ -21,10 +20,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from vanet.cli import add_config_arguments
 
     add_config_arguments(p)
-    for action in p._actions:  # CONFIG may be given as --config
-        if action.dest == "config":
-            action.nargs, action.required, action.default = "?", False, None
-    p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -49,9 +44,9 @@ def write_outputs(out: Path, cfg: ControlConfig, result: ControlResult) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the config, simulate, and write the run directory."""
-    path = args.config_option or args.config
-    if path is None:
-        raise ConfigError("control: give a CONFIG (e.g. configs/fig12a.yaml)")
+    from vanet.cli import config_path
+
+    path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)
     out = Path(args.out) if args.out else default_out(cfg.name)
     with run_directory(out, cfg) as stage:
