@@ -4,10 +4,10 @@
 direction δ^k of the error function among subsystems" (Sec. III-B). Here the subsystems live in
 several processes (*ranks*): rank r owns a contiguous block of subsystems (:func:`partition`),
 builds only their networks (:meth:`~vanet.networks.base.KinematicsNetwork.select`) and keeps its
-own copy of u, θ = ḡ(u) and Λ. The ranks all-reduce their partial sums (Σ λ^k δ^k, Σ δ^k, Σ E^k,
-Σ λ^k E^k, Σ λ^k J^kᵀW^kJ^k) and per-subsystem records in one round per flow evaluation
-(:class:`DistributedExchange`), so every copy follows the same law with the same bits and the
-copies stay identical, as the analysis of Sec. III-B assumes (θ^1 = ... = θ^n).
+own copy of u, θ = ḡ(u) and its subsystems' λ^k. The ranks all-reduce their partial sums
+(Σ λ^k δ^k, Σ δ^k, Σ E^k, Σ λ^k E^k, Σ λ^k J^kᵀW^kJ^k) and per-subsystem records in one round per
+flow evaluation (:class:`DistributedExchange`), so every copy follows the same law with the same
+bits and the copies stay identical, as the analysis of Sec. III-B assumes (θ^1 = ... = θ^n).
 
 A second kind of parallelism shards many independent goals across ranks (:func:`partition` of
 the batch); each rank solves its shard in-process and the shards are merged into one trajectory
