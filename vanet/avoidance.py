@@ -1,0 +1,337 @@
+r"""Potential-field end-point trajectory planning among obstacles (Sec. III-A, III-C.2, Fig. 10).
+
+The ETP part of each subsystem "independently plans a target trajectory of its virtual end-point
+based on the task environment" (Sec. III-A). For Fig. 10 the paper says only that the desired
+position of each virtual end-point "is determined by a direction opposing to the obstacles, and the
+one for the actual end-effector is based on a composing vector of the direction opposing to the
+obstacles and the direction toward the goal ... like a kind of the artificial potential field
+approach". :class:`PotentialFieldPlanner` is that planner. It is built from its own point X, its own
+goal G (if it has one) and the obstacles it senses, and it is called with its own point only: it
+knows nothing of the other subsystems.
+
+Sensing: for every obstacle j the signed distance d_j(X) and the outward unit normal n_j(X) (the
+gradient of the exact signed distance). Obstacles farther than the influence distance ρ0 are not
+felt. The repulsion (dimensionless, the shape of Khatib's FIRAS potential) is
+
+.. math::
+    R(X) = k \sum_j \left(\frac{ρ_0}{d_j} - 1\right)_+ n_j ,
+
+zero for d_j >= ρ0 and unbounded as d_j -> 0 (k: the repulsion gain).
+
+A virtual end-point (no goal) plans a step of at most L along R, with a weight that grows with |R|
+(the priority of points near obstacles):
+
+.. math::
+    X^* = X + L \frac{R}{\max(1, |R|)}, \qquad W = \frac{w}{L} \max(1, |R|), \qquad
+    W (X^* - X) = w R .
+
+The actual end-effector (goal G, ρ = |G - X|) composes the goal direction with the repulsion, which
+fades out within ρ0 of the goal so that a goal near an obstacle stays an equilibrium (the remedy of
+Ge and Cui for goals non-reachable with obstacles nearby); W follows Fig. 8's schedule:
+
+.. math::
+    X^* = G + ρ \min(1, ρ/ρ_0) R, \qquad W = w / ρ, \qquad
+    W (X^* - X) = w \left[\frac{G - X}{ρ} + \min(1, ρ/ρ_0) R\right] .
+
+Both subsystems thus push with the same units: a pull of size w toward G, a barrier w R. Far from
+obstacles the end-effector's planner is exactly the ``goal`` planner with the inverse-distance
+schedule, and a virtual end-point has no target of its own (X^* = X, E = 0). The generator replans
+every accepted step and holds the plan fixed within it (:mod:`vanet.planning`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Sequence
+
+import torch
+
+from vanet.obstacles import Circle, _closest_on_segment, clearance, link_distances
+from vanet.planning import PLANNERS, Plan, Planner, PlannerConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldConfig:
+    """The potential field every :class:`PotentialFieldPlanner` of a run uses.
+
+    Attributes:
+        influence: ρ0 [m]: obstacles farther than this are not felt.
+        gain: k, the repulsion gain (dimensionless); 0 switches the obstacle terms off.
+        step: L [m]: the farthest a virtual end-point's desired point lies from it.
+        floor: Distance floor [m] of the repulsion (d_j is clamped to it, so R stays finite).
+    """
+
+    influence: float = 0.15
+    gain: float = 3.0
+    step: float = 0.05
+    floor: float = 1e-6
+
+    def check(self) -> None:
+        """Positive influence, step and floor; a non-negative gain."""
+        for name in ("influence", "step", "floor"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+        if not self.gain >= 0:
+            raise ValueError(f"gain: must be >= 0, got {self.gain}")
+
+
+def _circle_arrays(circles: Sequence) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Centres (B or 1, O, 2) and radii (B or 1, O) of circles, stacked for sensing all at once."""
+    if not circles:
+        return None
+    centers = [torch.as_tensor(c.center, dtype=torch.float64).reshape(-1, 2) for c in circles]
+    radii = [torch.as_tensor(c.radius, dtype=torch.float64).reshape(-1) for c in circles]
+    return torch.stack(torch.broadcast_tensors(*centers), 1), torch.stack(
+        torch.broadcast_tensors(*radii), 1
+    )
+
+
+class Sensor:
+    """What one subsystem senses of its obstacles: signed distances and outward unit normals.
+
+    Circles (:class:`~vanet.obstacles.Circle`, :class:`CircleBatch`) are sensed in closed form, all
+    at once: d = |X - c| - r, n = (X - c)/|X - c|. Other obstacles (capsules, boxes) by autograd of
+    their exact signed distance: n = ∂d/∂X.
+
+    Args:
+        obstacles: The obstacles (O of them), objects with ``point_distance``.
+    """
+
+    def __init__(self, obstacles: Sequence = ()):
+        self.obstacles = tuple(obstacles)
+        is_circle = [isinstance(o, (Circle, CircleBatch)) for o in self.obstacles]
+        self._circles = _circle_arrays([o for o, c in zip(self.obstacles, is_circle) if c])
+        self._others = tuple(o for o, c in zip(self.obstacles, is_circle) if not c)
+
+    def __call__(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Sense from point ``x`` (B, l) [m]: (B, O) distances d_j [m], (B, O, l) normals n_j.
+
+        Circles come first, then the other obstacles, each group in the given order.
+        """
+        b, l = x.shape
+        d, n = [x.new_zeros(b, 0)], [x.new_zeros(b, 0, l)]
+        if self._circles is not None:
+            center, radius = (t.to(x) for t in self._circles)
+            rel = x[:, None, :] - center  # (B, O_c, l)
+            dist = rel.norm(dim=-1)
+            d.append(dist - radius)
+            n.append(rel / dist.clamp_min(torch.finfo(x.dtype).tiny)[..., None])
+        if self._others:
+            with torch.enable_grad():
+                xr = x.detach()[:, None, :].expand(b, len(self._others), l).clone()
+                xr.requires_grad_(True)
+                dj = torch.stack(
+                    [o.point_distance(xr[:, j]) for j, o in enumerate(self._others)], -1
+                )
+                (nj,) = torch.autograd.grad(dj.sum(), xr)
+            d.append(dj.detach())
+            n.append(nj)
+        return torch.cat(d, 1), torch.cat(n, 1)
+
+
+def repulsion(x: torch.Tensor, sensor: Sensor, field: FieldConfig) -> torch.Tensor:
+    """R(X) = k Σ_j (ρ0/d_j - 1)_+ n_j, (B, l) -> (B, l), dimensionless."""
+    d, n = sensor(x)
+    size = (field.influence / d.clamp_min(field.floor) - 1.0).clamp_min(0.0)
+    return field.gain * (size[..., None] * n).sum(1)
+
+
+class PotentialFieldPlanner(Planner):
+    """Desired point and weight of one subsystem from its own point, goal and sensed obstacles.
+
+    Args:
+        obstacles: What the subsystem senses (objects with ``point_distance``).
+        goal: (l,) or (B, l) goal G [m] of the actual end-effector; None for a virtual end-point.
+        field: Influence distance, gain and step length.
+        weight: w of W (scalar or per coordinate).
+        schedule: For a goal: ``inverse-distance`` (W = w / |G - X|, Fig. 8) or ``constant``.
+        min_distance: Floor [m] of the inverse-distance schedule.
+        required: Whether the point must reach its target for convergence (default: only a point
+            with a goal; a virtual end-point's step away from obstacles is a preference).
+    """
+
+    def __init__(
+        self,
+        obstacles: Sequence = (),
+        goal=None,
+        field: FieldConfig = FieldConfig(),
+        weight: float | tuple[float, ...] = 1.0,
+        schedule: str = "inverse-distance",
+        min_distance: float = 1e-5,
+        required: bool | None = None,
+    ):
+        required = goal is not None if required is None else required
+        super().__init__(weight, schedule, min_distance, required)
+        field.check()
+        self.sensor = Sensor(obstacles)
+        self.goal = goal
+        self.field = field
+
+    @classmethod
+    def from_config(
+        cls,
+        cfg: PlannerConfig,
+        task_dim: int,
+        obstacles: Sequence = (),
+        field: FieldConfig = FieldConfig(),
+    ) -> PotentialFieldPlanner:
+        """The planner of ``cfg`` sensing ``obstacles`` with the run's ``field``."""
+        if cfg.goal is not None and len(cfg.goal) != task_dim:
+            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+        return cls(obstacles, cfg.goal, field, **cls._kwargs(cfg, task_dim))
+
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """X^{k*} (B, l) [m], as :meth:`plan`."""
+        return self.plan(x, s).target
+
+    def plan(self, x: torch.Tensor, s: torch.Tensor) -> Plan:
+        """X^{k*} and the diagonal of W^k (B, l) for the current point ``x`` (B, l)."""
+        r = repulsion(x, self.sensor, self.field)  # (B, l)
+        w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
+        if self.goal is None:
+            size = r.norm(dim=-1, keepdim=True).clamp_min(1.0)
+            return Plan(x + self.field.step * r / size, w * size / self.field.step)
+        goal = torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
+        rho = (goal - x).norm(dim=-1, keepdim=True)
+        fade = (rho / self.field.influence).clamp_max(1.0)
+        if self.schedule == "inverse-distance":
+            w = w / rho.clamp_min(self.min_distance)
+        return Plan(goal + rho * fade * r, w)
+
+
+PLANNERS["potential-field"] = PotentialFieldPlanner
+
+
+@dataclasses.dataclass(frozen=True)
+class CircleBatch:
+    """One circle per batch element (a batch of scenes): ``center`` (B, 2) [m], ``radius`` (B,) [m].
+
+    Points and segments passed in have the batch dimension first: (B, ..., 2).
+    """
+
+    center: torch.Tensor
+    radius: torch.Tensor
+
+    def _align(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        shape = (x.shape[0],) + (1,) * (x.dim() - 2)
+        c = self.center.to(x).reshape(*shape, 2)
+        return c, self.radius.to(x).reshape(shape)
+
+    def point_distance(self, x: torch.Tensor) -> torch.Tensor:
+        """Signed distance of points ``x`` (B, ..., 2) -> (B, ...) [m]."""
+        c, r = self._align(x)
+        return (x - c).norm(dim=-1) - r
+
+    def segment_distance(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """Signed distance of segments a-b (B, ..., 2) -> (B, ...) [m]: exact along the segment."""
+        c, r = self._align(a)
+        c = c.expand_as(a)
+        return (c - _closest_on_segment(c, a, b)).norm(dim=-1) - r
+
+
+class Outcome(str, enum.Enum):
+    """How a motion among obstacles ended, judged by the end-effector's goal and the clearance."""
+
+    REACHED = "reached"
+    """The end-effector is within the tolerance of its goal and no link ever touched an obstacle."""
+    COLLISION = "collision"
+    """A link entered an obstacle (clearance <= 0) at some step."""
+    GOAL_IN_OBSTACLE = "goal_in_obstacle"
+    """The goal lies inside an obstacle: no collision-free posture reaches it."""
+    UNREACHABLE = "unreachable"
+    """Even without obstacles the working joints cannot bring the end-effector to the goal."""
+    TRAPPED = "trapped"
+    """Reachable without obstacles, but the motion stopped short: a local minimum of the field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Assessment:
+    """The verdict on a batch of motions among obstacles.
+
+    Attributes:
+        clearance: (B, T) smallest signed link-obstacle distance at every row [m] (exact along the
+            links, :func:`vanet.obstacles.clearance`).
+        min_clearance: (B,) its minimum over each element's rows [m].
+        goal_error: (B,) final distance of the end-effector from its goal [m].
+        outcome: One :class:`Outcome` per element.
+        message: One line per element saying why, with the numbers.
+    """
+
+    clearance: torch.Tensor
+    min_clearance: torch.Tensor
+    goal_error: torch.Tensor
+    outcome: tuple[Outcome, ...]
+    message: tuple[str, ...]
+
+
+def assess(
+    joints: torch.Tensor,
+    s: torch.Tensor,
+    obstacles: Sequence,
+    goal: torch.Tensor,
+    reference_error: torch.Tensor | None = None,
+    tol: float = 1e-3,
+) -> Assessment:
+    """Judge motions among obstacles: clearance at every row, and how each one ended.
+
+    Args:
+        joints: (B, T, m + 1, 2) base, joint and end-effector positions along the motions [m].
+        s: (B, T) time variable of the rows.
+        obstacles: The obstacles (``segment_distance`` and ``point_distance``).
+        goal: (l,) or (B, l) goal of the end-effector [m].
+        reference_error: (B,) final goal error [m] of the same motion without obstacles (the
+            end-effector's ``goal`` planner alone, same fixed joints), or None if not run: it tells
+            an unreachable goal from a trap.
+        tol: The end-effector reached its goal when within ``tol`` [m].
+
+    Returns:
+        The :class:`Assessment`.
+    """
+    b = joints.shape[0]
+    goal = torch.as_tensor(goal, dtype=joints.dtype).expand(b, joints.shape[-1])
+    dist = link_distances(joints, obstacles)  # (B, T, m, O)
+    clear = clearance(joints, obstacles)  # (B, T)
+    low = clear.amin(-1)
+    err = (joints[:, -1, -1] - goal).norm(dim=-1)
+    inside = torch.stack([o.point_distance(goal) for o in obstacles], -1) if obstacles else None
+    outcome, message = [], []
+    for i in range(b):
+        if inside is not None and bool((inside[i] <= 0).any()):
+            j = int(inside[i].argmin())
+            outcome.append(Outcome.GOAL_IN_OBSTACLE)
+            message.append(
+                f"goal {_xy(goal[i])} lies {-float(inside[i, j]):.3g} m inside obstacle {j + 1}: "
+                "no collision-free posture reaches it"
+            )
+        elif float(low[i]) <= 0:
+            t = int((clear[i] <= 0).nonzero()[0])
+            link, ob = divmod(int(dist[i, t].argmin()), dist.shape[-1])
+            outcome.append(Outcome.COLLISION)
+            message.append(
+                f"link {link + 1} entered obstacle {ob + 1} at s = {float(s[i, t]):.4g} "
+                f"(clearance {float(low[i]):.3g} m)"
+            )
+        elif float(err[i]) <= tol:
+            outcome.append(Outcome.REACHED)
+            message.append(
+                f"end-effector {1000 * float(err[i]):.3g} mm from the goal, "
+                f"clearance >= {float(low[i]):.3g} m"
+            )
+        elif reference_error is not None and float(reference_error[i]) > tol:
+            outcome.append(Outcome.UNREACHABLE)
+            message.append(
+                f"goal {_xy(goal[i])} is out of reach of the working joints: without obstacles "
+                f"the end-effector stops {float(reference_error[i]):.3g} m from it"
+            )
+        else:
+            outcome.append(Outcome.TRAPPED)
+            known = "" if reference_error is None else " although it is reachable without obstacles"
+            message.append(
+                f"trapped {float(err[i]):.3g} m from the goal{known} (a local minimum of the field)"
+            )
+    return Assessment(clear, low, err, tuple(outcome), tuple(message))
+
+
+def _xy(x: torch.Tensor) -> str:
+    return "(" + ", ".join(f"{float(v):.3g}" for v in x) + ")"
