@@ -39,9 +39,11 @@ class PlannerConfig:
     """One subsystem's planner, chosen by ``kind`` from :data:`PLANNERS`.
 
     Attributes:
-        kind: ``goal`` (a fixed desired point), ``hold`` (the initial position) or ``base`` (the
-            manipulator base, the origin of the task coordinates).
-        goal: The desired point [m] of a ``goal`` planner, l coordinates.
+        kind: ``goal`` (a fixed desired point), ``hold`` (the initial position), ``base`` (the
+            manipulator base, the origin of the task coordinates) or ``potential-field`` (away
+            from the obstacles, and toward the goal if one is given: :mod:`vanet.avoidance`).
+        goal: The desired point [m] of a ``goal`` planner (optional for ``potential-field``: the
+            actual end-effector's), l coordinates.
         weight: w of W = diag(w) (7): one value for every coordinate or one per coordinate.
         schedule: ``constant`` (W = diag(w)) or ``inverse-distance`` (W = diag(w) / |X* - X|, the
             paper's schedule of Fig. 8).
@@ -62,9 +64,10 @@ class PlannerConfig:
         """A known kind, a goal exactly for ``goal`` planners, positive weights and floor."""
         if self.kind not in PLANNERS:
             raise ValueError(f"kind: must be one of {', '.join(PLANNERS)}, got {self.kind!r}")
-        if (self.goal is None) == (self.kind == "goal"):
-            need = "needs" if self.kind == "goal" else "takes no"
-            raise ValueError(f"goal: a {self.kind!r} planner {need} goal")
+        if self.goal is None and self.kind == "goal":
+            raise ValueError("goal: a 'goal' planner needs a goal")
+        if self.goal is not None and self.kind in ("hold", "base"):
+            raise ValueError(f"goal: a {self.kind!r} planner takes no goal")
         weights = self.weight if isinstance(self.weight, tuple) else (self.weight,)
         if not weights or any(not w >= 0 for w in weights) or not any(w > 0 for w in weights):
             raise ValueError(f"weight: must be >= 0 and not all zero, got {self.weight!r}")

@@ -18,6 +18,7 @@ from pathlib import Path
 import torch
 
 from vanet import viz
+from vanet.avoidance import FieldConfig, PotentialFieldPlanner, assess
 from vanet.cli import config_path
 from vanet.config import SceneConfig, check_scene, load_config
 from vanet.errors import ConfigError
@@ -26,6 +27,7 @@ from vanet.generation import Generator, SolverConfig, Status, SubsystemGroup, Tr
 from vanet.io import default_out, run_directory, save_npz
 from vanet.networks import ExactNetwork
 from vanet.networks.base import KinematicsNetwork
+from vanet.obstacles import Obstacle
 from vanet.planning import GoalPlanner, PlannerConfig, build_planner
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
@@ -47,6 +49,9 @@ class GenerationConfig:
         random_goals: A batch of this many goals, the end-effector positions of postures drawn
             uniformly within the joint limits (so every goal is reachable).
         seed: Seed of ``random_goals``.
+        obstacles: Obstacles of the task space (Fig. 10), sensed by ``potential-field`` planners;
+            the clearance of every link is recorded and a motion that enters one is a collision.
+        field: Influence distance, repulsion gain and step length of the potential field.
         solver: Integration and stopping options.
     """
 
@@ -56,6 +61,8 @@ class GenerationConfig:
     goals: tuple[tuple[float, ...], ...] = ()
     random_goals: int = 0
     seed: int = 0
+    obstacles: tuple[Obstacle, ...] = ()
+    field: FieldConfig = FieldConfig()
     solver: SolverConfig = SolverConfig()
 
     def check(self) -> None:
@@ -162,9 +169,15 @@ def build(
     held = range(len(cfg.points)) if subsystems is None else list(subsystems)
     planners = []
     for k in held:
-        planner = build_planner(cfg.generation.planners[k], arm.task_dim)
-        if batch is not None and isinstance(planner, GoalPlanner):
-            planner.goal = batch
+        pc = cfg.generation.planners[k]
+        if pc.kind == "potential-field":
+            planner = PotentialFieldPlanner.from_config(
+                pc, arm.task_dim, cfg.generation.obstacles, cfg.generation.field
+            )
+        else:
+            planner = build_planner(pc, arm.task_dim)
+        if batch is not None and isinstance(planner, GoalPlanner | PotentialFieldPlanner):
+            planner.goal = batch if planner.goal is not None else None
         planners.append(planner)
     fixed = torch.zeros(arm.n_joints, dtype=torch.bool)
     fixed[[j - 1 for j in cfg.generation.fixed]] = True
@@ -205,19 +218,47 @@ def summary(traj: Trajectory, labels: list[str]) -> list[str]:
     return lines
 
 
+def judge(cfg: GenerateConfig, traj: Trajectory):
+    """The :class:`vanet.avoidance.Assessment` of a run with obstacles and a goal (else None)."""
+    if not cfg.generation.obstacles:
+        return None
+    arm = cfg.arm.build()
+    b, t, m = traj.theta.shape
+    joints = arm.joint_positions(traj.theta.reshape(b * t, m)).reshape(b, t, m + 1, -1)[..., :2]
+    ee = [k for k, pc in enumerate(cfg.generation.planners) if pc.goal is not None]
+    if not ee:
+        return None
+    goal = cfg.generation.planners[ee[-1]].goal
+    batch = batch_goals(cfg, arm)
+    return assess(joints, traj.s, cfg.generation.obstacles, goal if batch is None else batch)
+
+
 def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
     """trajectory.npz (+ sidecar), stick_figure.png and curves.png of element 0."""
     arm = cfg.arm.build()
-    save_npz(out / "trajectory.npz", traj.arrays(), meta=cfg)
+    arrays = traj.arrays()
+    verdict = judge(cfg, traj)
+    if verdict is not None:
+        arrays["clearance"] = verdict.clearance
+        arrays["min_clearance"] = verdict.min_clearance
+        arrays["outcome"] = [o.value for o in verdict.outcome]
+        arrays["status"] = [
+            "collision" if o.value == "collision" else st
+            for o, st in zip(verdict.outcome, arrays["status"])
+        ]
+    save_npz(out / "trajectory.npz", arrays, meta=cfg)
     first = traj.element(0)
-    goal_rows = torch.tensor([pc.kind == "goal" for pc in cfg.generation.planners])
+    goal_rows = torch.tensor([pc.goal is not None for pc in cfg.generation.planners])
     goals = first.targets[0, -1].clone()
     goals[~goal_rows] = math.nan
     joints = arm.joint_positions(first.theta[0])[..., :2]
     title = f"{cfg.name}: {first.status[0].value}"
     if len(traj.status) > 1:
         title += f" (element 0 of {len(traj.status)})"
-    fig = viz.stick_figure(joints, first.points[0][..., :2], goals[:, :2], title=title)
+    circles = [(*o.center, o.radius) for o in cfg.generation.obstacles if o.type == "circle"]
+    fig = viz.stick_figure(
+        joints, first.points[0][..., :2], goals[:, :2], obstacles=circles, title=title
+    )
     fig.savefig(out / "stick_figure.png", dpi=120, bbox_inches="tight")
     series = {"V": first.V[0], "E": first.E[0], "λ": first.lam[0], "A": first.A[0]}
     fig = viz.curves(first.s[0], series, "s", log=("V", "E", "A"), title=cfg.name)
@@ -282,5 +323,10 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     if any(st is not Status.CONVERGED for st in traj.status):
         print("; ".join(f"{st.value}: {st.describe()}" for st in set(traj.status)))
+    verdict = judge(cfg, traj)
+    if verdict is not None:
+        for b, (o, msg) in enumerate(zip(verdict.outcome, verdict.message)):
+            if b < LINES:
+                print(f"[{b}] {o.value}: {msg}")
     print(f"run in {out}/")
     return 0
