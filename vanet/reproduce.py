@@ -348,10 +348,16 @@ def reaches(*which: str) -> Callable[[Motion], Check]:
     def check(mo: Motion) -> Check:
         err = {w: float(mo.error[mo.labels.index(w)]) for w in which}
         names = " and ".join(which)
+        end = (
+            f"s = {fmt(float(mo.time[-1]))}"
+            if mo.method == "generation"
+            else f"t = {fmt(float(mo.time[-1]), 's')}"
+        )
         return Check(
             f"{names} within {fmt(1000 * mo.tol, 'mm')} of G at the end",
             all(e <= mo.tol for e in err.values()),
-            ", ".join(f"{w} {fmt(1000 * e, 'mm')}" for w, e in err.items()),
+            ", ".join(f"{w} {fmt(1000 * e, 'mm')}" for w, e in err.items())
+            + f" at {end} ({mo.status})",
         )
 
     return check

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from vanet import reproduce as rp
+from vanet.errors import ConfigError
 
 HELP = "run every figure of the paper and write the reproduction report (docs/reproduction.md)"
 
@@ -40,7 +41,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="directory of reproduction.md and images/reproduction/ (default: docs/ for the full "
         "run of every figure, else runs/reproduce[-quick]/)",
     )
-    p.add_argument("--configs", default="configs", help="the configs directory (default: configs)")
+    p.add_argument(
+        "--configs",
+        default=None,
+        help="the configs directory (default: configs/ here, else the repository's beside the package)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -51,14 +56,26 @@ def default_out(quick: bool, partial: bool) -> Path:
     return Path("runs") / ("reproduce-quick" if quick else "reproduce")
 
 
+def configs_dir(value: str | None) -> Path:
+    """``--configs``, or ``configs/`` in the current directory, else the one beside the package."""
+    path = Path(value or "configs")
+    beside = Path(__file__).resolve().parents[2] / "configs"
+    if value is None and not path.is_dir() and beside.is_dir():
+        path = beside
+    if not path.is_dir():
+        raise ConfigError(f"--configs {path}: not a directory")
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the selected figures, write the report, print one line per figure."""
     figures = rp.select(args.only)
+    configs = configs_dir(args.configs)
     out = Path(args.out) if args.out else default_out(args.quick, bool(args.only))
     start = time.perf_counter()
     with rp.staged_report(out) as stage:
         results = rp.reproduce(
-            figures, args.configs, stage / rp.IMAGES, quick=args.quick, progress=not args.quiet
+            figures, configs, stage / rp.IMAGES, quick=args.quick, progress=not args.quiet
         )
         rp.write_results(stage / rp.IMAGES / rp.RESULTS, results, args.quick)
         (stage / rp.REPORT).write_text(rp.render(results, args.quick))
