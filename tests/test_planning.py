@@ -239,3 +239,13 @@ def test_batched_scenes_equal_looped(planar5):
         assert mine.status == one.status
         # same arithmetic per element; batching only changes the reduction order: 1e-12
         torch.testing.assert_close(mine.theta, one.theta, rtol=0, atol=1e-12)
+
+
+def test_a_joint_that_fails_mid_motion_stops_there_and_the_rest_still_reach_the_goal():
+    cfg, traj, joints, verdict = fig10("fig10_failure")
+    s, theta3 = traj.s[0], traj.theta[0, :, 2]
+    at = cfg.generation.failures["3"]
+    assert (s == at).any()  # a step ends exactly where the joint fails
+    assert (theta3[s >= at] == theta3[s == at][0]).all()  # clamped from then on (26)
+    assert (theta3[s < at] - theta3[0]).abs().max() > 0.05  # it moved before it failed
+    assert verdict.outcome == (Outcome.REACHED,)  # within 1 mm, clearance > 0 at every step

@@ -383,6 +383,8 @@ class Generator:
         solver: Integration and stopping options.
         fixed: Joints whose input units are clamped (26): (m,) or (B, m) booleans, or None.
         exchange: How holders' partial sums are added (default: in-process).
+        failures: (m,) or (B, m) time variable s at which each joint fails during the motion
+            (inf: never); from then on (26) clamps it. Steps are shortened to end exactly there.
     """
 
     def __init__(
@@ -392,6 +394,7 @@ class Generator:
         solver: SolverConfig = SolverConfig(),
         fixed: torch.Tensor | None = None,
         exchange: Exchange | None = None,
+        failures: torch.Tensor | None = None,
     ):
         try:
             solver.check()
@@ -401,6 +404,7 @@ class Generator:
         self.limits = limits
         self.solver = solver
         self.fixed = fixed
+        self.failures = failures
         self.exchange = exchange or InProcessExchange()
         self.integrator = INTEGRATORS[solver.integrator](atol=solver.atol, rtol=solver.rtol)
         self._cache: dict = {}
@@ -559,6 +563,9 @@ class Generator:
         required = self.exchange.gather([g.required[None] for g in self.groups])[0]
         required = (required if required.any() else ~required).to(theta0.device)
         s = torch.zeros(b, dtype=theta0.dtype, device=theta0.device)
+        fail = torch.full_like(theta0, torch.inf)
+        if self.failures is not None:
+            fail = fail.minimum(self.failures.to(theta0))
         h = torch.zeros_like(s)
         steps = torch.zeros(b, dtype=torch.long, device=theta0.device)
         running = _CODES.index(Status.RUNNING)
@@ -582,6 +589,8 @@ class Generator:
                 # Each holder's planners see their own points (the whole batch: they keep X(0)).
                 plans = [tuple(map(take, g.plan(k.points, s))) for g, k in zip(self.groups, kins)]
                 ya, th0, fr = take(y), take(theta0), take(free)
+                pending = take(fail) > take(s)[:, None] * (1 + 1e-12)  # not failed yet
+                fr = fr * pending
                 kins_a = [Kinematics(take(k.points), take(k.jacobian)) for k in kins]
                 fl = self.flow(ya, kins_a, th0, fr, plans)
                 points, targets, weights, lam = self.exchange.gather_many(
@@ -617,6 +626,8 @@ class Generator:
                 ha = take(h)
                 speed = fl.ydot[:, :m].abs().amax(-1)  # the first step moves u by first_step
                 ha = torch.where(ha > 0, ha, opt.first_step / torch.where(speed > 0, speed, 1.0))
+                until = torch.where(pending, take(fail) - take(s)[:, None], torch.inf)
+                ha = ha.minimum(until.amin(-1))  # a step ends where a joint fails
                 problem = _Problem(self, th0, fr, plans)
                 prop = self.integrator.step(problem, ya, fl, torch.where(act, ha, 0.0))
                 err = torch.nan_to_num(prop.error, nan=torch.inf)

@@ -49,6 +49,8 @@ class GenerationConfig:
         random_goals: A batch of this many goals, the end-effector positions of postures drawn
             uniformly within the joint limits (so every goal is reachable).
         seed: Seed of ``random_goals``.
+        failures: Joints (1-based, as strings) that fail during the motion -> the time variable
+            s at which they fail: (26) clamps them from then on, e.g. ``{"3": 1.0}``.
         obstacles: Obstacles of the task space (Fig. 10), sensed by ``potential-field`` planners;
             the clearance of every link is recorded and a motion that enters one is a collision.
         field: Influence distance, repulsion gain and step length of the potential field.
@@ -61,6 +63,7 @@ class GenerationConfig:
     goals: tuple[tuple[float, ...], ...] = ()
     random_goals: int = 0
     seed: int = 0
+    failures: dict[str, float] = dataclasses.field(default_factory=dict)
     obstacles: tuple[Obstacle, ...] = ()
     field: FieldConfig = FieldConfig()
     solver: SolverConfig = SolverConfig()
@@ -92,6 +95,11 @@ class GenerateConfig(SceneConfig):
         for i, j in enumerate(gen.fixed):
             if not 1 <= j <= m:
                 raise ValueError(f"generation.fixed[{i}]: joint {j} is not one of 1..{m}")
+        for j, at in gen.failures.items():
+            if not (j.isdigit() and 1 <= int(j) <= m):
+                raise ValueError(f"generation.failures: joint {j!r} is not one of 1..{m}")
+            if not at >= 0:
+                raise ValueError(f"generation.failures.{j}: s must be >= 0, got {at}")
         theta0 = self.initial_posture()
         for j, (t, (lo, hi)) in enumerate(zip(theta0.tolist(), self.arm.joint_limits())):
             if (t in (lo, hi)) and (j + 1) not in gen.fixed:
@@ -181,6 +189,9 @@ def build(
         planners.append(planner)
     fixed = torch.zeros(arm.n_joints, dtype=torch.bool)
     fixed[[j - 1 for j in cfg.generation.fixed]] = True
+    failures = torch.full((arm.n_joints,), torch.inf, dtype=torch.float64)
+    for j, at in cfg.generation.failures.items():
+        failures[int(j) - 1] = at
     network = load_networks(cfg, arm)
     if subsystems is not None:
         network = network.select(list(held))
@@ -190,6 +201,7 @@ def build(
         cfg.generation.solver,
         fixed,
         exchange,
+        failures,
     )
     return gen, cfg.initial_posture().expand(len(elements), -1)
 
@@ -234,7 +246,7 @@ def judge(cfg: GenerateConfig, traj: Trajectory):
 
 
 def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
-    """trajectory.npz (+ sidecar), stick_figure.png and curves.png of element 0."""
+    """trajectory.npz (+ sidecar), stick_figure.png, motion.gif and curves.png of element 0."""
     arm = cfg.arm.build()
     arrays = traj.arrays()
     verdict = judge(cfg, traj)
@@ -260,6 +272,7 @@ def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
         joints, first.points[0][..., :2], goals[:, :2], obstacles=circles, title=title
     )
     fig.savefig(out / "stick_figure.png", dpi=120, bbox_inches="tight")
+    viz.animation(joints, out / "motion.gif", goals[:, :2], circles, title=title)
     series = {"V": first.V[0], "E": first.E[0], "λ": first.lam[0], "A": first.A[0]}
     fig = viz.curves(first.s[0], series, "s", log=("V", "E", "A"), title=cfg.name)
     fig.savefig(out / "curves.png", dpi=120, bbox_inches="tight")
