@@ -212,3 +212,40 @@ def control_curves(
     if path is not None:
         fig.savefig(path, dpi=120, bbox_inches="tight")
     return fig
+
+
+def animation(
+    joints,
+    path: str | Path,
+    goals=None,
+    obstacles: Sequence[tuple[float, float, float]] = (),
+    frames: int = 30,
+    title: str | None = None,
+) -> None:
+    """An animated GIF of the arm along a motion (matplotlib's PillowWriter).
+
+    Args:
+        joints: (T, m + 1, 2) base, joint and end-effector positions [m] along the motion.
+        path: The GIF to write.
+        goals: (n, 2) or (2,) desired positions, marked "G" (NaN rows are skipped).
+        obstacles: Circles (x, y, radius) [m].
+        frames: Number of postures shown (evenly spaced rows, the last one included).
+        title: Axes title.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    joints = _np(joints)
+    fig = stick_figure(joints[:1], goals=goals, obstacles=obstacles, title=title, every=1)
+    ax = fig.axes[0]
+    reach = np.abs(joints).max() * 1.05 + 0.05
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    (line,) = ax.plot([], [], "-o", color="tab:blue", lw=2.0, ms=3, zorder=4)
+    rows = np.unique(np.linspace(0, len(joints) - 1, frames).round().astype(int))
+
+    def draw(i):
+        line.set_data(joints[i, :, 0], joints[i, :, 1])
+        return (line,)
+
+    FuncAnimation(fig, draw, frames=rows, blit=True).save(path, writer=PillowWriter(fps=10), dpi=60)
+    plt.close(fig)
