@@ -20,6 +20,15 @@ TABLE1 = [
 TABLE2 = [Link(0.4, 1.0, 0.2, 0.013333) for _ in range(5)]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """Small tensors: two intra-op threads on a shared 2-core machine only contend."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture
 def gen() -> torch.Generator:
     """A seeded torch generator."""

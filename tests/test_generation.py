@@ -36,15 +36,6 @@ NINE = [
 ]
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """Small tensors: two intra-op threads on a shared 2-core machine only contend."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def goal_planner(goal=GOAL) -> GoalPlanner:
     return GoalPlanner(goal, weight=1.0, schedule="inverse-distance")
 

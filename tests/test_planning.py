@@ -31,15 +31,6 @@ SHAPES = [
 FIELD = FieldConfig(influence=0.15, gain=3.0, step=0.05)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """Small tensors: two intra-op threads on a shared 2-core machine only contend."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def central_difference_normal(obstacle, x, h=1e-6):
     """∂d/∂X by central differences, (B, 2)."""
     cols = []

@@ -25,15 +25,6 @@ DEFAULT = CONFIGS / "train.yaml"
 PAPER = tuple([VirtualPoint.joint(j) for j in range(2, 6)] + [VirtualPoint(5)])
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """Small batched products: two intra-op threads on a shared 2-core machine only contend."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def config(*overrides: str) -> TrainConfig:
     return load_config(DEFAULT, TrainConfig, overrides)
 
