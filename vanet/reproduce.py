@@ -61,7 +61,7 @@ H_RISE = 1e-7
 # The quick mode: the figures that are cheap run as in full; training and control are shortened.
 QUICK_TRAINING = ("training.iterations=20",)
 QUICK_CONTROL = (
-    "control.t_final=3.0",
+    "control.t_final=2.0",
     "control.record_dt=0.05",
     "control.integrator.rtol=1.0e-5",
     "control.integrator.atol=1.0e-7",
@@ -1041,7 +1041,9 @@ def render(results: Sequence[Result], quick: bool) -> str:
             if quick
             else "."
         )
-        + f" Numbers have {DIGITS} significant digits.",
+        + f" Numbers have {DIGITS} significant digits: `tests/test_reproduce.py` re-renders the "
+        "report from its results (`images/reproduction/results.json`), reruns the figures whose "
+        "quick run is their full run and diffs their sections at this precision.",
         "",
         f"**{counts['reproduced']} reproduced, {counts['differs']} differ, "
         f"{counts['not run']} not run** of {len(results)} figures.",
