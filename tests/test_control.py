@@ -297,6 +297,28 @@ def test_fig14c_virtual_points_end_nearer_the_base():
     assert ee_error(c) < 0.05  # while the end-effector reaches the goal
 
 
+def test_a_trained_checkpoint_drives_the_arm_like_the_exact_kinematics(tmp_path):
+    from vanet.checkpoint import FILE
+    from vanet.training import TrainConfig, train
+
+    overrides = ["training.iterations=10", "training.checkpoint_every=1000"]
+    result = train(
+        load_config(CONFIGS / "train.yaml", TrainConfig, overrides), tmp_path, progress=False
+    )
+    weight_error = result.weight_error()  # a few mm: visibly off the true kinematics
+    trained = run(*short("fig14a", 0.1), f"control.kinematics={tmp_path / FILE}")
+    exact = run(*short("fig14a", 0.1))
+    gap = float((trained.theta - exact.theta).abs().max())
+    # J_v^i and X_v^i are off by O(weight error); over 0.1 s the postures differ by the same order
+    assert 0 < gap < 10 * weight_error
+    with pytest.raises(ConfigError, match="has no subsystem for link 1 @ 0.50"):
+        build_controller(
+            load_config(
+                CONFIGS / "fig14b.yaml", ControlConfig, [f"control.kinematics={tmp_path / FILE}"]
+            )
+        )
+
+
 # ----------------------------------------------------------------------------------------------
 # Configs and the command
 

@@ -12,8 +12,8 @@ common to all subsystems; its state q follows
 
 with a(q) = α (the law as printed) or a(q) = α γ'(q) (the paper's setting in Sec. IV-D.2,
 ``α = 10^{-7} γ'(q)``, which gives q̇ = −α |δ| / Q). Because γ' > 0 — (42)'s "γ' < 0" is a misprint,
-the sigmoid (41) is increasing — q̇ <= 0 and μ decreases. The energy H = K + E + n μ Q (34)-(36) then
-obeys Ḣ = −θ̇ᵀ B θ̇ − n a(q) |δ| <= 0 (43); the derivation and the paper's sign slips are in
+the sigmoid (41) is increasing — q̇ <= 0 and μ decreases. The energy H = K + E + n μ Q (34)-(36)
+(plus what the joint stops store, :class:`vanet.dynamics.JointStops`) then obeys Ḣ = −θ̇ᵀ B θ̇ − n a(q) |δ| <= 0 (43); the derivation and the paper's sign slips are in
 ``docs/control.md``. The simulation integrates the state y = (θ, θ̇, q, D), where D is the energy
 dissipated so far (Ḋ = −Ḣ as derived), so that H + D = H(0) checks the derivation along every run.
 """
@@ -296,6 +296,21 @@ class ControlState(NamedTuple):
     dissipation: torch.Tensor
 
 
+class _Loop(NamedTuple):
+    """The closed loop's quantities at one state (see :class:`ControlState` for their meaning)."""
+
+    subsystems: SubsystemOutput
+    mu: torch.Tensor
+    potential: torch.Tensor
+    mass: torch.Tensor
+    tau: torch.Tensor
+    delta: torch.Tensor
+    net: torch.Tensor  # τ + τ_stops − h − G
+    dq: torch.Tensor
+    dissipation: torch.Tensor
+    stored: torch.Tensor | None  # the stops' energy, None while no joint is beyond its limit
+
+
 class Controller:
     """The closed loop of Sec. IV: n subsystems' torques (31)-(33) on the plant (27).
 
@@ -324,7 +339,7 @@ class Controller:
         """n, the number of subsystems."""
         return self.subsystems.n
 
-    def _loop(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor):
+    def _loop(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> _Loop:
         """What both :meth:`evaluate` and :meth:`rhs` need."""
         dyn = self.dynamics
         mu = self.multiplier.mu(q)
@@ -340,29 +355,29 @@ class Controller:
         stops = None if dyn.stops is None else dyn.stops.evaluate(theta, dtheta)
         if stops is not None:
             net, stored, dissipation = net + stops[0], stops[1], dissipation + stops[2]
-        return subs, mu, pot, mass, tau, delta, net, dq, dissipation, stored
+        return _Loop(subs, mu, pot, mass, tau, delta, net, dq, dissipation, stored)
 
     def evaluate(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> ControlState:
         """Torques, plant response and energy at ``(θ, θ̇, q)``: ``(B, m), (B, m), (B,)``."""
-        subs, mu, pot, mass, tau, delta, net, dq, dissipation, stored = self._loop(theta, dtheta, q)
-        stored = torch.zeros_like(pot) if stored is None else stored
-        kinetic = 0.5 * (dtheta[:, None, :] @ mass @ dtheta[:, :, None])[:, 0, 0]
-        error = subs.energy.sum(1)
+        lp = self._loop(theta, dtheta, q)
+        stored = torch.zeros_like(lp.potential) if lp.stored is None else lp.stored
+        kinetic = 0.5 * (dtheta[:, None, :] @ lp.mass @ dtheta[:, :, None])[:, 0, 0]
+        error = lp.subsystems.energy.sum(1)
         return ControlState(
-            points=subs.points,
-            delta_i=subs.delta,
-            tau_i=subs.torque,
-            tau=tau,
-            delta=delta,
-            mu=mu,
-            potential=pot,
+            points=lp.subsystems.points,
+            delta_i=lp.subsystems.delta,
+            tau_i=lp.subsystems.torque,
+            tau=lp.tau,
+            delta=lp.delta,
+            mu=lp.mu,
+            potential=lp.potential,
             kinetic=kinetic,
             stops=stored,
             error=error,
-            energy=kinetic + stored + error + self.n * mu * pot,
-            ddtheta=torch.linalg.solve(mass, net),
-            dq=dq,
-            dissipation=dissipation,
+            energy=kinetic + stored + error + self.n * lp.mu * lp.potential,
+            ddtheta=torch.linalg.solve(lp.mass, lp.net),
+            dq=lp.dq,
+            dissipation=lp.dissipation,
         )
 
     def split(self, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -373,9 +388,9 @@ class Controller:
     def rhs(self, t: float, y: torch.Tensor) -> torch.Tensor:
         """ẏ = (θ̇, θ̈, q̇, Ḋ) for the integrators."""
         theta, dtheta, q = self.split(y)
-        _, _, _, mass, _, _, net, dq, dissipation, _ = self._loop(theta, dtheta, q)
-        ddtheta = torch.linalg.solve(mass, net)
-        return torch.cat((dtheta, ddtheta, dq[:, None], dissipation[:, None]), dim=-1)
+        lp = self._loop(theta, dtheta, q)
+        ddtheta = torch.linalg.solve(lp.mass, lp.net)
+        return torch.cat((dtheta, ddtheta, lp.dq[:, None], lp.dissipation[:, None]), dim=-1)
 
 
 @dataclasses.dataclass(frozen=True)
