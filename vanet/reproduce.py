@@ -72,11 +72,7 @@ def fmt(value: Any, unit: str = "") -> str:
     """A number (or a tuple of them) with :data:`DIGITS` significant digits, and its unit."""
     if isinstance(value, (tuple, list)):
         text = "[" + ", ".join(fmt(v) for v in value) + "]"
-    elif isinstance(value, bool) or isinstance(value, str):
-        text = str(value)
-    elif isinstance(value, int):
-        text = str(value)
-    elif math.isnan(value) or math.isinf(value):
+    elif isinstance(value, (str, int)) or not math.isfinite(value):
         text = str(value)
     else:
         text = f"{value:.{DIGITS}g}"
@@ -315,7 +311,8 @@ def _motion_numbers(mo: Motion) -> list[Number]:
     rows.append(Number(f"{energy} at the start", float(mo.energy[0]), "" if gen else "J"))
     rows.append(Number(f"{energy} at the end", float(mo.energy[-1]), "" if gen else "J"))
     if not gen:
-        rows.append(Number("largest rise of H between samples", float(mo.energy.diff().max()), "J"))
+        rise = float(mo.energy.diff().max())  # < 0: H fell between every two samples
+        rows.append(Number("largest change of H between samples", rise, "J"))
     if mo.obstacles:
         rows.append(Number("smallest clearance", 1000 * float(mo.clearance.min()), "mm"))
     if mo.fixed:
@@ -449,7 +446,7 @@ def h_never_rises(mo: Motion) -> Check:
     return Check(
         f"(43): H never increases (rise between samples <= {fmt(H_RISE)} H(0))",
         rise <= H_RISE * h0,
-        f"largest rise {fmt(rise, 'J')}, H {fmt(h0, 'J')} → {fmt(float(mo.energy[-1]), 'J')}",
+        f"largest change {fmt(rise, 'J')}, H {fmt(h0, 'J')} → {fmt(float(mo.energy[-1]), 'J')}",
     )
 
 
@@ -985,7 +982,8 @@ def _run(figures, configs: Path, images, quick: bool, progress: bool) -> list[Re
             if not path.is_file():
                 results.append(_result(fig, missing=f"configs/{fig.config} does not exist yet"))
                 continue
-            cfg = load_config(path, kind.schema(), kind.quick if quick else ())
+            assert kind.schema is not None  # figures with a config have a kind that runs one
+            cfg: Any = load_config(path, kind.schema(), kind.quick if quick else ())
             run = kind.run(cfg)
         else:
             absent = [k for k in fig.uses if k not in runs]
@@ -1032,7 +1030,7 @@ def render(results: Sequence[Result], quick: bool) -> str:
         "numbers and a verdict. A claim is turned into checks with stated thresholds; the verdict "
         "is *reproduced* when every check passes, else *differs* with the unmet checks and what was "
         "measured. Settings the paper does not print are chosen in each config's header and in "
-        "`docs/training.md`, `docs/generation.md` and `docs/control.md`.",
+        "`docs/training.md`, `docs/generation.md`, `docs/planning.md` and `docs/control.md`.",
         "",
         f"This is the **{mode}** run (`vanet reproduce{' --quick' if quick else ''}`)"
         + (
