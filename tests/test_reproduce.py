@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from pathlib import Path
 
 import pytest
 import torch
@@ -119,6 +120,14 @@ def test_select_by_prefix_with_what_a_figure_uses():
     assert rp.select([]) == rp.FIGURES
     with pytest.raises(ConfigError, match="--only: no figure 'fig7'"):
         rp.select(["fig7"])
+
+
+def test_only_the_full_run_of_every_figure_writes_into_docs_by_default():
+    from vanet.commands.reproduce import default_out
+
+    assert default_out(quick=False, partial=False) == Path("docs")
+    assert default_out(quick=True, partial=False) == Path("runs/reproduce-quick")
+    assert default_out(quick=False, partial=True) == Path("runs/reproduce")
 
 
 def test_an_unknown_figure_is_one_line_and_writes_nothing(tmp_path, capsys):
