@@ -44,3 +44,28 @@ class KinematicsNetwork(nn.Module):
     def forward(self, theta: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         """``(B, m) -> (B, n, l)``."""
         raise NotImplementedError
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The held points X_v^k and their Jacobians J_v^k = ∂X_v^k/∂θ, by back-propagation.
+
+        The one kinematics call of generation and control. This generic version makes one
+        backward pass: the network is evaluated on n l copies of θ, copy c carrying the unit
+        cotangent of output coordinate c, so the gradient of copy c is row c of J_v. Networks
+        with a closed form override it. Works inside ``torch.inference_mode`` too.
+
+        Args:
+            theta: (B, m) joint angles [rad].
+
+        Returns:
+            (B, n, l) points and (B, n, l, m) Jacobians, in θ's dtype and device, not requiring
+            grad.
+        """
+        b, m = theta.shape
+        k = self.n_points * self.task_dim
+        with torch.inference_mode(False), torch.enable_grad():
+            copies = theta.detach().repeat(k, 1).requires_grad_(True)  # (k B, m)
+            x = self(copies)  # (k B, n, l)
+            unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
+            (grad,) = torch.autograd.grad(x, copies, unit.expand(k, b, *x.shape[1:]).flatten(0, 1))
+        jac = grad.reshape(k, b, m).transpose(0, 1).reshape(b, *x.shape[1:], m)
+        return x[:b].detach(), jac

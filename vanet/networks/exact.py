@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import torch
 
+from vanet.arms.planar import PlanarArm
 from vanet.networks.base import KinematicsNetwork
 from vanet.virtual import KinematicModel, VirtualPoint
 
@@ -32,6 +33,13 @@ class ExactNetwork(KinematicsNetwork):
     def forward(self, theta: torch.Tensor) -> torch.Tensor:
         """Eqs. (20)/(21) for every held point: ``(B, m) -> (B, n, l)``."""
         return self.arm.points(theta, self.points)
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The points and, for a :class:`PlanarArm`, its analytic Jacobians (else by autograd)."""
+        if not isinstance(self.arm, PlanarArm):
+            return super().points_and_jacobian(theta)
+        with torch.no_grad():
+            return self.arm.points(theta, self.points), self.arm.jacobian(theta, self.points)
 
     def select(self, indices: Sequence[int]) -> ExactNetwork:
         """The exact network of a subset of the subsystems."""
