@@ -10,16 +10,10 @@ from conftest import TABLE1, TABLE2
 from scipy.special import ellipj, ellipk
 
 from vanet.arms import Link, PlanarArm
-from vanet.dynamics import (
-    INTEGRATORS,
-    RK4,
-    STANDARD_GRAVITY,
-    Bosh3,
-    Dopri5,
-    JointStops,
-    PlanarDynamics,
-)
+from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.errors import ArmError, VanetError
+from vanet.integrators import ODE_INTEGRATORS as INTEGRATORS
+from vanet.integrators import RK4, Bosh3, Dopri5
 from vanet.virtual import VirtualPoint
 
 F64 = torch.float64

@@ -1,4 +1,4 @@
-"""Rigid-body dynamics (27) of a planar serial arm, and ODE integrators chosen by name.
+"""Rigid-body dynamics (27) of a planar serial arm and the stops at its joint limits.
 
 The plant of Sec. IV is
 
@@ -25,19 +25,13 @@ along −y (vertical plane) with ``gravity`` = g [m/s²]; ``gravity = 0`` is the
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import NamedTuple
-
 import torch
 
 from vanet.arms.planar import PlanarArm
-from vanet.errors import ArmError, VanetError
+from vanet.errors import ArmArgumentError, ArmError
 
 #: Standard gravity [m/s²].
 STANDARD_GRAVITY = 9.80665
-
-#: The right-hand side of an ODE, ẏ = f(t, y), with y of shape (B, d).
-Rhs = Callable[[float, torch.Tensor], torch.Tensor]
 
 
 class JointStops:
@@ -56,9 +50,15 @@ class JointStops:
     """
 
     def __init__(self, limits: torch.Tensor, stiffness: float, damping: float):
-        if not (stiffness > 0 and damping >= 0):
-            raise ArmError(
-                f"joint stops need stiffness > 0, damping >= 0, got {stiffness}, {damping}"
+        if not stiffness > 0:
+            reason = f"must be > 0, got {stiffness}"
+            raise ArmArgumentError(
+                f"joint stops need stiffness > 0, got {stiffness}", "stiffness", reason
+            )
+        if not damping >= 0:
+            reason = f"must be >= 0, got {damping}"
+            raise ArmArgumentError(
+                f"joint stops need damping >= 0, got {damping}", "damping", reason
             )
         self.lower, self.upper = limits[:, 0], limits[:, 1]
         self.stiffness, self.damping = float(stiffness), float(damping)
@@ -106,8 +106,9 @@ class PlanarDynamics:
     ):
         if not isinstance(arm, PlanarArm):
             raise ArmError(f"dynamics need a planar arm (link masses and inertias), got {arm!r}")
-        if gravity < 0:
-            raise ArmError(f"gravity must be >= 0 (it acts along -y), got {gravity}")
+        if not gravity >= 0:
+            reason = f"must be >= 0 (it acts along -y), got {gravity}"
+            raise ArmArgumentError(f"gravity {reason}", "gravity", reason)
         self.arm = arm
         self.gravity = float(gravity)
         self.stops = stops
@@ -179,133 +180,3 @@ class PlanarDynamics:
         if stops is not None:
             tau = tau + stops[0]
         return torch.linalg.solve(mass, tau - h - g)
-
-
-# ----------------------------------------------------------------------------------------------
-# Integrators
-
-
-class Step(NamedTuple):
-    """One accepted step of an integrator.
-
-    Attributes:
-        y: (B, d) state at ``t + dt``.
-        dt: The step taken [s].
-        dt_next: The step to try next [s].
-    """
-
-    y: torch.Tensor
-    dt: float
-    dt_next: float
-
-
-class Integrator:
-    """An explicit one-step ODE integrator: ``step(f, t, y, dt) -> Step``.
-
-    Args:
-        dt: (Initial) step [s], > 0.
-    """
-
-    def __init__(self, dt: float):
-        if not dt > 0:
-            raise VanetError(f"integrator dt must be > 0, got {dt}")
-        self.dt = float(dt)
-
-    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:  # pragma: no cover
-        """Advance ``y`` from ``t`` by (at most) ``dt``."""
-        raise NotImplementedError
-
-
-class RK4(Integrator):
-    """The classical fourth-order Runge-Kutta method with a fixed step (global error O(dt⁴))."""
-
-    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:
-        """One RK4 step of exactly ``dt``."""
-        k1 = f(t, y)
-        k2 = f(t + dt / 2, y + dt / 2 * k1)
-        k3 = f(t + dt / 2, y + dt / 2 * k2)
-        k4 = f(t + dt, y + dt * k3)
-        return Step(y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), dt, self.dt)
-
-
-class EmbeddedRK(Integrator):
-    """Adaptive embedded Runge-Kutta pair whose last stage is the new state (FSAL).
-
-    A step is accepted when the embedded error estimate, scaled by ``atol + rtol |y|``, has RMS <= 1;
-    otherwise it is retried with a smaller step. The next step follows the usual controller
-    dt · min(5, max(0.2, 0.9 err^(−1/order))). Subclasses give the tableau (c, a, e) and ``order``
-    (that of the error estimate plus one); the last row of ``a`` is the solution's weights.
-
-    Args:
-        dt: Initial step [s].
-        rtol: Relative tolerance, > 0.
-        atol: Absolute tolerance, > 0.
-        dt_min: Smallest step allowed before giving up [s].
-    """
-
-    c: tuple[float, ...] = ()
-    a: tuple[tuple[float, ...], ...] = ()
-    e: tuple[float, ...] = ()
-    order: int = 1
-
-    def __init__(self, dt: float, rtol: float = 1e-6, atol: float = 1e-8, dt_min: float = 1e-9):
-        super().__init__(dt)
-        if not (rtol > 0 and atol > 0):
-            raise VanetError(f"integrator rtol and atol must be > 0, got {rtol}, {atol}")
-        self.rtol, self.atol, self.dt_min = float(rtol), float(atol), float(dt_min)
-        self._last: tuple[torch.Tensor, torch.Tensor] | None = None  # FSAL: (y, f(t, y))
-
-    @staticmethod
-    def _combine(y: torch.Tensor, dt: float, weights, k: list[torch.Tensor]) -> torch.Tensor:
-        return y + dt * sum(w * ki for w, ki in zip(weights, k) if w != 0.0)
-
-    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:
-        """One accepted step of at most ``dt`` (retried smaller until the error test passes)."""
-        first = self._last[1] if self._last is not None and self._last[0] is y else f(t, y)
-        while True:
-            k = [first]
-            for c, a in zip(self.c[1:], self.a[1:]):
-                y_new = self._combine(y, dt, a, k)  # the last stage is the solution
-                k.append(f(t + c * dt, y_new))
-            err = self._combine(torch.zeros_like(y), dt, self.e, k)
-            scale = self.atol + self.rtol * torch.maximum(y.abs(), y_new.abs())
-            norm = float((err / scale).square().mean().sqrt())
-            if norm != norm:  # NaN: the state left the representable range
-                raise VanetError(f"integrator: non-finite state at t = {t:.6g} s")
-            factor = min(5.0, max(0.2, 0.9 * norm ** (-1 / self.order))) if norm > 0 else 5.0
-            if norm <= 1.0:
-                self._last = (y_new, k[-1])  # f(t + dt, y_new): the next step's first stage
-                return Step(y_new, dt, dt * factor)
-            dt *= factor
-            if dt < self.dt_min:
-                raise VanetError(f"integrator: step below {self.dt_min:g} s at t = {t:.6g} s")
-
-
-class Dopri5(EmbeddedRK):
-    """Dormand-Prince 5(4), seven stages with FSAL (six evaluations a step)."""
-
-    c = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
-    a = (
-        (),
-        (1 / 5,),
-        (3 / 40, 9 / 40),
-        (44 / 45, -56 / 15, 32 / 9),
-        (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-        (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-        (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
-    )
-    e = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
-    order = 5
-
-
-class Bosh3(EmbeddedRK):
-    """Bogacki-Shampine 3(2), four stages with FSAL (three evaluations a step)."""
-
-    c = (0.0, 1 / 2, 3 / 4, 1.0)
-    a = ((), (1 / 2,), (0.0, 3 / 4), (2 / 9, 1 / 3, 4 / 9))
-    e = (-5 / 72, 1 / 12, 1 / 9, -1 / 8)
-    order = 3
-
-
-#: Integrators by name, for configs (``integrator: {name: dopri5, dt: 0.001}``).
-INTEGRATORS: dict[str, type[Integrator]] = {"rk4": RK4, "dopri5": Dopri5, "bosh3": Bosh3}

@@ -23,3 +23,25 @@ class CheckpointError(VanetError):
 
 class ExchangeError(VanetError):
     """Subsystems in other processes stopped answering (a rank died or stalled past the timeout)."""
+
+
+class ArgumentError(VanetError):
+    """An object was built with an invalid argument: :attr:`argument` names it, :attr:`reason` says why.
+
+    ``str()`` is the object's own one-line message; the config layer, which knows the key the
+    argument came from, reports ``<key>.<argument>: <reason>`` instead.
+
+    Args:
+        message: The whole message, e.g. ``link length must be > 0, got 0.0``.
+        argument: The constructor argument at fault, e.g. ``length``.
+        reason: Why, e.g. ``must be > 0, got 0.0``.
+    """
+
+    def __init__(self, message: str, argument: str, reason: str):
+        super().__init__(message)
+        self.argument = argument
+        self.reason = reason
+
+
+class ArmArgumentError(ArgumentError, ArmError):
+    """An arm, one of its links or its plant was built with an invalid argument."""

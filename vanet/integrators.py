@@ -1,28 +1,162 @@
-"""Adaptive integrators of the generation flow in the time variable s, chosen by name.
+"""The one integrator stack: Butcher tableaux, a step-size controller, and integrators chosen by name.
 
-The motion (4)-(6) is an ODE dy/ds = f(y) in y = (u, Λ). An integrator proposes a step of its own
-size per batch element and evaluates the flow at the proposed state; the generator accepts the step
-only if V (9) does not increase there (for ``euler``: decreases by at least half of what its
-slope predicts), so V is non-increasing at every accepted step whatever the integrator. The local
-error is estimated on the leading ``problem.control`` components of y (the input units u, i.e. the
-generated joint path) against ``atol + rtol |u|``; the multipliers Λ are left to the V test.
+Two kinds of problem use it, with one set of tableaux and one step-size rule:
 
-- ``euler``: explicit Euler, no error estimate: the step grows by 1.5 after an accepted step and
-  halves after a rejected one (a line search on V).
-- ``heun``: Heun's method with the embedded Euler solution, order 2(1).
-- ``rkf45``: Runge-Kutta-Fehlberg, order 5(4), advanced with the fifth-order solution.
-- ``implicit-euler``: linearly implicit Euler (a Rosenbrock-W method of order 1) on u with the
-  Gauss-Newton stiffness ∂u̇/∂u ≈ -η A ḡ'(Σ λ^k J^kᵀ W^k J^k + I) ḡ', Λ explicit, with Shampine's
-  filtered error estimate. Stable for the stiff problems that large weight ratios make (a point
-  weighted 1/distance next to its goal, Fig. 8(b)-(d)).
+- **The generation flow** dy/ds = f(y) in y = (u, Λ) (Sec. III, (4)-(6)), :data:`INTEGRATORS`.
+  An integrator *proposes* a step of its own size per batch element and evaluates the flow at the
+  proposed state; the generator accepts the step only if V (9) does not increase there (for
+  ``euler``: decreases by at least half of what its slope predicts), so V is non-increasing at
+  every accepted step whatever the integrator. The local error is estimated on the leading
+  ``problem.control`` components of y (the input units u, i.e. the generated joint path) against
+  ``atol + rtol |u|`` in the max-norm; the multipliers Λ are left to the V test.
+
+  - ``euler``: explicit Euler, no error estimate: the step grows by 1.5 after an accepted step and
+    halves after a rejected one (a line search on V).
+  - ``heun``: Heun's method with the embedded Euler solution, order 2(1).
+  - ``rkf45``: Runge-Kutta-Fehlberg, order 5(4), advanced with the fifth-order solution.
+  - ``implicit-euler``: linearly implicit Euler (a Rosenbrock-W method of order 1) on u with the
+    Gauss-Newton stiffness ∂u̇/∂u ≈ -η A ḡ'(Σ λ^k J^kᵀ W^k J^k + I) ḡ', Λ explicit, with
+    Shampine's filtered error estimate. Stable for the stiff problems that large weight ratios
+    make (a point weighted 1/distance next to its goal, Fig. 8(b)-(d)).
+
+- **Ordinary differential equations in time** ẏ = f(t, y) (the closed loop of Sec. IV),
+  :data:`ODE_INTEGRATORS`: ``step(f, t, y, dt) -> Step`` accepts its own step, retrying smaller
+  until the embedded error's RMS, scaled by ``atol + rtol |y|``, is at most 1.
+
+  - ``rk4``: the classical fourth-order Runge-Kutta method with a fixed step.
+  - ``dopri5``: Dormand-Prince 5(4), seven stages with FSAL (six evaluations a step).
+  - ``bosh3``: Bogacki-Shampine 3(2), four stages with FSAL (three evaluations a step).
+
+Both kinds size the next step by :class:`StepSize`: h · clamp(0.9 err^(−1/p), 0.2, 5), p the order
+of the embedded (lower) solution plus one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple, Protocol
 
 import torch
+
+from vanet.errors import ArgumentError, VanetError
+
+# ----------------------------------------------------------------------------------------------
+# Tableaux and the step-size controller
+
+
+class Tableau(NamedTuple):
+    """An explicit Runge-Kutta method with an optional embedded error estimate.
+
+    Attributes:
+        c: (s,) stage times as fractions of the step (c[0] = 0).
+        a: s - 1 rows: the coefficients of stages 2..s on the stages before them.
+        b: (s,) weights of the propagated solution.
+        e: Error weights b - b̂ of the embedded solution b̂, over the s stages and, with s + 1
+            entries, the slope at the new state too (first same as last, FSAL); None without an
+            estimate.
+        order_low: Order of the embedded solution b̂ (None without an estimate).
+    """
+
+    c: tuple[float, ...]
+    a: tuple[tuple[float, ...], ...]
+    b: tuple[float, ...]
+    e: tuple[float, ...] | None = None
+    order_low: int | None = None
+
+
+def _difference(b: Sequence[float], b_low: Sequence[float]) -> tuple[float, ...]:
+    return tuple(x - y for x, y in zip(b, b_low))
+
+
+#: The methods' tableaux, by the names the registries use.
+TABLEAUX: dict[str, Tableau] = {
+    "euler": Tableau(c=(0.0,), a=(), b=(1.0,)),
+    "heun": Tableau(
+        c=(0.0, 1.0), a=((1.0,),), b=(0.5, 0.5), e=_difference((0.5, 0.5), (1.0, 0.0)), order_low=1
+    ),
+    "rkf45": Tableau(
+        c=(0.0, 1 / 4, 3 / 8, 12 / 13, 1.0, 1 / 2),
+        a=(
+            (1 / 4,),
+            (3 / 32, 9 / 32),
+            (1932 / 2197, -7200 / 2197, 7296 / 2197),
+            (439 / 216, -8.0, 3680 / 513, -845 / 4104),
+            (-8 / 27, 2.0, -3544 / 2565, 1859 / 4104, -11 / 40),
+        ),
+        b=(16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55),
+        e=_difference(
+            (16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55),
+            (25 / 216, 0.0, 1408 / 2565, 2197 / 4104, -1 / 5, 0.0),
+        ),
+        order_low=4,
+    ),
+    "rk4": Tableau(
+        c=(0.0, 1 / 2, 1 / 2, 1.0),
+        a=((1 / 2,), (0.0, 1 / 2), (0.0, 0.0, 1.0)),
+        b=(1 / 6, 1 / 3, 1 / 3, 1 / 6),
+    ),
+    "dopri5": Tableau(
+        c=(0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0),
+        a=(
+            (1 / 5,),
+            (3 / 40, 9 / 40),
+            (44 / 45, -56 / 15, 32 / 9),
+            (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+            (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+        ),
+        b=(35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+        e=(71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40),
+        order_low=4,
+    ),
+    "bosh3": Tableau(
+        c=(0.0, 1 / 2, 3 / 4),
+        a=((1 / 2,), (0.0, 3 / 4)),
+        b=(2 / 9, 1 / 3, 4 / 9),
+        e=(-5 / 72, 1 / 12, 1 / 9, -1 / 8),
+        order_low=2,
+    ),
+}
+
+
+def _weighted(h: Any, weights: Sequence[float], ks: Sequence[torch.Tensor]) -> torch.Tensor:
+    """The increment h Σ_i w_i k_i over the non-zero weights (h a number or a (B, 1) tensor)."""
+    return h * sum(w * k for w, k in zip(weights, ks) if w != 0.0)
+
+
+def _tolerance(y: torch.Tensor, y_new: torch.Tensor, atol: float, rtol: float) -> torch.Tensor:
+    """The error scale atol + rtol max(|y|, |y_new|), elementwise."""
+    return atol + rtol * torch.maximum(y.abs(), y_new.abs())
+
+
+#: The step-size controller's safety factor and its bounds on the change of the step.
+SAFETY, SHRINK, GROW = 0.9, 0.2, 5.0
+
+
+@dataclasses.dataclass(frozen=True)
+class StepSize:
+    """The step-size controller of every adaptive integrator: h_next = h · factor(err).
+
+    factor = clamp(0.9 err^(−1/p), 0.2, 5), with err the scaled local error (accept when <= 1)
+    and p the order of the embedded solution plus one.
+
+    Args:
+        order: p.
+    """
+
+    order: int
+
+    def factor(self, error: torch.Tensor) -> torch.Tensor:
+        """The factor for each of a batch of errors (B,)."""
+        return (SAFETY * error.clamp_min(1e-10) ** (-1.0 / self.order)).clamp(SHRINK, GROW)
+
+    def scalar_factor(self, error: float) -> float:
+        """The factor for one error (in Python floats)."""
+        return min(GROW, max(SHRINK, SAFETY * error ** (-1.0 / self.order))) if error > 0 else GROW
+
+
+# ----------------------------------------------------------------------------------------------
+# The generation flow: integrators that propose steps
 
 
 class Evaluation(Protocol):
@@ -57,7 +191,7 @@ class Proposal(NamedTuple):
 
 
 class Integrator:
-    """Base class: tolerances, the acceptance margin and the step-size controller.
+    """Base class of the flow's integrators: tolerances, the acceptance margin and the step size.
 
     Args:
         atol: Absolute error tolerance of the controlled components (u, in rad).
@@ -82,73 +216,60 @@ class Integrator:
     def _norm(self, diff: torch.Tensor, y: torch.Tensor, y_new: torch.Tensor) -> torch.Tensor:
         """Scaled max-norm (B,) of an error estimate ``diff`` (B, c) of the controlled part."""
         c = diff.shape[-1]
-        scale = self.atol + self.rtol * torch.maximum(y[:, :c].abs(), y_new[:, :c].abs())
+        scale = _tolerance(y[:, :c], y_new[:, :c], self.atol, self.rtol)
         return (diff.abs() / scale).amax(dim=-1)
 
     def resize(self, h: torch.Tensor, error: torch.Tensor, accepted: torch.Tensor) -> torch.Tensor:
         """The next step size (B,) after a step of size ``h`` with ``error``, accepted or not."""
         if self.order_low is None:
             return torch.where(accepted, 1.5 * h, 0.5 * h)
-        factor = (0.9 * error.clamp_min(1e-10) ** (-1.0 / (self.order_low + 1))).clamp(0.2, 5.0)
+        factor = StepSize(self.order_low + 1).factor(error)
         # A step rejected by V although its error was acceptable: halve it.
         factor = torch.where(~accepted & (error <= 1.0), factor.clamp_max(0.5), factor)
         return h * factor
 
 
 class ExplicitRK(Integrator):
-    """An explicit Runge-Kutta method given by its Butcher tableau.
+    """An explicit Runge-Kutta method of the flow, given by its :class:`Tableau`."""
 
-    Class attributes: ``a`` (stage coefficients, one row per stage after the first), ``b``
-    (weights of the propagated solution), ``b_low`` (weights of the embedded solution, or None).
-    """
+    tableau: Tableau = TABLEAUX["euler"]
 
-    a: Sequence[Sequence[float]] = ()
-    b: Sequence[float] = (1.0,)
-    b_low: Sequence[float] | None = None
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.order_low = cls.tableau.order_low
 
     def step(self, problem: Problem, y: torch.Tensor, at: Any, h: torch.Tensor) -> Proposal:
         """One explicit step; the error is the difference of the two solutions."""
+        tab = self.tableau
         hh = h[:, None]
         ks = [at.ydot]
-        for row in self.a:
-            incr = sum(c * k for c, k in zip(row, ks) if c != 0.0)
-            ks.append(problem.evaluate(y + hh * incr).ydot)
-        y_new = y + hh * sum(c * k for c, k in zip(self.b, ks) if c != 0.0)
+        for row in tab.a:
+            ks.append(problem.evaluate(y + _weighted(hh, row, ks)).ydot)
+        y_new = y + _weighted(hh, tab.b, ks)
         at_new = problem.evaluate(y_new)
-        if self.b_low is None:
+        if tab.e is None:
             return Proposal(y_new, at_new, torch.zeros_like(h))
-        diff = hh * sum((c - cl) * k for c, cl, k in zip(self.b, self.b_low, ks) if c != cl)
+        diff = _weighted(hh, tab.e, [*ks, at_new.ydot])
         return Proposal(y_new, at_new, self._norm(diff[:, : problem.control], y, y_new))
 
 
 class Euler(ExplicitRK):
     """Explicit Euler with a sufficient-decrease test on V (Armijo's rule, with c = 1/2)."""
 
+    tableau = TABLEAUX["euler"]
     decrease = 0.5
 
 
 class Heun(ExplicitRK):
     """Heun's method, order 2, with the embedded Euler solution for the error."""
 
-    a = ((1.0,),)
-    b = (0.5, 0.5)
-    b_low = (1.0, 0.0)
-    order_low = 1
+    tableau = TABLEAUX["heun"]
 
 
 class Fehlberg45(ExplicitRK):
     """Runge-Kutta-Fehlberg 4(5), advanced with the fifth-order solution."""
 
-    a = (
-        (1 / 4,),
-        (3 / 32, 9 / 32),
-        (1932 / 2197, -7200 / 2197, 7296 / 2197),
-        (439 / 216, -8.0, 3680 / 513, -845 / 4104),
-        (-8 / 27, 2.0, -3544 / 2565, 1859 / 4104, -11 / 40),
-    )
-    b = (16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55)
-    b_low = (25 / 216, 0.0, 1408 / 2565, 2197 / 4104, -1 / 5, 0.0)
-    order_low = 4
+    tableau = TABLEAUX["rkf45"]
 
 
 class ImplicitEuler(Integrator):
@@ -176,10 +297,120 @@ class ImplicitEuler(Integrator):
         return Proposal(y_new, at_new, self._norm(diff, y, y_new))
 
 
-#: Integrators by name, as YAML writes them (``solver.integrator``).
+#: The flow's integrators by name, as YAML writes them (``solver.integrator``).
 INTEGRATORS: dict[str, type[Integrator]] = {
     "euler": Euler,
     "heun": Heun,
     "rkf45": Fehlberg45,
     "implicit-euler": ImplicitEuler,
+}
+
+# ----------------------------------------------------------------------------------------------
+# Ordinary differential equations in time: integrators that accept their own steps
+
+#: The right-hand side of an ODE, ẏ = f(t, y), with y of shape (B, d).
+Rhs = Callable[[float, torch.Tensor], torch.Tensor]
+
+
+class Step(NamedTuple):
+    """One accepted step of an ODE integrator.
+
+    Attributes:
+        y: (B, d) state at ``t + dt``.
+        dt: The step taken [s].
+        dt_next: The step to try next [s].
+    """
+
+    y: torch.Tensor
+    dt: float
+    dt_next: float
+
+
+class ODEIntegrator:
+    """An explicit one-step ODE integrator given by its :class:`Tableau`: ``step(f, t, y, dt)``.
+
+    Without an error estimate every step is taken as asked. With one, a step is accepted when the
+    embedded error estimate, scaled by ``atol + rtol |y|``, has RMS <= 1; otherwise it is retried
+    with the step :class:`StepSize` gives, and so is the next step sized. A tableau whose error
+    uses the slope at the new state (FSAL) hands that slope on as the next step's first stage.
+
+    Args:
+        dt: (Initial) step [s], > 0.
+        rtol: Relative tolerance, > 0.
+        atol: Absolute tolerance, > 0.
+        dt_min: Smallest step allowed before giving up [s].
+    """
+
+    tableau: Tableau = TABLEAUX["rk4"]
+
+    def __init__(self, dt: float, rtol: float = 1e-6, atol: float = 1e-8, dt_min: float = 1e-9):
+        for name, value in (("dt", dt), ("rtol", rtol), ("atol", atol)):
+            if not value > 0:
+                reason = f"must be > 0, got {value}"
+                raise ArgumentError(f"integrator {name} {reason}", name, reason)
+        self.dt = float(dt)
+        self.rtol, self.atol, self.dt_min = float(rtol), float(atol), float(dt_min)
+        order = self.tableau.order_low
+        self.step_size = None if order is None else StepSize(order + 1)
+        self._last: tuple[torch.Tensor, torch.Tensor] | None = None  # FSAL: (y, f(t, y))
+
+    def _stages(self, f: Rhs, t: float, y: torch.Tensor, dt: float, first: torch.Tensor):
+        """The stages k_i and the new state y + dt Σ b_i k_i."""
+        tab = self.tableau
+        k = [first]
+        for c, row in zip(tab.c[1:], tab.a):
+            k.append(f(t + c * dt, y + _weighted(dt, row, k)))
+        return k, y + _weighted(dt, tab.b, k)
+
+    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:
+        """One accepted step of at most ``dt`` (retried smaller until the error test passes)."""
+        tab = self.tableau
+        if tab.e is None or self.step_size is None:
+            return Step(self._stages(f, t, y, dt, f(t, y))[1], dt, self.dt)
+        first = self._last[1] if self._last is not None and self._last[0] is y else f(t, y)
+        while True:
+            k, y_new = self._stages(f, t, y, dt, first)
+            if len(tab.e) > len(k):  # the slope at the new state (FSAL)
+                k.append(f(t + dt, y_new))
+            err = _weighted(dt, tab.e, k)
+            norm = float((err / _tolerance(y, y_new, self.atol, self.rtol)).square().mean().sqrt())
+            if norm != norm:  # NaN: the state left the representable range
+                raise VanetError(f"integrator: non-finite state at t = {t:.6g} s")
+            factor = self.step_size.scalar_factor(norm)
+            if norm <= 1.0:
+                if len(k) > len(tab.b):
+                    self._last = (y_new, k[-1])  # f(t + dt, y_new): the next step's first stage
+                return Step(y_new, dt, dt * factor)
+            dt *= factor
+            if dt < self.dt_min:
+                raise VanetError(f"integrator: step below {self.dt_min:g} s at t = {t:.6g} s")
+
+
+class RK4(ODEIntegrator):
+    """The classical fourth-order Runge-Kutta method with a fixed step (global error O(dt⁴))."""
+
+    tableau = TABLEAUX["rk4"]
+
+
+class EmbeddedRK(ODEIntegrator):
+    """An adaptive embedded Runge-Kutta pair (the tableau has an error estimate)."""
+
+
+class Dopri5(EmbeddedRK):
+    """Dormand-Prince 5(4), seven stages with FSAL (six evaluations a step)."""
+
+    tableau = TABLEAUX["dopri5"]
+
+
+class Bosh3(EmbeddedRK):
+    """Bogacki-Shampine 3(2), four stages with FSAL (three evaluations a step)."""
+
+    tableau = TABLEAUX["bosh3"]
+
+
+#: ODE integrators by name, for configs (``integrator: {name: dopri5, dt: 0.001}``).
+ODE_INTEGRATORS: dict[str, type[ODEIntegrator]] = {
+    "rk4": RK4,
+    "dopri5": Dopri5,
+    "bosh3": Bosh3,
 }
