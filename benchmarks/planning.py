@@ -31,10 +31,11 @@ from pathlib import Path
 import torch
 
 from vanet.arms import PlanarArm
-from vanet.avoidance import CircleBatch, FieldConfig, Outcome, PotentialFieldPlanner, assess
+from vanet.avoidance import CircleBatch, FieldConfig, Outcome, assess
 from vanet.generation import Generator, SolverConfig
 from vanet.networks import ExactNetwork
 from vanet.obstacles import link_distances
+from vanet.planning import PotentialFieldPlanner
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -48,7 +48,6 @@ from collections.abc import Sequence
 import torch
 
 from vanet.obstacles import Circle, _closest_on_segment, clearance, link_distances
-from vanet.planning import PLANNERS, Plan, Planner, PlannerConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,6 +73,10 @@ class FieldConfig:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
         if not self.gain >= 0:
             raise ValueError(f"gain: must be >= 0, got {self.gain}")
+
+
+#: The field of :class:`FieldConfig`'s defaults.
+DEFAULT_FIELD = FieldConfig()
 
 
 def _circle_arrays(circles: Sequence) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -135,72 +138,6 @@ def repulsion(x: torch.Tensor, sensor: Sensor, field: FieldConfig) -> torch.Tens
     d, n = sensor(x)
     size = (field.influence / d.clamp_min(field.floor) - 1.0).clamp_min(0.0)
     return field.gain * (size[..., None] * n).sum(1)
-
-
-class PotentialFieldPlanner(Planner):
-    """Desired point and weight of one subsystem from its own point, goal and sensed obstacles.
-
-    Args:
-        obstacles: What the subsystem senses (objects with ``point_distance``).
-        goal: (l,) or (B, l) goal G [m] of the actual end-effector; None for a virtual end-point.
-        field: Influence distance, gain and step length.
-        weight: w of W (scalar or per coordinate).
-        schedule: For a goal: ``inverse-distance`` (W = w / |G - X|, Fig. 8) or ``constant``.
-        min_distance: Floor [m] of the inverse-distance schedule.
-        required: Whether the point must reach its target for convergence (default: only a point
-            with a goal; a virtual end-point's step away from obstacles is a preference).
-    """
-
-    def __init__(
-        self,
-        obstacles: Sequence = (),
-        goal=None,
-        field: FieldConfig = FieldConfig(),
-        weight: float | tuple[float, ...] = 1.0,
-        schedule: str = "inverse-distance",
-        min_distance: float = 1e-5,
-        required: bool | None = None,
-    ):
-        required = goal is not None if required is None else required
-        super().__init__(weight, schedule, min_distance, required)
-        field.check()
-        self.sensor = Sensor(obstacles)
-        self.goal = goal
-        self.field = field
-
-    @classmethod
-    def from_config(
-        cls,
-        cfg: PlannerConfig,
-        task_dim: int,
-        obstacles: Sequence = (),
-        field: FieldConfig = FieldConfig(),
-    ) -> PotentialFieldPlanner:
-        """The planner of ``cfg`` sensing ``obstacles`` with the run's ``field``."""
-        if cfg.goal is not None and len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
-        return cls(obstacles, cfg.goal, field, **cls._kwargs(cfg, task_dim))
-
-    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-        """X^{k*} (B, l) [m], as :meth:`plan`."""
-        return self.plan(x, s).target
-
-    def plan(self, x: torch.Tensor, s: torch.Tensor) -> Plan:
-        """X^{k*} and the diagonal of W^k (B, l) for the current point ``x`` (B, l)."""
-        r = repulsion(x, self.sensor, self.field)  # (B, l)
-        w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
-        if self.goal is None:
-            size = r.norm(dim=-1, keepdim=True).clamp_min(1.0)
-            return Plan(x + self.field.step * r / size, w * size / self.field.step)
-        goal = torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
-        rho = (goal - x).norm(dim=-1, keepdim=True)
-        fade = (rho / self.field.influence).clamp_max(1.0)
-        if self.schedule == "inverse-distance":
-            w = w / rho.clamp_min(self.min_distance)
-        return Plan(goal + rho * fade * r, w)
-
-
-PLANNERS["potential-field"] = PotentialFieldPlanner
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,8 +5,11 @@ its own information only: its initial point, its current point and the time vari
 generator calls each planner once per accepted step and holds the plan fixed within the step, so
 that the Lyapunov function V (9) is a function of the state alone during a step.
 
-The fixed-target planners of Figs. 8 and 9 live here: a goal (``goal``), the initial position
-(``hold``) and the manipulator base (``base``). The weight schedule of Fig. 8 makes W inversely
+Every planner kind lives here, in :data:`PLANNERS`: the fixed-target planners of Figs. 8 and 9 -- a
+goal (``goal``), the initial position (``hold``) and the manipulator base (``base``) -- and the
+potential field among obstacles of Fig. 10 (``potential-field``, sensing through
+:mod:`vanet.avoidance`). Each is built from its :class:`PlannerConfig` by the same
+:meth:`Planner.from_config`. The weight schedule of Fig. 8 makes W inversely
 proportional to the distance between the point and its target (the paper's [9]), which turns the
 subsystem's error into an exact penalty: E = ½ w |X* - X| pulls with a constant force at any
 distance, so the point reaches its target exactly instead of stopping at a penalty equilibrium (see
@@ -17,9 +20,12 @@ from __future__ import annotations
 
 import dataclasses
 from abc import ABC, abstractmethod
-from typing import Literal, NamedTuple
+from collections.abc import Sequence
+from typing import Any, Literal, NamedTuple
 
 import torch
+
+from vanet.avoidance import DEFAULT_FIELD, FieldConfig, Sensor, repulsion
 
 
 class Plan(NamedTuple):
@@ -124,12 +130,25 @@ class Planner(ABC):
         return Plan(target, w)
 
     @classmethod
-    def from_config(cls, cfg: PlannerConfig, task_dim: int) -> Planner:
-        """Build the planner of ``cfg`` for points with ``task_dim`` coordinates."""
+    def from_config(
+        cls,
+        cfg: PlannerConfig,
+        task_dim: int,
+        obstacles: Sequence = (),
+        field: FieldConfig = DEFAULT_FIELD,
+    ) -> Planner:
+        """Build the planner of ``cfg`` for points with ``task_dim`` coordinates.
+
+        Args:
+            cfg: The planner's section.
+            task_dim: l, the coordinates of its point.
+            obstacles: The task space's obstacles (sensed by ``potential-field`` planners only).
+            field: The run's potential field (``potential-field`` planners only).
+        """
         return cls(**cls._kwargs(cfg, task_dim))
 
     @staticmethod
-    def _kwargs(cfg: PlannerConfig, task_dim: int) -> dict:
+    def _kwargs(cfg: PlannerConfig, task_dim: int) -> dict[str, Any]:
         if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
             raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
         return {
@@ -157,10 +176,17 @@ class GoalPlanner(Planner):
         return torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
 
     @classmethod
-    def from_config(cls, cfg: PlannerConfig, task_dim: int) -> GoalPlanner:
-        """A goal planner; the goal must have ``task_dim`` coordinates."""
-        if len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+    def from_config(
+        cls,
+        cfg: PlannerConfig,
+        task_dim: int,
+        obstacles: Sequence = (),
+        field: FieldConfig = DEFAULT_FIELD,
+    ) -> GoalPlanner:
+        """A goal planner; the goal must have ``task_dim`` coordinates (no obstacles sensed)."""
+        if cfg.goal is None or len(cfg.goal) != task_dim:
+            got = 0 if cfg.goal is None else len(cfg.goal)
+            raise ValueError(f"goal: expected {task_dim} coordinates, got {got}")
         return cls(cfg.goal, **cls._kwargs(cfg, task_dim))
 
 
@@ -189,14 +215,109 @@ class BasePlanner(Planner):
         return torch.zeros_like(x)
 
 
+class PotentialFieldPlanner(Planner):
+    r"""Desired point and weight of one subsystem from its own point, goal and sensed obstacles (Fig. 10).
+
+    The paper says only that the desired position of each virtual end-point "is determined by a
+    direction opposing to the obstacles, and the one for the actual end-effector is based on a
+    composing vector of the direction opposing to the obstacles and the direction toward the goal
+    ... like a kind of the artificial potential field approach". The planner is built from its own
+    point X, its own goal G (if it has one) and the obstacles it senses, and it is called with its
+    own point only: it knows nothing of the other subsystems. With R(X) the repulsion of
+    :func:`vanet.avoidance.repulsion`, a virtual end-point (no goal) plans a step of at most L along
+    R, with a weight that grows with |R| (the priority of points near obstacles):
+
+    .. math::
+        X^* = X + L \frac{R}{\max(1, |R|)}, \qquad W = \frac{w}{L} \max(1, |R|), \qquad
+        W (X^* - X) = w R .
+
+    The actual end-effector (goal G, ρ = |G - X|) composes the goal direction with the repulsion,
+    which fades out within ρ0 of the goal so that a goal near an obstacle stays an equilibrium (the
+    remedy of Ge and Cui for goals non-reachable with obstacles nearby); W follows Fig. 8's
+    schedule:
+
+    .. math::
+        X^* = G + ρ \min(1, ρ/ρ_0) R, \qquad W = w / ρ, \qquad
+        W (X^* - X) = w \left[\frac{G - X}{ρ} + \min(1, ρ/ρ_0) R\right] .
+
+    Both subsystems thus push with the same units: a pull of size w toward G, a barrier w R. Far
+    from obstacles the end-effector's planner is exactly the ``goal`` planner with the
+    inverse-distance schedule, and a virtual end-point has no target of its own (X^* = X, E = 0).
+
+    Args:
+        obstacles: What the subsystem senses (objects with ``point_distance``).
+        goal: (l,) or (B, l) goal G [m] of the actual end-effector; None for a virtual end-point.
+        field: Influence distance, gain and step length.
+        weight: w of W (scalar or per coordinate).
+        schedule: For a goal: ``inverse-distance`` (W = w / |G - X|, Fig. 8) or ``constant``.
+        min_distance: Floor [m] of the inverse-distance schedule.
+        required: Whether the point must reach its target for convergence (default: only a point
+            with a goal; a virtual end-point's step away from obstacles is a preference).
+    """
+
+    def __init__(
+        self,
+        obstacles: Sequence = (),
+        goal=None,
+        field: FieldConfig = DEFAULT_FIELD,
+        weight: float | tuple[float, ...] = 1.0,
+        schedule: str = "inverse-distance",
+        min_distance: float = 1e-5,
+        required: bool | None = None,
+    ):
+        required = goal is not None if required is None else required
+        super().__init__(weight, schedule, min_distance, required)
+        field.check()
+        self.sensor = Sensor(obstacles)
+        self.goal = goal
+        self.field = field
+
+    @classmethod
+    def from_config(
+        cls,
+        cfg: PlannerConfig,
+        task_dim: int,
+        obstacles: Sequence = (),
+        field: FieldConfig = DEFAULT_FIELD,
+    ) -> PotentialFieldPlanner:
+        """The planner of ``cfg`` sensing ``obstacles`` with the run's ``field``."""
+        if cfg.goal is not None and len(cfg.goal) != task_dim:
+            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+        return cls(obstacles, cfg.goal, field, **cls._kwargs(cfg, task_dim))
+
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """X^{k*} (B, l) [m], as :meth:`plan`."""
+        return self.plan(x, s).target
+
+    def plan(self, x: torch.Tensor, s: torch.Tensor) -> Plan:
+        """X^{k*} and the diagonal of W^k (B, l) for the current point ``x`` (B, l)."""
+        r = repulsion(x, self.sensor, self.field)  # (B, l)
+        w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
+        if self.goal is None:
+            size = r.norm(dim=-1, keepdim=True).clamp_min(1.0)
+            return Plan(x + self.field.step * r / size, w * size / self.field.step)
+        goal = torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
+        rho = (goal - x).norm(dim=-1, keepdim=True)
+        fade = (rho / self.field.influence).clamp_max(1.0)
+        if self.schedule == "inverse-distance":
+            w = w / rho.clamp_min(self.min_distance)
+        return Plan(goal + rho * fade * r, w)
+
+
 #: Planner kinds by name, as YAML writes them.
 PLANNERS: dict[str, type[Planner]] = {
     "goal": GoalPlanner,
     "hold": HoldPlanner,
     "base": BasePlanner,
+    "potential-field": PotentialFieldPlanner,
 }
 
 
-def build_planner(cfg: PlannerConfig, task_dim: int) -> Planner:
-    """The planner ``cfg`` names, for points with ``task_dim`` coordinates."""
-    return PLANNERS[cfg.kind].from_config(cfg, task_dim)
+def build_planner(
+    cfg: PlannerConfig,
+    task_dim: int,
+    obstacles: Sequence = (),
+    field: FieldConfig = DEFAULT_FIELD,
+) -> Planner:
+    """The planner ``cfg`` names, for points with ``task_dim`` coordinates, among ``obstacles``."""
+    return PLANNERS[cfg.kind].from_config(cfg, task_dim, obstacles, field)
