@@ -11,27 +11,20 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
-from pathlib import Path
 
 import torch
+from _common import ROOT, emit, machine, write_results
 
 from vanet.arms import Link, PlanarArm
 from vanet.config import load_config
-from vanet.control import (
-    ControlConfig,
-    Controller,
-    ExactKinematics,
-    Multiplier,
-    Subsystems,
-    run_config,
-)
+from vanet.control import Controller, Multiplier, Subsystems
 from vanet.dynamics import JointStops, PlanarDynamics
+from vanet.networks import ExactNetwork
 from vanet.potentials import Constant
+from vanet.runs.control import ControlConfig, run_config
 from vanet.virtual import VirtualPoint
 
-ROOT = Path(__file__).resolve().parents[1]
 NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
 
 
@@ -51,7 +44,7 @@ def chain(m: int, n: int) -> tuple[Controller, torch.Tensor]:
     points = [VirtualPoint(k) for k in range(m - n + 1, m + 1)]
     f64 = torch.float64
     subs = Subsystems(
-        ExactKinematics(arm, points),
+        ExactNetwork(arm, points).points_and_jacobian,
         torch.zeros(n, 2, dtype=f64),
         torch.full((n, 2), 100.0, dtype=f64),
         torch.full((n, m), 1.0, dtype=f64),
@@ -76,17 +69,6 @@ def per_evaluation(controller: Controller, theta0: torch.Tensor, repeats: int) -
     return (time.process_time() - start) / repeats * 1e6
 
 
-def cpu() -> str:
-    """The CPU model, from /proc/cpuinfo where there is one."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.machine()
-
-
 def one_op() -> float:
     """CPU time of one small tensor multiply [µs]: what the machine charges per torch operation."""
     x = torch.ones(1, 3, dtype=torch.float64)
@@ -106,7 +88,7 @@ def main() -> None:
     lines = [
         "# Control benchmark (Sec. IV)",
         "",
-        f"`python benchmarks/control.py{' --quick' if args.quick else ''}` on {cpu()}, "
+        f"`python benchmarks/control.py{' --quick' if args.quick else ''}` on {machine()}, "
         f"torch {torch.__version__}, 1 thread, float64, exact kinematics; load average "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the start. One small tensor multiply "
         f"costs {one_op():.1f} µs of CPU here: the loop is ~140 such operations an evaluation, so its",
@@ -119,8 +101,7 @@ def main() -> None:
     ]
     for name in ("fig12a", "fig12c", "fig14a", "fig14c"):
         cpu_s, rtf, steps = figure(name, horizon)
-        lines.append(f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
-        print(lines[-1], flush=True)
+        emit(lines, f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
     lines += [
         "",
         "## Cost of one evaluation of the closed loop against the number of links",
@@ -138,12 +119,8 @@ def main() -> None:
             per_evaluation(*chain(m, n), 300 if args.quick else 2000) if n <= m else float("nan")
             for n in (1, 10)
         ]
-        lines.append(f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
-        print(lines[-1], flush=True)
-    out = ROOT / "benchmarks" / "results" / "control.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}")
+        emit(lines, f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
+    write_results("control", lines)
 
 
 if __name__ == "__main__":

@@ -17,40 +17,19 @@ from __future__ import annotations
 import math
 import os
 import platform
-import statistics
-import time
-from pathlib import Path
 
 import torch
+from _common import ROOT, emit, timed, write_results
 
-from vanet.commands.generate import GenerateConfig, build
 from vanet.config import load_config
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import ExactNetwork
 from vanet.planning import GoalPlanner, HoldPlanner
+from vanet.runs.generate import GenerateConfig, build
 from vanet.virtual import VirtualPoint
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results" / "generation.md"
 FIGURES = ("fig8a", "fig8b", "fig8c", "fig8d", "fig9")
 INTEGRATORS = ("implicit-euler", "heun", "rkf45", "euler")
-
-
-def timed(fn, repeats: int = 3):
-    """(result, median wall [s], median CPU [s]) of ``fn()``: one warm-up call, then ``repeats``
-    timed ones unless the warm-up took over 2 s (then it is the measurement)."""
-    w, c = time.perf_counter(), time.process_time()
-    result = fn()
-    walls, cpus = [time.perf_counter() - w], [time.process_time() - c]
-    if walls[0] > 2.0:
-        return result, walls[0], cpus[0]
-    walls, cpus = [], []
-    for _ in range(repeats):
-        w, c = time.perf_counter(), time.process_time()
-        result = fn()
-        walls.append(time.perf_counter() - w)
-        cpus.append(time.process_time() - c)
-    return result, statistics.median(walls), statistics.median(cpus)
 
 
 def figures() -> list[str]:
@@ -106,11 +85,11 @@ def batches() -> list[str]:
         within = float((traj.error[:, 0] < 1e-3).double().mean())
         lim = arm.limits()
         held = bool(((traj.theta >= lim[:, 0]) & (traj.theta <= lim[:, 1])).all())
-        rows.append(
+        emit(
+            rows,
             f"| {b} | {wall:.3f} | {cpu:.3f} | {converged:.1%} | {within:.1%} | {held} | "
-            f"{int(traj.steps.median())} / {int(traj.steps.max())} |"
+            f"{int(traj.steps.median())} / {int(traj.steps.max())} |",
         )
-        print(rows[-1], flush=True)
     return rows
 
 
@@ -138,8 +117,7 @@ def scaling() -> list[str]:
         planners = [HoldPlanner(weight=0.1) for _ in points[:-1]]
         planners.append(GoalPlanner((-0.2, 0.6), weight=1.0, schedule="inverse-distance"))
         gen = Generator.from_network(ExactNetwork(arm, points), planners, arm.limits(), solver)
-        rows.append(f"| {n} | {per_step(gen, theta0)} |")
-        print(rows[-1], flush=True)
+        emit(rows, f"| {n} | {per_step(gen, theta0)} |")
     rows += [
         "",
         "| links m (2 m in all) | wall ms/step | CPU ms/step | steps | status |",
@@ -155,8 +133,7 @@ def scaling() -> list[str]:
             arm.limits(),
             solver,
         )
-        rows.append(f"| {m} | {per_step(gen, torch.full((m,), 1.5 / m, dtype=torch.float64))} |")
-        print(rows[-1], flush=True)
+        emit(rows, f"| {m} | {per_step(gen, torch.full((m,), 1.5 / m, dtype=torch.float64))} |")
     return rows
 
 
@@ -191,9 +168,7 @@ def main() -> None:
         "",
     ]
     body += scaling()
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("\n".join(head + body) + "\n")
-    print(f"written {RESULTS}")
+    write_results("generation", head + body)
 
 
 if __name__ == "__main__":

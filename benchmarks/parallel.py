@@ -26,16 +26,15 @@ import time
 from pathlib import Path
 
 import torch
+from _common import ROOT, write_results
 
 from vanet import parallel
 from vanet.checkpoint import save_checkpoint
-from vanet.commands import generate as command
-from vanet.config import PointConfig, load_config, to_dict
+from vanet.config import PointConfig, load_config
 from vanet.planning import PlannerConfig
-from vanet.training import TrainConfig, build_network
+from vanet.runs import generate as command
+from vanet.runs.train import TrainConfig, build_network, checkpoint_payload
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results" / "parallel.md"
 FIG8A, FIG8C = ROOT / "configs" / "fig8a.yaml", ROOT / "configs" / "fig8c.yaml"
 #: Steps of the fixed-length runs (sections 2 and 3): the flow never meets tol = 1e-12 m.
 STEPS = ["generation.solver.max_steps=20", "generation.solver.tol=1.0e-12"]
@@ -72,17 +71,7 @@ def mlp_checkpoint(cfg, path: Path, hidden=(512, 512)) -> Path:
     net_cfg = dataclasses.replace(train.network, hidden=hidden)
     train = dataclasses.replace(train, points=cfg.points, network=net_cfg)
     net = build_network(train, train.arm.build(), torch.Generator().manual_seed(0))
-    payload = {
-        "kind": net.kind,
-        "config": to_dict(train),
-        "network": net.state_dict(),
-        "optimizer": {},
-        "scheduler": None,
-        "iteration": 0,
-        "rng": torch.Generator().get_state(),
-        "history": {},
-    }
-    save_checkpoint(path, payload)
+    save_checkpoint(path, checkpoint_payload(train, net))
     return path
 
 
@@ -210,9 +199,8 @@ def main() -> int:
         "|---:|---:|",
         *[f"| {k} | {startup[k]:.1f} |" for k in RANKS],
     ]
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("\n".join(lines) + "\n")
-    print(RESULTS.read_text())
+    print("\n".join(lines))
+    write_results("parallel", lines)
     return 0
 
 

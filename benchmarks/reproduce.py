@@ -17,10 +17,9 @@ import time
 from pathlib import Path
 
 import torch
+from _common import ROOT, write_results
 
 from vanet import reproduce as rp
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def timings(quick: bool, images: Path) -> list[tuple[str, float, float]]:
@@ -65,10 +64,7 @@ def main() -> None:
         for q in modes
     ]
     lines.append("| all | " + " | ".join(totals) + " |")
-    out = ROOT / "benchmarks" / "results" / "reproduce.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}")
+    write_results("reproduce", lines)
 
 
 if __name__ == "__main__":

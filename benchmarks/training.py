@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 
 from vanet.config import load_config
-from vanet.training import TrainConfig, train
+from vanet.runs.train import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "configs" / "train.yaml"

@@ -70,8 +70,8 @@ def test_run_directory_is_all_or_nothing(tmp_path):
 
 
 def test_every_shipped_config_loads():
-    from vanet.commands.info import schema_for
     from vanet.config import load_config
+    from vanet.runs.info import schema_for
 
     for path in sorted(CONFIGS.rglob("*.yaml")):
         if path.parent.name == "arms":

@@ -13,19 +13,10 @@ from conftest import CONFIGS
 from vanet.arms import Link, PlanarArm
 from vanet.cli import main
 from vanet.config import load_config
-from vanet.control import (
-    ControlConfig,
-    Controller,
-    ExactKinematics,
-    Multiplier,
-    NetworkKinematics,
-    Subsystems,
-    build_controller,
-    run_config,
-)
+from vanet.control import Controller, Multiplier, Subsystems
 from vanet.dynamics import PlanarDynamics
 from vanet.errors import ConfigError
-from vanet.networks import ExactNetwork
+from vanet.networks import ExactNetwork, KinematicsNetwork
 from vanet.potentials import (
     POTENTIALS,
     Constant,
@@ -35,6 +26,7 @@ from vanet.potentials import (
     manipulability,
     manipulability_bound,
 )
+from vanet.runs.control import ControlConfig, build_controller, run_config
 from vanet.virtual import VirtualArmSet, VirtualPoint
 
 F64 = torch.float64
@@ -78,7 +70,7 @@ POINTS = (VirtualPoint(5), VirtualPoint(2, 0.5), VirtualPoint(1, 0.3), VirtualPo
 def test_exact_kinematics_equal_the_arms_points_and_jacobians(orientation, gen):
     arm = PlanarArm([Link(0.3 + 0.1 * k) for k in range(5)], orientation=orientation)
     theta = random_theta(gen, 6, 5)
-    x, j = ExactKinematics(arm, POINTS)(theta)
+    x, j = ExactNetwork(arm, POINTS).points_and_jacobian(theta)
     torch.testing.assert_close(x, arm.points(theta, POINTS), atol=1e-15, rtol=0)
     torch.testing.assert_close(j, arm.jacobian(theta, POINTS), atol=1e-15, rtol=0)
 
@@ -86,8 +78,8 @@ def test_exact_kinematics_equal_the_arms_points_and_jacobians(orientation, gen):
 def test_network_kinematics_take_each_input_gradient_by_autograd(planar5, gen):
     theta = random_theta(gen, 4, 5)
     net = ExactNetwork(planar5, POINTS)
-    x, j = NetworkKinematics([net.select([i]) for i in range(len(POINTS))])(theta)
-    x_ref, j_ref = ExactKinematics(planar5, POINTS)(theta)
+    x, j = KinematicsNetwork.points_and_jacobian(net, theta)  # the generic path
+    x_ref, j_ref = net.points_and_jacobian(theta)  # the exact network's closed form
     torch.testing.assert_close(x, x_ref, atol=1e-15, rtol=0)
     torch.testing.assert_close(j, j_ref, atol=1e-14, rtol=0)  # autograd vs closed form
 
@@ -97,7 +89,7 @@ FIVE = (VirtualPoint.joint(3), VirtualPoint.midpoint(4), VirtualPoint(5))
 
 def five_link_controller(planar5, targets, points=FIVE):
     subs = Subsystems(
-        ExactKinematics(planar5, points),
+        ExactNetwork(planar5, points).points_and_jacobian,
         torch.tensor(targets, dtype=F64),
         torch.tensor([[50.0, 20.0], [100.0, 20.0], [150.0, 20.0]], dtype=F64),
         torch.tensor([[1.0, 0.5 * i, 0.2, 0.1, 0.05] for i in range(3)], dtype=F64),
@@ -299,7 +291,7 @@ def test_fig14c_virtual_points_end_nearer_the_base():
 
 def test_a_trained_checkpoint_drives_the_arm_like_the_exact_kinematics(tmp_path):
     from vanet.checkpoint import FILE
-    from vanet.training import TrainConfig, train
+    from vanet.runs.train import TrainConfig, train
 
     overrides = ["training.iterations=10", "training.checkpoint_every=1000"]
     result = train(

@@ -12,7 +12,7 @@ from conftest import CONFIGS
 from vanet.config import load_config
 from vanet.data import DataConfig, make_data, posture_grid, random_postures
 from vanet.errors import ConfigError
-from vanet.training import TrainConfig
+from vanet.runs.train import TrainConfig
 from vanet.virtual import VirtualPoint
 
 PAPER_POINTS = [VirtualPoint.joint(j) for j in range(2, 6)] + [VirtualPoint(5)]

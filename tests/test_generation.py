@@ -12,12 +12,12 @@ from conftest import CONFIGS
 
 from vanet.arms import Link, PlanarArm
 from vanet.cli import main
-from vanet.commands.generate import GenerateConfig, build
 from vanet.config import load_config
 from vanet.errors import ArmError
 from vanet.generation import Generator, SolverConfig, Status, output, output_inverse
 from vanet.networks import ExactNetwork
 from vanet.planning import BasePlanner, GoalPlanner, HoldPlanner
+from vanet.runs.generate import GenerateConfig, build
 from vanet.virtual import VirtualPoint
 
 THETA0 = torch.full((5,), 0.3, dtype=torch.float64)  # the figures' start (configs/fig8a.yaml)
@@ -431,7 +431,7 @@ def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
 
 def test_trained_checkpoint_and_exact_network_reach_equilibria_within_the_training_error(tmp_path):
     from vanet.checkpoint import FILE
-    from vanet.training import TrainConfig, train
+    from vanet.runs.train import TrainConfig, train
 
     overrides = ["training.iterations=10", "training.checkpoint_every=1000"]
     result = train(

@@ -22,12 +22,12 @@ from conftest import CONFIGS
 from vanet import parallel
 from vanet.checkpoint import save_checkpoint
 from vanet.cli import main
-from vanet.commands import generate as command
-from vanet.config import load_config, to_dict
+from vanet.config import load_config
 from vanet.errors import ExchangeError
 from vanet.generation import Trajectory
 from vanet.networks.base import KinematicsNetwork
-from vanet.training import TrainConfig, build_network
+from vanet.runs import generate as command
+from vanet.runs.train import TrainConfig, build_network, checkpoint_payload
 
 FIG8C = CONFIGS / "fig8c.yaml"
 #: float64 trajectories of ~30 steps whose sums are added in another order across ranks: the
@@ -83,17 +83,7 @@ def checkpoint(tmp_path_factory) -> Path:
     net = build_network(train, arm)
     net.set_link_lengths(arm.lengths())
     path = tmp_path_factory.mktemp("ckpt") / "checkpoint.pt"
-    payload = {
-        "kind": net.kind,
-        "config": to_dict(train),
-        "network": net.state_dict(),
-        "optimizer": {},
-        "scheduler": None,
-        "iteration": 0,
-        "rng": torch.Generator().get_state(),
-        "history": {},
-    }
-    save_checkpoint(path, payload)
+    save_checkpoint(path, checkpoint_payload(train, net))
     return path
 
 

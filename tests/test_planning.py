@@ -6,21 +6,13 @@ import pytest
 import torch
 from conftest import CONFIGS
 
-from vanet.avoidance import (
-    CircleBatch,
-    FieldConfig,
-    Outcome,
-    PotentialFieldPlanner,
-    Sensor,
-    assess,
-    repulsion,
-)
-from vanet.commands.generate import GenerateConfig, build, judge
+from vanet.avoidance import CircleBatch, FieldConfig, Outcome, Sensor, assess, repulsion
 from vanet.config import load_config
 from vanet.generation import Generator, SolverConfig
 from vanet.networks import ExactNetwork
 from vanet.obstacles import Box, Capsule, Circle
-from vanet.planning import GoalPlanner
+from vanet.planning import GoalPlanner, PotentialFieldPlanner
+from vanet.runs.generate import GenerateConfig, build, judge
 from vanet.virtual import VirtualPoint
 
 SHAPES = [

@@ -19,7 +19,8 @@ from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import NETWORKS, ExactNetwork
 from vanet.networks.spatial import SpatialNetwork, axis_rotation
 from vanet.planning import GoalPlanner
-from vanet.training import TrainingConfig, iterate, rmse
+from vanet.runs.train import TrainingConfig
+from vanet.training import iterate, rmse
 from vanet.virtual import VirtualPoint
 
 # The iiwa 14 R820 as written in vanet/assets/iiwa14.urdf: per joint, the origin's offset along z

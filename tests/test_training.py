@@ -14,11 +14,11 @@ from tensorboard.util import tensor_util
 
 from vanet import training
 from vanet.arms import Link, PlanarArm
-from vanet.checkpoint import FILE, load_network, read_checkpoint
+from vanet.checkpoint import FILE, read_checkpoint
 from vanet.cli import main
 from vanet.config import load_config
 from vanet.errors import CheckpointError
-from vanet.training import TrainConfig, train
+from vanet.runs.train import TrainConfig, load_network, train
 from vanet.virtual import VirtualPoint
 
 DEFAULT = CONFIGS / "train.yaml"

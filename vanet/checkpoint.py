@@ -4,8 +4,9 @@ A checkpoint file is a header line, the SHA-256 of the payload and the payload w
 ``torch.save`` (tensors, numbers, strings only; read back with ``weights_only=True``). It is written
 to a temporary file beside the target and renamed into place (``os.replace``), so an interruption
 leaves either the previous checkpoint or the new one, never half of one. Reading refuses a file
-that is truncated, modified or not a checkpoint, and :func:`load_network` refuses one whose arm,
-points or network kind differ from what the caller expects, each with one line naming the file.
+that is truncated, modified or not a checkpoint, and :func:`verify` a network whose arm, points or
+kind differ from what the caller expects, each with one line naming the file. Rebuilding the network
+from the config a checkpoint holds is :func:`vanet.runs.train.load_network` (``vanet.load_network``).
 """
 
 from __future__ import annotations
@@ -19,8 +20,7 @@ from typing import Any
 
 import torch
 
-from vanet.config import parse_config
-from vanet.errors import CheckpointError, VanetError
+from vanet.errors import CheckpointError
 from vanet.networks.base import KinematicsNetwork
 from vanet.virtual import VirtualPoint
 
@@ -72,49 +72,37 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return payload
 
 
-def load_network(
+def verify(
     path: str | Path,
-    arm=None,
+    net: KinematicsNetwork,
+    trained_arm: Any,
+    arm: Any = None,
     points: Sequence[VirtualPoint] | None = None,
     kind: str | None = None,
-) -> KinematicsNetwork:
-    """The trained network of a checkpoint, frozen (no gradients to its weights, eval mode).
+) -> None:
+    """Refuse a checkpoint's network unless it is what the caller expects.
 
     Args:
-        path: The checkpoint file (``runs/<name>/checkpoint.pt``).
+        path: The checkpoint file (for the messages).
+        net: Its network, rebuilt.
+        trained_arm: The arm it was trained for.
         arm: If given, the arm the network must have been trained for: the same number of joints,
             task dimension and link lengths.
         points: If given, the virtual end-points it must hold, in this order.
         kind: If given, the registry name it must have (``recursive``, ...).
 
-    Returns:
-        The network; its inputs may require gradients (the generation mode's δ = -∂E/∂θ).
-
     Raises:
-        CheckpointError: The file is missing, corrupt or does not match ``arm``/``points``/``kind``.
+        CheckpointError: It does not match ``arm``/``points``/``kind``.
     """
-    from vanet.training import TrainConfig, build_network  # deferred: training writes checkpoints
-
-    payload = read_checkpoint(path)
-    try:
-        cfg = parse_config(payload["config"], TrainConfig, source=str(path))
-        trained_arm = cfg.arm.build()
-        net = build_network(cfg, trained_arm, torch.Generator())  # leaves the global RNG be
-        net.load_state_dict(payload["network"])
-    except (VanetError, RuntimeError, ValueError) as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise CheckpointError(f"{path}: cannot rebuild its network ({first})") from exc
     if kind is not None and net.kind != kind:
         raise CheckpointError(f"{path}: holds a {net.kind!r} network, not {kind!r}")
     if arm is not None:
-        _check_arm(path, trained_arm, arm)
+        _check_arm(Path(path), trained_arm, arm)
     if points is not None and tuple(points) != net.points:
         raise CheckpointError(
             f"{path}: holds subsystems {_labels(net.points, net.n_joints)}, "
             f"not {_labels(points, net.n_joints)}"
         )
-    net.requires_grad_(False)
-    return net.eval()
 
 
 def _labels(points: Sequence[VirtualPoint], m: int) -> str:
@@ -139,4 +127,4 @@ def _check_arm(path: Path, trained, arm) -> None:
         )
 
 
-__all__ = ["FILE", "KEYS", "load_network", "read_checkpoint", "save_checkpoint"]
+__all__ = ["FILE", "KEYS", "read_checkpoint", "save_checkpoint", "verify"]

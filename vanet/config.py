@@ -19,7 +19,7 @@ import math
 import re
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal, TypeVar, Union
 
@@ -28,7 +28,8 @@ import yaml
 
 from vanet.arms.link import Link
 from vanet.arms.planar import PlanarArm
-from vanet.errors import ArmError, ConfigError
+from vanet.errors import ArgumentError, ArmError, ConfigError
+from vanet.io import dump_yaml, to_dict  # noqa: F401 - the resolved config as data and YAML
 from vanet.virtual import VirtualArmSet, VirtualPoint
 
 T = TypeVar("T")
@@ -253,24 +254,21 @@ def parse_config(
         raise ConfigError(f"{source}: {exc}") from exc
 
 
-def to_dict(cfg: Any) -> Any:
-    """The resolved config as plain YAML-able data (includes inlined)."""
-    if dataclasses.is_dataclass(cfg):
-        return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
-    if isinstance(cfg, (list, tuple)):
-        return [to_dict(v) for v in cfg]
-    if isinstance(cfg, dict):
-        return {k: to_dict(v) for k, v in cfg.items()}
-    return cfg
-
-
-def dump_yaml(cfg: Any) -> str:
-    """The resolved config as YAML text."""
-    return yaml.safe_dump(to_dict(cfg), sort_keys=False)
-
-
 # ----------------------------------------------------------------------------------------------
 # Shared sections
+
+
+def built(factory: Callable[..., T], *args: Any, key: str = "", **kwargs: Any) -> T:
+    """``factory(*args, **kwargs)``: a domain object, which checks its own arguments.
+
+    Its :class:`~vanet.errors.ArgumentError` is read as ``<key>.<argument>: <reason>`` (a
+    ValueError, which the schema's parser prefixes with the section's key and the file).
+    """
+    try:
+        return factory(*args, **kwargs)
+    except ArgumentError as exc:
+        where = f"{key}.{exc.argument}" if key else exc.argument
+        raise ValueError(f"{where}: {exc.reason}") from exc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -284,17 +282,8 @@ class LinkConfig:
     limits: tuple[float, float] = (-math.pi, math.pi)
 
     def check(self) -> None:
-        """Refuse non-positive lengths and masses and empty joint ranges."""
-        if not self.length > 0:
-            raise ValueError(f"length: must be > 0, got {self.length}")
-        if not self.mass > 0:
-            raise ValueError(f"mass: must be > 0, got {self.mass}")
-        if self.com is not None and not 0 <= self.com <= self.length:
-            raise ValueError(f"com: must lie on the link, in [0, {self.length}], got {self.com}")
-        if self.inertia is not None and self.inertia < 0:
-            raise ValueError(f"inertia: must be >= 0, got {self.inertia}")
-        if not self.limits[0] < self.limits[1]:
-            raise ValueError(f"limits: min must be < max, got [{self.limits[0]}, {self.limits[1]}]")
+        """The :class:`~vanet.arms.Link` checks its parameters."""
+        built(self.to_link)
 
     def to_link(self) -> Link:
         """The :class:`~vanet.arms.Link` this section describes."""

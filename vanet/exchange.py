@@ -82,7 +82,3 @@ class InProcessExchange(Exchange):
     def gather(self, parts: Sequence[torch.Tensor]) -> torch.Tensor:
         """Concatenate along the subsystem dimension: ``[(B, n_h, ...)] -> (B, n, ...)``."""
         return parts[0] if len(parts) == 1 else torch.cat(list(parts), dim=1)
-
-
-#: Exchanges by name.
-EXCHANGES: dict[str, type[Exchange]] = {"in-process": InProcessExchange}

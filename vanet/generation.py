@@ -70,11 +70,6 @@ def output(u: torch.Tensor, limits: torch.Tensor) -> torch.Tensor:
     return half * torch.sin(u) + half + lo
 
 
-def output_slope(u: torch.Tensor, limits: torch.Tensor) -> torch.Tensor:
-    """The diagonal of ḡ' = dθ/du: r_j/2 cos u_j, (B, m); zero at the limits."""
-    return 0.5 * (limits[:, 1] - limits[:, 0]) * torch.cos(u)
-
-
 def output_inverse(theta: torch.Tensor, limits: torch.Tensor) -> torch.Tensor:
     """u(0) = ḡ^{-1}(θ(0)) = asin(2 (θ - θ_min)/r - 1) in [-π/2, π/2], (B, m)."""
     lo, hi = limits[:, 0], limits[:, 1]

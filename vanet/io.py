@@ -7,6 +7,7 @@ that an error never leaves a half-written ``runs/<name>/`` behind.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import shutil
@@ -16,8 +17,23 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
-from vanet.config import dump_yaml, to_dict
+
+def to_dict(cfg: Any) -> Any:
+    """The resolved config as plain YAML-able data (includes inlined)."""
+    if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type):
+        return {f.name: to_dict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)}
+    if isinstance(cfg, (list, tuple)):
+        return [to_dict(v) for v in cfg]
+    if isinstance(cfg, dict):
+        return {k: to_dict(v) for k, v in cfg.items()}
+    return cfg
+
+
+def dump_yaml(cfg: Any) -> str:
+    """The resolved config as YAML text."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=False)
 
 
 def default_out(name: str) -> Path:

@@ -241,7 +241,7 @@ class Motion:
 
 def _generation_motion(cfg) -> Motion:
     """Run ``vanet generate``'s config and keep its (first) element."""
-    from vanet.commands.generate import build
+    from vanet.runs.generate import build
 
     arm = cfg.arm.build()
     gen, theta0 = build(cfg)
@@ -270,7 +270,7 @@ def _generation_motion(cfg) -> Motion:
 
 def _control_motion(cfg) -> Motion:
     """Run ``vanet control``'s config."""
-    from vanet.control import run_config
+    from vanet.runs.control import run_config
 
     arm = cfg.arm.build()
     result = run_config(cfg)
@@ -493,7 +493,7 @@ class Training:
 
 def _training(cfg) -> Training:
     from vanet.data import make_data
-    from vanet.training import train_comparison
+    from vanet.runs.train import train_comparison
 
     arm = cfg.arm.build()
     data, _ = make_data(cfg.data, arm, cfg.virtual_points())
@@ -638,19 +638,19 @@ class Kind:
 
 
 def _train_schema():
-    from vanet.training import TrainConfig
+    from vanet.runs.train import TrainConfig
 
     return TrainConfig
 
 
 def _generate_schema():
-    from vanet.commands.generate import GenerateConfig
+    from vanet.runs.generate import GenerateConfig
 
     return GenerateConfig
 
 
 def _control_schema():
-    from vanet.control import ControlConfig
+    from vanet.runs.control import ControlConfig
 
     return ControlConfig
 

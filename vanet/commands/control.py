@@ -1,4 +1,7 @@
-"""``vanet control CONFIG``: distributed PTP control on the arm's dynamics (Sec. IV, Figs. 12-14)."""
+"""``vanet control CONFIG``: distributed PTP control on the arm's dynamics (Sec. IV, Figs. 12-14).
+
+The run itself is :mod:`vanet.runs.control`.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +10,11 @@ import sys
 from pathlib import Path
 
 from vanet.config import load_config
-from vanet.control import ControlConfig, ControlResult, run_config
-from vanet.io import default_out, run_directory, save_npz
+from vanet.io import default_out
+from vanet.runs.control import SCHEMA, SECTION, ControlConfig
+from vanet.runs.control import run as run_control
 
 HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14)"
-SECTION = "control"
-SCHEMA = ControlConfig
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,25 +25,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def write_outputs(out: Path, cfg: ControlConfig, result: ControlResult) -> None:
-    """``trajectory.npz`` (+ JSON sidecar), the stick figure and the Fig. 13-style curves."""
-    from vanet import viz
-
-    save_npz(
-        out / "trajectory.npz",
-        result.arrays(),
-        {"config": cfg, "status": result.status, "steps": result.steps},
-    )
-    viz.stick_figure(
-        result.joints,
-        points=result.points[..., :2],
-        goals=result.targets[:, :2],
-        title=f"{cfg.name}: {result.status} at t = {float(result.t[-1]):.2f} s",
-        path=out / "stick_figure.png",
-    )
-    viz.control_curves({cfg.name: result}, title=cfg.name, path=out / "curves.png")
-
-
 def run(args: argparse.Namespace) -> int:
     """Load the config, simulate, and write the run directory."""
     from vanet.cli import config_path
@@ -49,9 +32,7 @@ def run(args: argparse.Namespace) -> int:
     path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)
     out = Path(args.out) if args.out else default_out(cfg.name)
-    with run_directory(out, cfg) as stage:
-        result = run_config(cfg, progress=not args.quiet)
-        write_outputs(stage, cfg, result)
+    result = run_control(cfg, out, progress=not args.quiet)
     err = (result.points[-1] - result.targets).norm(dim=-1)
     print(
         f"{cfg.name}: {result.status} at t = {float(result.t[-1]):.3f} s after {result.steps} steps; "
@@ -60,3 +41,6 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stdout,
     )
     return 0
+
+
+__all__ = ["HELP", "SCHEMA", "SECTION", "add_arguments", "run"]

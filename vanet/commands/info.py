@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
-import yaml
 
 from vanet.config import SceneConfig, load_config
+from vanet.runs.info import schema_for
 
 HELP = "print the arm, the virtual points and the case analysis (Fig. 2) at θ(0)"
 
@@ -17,21 +15,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from vanet.cli import add_config_arguments
 
     add_config_arguments(p, out=False)
-
-
-def schema_for(path: str | Path) -> type:
-    """The schema of the command whose section the config has (SceneConfig if none)."""
-    from vanet.cli import available_commands
-
-    try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError):
-        return SceneConfig  # load_config reports the problem with the file
-    for module in available_commands().values():
-        section = getattr(module, "SECTION", None)
-        if section is not None and isinstance(data, dict) and section in data:
-            return module.SCHEMA
-    return SceneConfig
 
 
 def describe(cfg) -> str:

@@ -1,4 +1,7 @@
-"""``vanet train [CONFIG]``: the training mode (Sec. III-A.1, III-C.1) into ``runs/<name>/``."""
+"""``vanet train [CONFIG]``: the training mode (Sec. III-A.1, III-C.1) into ``runs/<name>/``.
+
+The run itself is :mod:`vanet.runs.train`.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +11,10 @@ from pathlib import Path
 from vanet.cli import config_path
 from vanet.config import load_config
 from vanet.io import default_out
-from vanet.training import TrainConfig, TrainResult, train, train_comparison
+from vanet.runs.train import SCHEMA, SECTION, TrainConfig, train, train_comparison
+from vanet.training import TrainResult
 
 HELP = "train the subsystem networks (Fig. 3, Fig. 5(a)/(b)); with compare:, draw Fig. 6"
-SECTION = "training"
-SCHEMA = TrainConfig
 #: The config trained when none is given: Fig. 5(b), the paper's five subsystems and settings.
 DEFAULT_CONFIG = "configs/train.yaml"
 
@@ -57,3 +59,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(summary(cfg.network.kind, train(cfg, out, args.resume, progress=not args.quiet)))
     return 0
+
+
+__all__ = ["DEFAULT_CONFIG", "HELP", "SCHEMA", "SECTION", "add_arguments", "run", "summary"]

@@ -1,0 +1,326 @@
+"""The control law of Sec. IV (eqs. (31)-(43)): the subsystems' torques, the multiplier, the loop.
+
+Each subsystem i owns one virtual arm and computes, from its own virtual end-point only,
+
+.. math::  δ^i = J_v^{iT} W^i (X_v^{i*} − X_v^i)                          (33)
+           τ^i = δ^i − μ ∂Q/∂θ − B^i θ̇ + G^i(θ),   G^i = G / n            (32)
+
+and the arm receives τ = Σ_i τ^i (31). The multiplier μ = γ(q) = γ_max / (1 + e^{−q}) (40)-(41) is
+common to all subsystems; its state q follows
+
+.. math::  q̇ = −a(q) |δ| / (Q(θ) γ'(q)),   δ = Σ_i δ^i,                 (42)
+
+with a(q) = α (the law as printed) or a(q) = α γ'(q) (the paper's setting in Sec. IV-D.2,
+``α = 10^{-7} γ'(q)``, which gives q̇ = −α |δ| / Q). Because γ' > 0 — (42)'s "γ' < 0" is a misprint,
+the sigmoid (41) is increasing — q̇ <= 0 and μ decreases. The energy H = K + E + n μ Q (34)-(36)
+(plus what the joint stops store, :class:`vanet.dynamics.JointStops`) then obeys
+Ḣ = −θ̇ᵀ B θ̇ − n a(q) |δ| <= 0 (43); the derivation and the paper's sign slips are in
+``docs/control.md``. :meth:`Controller.rhs` is the right-hand side of the state y = (θ, θ̇, q, D) that
+:func:`vanet.control.simulate` integrates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple, Protocol
+
+import torch
+
+from vanet.dynamics import PlanarDynamics
+from vanet.errors import ArgumentError, VanetError
+from vanet.potentials import Potential
+
+# ----------------------------------------------------------------------------------------------
+# A subsystem's own virtual arm: X_v^i and J_v^i
+
+
+class VirtualKinematics(Protocol):
+    """The subsystems' virtual arms: ``θ (B, m) -> (X_v (B, n, l), J_v (B, n, l, m))``.
+
+    Row i is subsystem i's own virtual end-point X_v^i and Jacobian J_v^i, computed from its own
+    virtual arm only: e.g. the bound :meth:`~vanet.networks.KinematicsNetwork.points_and_jacobian`
+    of the subsystems' network (analytic for the exact kinematics of a planar arm).
+    """
+
+    def __call__(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The virtual end-points and their Jacobians."""
+        ...
+
+
+# ----------------------------------------------------------------------------------------------
+# The subsystems, the multiplier and the controller
+
+
+class SubsystemOutput(NamedTuple):
+    """What the subsystems compute at one state; row i (axis 1) is subsystem i.
+
+    Attributes:
+        points: (B, n, l) virtual end-points X_v^i [m].
+        delta: (B, n, m) δ^i of (33) [N m].
+        energy: (B, n) E^i = ½ (X^* − X)ᵀ W^i (X^* − X), the terms of (36) [J].
+        torque: (B, n, m) τ^i of (32) [N m].
+    """
+
+    points: torch.Tensor
+    delta: torch.Tensor
+    energy: torch.Tensor
+    torque: torch.Tensor
+
+
+@dataclasses.dataclass(frozen=True)
+class Subsystems:
+    """The n subsystems of Sec. IV, side by side: row i is subsystem i, with its goal and gains.
+
+    Every row is computed from that subsystem's own virtual arm, goal and gains only (row-wise
+    operations), as if each ran on its own processor; they share θ, θ̇ and the common μ, ∂Q/∂θ, G.
+
+    Args:
+        kinematics: Their virtual arms (row i: X_v^i and J_v^i).
+        targets: (n, l) desired virtual end-points X_v^{i*} [m].
+        weights: (n, l) diagonals of W^i [N/m].
+        damping: (n, m) diagonals of B^i [N m s/rad].
+        gravity_shares: (n,) the fraction of G(θ) each compensates (G^i = share · G), summing to 1.
+    """
+
+    kinematics: VirtualKinematics
+    targets: torch.Tensor
+    weights: torch.Tensor
+    damping: torch.Tensor
+    gravity_shares: torch.Tensor
+
+    def __post_init__(self) -> None:
+        n = self.targets.shape[0]
+        if n == 0:
+            raise VanetError("the controller needs at least one subsystem")
+        if not (
+            self.weights.shape[0] == self.damping.shape[0] == self.gravity_shares.shape[0] == n
+        ):
+            raise VanetError(
+                "targets, weights, damping and gravity shares need one row per subsystem"
+            )
+        share = float(self.gravity_shares.sum())
+        if abs(share - 1.0) > 1e-12:
+            raise VanetError(f"gravity shares must sum to 1 (Σ G^i = G), got {share}")
+
+    @property
+    def n(self) -> int:
+        """n, the number of subsystems."""
+        return self.targets.shape[0]
+
+    def evaluate(
+        self,
+        theta: torch.Tensor,
+        dtheta: torch.Tensor,
+        mu: torch.Tensor,
+        grad_q: torch.Tensor,
+        gravity: torch.Tensor,
+    ) -> SubsystemOutput:
+        """δ^i (33) and τ^i (32) of every subsystem from its own virtual arm.
+
+        Args:
+            theta: (B, m) joint angles [rad].
+            dtheta: (B, m) joint velocities [rad/s].
+            mu: (B,) the common multiplier μ.
+            grad_q: (B, m) ∂Q/∂θ of the common potential.
+            gravity: (B, m) G(θ), of which each subsystem compensates its share.
+        """
+        x, jac = self.kinematics(theta)  # (B, n, l), (B, n, l, m)
+        err = self.targets.to(x) - x
+        force = self.weights.to(x) * err
+        delta = (jac.mT @ force[..., None])[..., 0]  # (B, n, m)
+        energy = 0.5 * (err * force).sum(-1)
+        torque = (
+            delta
+            - (mu[:, None] * grad_q)[:, None]
+            - self.damping.to(x) * dtheta[:, None]
+            + self.gravity_shares.to(x)[:, None] * gravity[:, None]
+        )
+        return SubsystemOutput(x, delta, energy, torque)
+
+
+@dataclasses.dataclass(frozen=True)
+class Multiplier:
+    """μ = γ(q) = γ_max / (1 + e^{−q}) (40)-(41) and the law (42) of its state q.
+
+    Args:
+        gamma_max: γ_max > 0.
+        alpha: α >= 0 of (42).
+        scaled: If True, the paper's setting of Sec. IV-D.2, α → α γ'(q), so q̇ = −α |δ| / Q;
+            if False, (42) with a constant α (singular as μ → 0, see ``docs/control.md``).
+    """
+
+    gamma_max: float = 50.0
+    alpha: float = 1e-7
+    scaled: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.gamma_max > 0:
+            reason = f"must be > 0, got {self.gamma_max}"
+            raise ArgumentError(f"the multiplier's gamma_max {reason}", "gamma_max", reason)
+        if not self.alpha >= 0:
+            reason = f"must be >= 0, got {self.alpha}"
+            raise ArgumentError(f"the multiplier's alpha {reason}", "alpha", reason)
+
+    def mu(self, q: torch.Tensor) -> torch.Tensor:
+        """γ(q) (41)."""
+        return self.gamma_max * torch.sigmoid(q)
+
+    def slope(self, q: torch.Tensor) -> torch.Tensor:
+        """γ'(q) = γ_max σ(q) (1 − σ(q)) > 0."""
+        s = torch.sigmoid(q)
+        return self.gamma_max * s * (1 - s)
+
+    def rates(
+        self,
+        q: torch.Tensor,
+        delta_norm: torch.Tensor,
+        potential: torch.Tensor,
+        mu: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """q̇ = −a(q) |δ| / (Q γ'(q)) (42) and μ̇ = γ'(q) q̇ = −a(q) |δ| / Q, both <= 0.
+
+        Args:
+            q: (B,) state.
+            delta_norm: (B,) |δ| [N m].
+            potential: (B,) Q(θ) > 0.
+            mu: (B,) γ(q) if already known (then γ' = μ (1 − μ/γ_max)).
+        """
+        slope = self.slope(q) if mu is None else mu * (1 - mu / self.gamma_max)
+        if self.scaled:  # a = α γ'(q)
+            dq = -self.alpha * delta_norm / potential
+            return dq, slope * dq
+        dmu = -self.alpha * delta_norm / potential  # a = α
+        return dmu / slope, dmu
+
+
+class ControlState(NamedTuple):
+    """Everything the controller and plant give at one state (batched over B).
+
+    Attributes:
+        points: (B, n, l) virtual end-points X_v [m].
+        delta_i: (B, n, m) δ^i per subsystem (33).
+        tau_i: (B, n, m) τ^i per subsystem (32) [N m].
+        tau: (B, m) τ = Σ τ^i (31).
+        delta: (B, m) δ = Σ δ^i.
+        mu: (B,) μ = γ(q).
+        potential: (B,) Q(θ).
+        kinetic: (B,) K (35) [J].
+        stops: (B,) energy stored in the joint stops U [J] (0 within the limits).
+        error: (B,) E (36) [J].
+        energy: (B,) H = K + U + E + n μ Q (34) [J].
+        ddtheta: (B, m) θ̈ from (27) [rad/s²].
+        dq: (B,) q̇ (42).
+        dissipation: (B,) −Ḣ = θ̇ᵀBθ̇ − n Q γ'(q) q̇ (39), plus what the stops absorb [W].
+    """
+
+    points: torch.Tensor
+    delta_i: torch.Tensor
+    tau_i: torch.Tensor
+    tau: torch.Tensor
+    delta: torch.Tensor
+    mu: torch.Tensor
+    potential: torch.Tensor
+    kinetic: torch.Tensor
+    stops: torch.Tensor
+    error: torch.Tensor
+    energy: torch.Tensor
+    ddtheta: torch.Tensor
+    dq: torch.Tensor
+    dissipation: torch.Tensor
+
+
+class _Loop(NamedTuple):
+    """The closed loop's quantities at one state (see :class:`ControlState` for their meaning)."""
+
+    subsystems: SubsystemOutput
+    mu: torch.Tensor
+    potential: torch.Tensor
+    mass: torch.Tensor
+    tau: torch.Tensor
+    delta: torch.Tensor
+    net: torch.Tensor  # τ + τ_stops − h − G
+    dq: torch.Tensor
+    dissipation: torch.Tensor
+    stored: torch.Tensor | None  # the stops' energy, None while no joint is beyond its limit
+
+
+class Controller:
+    """The closed loop of Sec. IV: n subsystems' torques (31)-(33) on the plant (27).
+
+    Args:
+        dynamics: The plant.
+        subsystems: The n subsystems.
+        potential: The common potential Q.
+        multiplier: The law of μ = γ(q).
+    """
+
+    def __init__(
+        self,
+        dynamics: PlanarDynamics,
+        subsystems: Subsystems,
+        potential: Potential,
+        multiplier: Multiplier,
+    ):
+        self.dynamics = dynamics
+        self.subsystems = subsystems
+        self.potential = potential
+        self.multiplier = multiplier
+        self.damping = subsystems.damping.sum(0)  # B = Σ B^i, (m,)
+
+    @property
+    def n(self) -> int:
+        """n, the number of subsystems."""
+        return self.subsystems.n
+
+    def _loop(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> _Loop:
+        """What both :meth:`evaluate` and :meth:`rhs` need."""
+        dyn = self.dynamics
+        mu = self.multiplier.mu(q)
+        pot = self.potential.value(theta)
+        mass, coriolis, gravity = dyn.terms(theta, dtheta)
+        subs = self.subsystems.evaluate(theta, dtheta, mu, self.potential.gradient(theta), gravity)
+        tau, delta = subs.torque.sum(1), subs.delta.sum(1)  # (31) and δ = Σ δ^i
+        dq, dmu = self.multiplier.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
+        # (39): Ḣ = −θ̇ᵀBθ̇ + n Q μ̇, and (42) makes n Q μ̇ = −n a |δ| <= 0
+        dissipation = (self.damping.to(theta) * dtheta * dtheta).sum(-1) - self.n * pot * dmu
+        net = tau - coriolis - gravity
+        stored = None
+        stops = None if dyn.stops is None else dyn.stops.evaluate(theta, dtheta)
+        if stops is not None:
+            net, stored, dissipation = net + stops[0], stops[1], dissipation + stops[2]
+        return _Loop(subs, mu, pot, mass, tau, delta, net, dq, dissipation, stored)
+
+    def evaluate(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> ControlState:
+        """Torques, plant response and energy at ``(θ, θ̇, q)``: ``(B, m), (B, m), (B,)``."""
+        lp = self._loop(theta, dtheta, q)
+        stored = torch.zeros_like(lp.potential) if lp.stored is None else lp.stored
+        kinetic = 0.5 * (dtheta[:, None, :] @ lp.mass @ dtheta[:, :, None])[:, 0, 0]
+        error = lp.subsystems.energy.sum(1)
+        return ControlState(
+            points=lp.subsystems.points,
+            delta_i=lp.subsystems.delta,
+            tau_i=lp.subsystems.torque,
+            tau=lp.tau,
+            delta=lp.delta,
+            mu=lp.mu,
+            potential=lp.potential,
+            kinetic=kinetic,
+            stops=stored,
+            error=error,
+            energy=kinetic + stored + error + self.n * lp.mu * lp.potential,
+            ddtheta=torch.linalg.solve(lp.mass, lp.net),
+            dq=lp.dq,
+            dissipation=lp.dissipation,
+        )
+
+    def split(self, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(θ, θ̇, q) from the state y = (θ, θ̇, q, D), (B, 2m + 2)."""
+        m = self.dynamics.n_joints
+        return y[:, :m], y[:, m : 2 * m], y[:, 2 * m]
+
+    def rhs(self, t: float, y: torch.Tensor) -> torch.Tensor:
+        """ẏ = (θ̇, θ̈, q̇, Ḋ) for the integrators."""
+        theta, dtheta, q = self.split(y)
+        lp = self._loop(theta, dtheta, q)
+        ddtheta = torch.linalg.solve(lp.mass, lp.net)
+        return torch.cat((dtheta, ddtheta, lp.dq[:, None], lp.dissipation[:, None]), dim=-1)
