@@ -206,7 +206,7 @@ def assess(
     joints: torch.Tensor,
     s: torch.Tensor,
     obstacles: Sequence,
-    goal: torch.Tensor,
+    goal: torch.Tensor | Sequence[float],
     reference_error: torch.Tensor | None = None,
     tol: float = 1e-3,
 ) -> Assessment:

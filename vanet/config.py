@@ -97,7 +97,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
             choices = ", ".join(repr(a) for a in args)
             raise ValueError(f"{key}: must be one of {choices}, got {value!r}")
         return value
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return _build(tp, value, key, base)
     if tp is float:
         return _float(value, key)
@@ -147,7 +147,7 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
     if not isinstance(value, Mapping):
         raise ValueError(f"{key or 'config'}: expected a mapping, got {value!r}")
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
     prefix = f"{key}." if key else ""
     for k in value:
         if k not in fields:
@@ -386,7 +386,7 @@ class PointConfig:
             return VirtualPoint.joint(self.joint)
         if self.midpoint is not None:
             return VirtualPoint.midpoint(self.midpoint)
-        link = n_links if self.link == -1 else self.link
+        link = n_links if self.link is None or self.link == -1 else self.link
         return VirtualPoint(int(link), self.at)
 
 

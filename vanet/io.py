@@ -79,12 +79,13 @@ def run_directory(out: str | Path, cfg: Any = None, keep: bool = False) -> Itera
         os.replace(stage, out)
 
 
-def save_npz(
-    path: str | Path, arrays: Mapping[str, Any], meta: Mapping[str, Any] | None = None
-) -> None:
-    """Write ``arrays`` (tensors or arrays) to ``path`` (.npz) and ``meta`` to a ``.json`` sidecar."""
+def save_npz(path: str | Path, arrays: Mapping[str, Any], meta: Any = None) -> None:
+    """Write ``arrays`` (tensors or arrays) to ``path`` (.npz) and ``meta`` to a ``.json`` sidecar.
+
+    ``meta`` is a mapping or a config dataclass (written as :func:`to_dict` gives it).
+    """
     path = Path(path)
-    data = {
+    data: dict[str, Any] = {
         k: (v.detach().cpu().numpy() if hasattr(v, "detach") else np.asarray(v))
         for k, v in arrays.items()
     }

@@ -335,7 +335,7 @@ class DistributedExchange(Exchange):
             return ExchangeError(f"the exchange failed on every rank ({reason})")
         who = "; ".join(f"rank {r} ({describe_block(self.owners[r], self.labels)})" for r in lost)
         err = ExchangeError(f"lost {who}: no answer within {wait:g} s ({reason})")
-        err.lost = tuple(lost)  # type: ignore[attr-defined] - read by spawn()
+        err.lost = tuple(lost)  # type: ignore[attr-defined]  # read by spawn()
         return err
 
 
@@ -425,7 +425,7 @@ def wait_for_all(group: Group, name: str, blocks: Sequence[range], what: str = "
                 f"rank {r} ({what} {blocks[r].start + 1}-{blocks[r].stop})" for r in lost
             )
             err = ExchangeError(f"lost {who}: no heartbeat for {wait:g} s")
-            err.lost = tuple(lost)  # type: ignore[attr-defined] - read by spawn()
+            err.lost = tuple(lost)  # type: ignore[attr-defined]  # read by spawn()
             raise err
         time.sleep(0.05)
 
@@ -578,8 +578,9 @@ def _supervise(procs: list, pipes: list, timeout: float) -> list[Any]:
                 procs[r].join()
                 ended.add(r)
                 killed.add(r)
-    if all(outcome.get(r) and outcome[r][0] == "ok" for r in range(n)):
-        return [outcome[r][1] for r in range(n)]
+    done = [outcome.get(r) for r in range(n)]
+    if all(o is not None and o[0] == "ok" for o in done):
+        return [o[1] for o in done if o is not None]
     raise _failure(procs, outcome, killed)
 
 
@@ -696,8 +697,9 @@ def generate(
             try:
                 traj = gen.run(theta0.to(group.device), progress=show)
             except ExchangeError as exc:
-                traj = getattr(exc, "partial", None)  # set by Generator.run
-                raise _saved(exc, traj, partial, me.rank, "trajectory") from None
+                raise _saved(
+                    exc, getattr(exc, "partial", None), partial, me.rank, "trajectory"
+                ) from None  # exc.partial: set by Generator.run
         else:
             exchange = None
             with Heartbeat(group.store, me.rank, min(1.0, timeout / 8)):
@@ -710,12 +712,13 @@ def generate(
                     name = f"goals{mine.start + 1}-{mine.stop}"
                     raise _saved(exc, traj, partial, me.rank, name) from None
         seconds = time.perf_counter() - start
+        result: Trajectory | None = traj
         if split == "goals":
-            shards = [None] * me.world if me.rank == 0 else None
+            shards: list[Any] | None = [None] * me.world if me.rank == 0 else None
             dist.gather_object(_to_cpu(traj), shards, dst=0)
-            traj = merge_batches(shards) if shards is not None else None
+            result = merge_batches(shards) if shards is not None else None
     return RankResult(
-        trajectory=_to_cpu(traj) if traj is not None else None,
+        trajectory=_to_cpu(result) if result is not None else None,
         rank=me.rank,
         subsystems=tuple(mine) if split == "subsystems" else tuple(range(n)),
         held=tuple(p.label(g.network.n_joints) for g in gen.groups for p in g.network.points),
@@ -745,7 +748,7 @@ def _saved(
     save_npz(path, traj.arrays(), meta={"error": str(exc), "saved_by_rank": rank})
     steps = int(traj.steps.max())
     err = ExchangeError(f"{exc}; partial trajectory ({steps} steps) saved to {path}")
-    err.lost = lost  # type: ignore[attr-defined] - read by spawn()
+    err.lost = lost  # type: ignore[attr-defined]  # read by spawn()
     return err
 
 

@@ -32,6 +32,7 @@ import torch
 from tqdm import tqdm
 
 from vanet.data import TeachingSet
+from vanet.errors import VanetError
 from vanet.networks import KinematicsNetwork, SinusoidalNetwork
 from vanet.networks.cumulative import point_tag
 
@@ -117,6 +118,8 @@ class TrainResult(NamedTuple):
 
     def weight_error(self) -> float:
         """max_p |w_p - target_p| after training [m] (Fig. 5 networks)."""
+        if self.history.weights is None or self.targets is None:
+            raise VanetError(f"a {self.network.kind!r} network has no weights with targets")
         return float((self.history.weights[-1] - self.targets).abs().max())
 
 

@@ -64,6 +64,11 @@ class KinematicModel(Protocol):
         """m, the number of joints."""
         ...
 
+    @property
+    def task_dim(self) -> int:
+        """l, the dimension of a point's task coordinates."""
+        ...
+
     def points(self, theta: torch.Tensor, points: tuple[VirtualPoint, ...]) -> torch.Tensor:
         """Task coordinates of the points: ``(B, m) -> (B, n, l)``."""
         ...

@@ -6,8 +6,10 @@ the figure it drew (and saves it when given a path).
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -51,7 +53,7 @@ def stick_figure(
     if ax is None:
         fig, ax = plt.subplots(figsize=(5, 5))
     else:
-        fig = ax.figure
+        fig = typing.cast(Figure, ax.figure)
     t = joints.shape[0]
     step = every or max(1, t // 12)
     idx = list(range(0, t, step))
@@ -175,7 +177,7 @@ def learning_curves(
 
 
 def control_curves(
-    runs: Mapping[str, object], title: str | None = None, path: str | Path | None = None
+    runs: Mapping[str, Any], title: str | None = None, path: str | Path | None = None
 ) -> Figure:
     """Fig. 13 and the energy of Sec. IV against t, one line per run.
 

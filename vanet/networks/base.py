@@ -25,6 +25,8 @@ class KinematicsNetwork(nn.Module):
 
     #: Registry name, also stored in checkpoints.
     kind: str = ""
+    #: The paper's figure, for plots.
+    figure: str = ""
 
     def __init__(self, points: Sequence[VirtualPoint], n_joints: int, task_dim: int):
         super().__init__()

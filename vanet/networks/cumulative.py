@@ -61,6 +61,9 @@ class SinusoidalNetwork(KinematicsNetwork):
 
     #: The paper's figure, for plots.
     figure: str = ""
+    weight_link: torch.Tensor
+    weight_fraction: torch.Tensor
+    contributions: torch.Tensor
 
     def __init__(
         self,

@@ -43,6 +43,8 @@ class MLPNetwork(KinematicsNetwork):
 
     kind = "mlp"
     figure = "Fig. 3"
+    center: torch.Tensor
+    scale: torch.Tensor
 
     def __init__(
         self,

@@ -63,6 +63,9 @@ class SpatialNetwork(KinematicsNetwork):
     """
 
     kind = "spatial"
+    axes: torch.Tensor
+    rotations: torch.Tensor
+    base: torch.Tensor
 
     def __init__(
         self,
