@@ -137,26 +137,30 @@ class Planner(ABC):
         obstacles: Sequence = (),
         field: FieldConfig = DEFAULT_FIELD,
     ) -> Planner:
-        """Build the planner of ``cfg`` for points with ``task_dim`` coordinates.
+        """Build the planner of ``cfg`` for points with ``task_dim`` coordinates (every kind).
 
         Args:
             cfg: The planner's section.
-            task_dim: l, the coordinates of its point.
+            task_dim: l, the coordinates of its point (and of its goal).
             obstacles: The task space's obstacles (sensed by ``potential-field`` planners only).
             field: The run's potential field (``potential-field`` planners only).
         """
-        return cls(**cls._kwargs(cfg, task_dim))
-
-    @staticmethod
-    def _kwargs(cfg: PlannerConfig, task_dim: int) -> dict[str, Any]:
         if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
             raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
-        return {
+        if cfg.goal is not None and len(cfg.goal) != task_dim:
+            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+        common: dict[str, Any] = {
             "weight": cfg.weight,
             "schedule": cfg.schedule,
             "min_distance": cfg.min_distance,
             "required": cfg.required,
         }
+        return cls(**common, **cls._own(cfg, obstacles, field))
+
+    @classmethod
+    def _own(cls, cfg: PlannerConfig, obstacles: Sequence, field: FieldConfig) -> dict[str, Any]:
+        """The arguments of this kind beyond weight, schedule, min_distance and required."""
+        return {}
 
 
 class GoalPlanner(Planner):
@@ -176,18 +180,9 @@ class GoalPlanner(Planner):
         return torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
 
     @classmethod
-    def from_config(
-        cls,
-        cfg: PlannerConfig,
-        task_dim: int,
-        obstacles: Sequence = (),
-        field: FieldConfig = DEFAULT_FIELD,
-    ) -> GoalPlanner:
-        """A goal planner; the goal must have ``task_dim`` coordinates (no obstacles sensed)."""
-        if cfg.goal is None or len(cfg.goal) != task_dim:
-            got = 0 if cfg.goal is None else len(cfg.goal)
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {got}")
-        return cls(cfg.goal, **cls._kwargs(cfg, task_dim))
+    def _own(cls, cfg: PlannerConfig, obstacles: Sequence, field: FieldConfig) -> dict[str, Any]:
+        """The goal (no obstacles sensed)."""
+        return {"goal": cfg.goal}
 
 
 class HoldPlanner(Planner):
@@ -273,17 +268,9 @@ class PotentialFieldPlanner(Planner):
         self.field = field
 
     @classmethod
-    def from_config(
-        cls,
-        cfg: PlannerConfig,
-        task_dim: int,
-        obstacles: Sequence = (),
-        field: FieldConfig = DEFAULT_FIELD,
-    ) -> PotentialFieldPlanner:
-        """The planner of ``cfg`` sensing ``obstacles`` with the run's ``field``."""
-        if cfg.goal is not None and len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
-        return cls(obstacles, cfg.goal, field, **cls._kwargs(cfg, task_dim))
+    def _own(cls, cfg: PlannerConfig, obstacles: Sequence, field: FieldConfig) -> dict[str, Any]:
+        """The goal (if any), the obstacles it senses and the run's field."""
+        return {"obstacles": obstacles, "goal": cfg.goal, "field": field}
 
     def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         """X^{k*} (B, l) [m], as :meth:`plan`."""

@@ -24,6 +24,21 @@ def _np(x) -> np.ndarray:
     return x.detach().cpu().numpy() if hasattr(x, "detach") else np.asarray(x)
 
 
+def _finish(
+    fig: Figure, title: str | None, path: str | Path | None, ax: Axes | None = None
+) -> Figure:
+    """Title the figure (or ``ax``), lay it out, and save it to ``path`` (PNG) if given."""
+    if title:
+        if ax is not None:
+            ax.set_title(title)
+        else:
+            fig.suptitle(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig
+
+
 def stick_figure(
     joints,
     points=None,
@@ -130,12 +145,7 @@ def curves(
         ax.set_ylabel(name)
         ax.grid(True, lw=0.3)
     axes[-1, 0].set_xlabel(xlabel)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    return fig
+    return _finish(fig, title, path)
 
 
 def learning_curves(
@@ -168,12 +178,7 @@ def learning_curves(
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", lw=0.3)
     ax.legend()
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    return fig
+    return _finish(fig, title, path, ax)
 
 
 def control_curves(
@@ -208,12 +213,7 @@ def control_curves(
     axes[-1].set_xlabel("t [s]")
     if len(runs) > 1:
         axes[0].legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120, bbox_inches="tight")
-    return fig
+    return _finish(fig, title, path)
 
 
 def animation(

@@ -1,0 +1,228 @@
+"""The package's shape (docs/architecture.md): layers, no import cycles, small modules, registries,
+and objects that check their own arguments once (the config layer only names the key)."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+from conftest import CONFIGS, ROOT
+
+from vanet.arms import Link, PlanarArm
+from vanet.config import load_config
+from vanet.control import Multiplier
+from vanet.dynamics import JointStops, PlanarDynamics
+from vanet.errors import ArgumentError, ConfigError
+from vanet.integrators import Dopri5
+from vanet.runs.control import ControlConfig
+
+PACKAGE = ROOT / "vanet"
+#: No module of the package is longer than this (the developers' guide: "no library file over
+#: ~500 lines").
+MAX_LINES = 500
+#: Modules that other branches of the same change are splitting (reproduce into a package, the
+#: parallel runtime into a package, the generator's run into stepping and recording). They are
+#: exempt only until those land; the list must then be emptied.
+BEING_SPLIT = {"vanet.reproduce", "vanet.parallel", "vanet.generation"}
+
+
+def _name(path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _imported(module: str) -> set[str]:
+    """The package's modules ``module`` imports, at any depth (functions included), except under
+    ``if TYPE_CHECKING:`` (annotations only)."""
+    tree = ast.parse(MODULES[module].read_text())
+    package = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _type_checking(node):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1])
+                base = f"{base}.{node.module}" if node.module else base
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                found.add(sub if sub in MODULES else base)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return {m for m in found if m in MODULES and m != module}
+
+
+GRAPH = {m: _imported(m) for m in MODULES}
+
+
+def _layer(module: str) -> str:
+    if module == "vanet.cli" or module.startswith("vanet.commands"):
+        return "interface"
+    if module.startswith(("vanet.runs", "vanet.reproduce")):
+        return "composition"
+    if module == "vanet.config":
+        return "config"
+    return "library"
+
+
+def test_the_import_graph_has_no_cycle():
+    state: dict[str, int] = {}  # 1: on the path, 2: done
+    path: list[str] = []
+
+    def walk(m: str) -> list[str] | None:
+        state[m] = 1
+        path.append(m)
+        for n in sorted(GRAPH[m]):
+            if state.get(n) == 1:
+                return [*path[path.index(n) :], n]
+            if n not in state and (cycle := walk(n)) is not None:
+                return cycle
+        path.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            cycle = walk(m)
+            assert cycle is None, " -> ".join(cycle)
+
+
+def test_imports_point_down_the_layers():
+    allowed = {
+        "interface": {"interface", "composition", "config", "library"},
+        "composition": {"composition", "config", "library"},
+        "config": {"config", "library"},
+        "library": {"library"},
+    }
+    wrong = [
+        f"{m} ({_layer(m)}) imports {n} ({_layer(n)})"
+        for m, deps in sorted(GRAPH.items())
+        for n in sorted(deps)
+        if _layer(n) not in allowed[_layer(m)]
+    ]
+    assert wrong == []
+
+
+def test_the_layers_exist_as_described():
+    # The test above would pass vacuously if the walk found nothing: the composition layer
+    # imports the config layer and the library, and the commands import the composition layer.
+    assert "vanet.config" in GRAPH["vanet.runs.generate"]
+    assert "vanet.generation" in GRAPH["vanet.runs.generate"]
+    assert "vanet.runs.generate" in GRAPH["vanet.commands.generate"]
+    assert "vanet.networks.base" in GRAPH["vanet.networks.exact"]  # a relative-free package import
+
+
+def test_no_module_is_longer_than_the_limit():
+    long = {
+        m: n
+        for m, p in MODULES.items()
+        if (n := len(p.read_text().splitlines())) > MAX_LINES and m not in BEING_SPLIT
+    }
+    assert long == {}
+
+
+SCRIPT = """
+import json, sys
+
+import vanet
+
+cheap = "pytorch_kinematics" not in sys.modules
+
+from vanet.config import parse_config
+from vanet.planning import PLANNERS, PlannerConfig, build_planner
+
+registered = sorted(PLANNERS)
+built = {}
+for kind in registered:
+    data = {"kind": kind, "goal": [0.1, 0.2]} if kind in ("goal", "potential-field") else {"kind": kind}
+    built[kind] = type(build_planner(parse_config(data, PlannerConfig), 2)).__name__
+print(json.dumps({"cheap": cheap, "registered": registered, "built": built}))
+"""
+
+
+def test_planner_kinds_parse_in_a_fresh_interpreter_and_import_vanet_is_cheap():
+    import vanet.avoidance
+    import vanet.runs.generate  # noqa: F401 - everything that could register a planner
+    from vanet.planning import PLANNERS
+
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    fresh = json.loads(out.stdout)
+    assert fresh["registered"] == sorted(PLANNERS)
+    assert fresh["built"] == {k: cls.__name__ for k, cls in PLANNERS.items()}
+    assert fresh["cheap"]  # `import vanet` leaves pytorch-kinematics unimported
+
+
+@pytest.mark.parametrize(
+    ("override", "message", "build"),
+    [
+        (
+            "control.stops.stiffness=0",
+            "control.stops.stiffness: must be > 0, got 0.0",
+            lambda: JointStops(torch.zeros(3, 2), 0.0, 1.0),
+        ),
+        (
+            "control.stops.damping=-1",
+            "control.stops.damping: must be >= 0, got -1.0",
+            lambda: JointStops(torch.zeros(3, 2), 1.0, -1.0),
+        ),
+        (
+            "control.integrator.dt=-1",
+            "control.integrator.dt: must be > 0, got -1.0",
+            lambda: Dopri5(-1.0),
+        ),
+        (
+            "control.integrator.atol=0",
+            "control.integrator.atol: must be > 0, got 0.0",
+            lambda: Dopri5(1e-3, atol=0.0),
+        ),
+        (
+            "control.multiplier.gamma_max=0",
+            "control.multiplier.gamma_max: must be > 0, got 0.0",
+            lambda: Multiplier(0.0),
+        ),
+        (
+            "control.gravity=-1",
+            "control.gravity: must be >= 0 (it acts along -y), got -1.0",
+            lambda: PlanarDynamics(PlanarArm([Link(1.0)]), -1.0),
+        ),
+        (
+            "arm.links.0.com=5",
+            "arm.links[0].com: must lie on the link, in [0, 0.8], got 5.0",
+            lambda: Link(0.8, com=5.0),
+        ),
+    ],
+    ids=["stiffness", "stop-damping", "dt", "atol", "gamma_max", "gravity", "com"],
+)
+def test_objects_check_their_arguments_and_the_config_names_the_key(override, message, build):
+    with pytest.raises(ConfigError) as refused:
+        load_config(CONFIGS / "fig12a.yaml", ControlConfig, [override])
+    text = str(refused.value)
+    assert text.startswith(f"{CONFIGS / 'fig12a.yaml'}: ") and text.endswith(message)
+    with pytest.raises(ArgumentError) as direct:  # the same check, made by the object itself
+        build()
+    assert message.endswith(f"{direct.value.argument}: {direct.value.reason}")
+    assert "\n" not in text and "\n" not in str(direct.value)
