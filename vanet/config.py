@@ -8,7 +8,9 @@ resolved relative to the including file. Command-line overrides are ``key.sub=va
 value is read as YAML.
 
 The shared sections live here (:class:`ArmConfig`, :class:`PointConfig`, :class:`SceneConfig`); each
-command module defines its own top-level schema from them.
+command's run (:mod:`vanet.runs`) defines its own top-level schema from them. A section converts;
+the domain object it describes checks its own arguments, and :func:`built` reports the object's
+:class:`~vanet.errors.ArgumentError` under the section's key.
 """
 
 from __future__ import annotations
