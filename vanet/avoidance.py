@@ -42,12 +42,12 @@ every accepted step and holds the plan fixed within it (:mod:`vanet.planning`).
 from __future__ import annotations
 
 import dataclasses
-import enum
 from collections.abc import Sequence
 
 import torch
 
 from vanet.obstacles import Circle, _closest_on_segment, clearance, link_distances
+from vanet.verdicts import Verdict
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,19 +167,26 @@ class CircleBatch:
         return (c - _closest_on_segment(c, a, b)).norm(dim=-1) - r
 
 
-class Outcome(str, enum.Enum):
+class Outcome(Verdict):
     """How a motion among obstacles ended, judged by the end-effector's goal and the clearance."""
 
-    REACHED = "reached"
-    """The end-effector is within the tolerance of its goal and no link ever touched an obstacle."""
-    COLLISION = "collision"
-    """A link entered an obstacle (clearance <= 0) at some step."""
-    GOAL_IN_OBSTACLE = "goal_in_obstacle"
-    """The goal lies inside an obstacle: no collision-free posture reaches it."""
-    UNREACHABLE = "unreachable"
-    """Even without obstacles the working joints cannot bring the end-effector to the goal."""
-    TRAPPED = "trapped"
-    """Reachable without obstacles, but the motion stopped short: a local minimum of the field."""
+    REACHED = (
+        "reached",
+        "the end-effector is within the tolerance of its goal and no link ever touched an obstacle",
+    )
+    COLLISION = ("collision", "a link entered an obstacle (clearance <= 0) at some step")
+    GOAL_IN_OBSTACLE = (
+        "goal_in_obstacle",
+        "the goal lies inside an obstacle: no collision-free posture reaches it",
+    )
+    UNREACHABLE = (
+        "unreachable",
+        "even without obstacles the working joints cannot bring the end-effector to the goal",
+    )
+    TRAPPED = (
+        "trapped",
+        "reachable without obstacles, but the motion stopped short: a local minimum of the field",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
