@@ -1,0 +1,27 @@
+"""``vanet info``'s reading of a config: which command's schema a file is written for."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from vanet.config import SceneConfig
+from vanet.runs import control, generate, train
+
+#: The schema of each command's configs, by the section that marks them.
+SCHEMAS: dict[str, type[SceneConfig]] = {
+    module.SECTION: module.SCHEMA for module in (train, generate, control)
+}
+
+
+def schema_for(path: str | Path) -> type[SceneConfig]:
+    """The schema of the command whose section the config has (SceneConfig if none)."""
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return SceneConfig  # load_config reports the problem with the file
+    for section, schema in SCHEMAS.items():
+        if isinstance(data, dict) and section in data:
+            return schema
+    return SceneConfig
