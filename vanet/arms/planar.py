@@ -78,20 +78,37 @@ class PlanarArm:
         base = torch.zeros_like(tips[:, :1])
         return torch.cat((base, tips), dim=-2)
 
+    def _positions(self, theta: torch.Tensor, link: torch.Tensor, at: torch.Tensor):
+        """Joint positions (B, m + 1, 2), the points' positions (B, n, 2) and link angles (B, n)."""
+        phi = torch.cumsum(theta, dim=-1)  # (B, m)
+        joints = self.joint_positions(theta)  # (B, m + 1, 2)
+        phi_k = phi[:, link]  # (B, n)
+        reach = at * self.lengths(theta)[link]  # (n,)
+        xy = joints[:, link] + reach[:, None] * torch.stack((phi_k.cos(), phi_k.sin()), dim=-1)
+        return joints, xy, phi_k
+
+    def _coordinates(self, xy: torch.Tensor, phi_k: torch.Tensor) -> torch.Tensor:
+        return torch.cat((xy, phi_k[..., None]), dim=-1) if self.orientation else xy
+
+    def _jacobian(self, joints: torch.Tensor, xy: torch.Tensor, link: torch.Tensor) -> torch.Tensor:
+        diff = xy[:, :, None, :] - joints[:, None, :-1, :]  # (B, n, m, 2): joint j sits at P_{j-1}
+        j_idx = torch.arange(self.n_joints, device=xy.device)
+        mask = (j_idx[None, :] <= link[:, None]).to(xy.dtype)  # (n, m)
+        jx = -diff[..., 1] * mask
+        jy = diff[..., 0] * mask
+        rows = [jx, jy]
+        if self.orientation:
+            rows.append(mask.expand_as(jx))
+        return torch.stack(rows, dim=-2)  # (B, n, l, m)
+
     def points(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
         """Task coordinates of the given chain points: ``(B, m) -> (B, n, l)``.
 
         Positions in [m]; with ``orientation`` a third coordinate, the link's angle φ_k [rad].
         """
         link, at = self._index(points, theta)
-        phi = torch.cumsum(theta, dim=-1)  # (B, m)
-        joints = self.joint_positions(theta)  # (B, m + 1, 2)
-        phi_k = phi[:, link]  # (B, n)
-        reach = at * self.lengths(theta)[link]  # (n,)
-        xy = joints[:, link] + reach[:, None] * torch.stack((phi_k.cos(), phi_k.sin()), dim=-1)
-        if self.orientation:
-            return torch.cat((xy, phi_k[..., None]), dim=-1)
-        return xy
+        _, xy, phi_k = self._positions(theta, link, at)
+        return self._coordinates(xy, phi_k)
 
     def jacobian(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
         """Analytic Jacobians dX^k/dθ of the given points: ``(B, m) -> (B, n, l, m)``.
@@ -99,18 +116,15 @@ class PlanarArm:
         Column j of a point on link k is the 90-degree rotation of (X - P_{j-1}) for j <= k and zero
         beyond; the orientation row is 1 for j <= k.
         """
-        link, _ = self._index(points, theta)
-        x = self.points(theta, points)[..., :2]  # (B, n, 2)
-        joints = self.joint_positions(theta)[:, :-1]  # (B, m, 2): joint j sits at P_{j-1}
-        diff = x[:, :, None, :] - joints[:, None, :, :]  # (B, n, m, 2)
-        j_idx = torch.arange(self.n_joints, device=theta.device)
-        mask = (j_idx[None, :] <= link[:, None]).to(theta.dtype)  # (n, m)
-        jx = -diff[..., 1] * mask
-        jy = diff[..., 0] * mask
-        rows = [jx, jy]
-        if self.orientation:
-            rows.append(mask.expand_as(jx))
-        return torch.stack(rows, dim=-2)  # (B, n, l, m)
+        return self.points_and_jacobian(theta, points)[1]
+
+    def points_and_jacobian(
+        self, theta: torch.Tensor, points: Sequence[VirtualPoint]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`points` and :meth:`jacobian` at once, from one pass over the joint positions."""
+        link, at = self._index(points, theta)
+        joints, xy, phi_k = self._positions(theta, link, at)
+        return self._coordinates(xy, phi_k), self._jacobian(joints, xy, link)
 
     def __repr__(self) -> str:
         lengths = ", ".join(f"{lk.length:g}" for lk in self.links)

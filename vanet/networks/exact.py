@@ -35,11 +35,15 @@ class ExactNetwork(KinematicsNetwork):
         return self.arm.points(theta, self.points)
 
     def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The points and, for a :class:`PlanarArm`, its analytic Jacobians (else by autograd)."""
+        """The points and, for a :class:`PlanarArm`, its analytic Jacobians (else by autograd).
+
+        The planar arm's :meth:`~vanet.arms.PlanarArm.points_and_jacobian` gives exactly what
+        :meth:`forward` and the arm's ``jacobian`` give, from one pass over the joint positions.
+        """
         if not isinstance(self.arm, PlanarArm):
             return super().points_and_jacobian(theta)
         with torch.no_grad():
-            return self.arm.points(theta, self.points), self.arm.jacobian(theta, self.points)
+            return self.arm.points_and_jacobian(theta, self.points)
 
     def select(self, indices: Sequence[int]) -> ExactNetwork:
         """The exact network of a subset of the subsystems."""
