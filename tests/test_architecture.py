@@ -131,7 +131,7 @@ def test_the_layers_exist_as_described():
     assert "vanet.config" in GRAPH["vanet.runs.generate"]
     assert "vanet.generation" in GRAPH["vanet.runs.generate"]
     assert "vanet.runs.generate" in GRAPH["vanet.commands.generate"]
-    assert "vanet.networks.base" in GRAPH["vanet.networks.exact"]  # a relative-free package import
+    assert "vanet.networks.base" in GRAPH["vanet.networks.exact"]  # `from a.b import c` resolved
 
 
 def test_no_module_is_longer_than_the_limit():
