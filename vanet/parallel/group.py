@@ -1,0 +1,179 @@
+"""Joining the process group: each process's rank, its device, and who owns which subsystems.
+
+Ranks are started by :func:`~vanet.parallel.supervisor.spawn` (loopback only) or by
+``torchrun``; either way :func:`process_group` joins them (gloo on CPU, nccl on CUDA) through the
+store at ``MASTER_ADDR:MASTER_PORT``, which outlives any rank (the spawner's or torchrun's agent).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime
+import itertools
+import os
+import re
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import torch
+import torch.distributed as dist
+
+from vanet.errors import ExchangeError, VanetError
+
+#: How long a rank waits for the others to join the group (start-up, network building) [s].
+STARTUP = 120.0
+#: Numbers of the groups of this process (the same sequence on every rank).
+_GROUPS = itertools.count()
+
+
+def partition(n: int, parts: int) -> tuple[range, ...]:
+    """Split items 0 .. n-1 into ``parts`` contiguous blocks whose sizes differ by at most one.
+
+    The first ``n % parts`` blocks hold one item more. Used for subsystems (each rank owns a
+    block) and for goals (each rank solves a shard).
+
+    Raises:
+        ValueError: ``parts`` < 1 or more parts than items.
+    """
+    if parts < 1:
+        raise ValueError(f"parts: must be >= 1, got {parts}")
+    if parts > n:
+        raise ValueError(f"cannot split {n} items into {parts} non-empty parts")
+    size, extra = divmod(n, parts)
+    bounds = [0]
+    for r in range(parts):
+        bounds.append(bounds[-1] + size + (r < extra))
+    return tuple(range(a, b) for a, b in zip(bounds[:-1], bounds[1:]))
+
+
+def describe_block(block: range, labels: Sequence[str] | None = None) -> str:
+    """``subsystems 5-7 (joint 4, link 4 @ 0.50, end-effector)``: 1-based, as the paper's k."""
+    first, last = block.start + 1, block.stop
+    span = f"subsystem {first}" if first == last else f"subsystems {first}-{last}"
+    if labels is None:
+        return span
+    return f"{span} ({', '.join(labels[k] for k in block)})"
+
+
+@dataclasses.dataclass(frozen=True)
+class Rank:
+    """A process's place in the group (from torchrun's or :func:`spawn`'s environment).
+
+    Attributes:
+        rank: Global rank, 0 .. world - 1.
+        world: Number of ranks.
+        local_rank: Rank on this machine (selects the GPU).
+        local_world: Ranks on this machine.
+    """
+
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+    local_world: int = 1
+
+    @classmethod
+    def from_env(cls) -> Rank:
+        """Read ``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK``, ``LOCAL_WORLD_SIZE`` (defaults: alone)."""
+        env = os.environ
+        world = int(env.get("WORLD_SIZE", "1"))
+        return cls(
+            rank=int(env.get("RANK", "0")),
+            world=world,
+            local_rank=int(env.get("LOCAL_RANK", "0")),
+            local_world=int(env.get("LOCAL_WORLD_SIZE", str(world))),
+        )
+
+    @staticmethod
+    def launched() -> bool:
+        """Whether this process is one rank of several (torchrun or :func:`spawn` set the env)."""
+        return int(os.environ.get("WORLD_SIZE", "1")) > 1 and "MASTER_PORT" in os.environ
+
+    def device(self, want: str | None = None) -> torch.device:
+        """The device this rank computes on.
+
+        Args:
+            want: ``cpu``, ``cuda`` or None (auto: ``cuda:<local_rank>`` when every local rank
+                has a GPU of its own, since nccl allows one rank per GPU; else ``cpu``).
+        """
+        enough = torch.cuda.is_available() and torch.cuda.device_count() >= self.local_world
+        if want == "cuda" and not enough:
+            raise VanetError(
+                f"device: cuda needs one GPU per rank, {self.local_world} ranks but "
+                f"{torch.cuda.device_count() if torch.cuda.is_available() else 0} GPUs"
+            )
+        if want == "cuda" or (want is None and enough):
+            return torch.device("cuda", self.local_rank)
+        return torch.device("cpu")
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """A joined process group.
+
+    Attributes:
+        me: This rank.
+        device: Where this rank computes (nccl: its GPU; gloo: the CPU).
+        backend: ``gloo`` or ``nccl``.
+        store: The group's key-value store (roll call, heartbeats).
+        timeout: T [s]: collectives wait T/2, the roll call another T/2.
+    """
+
+    me: Rank
+    device: torch.device
+    backend: str
+    store: Any
+    timeout: float
+
+
+@contextlib.contextmanager
+def process_group(timeout: float = 30.0, device: str | None = None) -> Iterator[Group]:
+    """Join the group of this process's rank, and leave it at the end of the block.
+
+    The store at ``MASTER_ADDR:MASTER_PORT`` is joined as a client: :func:`spawn` and torchrun's
+    agent host it outside the ranks, so it outlives a lost rank and the roll call can use it.
+
+    Args:
+        timeout: T [s]; a collective waits T/2 for the other ranks.
+        device: ``cpu``, ``cuda`` or None (auto, see :meth:`Rank.device`).
+    """
+    if not timeout > 0:
+        raise VanetError(f"timeout: must be > 0 s, got {timeout}")
+    me = Rank.from_env()
+    dev = me.device(device)
+    backend = "nccl" if dev.type == "cuda" else "gloo"
+    startup = datetime.timedelta(seconds=max(STARTUP, timeout))
+    try:
+        store = dist.TCPStore(
+            os.environ["MASTER_ADDR"],
+            int(os.environ["MASTER_PORT"]),
+            is_master=False,
+            timeout=startup,
+        )
+    except KeyError as exc:
+        raise VanetError(f"not launched as a rank: {exc.args[0]} is not set") from None
+    except RuntimeError as exc:
+        raise ExchangeError(
+            f"rank {me.rank}: cannot reach the group's store ({_reason(exc)})"
+        ) from exc
+    if dev.type == "cuda":
+        torch.cuda.set_device(dev)
+    number = next(_GROUPS)  # keys of earlier groups of this run stay apart
+    dist.init_process_group(
+        backend,
+        store=dist.PrefixStore(f"pg{number}", store),
+        rank=me.rank,
+        world_size=me.world,
+        timeout=datetime.timedelta(seconds=timeout / 2),
+    )
+    try:
+        yield Group(me, dev, backend, dist.PrefixStore(f"vanet{number}", store), timeout)
+    finally:
+        dist.destroy_process_group()
+
+
+def _reason(exc: BaseException) -> str:
+    """The first sentence of a c10d/gloo error, without its source location."""
+    line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    line = re.sub(r"^\[[^\]]*\]\s*", "", line)
+    return line.split(". ")[0].rstrip(".")
