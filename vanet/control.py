@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Sequence
 from typing import Literal, NamedTuple, Protocol
 
 import torch
-from tqdm import tqdm
 
 from vanet.arms.planar import PlanarArm
 from vanet.config import SceneConfig, check_scene
@@ -36,6 +34,7 @@ from vanet.errors import ConfigError, VanetError
 from vanet.networks.base import KinematicsNetwork
 from vanet.networks.exact import ExactNetwork
 from vanet.potentials import POTENTIALS, Potential, joint_displacement, manipulability
+from vanet.progress import bar as progress_bar
 from vanet.virtual import VirtualPoint
 
 # ----------------------------------------------------------------------------------------------
@@ -486,13 +485,7 @@ def simulate(
     y = torch.cat((theta0, dtheta0, theta0.new_tensor([[q0, 0.0]])), dim=-1)
     samples: list[tuple[float, torch.Tensor, ControlState]] = []
     t, dt, steps, status = 0.0, integrator.dt, 0, "final_time"
-    bar = tqdm(
-        total=t_final,
-        file=sys.stderr,
-        disable=not progress,
-        leave=False,
-        bar_format="{l_bar}{bar}| t = {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]",
-    )
+    bar = progress_bar(desc="control", total=t_final, unit="s", decimals=2, enabled=progress)
     with torch.inference_mode(), bar:
         while True:
             state = controller.evaluate(*controller.split(y))

@@ -39,13 +39,13 @@ from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
 import torch
-from tqdm.auto import tqdm
 
 from vanet.errors import ArmError, ConfigError
 from vanet.exchange import Exchange, InProcessExchange
 from vanet.integrators import INTEGRATORS
 from vanet.networks.base import KinematicsNetwork
 from vanet.planning import Planner
+from vanet.progress import bar as progress_bar
 
 #: An equilibrium at which |ḡ'p| vanishes while the free part of p is at least this fraction of
 #: |Δ^TΛ| + |θ(0) - θ| is held by the joint limits (ḡ' = 0 there), not by balanced forces.
@@ -572,7 +572,7 @@ class Generator:
         status = torch.full_like(steps, running)
         fresh = torch.ones(b, dtype=torch.bool, device=theta0.device)
         records: list[tuple[torch.Tensor, dict[str, torch.Tensor]]] = []
-        bar = tqdm(desc="generation", unit="it", disable=not progress, leave=False)
+        bar = progress_bar(desc="generation", enabled=progress)
         try:
             while True:
                 idx = (status == running).nonzero()[:, 0]

@@ -20,7 +20,6 @@ import dataclasses
 import json
 import math
 import shutil
-import sys
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -29,11 +28,11 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 import torch
-from tqdm import tqdm
 
 from vanet import viz
 from vanet.config import load_config
 from vanet.errors import ConfigError
+from vanet.progress import bar as progress_bar
 
 #: Significant digits of every number in the report (the precision a regenerated report is diffed at).
 DIGITS = 3
@@ -973,7 +972,7 @@ def reproduce(
 def _run(figures, configs: Path, images, quick: bool, progress: bool) -> list[Result]:
     runs: dict[str, Any] = {}
     results = []
-    bar = tqdm(figures, desc="reproduce", unit="fig", file=sys.stderr, disable=not progress)
+    bar = progress_bar(figures, desc="reproduce", unit="fig", enabled=progress, leave=True)
     for fig in bar:
         bar.set_postfix_str(fig.label)
         kind = KINDS[fig.kind]

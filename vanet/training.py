@@ -35,7 +35,6 @@ from typing import Literal, NamedTuple
 import matplotlib.pyplot as plt
 import torch
 from torch.utils.tensorboard import SummaryWriter
-from tqdm import tqdm
 
 from vanet import viz
 from vanet.checkpoint import FILE, read_checkpoint, save_checkpoint
@@ -45,6 +44,7 @@ from vanet.errors import CheckpointError, ConfigError
 from vanet.io import run_directory, save_npz
 from vanet.networks import NETWORKS, KinematicsNetwork, MLPNetwork, SinusoidalNetwork
 from vanet.networks.cumulative import point_tag
+from vanet.progress import bar as progress_bar
 
 DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
@@ -421,14 +421,7 @@ def train(
             writer.add_custom_scalars(rec.layout())
         rec.record(0)
     iterations = cfg.training.iterations
-    bar = tqdm(
-        total=iterations,
-        initial=start,
-        desc=f"train {net.kind}",
-        file=sys.stderr,
-        disable=not progress,
-        leave=False,
-    )
+    bar = progress_bar(desc=f"train {net.kind}", total=iterations, initial=start, enabled=progress)
     saved = start if resume else None
     try:
         with run:
