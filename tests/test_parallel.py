@@ -8,8 +8,12 @@ test outlives it.
 from __future__ import annotations
 
 import dataclasses
+import json
+import math
 import os
+import re
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -17,14 +21,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import CONFIGS
+import torch.distributed as dist
+from conftest import CONFIGS, ROOT
 
 from vanet import parallel
 from vanet.checkpoint import save_checkpoint
 from vanet.cli import main
 from vanet.commands import generate as command
 from vanet.config import load_config, to_dict
-from vanet.errors import ExchangeError
+from vanet.errors import ConfigError
 from vanet.generation import Trajectory
 from vanet.networks.base import KinematicsNetwork
 from vanet.training import TrainConfig, build_network
@@ -138,7 +143,7 @@ def test_distributed_equals_in_process_and_ranks_hold_their_own(fig8c, nproc):
 
 
 class Faulty(KinematicsNetwork):
-    """A subsystem network that dies (SIGKILL) or stalls (sleeps) at its ``at``-th call."""
+    """A subsystem network that dies (SIGKILL) or stalls (SIGSTOP) at its ``at``-th call."""
 
     def __init__(self, inner: KinematicsNetwork, how: str, at: int, note: Path):
         super().__init__(inner.points, inner.n_joints, inner.task_dim)
@@ -148,9 +153,7 @@ class Faulty(KinematicsNetwork):
         self.calls += 1
         if self.calls == self.at:
             self.note.write_text(str(time.time()))
-            if self.how == "die":
-                os.kill(os.getpid(), signal.SIGKILL)
-            time.sleep(600)
+            os.kill(os.getpid(), signal.SIGKILL if self.how == "die" else signal.SIGSTOP)
         return self.inner(theta)
 
 
@@ -163,20 +166,61 @@ def build_faulty(cfg, how: str, note: Path, subsystems=None, goals=None, exchang
     return gen, theta0
 
 
-@pytest.mark.parametrize("how", ["die", "stall"])
-def test_lost_rank_ends_the_others_with_the_error_and_a_partial_trajectory(fig8c, tmp_path, how):
+def lost_rank(checkpoint: str, how: str, partial: str) -> dict:
+    """Fig. 8(c) on 2 ranks with rank 1 :class:`Faulty`: the error and when spawn raised it."""
+    cfg = load_config(FIG8C, command.GenerateConfig, [f"generation.network={checkpoint}"])
+    note = Path(partial).with_name("fault")
+    args = (build_faulty, (cfg, how, note), _labels(cfg), 1, "subsystems", TIMEOUT, partial)
+    try:
+        parallel.spawn(parallel.generate, 2, args, timeout=TIMEOUT)
+    except Exception as exc:  # noqa: BLE001 - the test checks the type
+        return {"error": type(exc).__name__, "message": str(exc), "ended": time.time()}
+    return {"error": None, "message": "", "ended": time.time()}
+
+
+#: :func:`lost_rank` in a fresh interpreter, as ``vanet generate --nproc 2`` runs, so that what
+#: reaches its stderr (the resource tracker's warnings at exit included) can be read.
+LOST_RANK = """
+import json, sys
+import test_parallel as t
+
+print(json.dumps(t.lost_rank(*sys.argv[1:])))
+"""
+
+
+@pytest.mark.parametrize("how", ["die", "stop"])
+def test_lost_rank_ends_the_others_with_the_error_and_a_partial_trajectory(
+    fig8c, checkpoint, tmp_path, how
+):
     cfg, ref = fig8c
     labels = _labels(cfg)
-    note, partial = tmp_path / "fault", tmp_path / "partial"
-    args = (build_faulty, (cfg, how, note), labels, 1, "subsystems", TIMEOUT, partial)
-    with pytest.raises(ExchangeError) as info:
-        parallel.spawn(parallel.generate, 2, args, timeout=TIMEOUT)
-    ended = time.time()
-    # Within T of the fault: T/2 waiting in the collective (a stall; a death is seen at once),
-    # T/2 for the roll call; 5 s more for saving the partial file and the processes' exit.
-    assert ended - float(note.read_text()) < TIMEOUT + 5.0
+    partial = tmp_path / "partial"
+    if how == "die":
+        out = lost_rank(str(checkpoint), how, str(partial))
+    else:  # SIGSTOP, as the issue did; in a subprocess to read its stderr
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT)])}
+        run = subprocess.run(
+            [sys.executable, "-c", LOST_RANK, str(checkpoint), how, str(partial)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert run.returncode == 0, run.stderr
+        # Nothing reaches the user but the error: no leaked-semaphore warning of the resource
+        # tracker about the killed rank.
+        assert "resource_tracker" not in run.stderr and "leaked" not in run.stderr
+        out = json.loads(run.stdout)
+    assert out["error"] == "ExchangeError"
+    fault = float((tmp_path / "fault").read_text())
+    # A death is seen at once, a stop after T/2 in the collective; then T/2 for the roll call
+    # (docs/parallel.md). 2 s more: the survivor's way to the collective it waits in (one flow
+    # evaluation), saving ~30 rows and stopping two processes on a loaded 2-core machine
+    # (measured 0.2-0.4 s; ~4 s while the ranks still tore torch's group down at exit).
+    bound = (TIMEOUT / 2 if how == "die" else TIMEOUT) + 2.0
+    assert out["ended"] - fault < bound
     block = parallel.partition(len(labels), 2)[1]
-    msg = str(info.value)
+    msg = out["message"]
     assert parallel.describe_block(block, labels) in msg
     assert ("killed by SIGKILL" if how == "die" else "did not end and was killed") in msg
     saved = partial / "trajectory.npz"
@@ -188,6 +232,39 @@ def test_lost_rank_ends_the_others_with_the_error_and_a_partial_trajectory(fig8c
     for name in ("theta", "points", "E", "lambda", "V"):
         field = "lam" if name == "lambda" else name
         np.testing.assert_allclose(data[name], getattr(ref, field)[:, :rows], rtol=0, atol=TOL)
+
+
+def late_join(delay: float, timeout: float) -> float:
+    """Rank 1 joins ``delay`` s after rank 0; then one all-reduce of ones."""
+    if parallel.Rank.from_env().rank == 1:
+        time.sleep(delay)
+    with parallel.process_group(timeout):
+        x = torch.ones(1)
+        dist.all_reduce(x)
+        return float(x)
+
+
+def test_a_rank_that_joins_later_than_the_timeout_is_waited_for():
+    # Starting a rank (importing torch) may take longer than T/2 on a loaded machine: joining
+    # waits up to parallel.STARTUP, and only the collectives afterwards wait T/2.
+    assert parallel.spawn(late_join, 2, (3.0, 4.0), timeout=4.0) == [2.0, 2.0]
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda: parallel.partition(5, 8, "subsystems"), "cannot split 5 subsystems among 8"),
+        (lambda: parallel.partition(5, 0), "nproc: must be >= 1"),
+        (lambda: parallel.spawn(late_join, 0, (0.0, 1.0)), "nproc: must be >= 1, got 0"),
+        (lambda: parallel.spawn(late_join, 2, (0.0, 1.0), math.inf), "timeout: must be a finite"),
+        (lambda: parallel.spawn(late_join, 2, (0.0, 1.0), -1.0), "timeout: must be a finite"),
+        (lambda: parallel.spawn(late_join, 2, (0.0, 1.0), 1e300), "timeout: 1e+300 s is too large"),
+    ],
+)
+def test_bad_arguments_are_one_line_config_errors(call, message):
+    with pytest.raises(ConfigError, match=re.escape(message)) as info:
+        call()
+    assert "\n" not in str(info.value)
 
 
 def test_sharded_batch_equals_the_single_process_batch(tmp_path):

@@ -4,7 +4,8 @@
 direction δ^k of the error function among subsystems" (Sec. III-B). The ranks all-reduce their
 partial sums (Σ λ^k δ^k, Σ δ^k, Σ E^k, Σ λ^k E^k, Σ λ^k J^kᵀW^kJ^k) and per-subsystem records in
 one round per flow evaluation (:class:`DistributedExchange`), so every copy follows the same law
-with the same bits. A failed collective calls the roll (:func:`roll_call`) to name the lost ranks.
+with the same bits. A failed collective calls the roll (:func:`~vanet.parallel.group.roll_call`) to name the lost
+ranks.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import torch.distributed as dist
 
 from vanet.errors import ExchangeError
 from vanet.exchange import Exchange
-from vanet.parallel.group import Group, _reason, describe_block
+from vanet.parallel.group import Group, _reason, describe_block, roll_call
 
 #: Numbers of the roll calls of this process (the same sequence on every rank).
 _ROLLS = itertools.count()
@@ -137,22 +138,3 @@ class DistributedExchange(Exchange):
         err = ExchangeError(f"lost {who}: no answer within {wait:g} s ({reason})")
         err.lost = tuple(lost)  # type: ignore[attr-defined] - read by spawn()
         return err
-
-
-def roll_call(store: Any, name: str, rank: int, world: int, wait: float) -> list[int] | None:
-    """Report in under ``name`` and return the ranks that did not report within ``wait`` [s].
-
-    Returns:
-        The missing ranks (empty if all reported), or None if the store cannot be reached.
-    """
-    keys = [f"{name}/{r}" for r in range(world)]
-    deadline = time.monotonic() + wait
-    try:
-        store.set(keys[rank], "here")
-        while True:
-            present = [store.check([k]) for k in keys]
-            if all(present) or time.monotonic() >= deadline:
-                return [r for r, ok in enumerate(present) if not ok]
-            time.sleep(0.05)
-    except RuntimeError:
-        return None

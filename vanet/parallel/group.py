@@ -11,15 +11,17 @@ import contextlib
 import dataclasses
 import datetime
 import itertools
+import math
 import os
 import re
+import time
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 import torch
 import torch.distributed as dist
 
-from vanet.errors import ExchangeError, VanetError
+from vanet.errors import ConfigError, ExchangeError, VanetError
 
 #: How long a rank waits for the others to join the group (start-up, network building) [s].
 STARTUP = 120.0
@@ -27,19 +29,27 @@ STARTUP = 120.0
 _GROUPS = itertools.count()
 
 
-def partition(n: int, parts: int) -> tuple[range, ...]:
+def partition(n: int, parts: int, what: str = "items") -> tuple[range, ...]:
     """Split items 0 .. n-1 into ``parts`` contiguous blocks whose sizes differ by at most one.
 
     The first ``n % parts`` blocks hold one item more. Used for subsystems (each rank owns a
     block) and for goals (each rank solves a shard).
 
+    Args:
+        n: Number of items.
+        parts: Number of blocks (ranks).
+        what: What the items are, for the message (``subsystems``, ``goals``).
+
     Raises:
-        ValueError: ``parts`` < 1 or more parts than items.
+        ConfigError: ``parts`` < 1 or more parts than items.
     """
     if parts < 1:
-        raise ValueError(f"parts: must be >= 1, got {parts}")
+        raise ConfigError(f"nproc: must be >= 1, got {parts}")
     if parts > n:
-        raise ValueError(f"cannot split {n} items into {parts} non-empty parts")
+        raise ConfigError(
+            f"nproc: cannot split {n} {what} among {parts} processes (at most {n}, one {what[:-1]} "
+            "or more each)"
+        )
     size, extra = divmod(n, parts)
     bounds = [0]
     for r in range(parts):
@@ -126,6 +136,65 @@ class Group:
     timeout: float
 
 
+def check_timeout(timeout: float) -> float:
+    """``timeout`` [s] if it is a finite number > 0 that torch's timeouts can hold.
+
+    Raises:
+        ConfigError: Not > 0, not finite, or too large for a ``datetime.timedelta``.
+    """
+    if not 0 < timeout < math.inf:
+        raise ConfigError(f"timeout: must be a finite number of seconds > 0, got {timeout}")
+    try:
+        datetime.timedelta(seconds=max(STARTUP, timeout))
+    except OverflowError:
+        raise ConfigError(f"timeout: {timeout:g} s is too large") from None
+    return timeout
+
+
+def roll_call(store: Any, name: str, rank: int, world: int, wait: float) -> list[int] | None:
+    """Report in under ``name`` and return the ranks that did not report within ``wait`` [s].
+
+    Returns:
+        The missing ranks (empty if all reported), or None if the store cannot be reached.
+    """
+    keys = [f"{name}/{r}" for r in range(world)]
+    deadline = time.monotonic() + wait
+    try:
+        store.set(keys[rank], "here")
+        while True:
+            present = [store.check([k]) for k in keys]
+            if all(present) or time.monotonic() >= deadline:
+                return [r for r, ok in enumerate(present) if not ok]
+            time.sleep(0.05)
+    except RuntimeError:
+        return None
+
+
+def gather(store: Any, name: str, me: Rank, wait: float, doing: str) -> None:
+    """Wait until every rank has reached ``name`` (a barrier in the store), at most ``wait`` [s].
+
+    Args:
+        store: The group's store.
+        name: The barrier's key prefix (unique in the group).
+        me: This rank.
+        wait: How long to wait for the others [s].
+        doing: What the ranks finish before the barrier, for the message (``joining``).
+
+    Raises:
+        ExchangeError: A rank did not arrive within ``wait`` (or the store is unreachable).
+    """
+    missing = roll_call(store, name, me.rank, me.world, wait)
+    if missing is None:
+        raise ExchangeError(f"rank {me.rank}: the group's store is unreachable while {doing}")
+    if missing:
+        ranks = (
+            "ranks " + ", ".join(map(str, missing)) if len(missing) > 1 else f"rank {missing[0]}"
+        )
+        err = ExchangeError(f"lost {ranks}: not done {doing} within {wait:g} s")
+        err.lost = tuple(missing)  # type: ignore[attr-defined] - read by spawn()
+        raise err
+
+
 @contextlib.contextmanager
 def process_group(timeout: float = 30.0, device: str | None = None) -> Iterator[Group]:
     """Join the group of this process's rank, and leave it at the end of the block.
@@ -133,12 +202,19 @@ def process_group(timeout: float = 30.0, device: str | None = None) -> Iterator[
     The store at ``MASTER_ADDR:MASTER_PORT`` is joined as a client: :func:`spawn` and torchrun's
     agent host it outside the ranks, so it outlives a lost rank and the roll call can use it.
 
+    The ranks first wait up to :data:`STARTUP` for each other in the store (starting a process
+    that imports torch can take longer than T/2 on a loaded machine); then gloo or nccl connects
+    them, and from then on a collective waits T/2.
+
     Args:
         timeout: T [s]; a collective waits T/2 for the other ranks.
         device: ``cpu``, ``cuda`` or None (auto, see :meth:`Rank.device`).
+
+    Raises:
+        ConfigError: ``timeout`` is not a finite number > 0.
+        ExchangeError: The store is unreachable, or a rank did not join within :data:`STARTUP`.
     """
-    if not timeout > 0:
-        raise VanetError(f"timeout: must be > 0 s, got {timeout}")
+    check_timeout(timeout)
     me = Rank.from_env()
     dev = me.device(device)
     backend = "nccl" if dev.type == "cuda" else "gloo"
@@ -159,6 +235,8 @@ def process_group(timeout: float = 30.0, device: str | None = None) -> Iterator[
     if dev.type == "cuda":
         torch.cuda.set_device(dev)
     number = next(_GROUPS)  # keys of earlier groups of this run stay apart
+    ours = dist.PrefixStore(f"vanet{number}", store)
+    gather(ours, "joined", me, startup.total_seconds(), "joining the group")
     dist.init_process_group(
         backend,
         store=dist.PrefixStore(f"pg{number}", store),
@@ -167,7 +245,7 @@ def process_group(timeout: float = 30.0, device: str | None = None) -> Iterator[
         timeout=datetime.timedelta(seconds=timeout / 2),
     )
     try:
-        yield Group(me, dev, backend, dist.PrefixStore(f"vanet{number}", store), timeout)
+        yield Group(me, dev, backend, ours, timeout)
     finally:
         dist.destroy_process_group()
 

@@ -17,7 +17,7 @@ from vanet.errors import ExchangeError, VanetError
 from vanet.generation import Generator, Trajectory
 from vanet.io import save_npz
 from vanet.parallel.exchange import DistributedExchange
-from vanet.parallel.group import Rank, partition, process_group
+from vanet.parallel.group import STARTUP, Rank, gather, partition, process_group
 from vanet.parallel.shards import Heartbeat, merge_batches, wait_for_all
 
 #: How work is split across ranks.
@@ -93,7 +93,7 @@ def generate(
         raise VanetError(f"split: must be one of {', '.join(SPLITS)}, got {split!r}")
     me = Rank.from_env()
     n = len(labels)
-    blocks = partition(n if split == "subsystems" else batch, me.world)
+    blocks = partition(n if split == "subsystems" else batch, me.world, split)
     mine = blocks[me.rank]
     show = progress and me.rank == 0
     with process_group(timeout, device) as group:
@@ -102,6 +102,8 @@ def generate(
             exchange: DistributedExchange | None = DistributedExchange(group, blocks, labels)
             gen, theta0 = build(*args, subsystems=mine, exchange=exchange)
             _to_device(gen, group.device)
+            # The first collective waits T/2 from here: every rank has built its networks.
+            gather(group.store, "built", me, max(STARTUP, timeout), "building its subsystems")
             try:
                 traj = gen.run(theta0.to(group.device), progress=show)
             except ExchangeError as exc:

@@ -9,6 +9,7 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -17,9 +18,10 @@ from typing import Any
 
 import torch
 import torch.distributed as dist
+from tqdm import tqdm
 
-from vanet.errors import ExchangeError, VanetError
-from vanet.parallel.group import STARTUP
+from vanet.errors import ConfigError, ExchangeError, VanetError
+from vanet.parallel.group import STARTUP, check_timeout
 
 
 def spawn(
@@ -33,9 +35,10 @@ def spawn(
     joins the group itself (:func:`process_group`); the group's store lives here, so it outlives
     any rank.
 
-    When a rank fails, the others are given ``timeout`` (plus a margin) to end on their own
-    (saving what they have); ranks the survivors name as lost, and any still running after
-    that, are killed. No process outlives this call.
+    A rank ends as soon as it has sent its outcome. When a rank fails, the others are given
+    ``timeout`` (plus a margin) to end on their own (saving what they have); the ranks the
+    survivors name as lost are killed as soon as every other rank has reported, and any still
+    running after the margin are killed. No process outlives this call.
 
     Args:
         fn: A picklable function (module level), called in every rank.
@@ -50,9 +53,11 @@ def spawn(
         ExchangeError: A rank was lost (the survivors' message, with how each lost rank ended).
         VanetError: The ranks failed with a user error (bad config, ...).
         RuntimeError: A rank crashed (its traceback is on stderr).
+        ConfigError: ``nproc`` < 1, or ``timeout`` not a finite number > 0.
     """
     if nproc < 1:
-        raise ValueError(f"nproc: must be >= 1, got {nproc}")
+        raise ConfigError(f"nproc: must be >= 1, got {nproc}")
+    check_timeout(timeout)
     store = dist.TCPStore(
         "127.0.0.1",
         0,
@@ -108,6 +113,9 @@ def _child(env: dict[str, str], threads: int, parent: int, fn, args, pipe) -> No
     if _LOOPBACK:  # the spawner's group never leaves this machine
         os.environ["GLOO_SOCKET_IFNAME"] = os.environ["NCCL_SOCKET_IFNAME"] = _LOOPBACK
     torch.set_num_threads(threads)
+    # tqdm's default lock is a multiprocessing semaphore, which a killed rank would leave to the
+    # resource tracker (a warning at the spawner's exit); a rank draws at most one bar.
+    tqdm.set_lock(threading.RLock())
     try:
         out: tuple = ("ok", fn(*args))
     except ExchangeError as exc:
@@ -121,6 +129,11 @@ def _child(env: dict[str, str], threads: int, parent: int, fn, args, pipe) -> No
     # handles, which die with this process).
     pipe.send_bytes(pickle.dumps(out))
     pipe.close()
+    # Done: end now. After a lost peer, tearing down torch's group objects at the interpreter's
+    # exit takes seconds (measured ~3 s with a stalled peer), and the run's outcome is sent.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0 if out[0] == "ok" else 1)
 
 
 def _die_with_parent(parent: int) -> None:
@@ -159,13 +172,17 @@ def _supervise(procs: list, pipes: list, timeout: float) -> list[Any]:
         if deadline is None:
             deadline = time.monotonic() + timeout + 5.0
         named = {q for m in outcome.values() if m and m[0] == "exchange" for q in m[2]}
-        rest = [r for r in range(n) if r not in ended]
-        if time.monotonic() >= deadline or (rest and set(rest) <= named):
-            for r in rest:
-                procs[r].kill()
-                procs[r].join()
-                ended.add(r)
-                killed.add(r)
+        silent = [r for r in range(n) if r not in ended and r not in outcome]
+        late = time.monotonic() >= deadline
+        # Kill at once the ranks the survivors named lost, when no other rank is yet to report.
+        doomed = [r for r in range(n) if r not in ended] if late else []
+        if silent and set(silent) <= named:
+            doomed = sorted(set(doomed) | set(silent))
+        for r in doomed:
+            procs[r].kill()
+            procs[r].join()
+            ended.add(r)
+            killed.add(r)
     if all(outcome.get(r) and outcome[r][0] == "ok" for r in range(n)):
         return [outcome[r][1] for r in range(n)]
     raise _failure(procs, outcome, killed)
