@@ -1,4 +1,5 @@
-"""Training mode: the paper's convergence claims, TensorBoard, checkpoints, resume, the commands."""
+"""Training mode: the paper's convergence claims, checkpoints, resume, the commands (TensorBoard:
+test_tensorboard.py)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,6 @@ import sys
 import pytest
 import torch
 from conftest import CONFIGS, ROOT
-from tensorboard.backend.event_processing.plugin_event_accumulator import EventAccumulator
-from tensorboard.util import tensor_util
 
 from vanet import training
 from vanet.arms import Link, PlanarArm
@@ -117,28 +116,6 @@ def short_run(tmp_path_factory):
     return train(cfg, out, progress=False)
 
 
-def scalars(tb_dir, tag: str) -> tuple[list[int], list[float]]:
-    acc = EventAccumulator(str(tb_dir), size_guidance={"tensors": 0})
-    acc.Reload()
-    events = acc.Tensors(tag)
-    return [e.step for e in events], [
-        float(tensor_util.make_ndarray(e.tensor_proto)) for e in events
-    ]
-
-
-def test_tensorboard_events_equal_the_returned_history(short_run):
-    tb, h = short_run.out / "tb", short_run.history
-    steps, loss = scalars(tb, "loss/E_v")
-    assert steps == list(range(13))
-    assert loss == h.loss.tolist()  # exact: logged in double precision
-    _, last = scalars(tb, "loss/5_end-effector")
-    assert last == h.subsystem_loss[:, 4].tolist()
-    net = short_run.network
-    for p, name in enumerate(net.weight_names):
-        assert scalars(tb, f"weight/{name}")[1] == h.weights[:, p].tolist()
-        assert scalars(tb, f"true/{name}")[1] == [0.4] * 13
-
-
 def test_run_directory_holds_checkpoint_events_history_and_curve(short_run):
     names = {p.name for p in short_run.out.iterdir()}
     assert names == {FILE, "config.yaml", "tb", "history.npz", "history.json", "learning_curve.png"}
@@ -186,8 +163,6 @@ def test_resume_after_an_interruption_equals_an_uninterrupted_run(
     assert torch.equal(resumed.network.weight, short_run.network.weight)
     for a, b in zip(resumed.history, short_run.history):
         assert torch.equal(a, b) if a is not None else b is None
-    steps, loss = scalars(out / "tb", "loss/E_v")  # iterations 6-7 of the first try purged
-    assert steps == list(range(13)) and loss == short_run.history.loss.tolist()
 
 
 def test_resume_may_extend_the_iterations(tmp_path):

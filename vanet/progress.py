@@ -35,7 +35,7 @@ class Lines:
         decimals: Show the count with this many decimals (a float count, e.g. simulated time).
         file: Where lines go (default: ``sys.stderr`` at construction).
         enabled: False: print no progress lines (:meth:`write` still prints).
-        period: Seconds between lines [s].
+        period: Seconds between lines [s] (default :data:`PERIOD`).
         clock: Monotonic time [s] (for tests).
     """
 
@@ -49,13 +49,14 @@ class Lines:
         decimals: int | None = None,
         file: IO[str] | None = None,
         enabled: bool = True,
-        period: float = PERIOD,
+        period: float | None = None,
         clock: Callable[[], float] = time.monotonic,
     ):
         self.iterable, self.desc, self.total, self.unit = iterable, desc, total, unit
         self.n, self.initial, self.decimals = initial, initial, decimals
         self.file = sys.stderr if file is None else file
-        self.enabled, self.period, self.clock = enabled, period, clock
+        self.enabled, self.clock = enabled, clock
+        self.period = PERIOD if period is None else period
         self.postfix = ""
         self.start = self.last = clock()
         self.shown: float | None = None  # the count of the last line printed

@@ -304,8 +304,8 @@ class _Recorder:
         return row
 
     def _log(self, k: int, row: dict[str, torch.Tensor]) -> None:
-        def scalar(tag: str, value) -> None:
-            self.writer.add_scalar(tag, float(value), k, new_style=True, double_precision=True)
+        def scalar(tag: str, value) -> None:  # float32: TensorBoard's default loader shows it
+            self.writer.add_scalar(tag, float(value), k)
 
         scalar("loss/E_v", row["loss"])
         for label, v in zip(self.labels, row["subsystem_loss"]):

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from vanet import tblog
 from vanet.config import load_config
 from vanet.control import ControlConfig, ControlResult, run_config
 from vanet.io import default_out, run_directory, save_npz
@@ -52,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     with run_directory(out, cfg) as stage:
         result = run_config(cfg, progress=not args.quiet)
         write_outputs(stage, cfg, result)
+        tblog.control(stage / "tb", result, cfg.virtual_points(), cfg.arm.n_joints)
     err = (result.points[-1] - result.targets).norm(dim=-1)
     print(
         f"{cfg.name}: {result.status} at t = {float(result.t[-1]):.3f} s after {result.steps} steps; "

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from vanet import viz
+from vanet import tblog, viz
 from vanet.avoidance import FieldConfig, PotentialFieldPlanner, assess
 from vanet.cli import config_path
 from vanet.config import SceneConfig, check_scene, load_config
@@ -331,6 +331,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     with run_directory(out, cfg) as stage:
         write_outputs(stage, cfg, traj)
+        tblog.generation(stage / "tb", traj, cfg.virtual_points(), cfg.arm.n_joints)
     labels = [p.label(cfg.arm.n_joints) for p in cfg.virtual_points()]
     for line in summary(traj, labels):
         print(line)
