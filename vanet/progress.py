@@ -179,9 +179,11 @@ def bar(
     if decimals is not None:
         count = f"{{n:.{decimals}f}}/{{total:.{decimals}f}} {unit}"
         fmt = f"{{l_bar}}{{bar}}| {count} [{{elapsed}}<{{remaining}}{{postfix}}]"
-    cls = tqdm
+    cls: Any = tqdm
     if _notebook():
-        from tqdm.auto import tqdm as cls  # a widget where ipywidgets is installed
+        from tqdm.auto import tqdm as auto  # a widget where ipywidgets is installed
+
+        cls = auto
     return cls(
         iterable,
         desc=desc,

@@ -18,15 +18,17 @@ Ranks are started by :func:`spawn` (loopback only: ``vanet generate CONFIG --npr
 store at ``MASTER_ADDR:MASTER_PORT``, which outlives any rank (the spawner's or torchrun's agent).
 :func:`generate` is one rank's share of a run.
 
-Faults. With ``timeout`` T, a collective waits T/2 for the other ranks; a rank that sees it fail
-(a peer died: at once; a peer stalled: after T/2) calls the roll: every surviving rank reports in
-the store, and whoever has not reported within another T/2 is lost. The survivors raise
-:class:`~vanet.errors.ExchangeError` naming the lost ranks' subsystems, so a dead or stalled rank
-ends the others within T, and the lowest survivor saves the trajectory so far; :func:`spawn`
-then kills what is left, so no process outlives it. See ``docs/parallel.md``.
+Faults. With ``timeout`` T, a collective waits T/2 for the other ranks (joining the group waits
+up to :data:`STARTUP`); a rank that sees it fail (a peer died: at once; a peer stalled: after
+T/2) calls the roll: every surviving rank reports in the store, and whoever has not reported
+within another T/2 is lost. The survivors raise :class:`~vanet.errors.ExchangeError` naming the
+lost ranks' subsystems T/2 after a death and T after the first collective a stalled rank misses,
+and the lowest survivor saves the trajectory so far; each rank exits once it has reported and
+:func:`spawn` kills the lost ones at once, so no process outlives it. See ``docs/parallel.md``.
 
-The package, by seam: :mod:`~vanet.parallel.group` (ranks, the process group, who owns what),
-:mod:`~vanet.parallel.exchange` (the all-reduce and the roll call),
+The package, by seam: :mod:`~vanet.parallel.group` (ranks, the process group, who owns what,
+the roll call),
+:mod:`~vanet.parallel.exchange` (the all-reduce and what a failed one tells),
 :mod:`~vanet.parallel.shards` (heartbeats and the merge of sharded goals),
 :mod:`~vanet.parallel.supervisor` (the loopback spawner) and :mod:`~vanet.parallel.run` (one
 rank's share of a generation).

@@ -136,5 +136,5 @@ class DistributedExchange(Exchange):
             return ExchangeError(f"the exchange failed on every rank ({reason})")
         who = "; ".join(f"rank {r} ({describe_block(self.owners[r], self.labels)})" for r in lost)
         err = ExchangeError(f"lost {who}: no answer within {wait:g} s ({reason})")
-        err.lost = tuple(lost)  # type: ignore[attr-defined] - read by spawn()
+        err.lost = tuple(lost)  # type: ignore[attr-defined]  # read by spawn()
         return err

@@ -191,7 +191,7 @@ def gather(store: Any, name: str, me: Rank, wait: float, doing: str) -> None:
             "ranks " + ", ".join(map(str, missing)) if len(missing) > 1 else f"rank {missing[0]}"
         )
         err = ExchangeError(f"lost {ranks}: not done {doing} within {wait:g} s")
-        err.lost = tuple(missing)  # type: ignore[attr-defined] - read by spawn()
+        err.lost = tuple(missing)  # type: ignore[attr-defined]  # read by spawn()
         raise err
 
 

@@ -96,6 +96,7 @@ def generate(
     blocks = partition(n if split == "subsystems" else batch, me.world, split)
     mine = blocks[me.rank]
     show = progress and me.rank == 0
+    traj: Trajectory | None
     with process_group(timeout, device) as group:
         start = time.perf_counter()
         if split == "subsystems":
@@ -122,7 +123,7 @@ def generate(
                     raise _saved(exc, traj, partial, me.rank, name) from None
         seconds = time.perf_counter() - start
         if split == "goals":
-            shards = [None] * me.world if me.rank == 0 else None
+            shards: list[Any] | None = [None] * me.world if me.rank == 0 else None
             dist.gather_object(_to_cpu(traj), shards, dst=0)
             traj = merge_batches(shards) if shards is not None else None
     return RankResult(
@@ -156,7 +157,7 @@ def _saved(
     save_npz(path, traj.arrays(), meta={"error": str(exc), "saved_by_rank": rank})
     steps = int(traj.steps.max())
     err = ExchangeError(f"{exc}; partial trajectory ({steps} steps) saved to {path}")
-    err.lost = lost  # type: ignore[attr-defined] - read by spawn()
+    err.lost = lost  # type: ignore[attr-defined]  # read by spawn()
     return err
 
 

@@ -84,7 +84,7 @@ def wait_for_all(group: Group, name: str, blocks: Sequence[range], what: str = "
                 f"rank {r} ({what} {blocks[r].start + 1}-{blocks[r].stop})" for r in lost
             )
             err = ExchangeError(f"lost {who}: no heartbeat for {wait:g} s")
-            err.lost = tuple(lost)  # type: ignore[attr-defined] - read by spawn()
+            err.lost = tuple(lost)  # type: ignore[attr-defined]  # read by spawn()
             raise err
         time.sleep(0.05)
 

@@ -183,8 +183,9 @@ def _supervise(procs: list, pipes: list, timeout: float) -> list[Any]:
             procs[r].join()
             ended.add(r)
             killed.add(r)
-    if all(outcome.get(r) and outcome[r][0] == "ok" for r in range(n)):
-        return [outcome[r][1] for r in range(n)]
+    results = [outcome.get(r) for r in range(n)]
+    if all(m is not None and m[0] == "ok" for m in results):
+        return [m[1] for m in results if m is not None]
     raise _failure(procs, outcome, killed)
 
 
