@@ -21,7 +21,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import torch
-from torch.utils.tensorboard import SummaryWriter
+from tensorboard.compat.proto.summary_pb2 import Summary
+from torch.utils.tensorboard.summary import custom_scalars
+from torch.utils.tensorboard.writer import FileWriter
 
 from vanet.networks.cumulative import point_tag
 from vanet.virtual import VirtualPoint
@@ -47,6 +49,9 @@ def write(
 ) -> None:
     """Write each series (one value per step) as ordinary scalars into ``directory``.
 
+    One event per step holds every tag's value (what ``SummaryWriter.add_scalar`` writes one
+    event each for, ~10x slower over a long run).
+
     Args:
         directory: The events directory (created).
         steps: (T,) increasing integer steps.
@@ -54,12 +59,15 @@ def write(
         layout: TensorBoard custom-scalar charts, or None.
     """
     columns = {tag: v.detach().to("cpu", torch.float64).tolist() for tag, v in series.items()}
-    with SummaryWriter(str(directory)) as writer:
+    writer = FileWriter(str(directory))
+    try:
         if layout is not None:
-            writer.add_custom_scalars(layout)
+            writer.add_summary(custom_scalars(layout))
         for i, step in enumerate(steps):
-            for tag, values in columns.items():
-                writer.add_scalar(tag, values[i], step)
+            values = [Summary.Value(tag=tag, simple_value=v[i]) for tag, v in columns.items()]
+            writer.add_summary(Summary(value=values), step)
+    finally:
+        writer.close()
 
 
 def _per_subsystem(name: str, labels: Sequence[str], values: torch.Tensor) -> dict:
