@@ -23,18 +23,17 @@ training *run* -- the config, its run directory, checkpoints and ``--resume`` --
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple, Protocol
 
 import torch
-from tqdm import tqdm
 
 from vanet.data import TeachingSet
 from vanet.errors import VanetError
 from vanet.networks import KinematicsNetwork, SinusoidalNetwork
 from vanet.networks.cumulative import point_tag
+from vanet.progress import bar as progress_bar
 
 
 class Settings(Protocol):
@@ -201,8 +200,8 @@ class Recorder:
         return row
 
     def _log(self, k: int, row: dict[str, torch.Tensor]) -> None:
-        def scalar(tag: str, value) -> None:
-            self.writer.add_scalar(tag, float(value), k, new_style=True, double_precision=True)
+        def scalar(tag: str, value) -> None:  # float32: TensorBoard's default loader shows it
+            self.writer.add_scalar(tag, float(value), k)
 
         scalar("loss/E_v", row["loss"])
         for label, v in zip(self.labels, row["subsystem_loss"]):
@@ -270,13 +269,8 @@ def fit(
             and after the last.
         progress: Show a progress bar on stderr.
     """
-    bar = tqdm(
-        total=cfg.iterations,
-        initial=start,
-        desc=f"train {net.kind}",
-        file=sys.stderr,
-        disable=not progress,
-        leave=False,
+    bar = progress_bar(
+        desc=f"train {net.kind}", total=cfg.iterations, initial=start, enabled=progress
     )
     with bar:
         for k in range(start + 1, cfg.iterations + 1):

@@ -288,9 +288,12 @@ def run(cfg: ControlConfig, out: Path, progress: bool = False) -> ControlResult:
 
     Nothing is left in ``out`` when the simulation fails (e.g. diverges).
     """
+    from vanet import tblog  # deferred: TensorBoard is slow to import
+
     with run_directory(out, cfg) as stage:
         result = run_config(cfg, progress=progress)
         write_outputs(stage, cfg, result)
+        tblog.control(stage / "tb", result, cfg.virtual_points(), cfg.arm.n_joints)
     return result
 
 

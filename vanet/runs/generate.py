@@ -291,8 +291,11 @@ def run(
     traj = generate(cfg, out, nproc, split, timeout, progress)
     if traj is None or int(os.environ.get("RANK", "0")) != 0:
         return None
+    from vanet import tblog  # deferred: TensorBoard is slow to import
+
     with run_directory(out, cfg) as stage:
         write_outputs(stage, cfg, traj)
+        tblog.generation(stage / "tb", traj, cfg.virtual_points(), cfg.arm.n_joints)
     return traj
 
 
