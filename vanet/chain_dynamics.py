@@ -60,11 +60,15 @@ from vanet.errors import ArmError
 F64 = torch.float64
 
 
-def _skew(x: torch.Tensor) -> torch.Tensor:
+#: [x]× = (x @ LEVI_CIVITA).unflatten(-1, (3, 3)): LEVI_CIVITA[k, 3 i + j] = −ε_ijk.
+LEVI_CIVITA = torch.zeros(3, 9, dtype=F64)
+for _i, _j, _k, _sign in ((1, 2, 0, 1), (2, 0, 1, 1), (0, 1, 2, 1)):
+    LEVI_CIVITA[_k, 3 * _i + _j], LEVI_CIVITA[_k, 3 * _j + _i] = -_sign, _sign
+
+
+def _skew(x: torch.Tensor, levi_civita: torch.Tensor = LEVI_CIVITA) -> torch.Tensor:
     """[x]×, the cross-product matrix: ``(..., 3) -> (..., 3, 3)``."""
-    zero = torch.zeros_like(x[..., 0])
-    a, b, c = x.unbind(-1)
-    return torch.stack((zero, -c, b, c, zero, -a, -b, a, zero), dim=-1).unflatten(-1, (3, 3))
+    return (x @ levi_civita).unflatten(-1, (3, 3))
 
 
 def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
@@ -72,25 +76,27 @@ def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
     return x.flip(1).cumsum(1).flip(1)
 
 
-def _prefix_product(local: torch.Tensor) -> torch.Tensor:
-    """⁰T_k = T_1 ⋯ T_k along dim 1 in ⌈log₂ m⌉ batched products (Hillis-Steele scan): (B, m, 4, 4)."""
-    out, span = local, 1
-    while span < out.shape[1]:
-        out = torch.cat((out[:, :span], out[:, :-span] @ out[:, span:]), dim=1)
-        span *= 2
+def _prefix_product(local: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
+    """⁰T_k = T_1 ⋯ T_k along dim 1 in ⌈log₂ m⌉ batched products (Hillis-Steele scan).
+
+    Args:
+        local: (B, m, 4, 4) the joints' transforms T_k.
+        eye: (1, m, 4, 4) identities, the padding of the shifted operand.
+    """
+    out, span, m = local, 1, local.shape[1]
+    while span < m:
+        shifted = torch.cat((eye[:, :span].expand(out.shape[0], -1, -1, -1), out[:, : m - span]), 1)
+        out, span = shifted @ out, 2 * span
     return out
 
 
-def _cross_motion(v: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Motion cross product v ×_m w = (ω × w_ω; ω × w_v + u × w_ω) for v = (ω; u): ``(..., 6) x 2 -> (..., 6)``."""
-    a = torch.linalg.cross(v[..., None, :3].expand(*v.shape[:-1], 2, 3), w.unflatten(-1, (2, 3)))
-    return torch.cat((a[..., 0, :], a[..., 1, :] + torch.linalg.cross(v[..., 3:], w[..., :3])), -1)
+def _cross_matrix(v: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
+    """The motion cross-product matrix [v]× = [[ω×, 0], [u×, ω×]] of v = (ω; u): (..., 6, 6).
 
-
-def _cross_force(v: torch.Tensor, f: torch.Tensor) -> torch.Tensor:
-    """Force cross product v ×_f f = (ω × n + u × f; ω × f) for v = (ω; u), f = (n; f): ``(..., 6) x 2 -> (..., 6)``."""
-    a = torch.linalg.cross(v[..., None, :3].expand(*v.shape[:-1], 2, 3), f.unflatten(-1, (2, 3)))
-    return torch.cat((a[..., 0, :] + torch.linalg.cross(v[..., 3:], f[..., 3:]), a[..., 1, :]), -1)
+    So v ×_m w = [v]× w and v ×_f f = −[v]×ᵀ f (Featherstone's ×*); ``spread`` (6, 36) is the
+    constant linear map from v to the entries.
+    """
+    return (v @ spread).unflatten(-1, (6, 6))
 
 
 class _Kinematics(NamedTuple):
@@ -145,17 +151,24 @@ class ChainDynamics:
             ),
             -2,
         )
+        spread = torch.zeros(6, 6, 6, dtype=F64)  # [v]×_ij = Σ_k spread_kij v_k
+        spread[:3, :3, :3] = spread[:3, 3:, 3:] = LEVI_CIVITA.reshape(3, 3, 3)
+        spread[3:, 3:, :3] = LEVI_CIVITA.reshape(3, 3, 3)
+        spread = spread.reshape(6, 36)
         self._f64 = {
             "tree": model.tree,  # (m, 4, 4)
-            "motion": model.tree[:, None] @ basis,  # X_k (J_k − 1), (m, 3, 4, 4)
+            "motion": (model.tree[:, None] @ basis).flatten(2),  # X_k (J_k − 1), (m, 3, 16)
             "axis": torch.stack((a * rev, a * (1 - rev)), -1),  # (s_ω, s_v) of S^b_k, (m, 3, 2)
             "body": body,
             "ag": torch.cat((torch.zeros(3, dtype=F64), -self.gravity)),  # (6,)
             "com": torch.cat((com, torch.ones(m, 1, dtype=F64)), -1) * mass[:, None],
+            "minus_skew": -LEVI_CIVITA,  # [−p]× = p @ minus_skew
+            "spread": spread,
+            "eye": torch.eye(4, dtype=F64).expand(1, m, 4, 4),
+            "upper": torch.ones(m, m, dtype=torch.bool).triu(),
         }
-        self._cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {
-            (dtype, torch.device("cpu")): {k: v.to(dtype) for k, v in self._f64.items()}
-        }
+        self._cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {}
+        self._constants(torch.empty(0, dtype=dtype))
 
     @classmethod
     def from_urdf(
@@ -204,7 +217,10 @@ class ChainDynamics:
     def _constants(self, like: torch.Tensor) -> dict[str, torch.Tensor]:
         key = (like.dtype, like.device)
         if key not in self._cache:
-            self._cache[key] = {k: v.to(like) for k, v in self._f64.items()}
+            self._cache[key] = {
+                k: v.to(like) if v.is_floating_point() else v.to(like.device)
+                for k, v in self._f64.items()
+            }
         return self._cache[key]
 
     def _kinematics(self, theta: torch.Tensor) -> tuple[_Kinematics, dict[str, torch.Tensor]]:
@@ -212,42 +228,50 @@ class ChainDynamics:
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
         c = self._constants(theta)
-        coef = torch.stack((theta.sin(), 1 - theta.cos(), theta), dim=-1)  # (B, m, 3)
-        local = c["tree"] + torch.einsum("bmk,mkij->bmij", coef, c["motion"])  # X_k J_k(θ_k)
-        poses = _prefix_product(local)  # ⁰T_k, (B, m, 4, 4)
+        coef = torch.stack((theta.sin(), 1 - theta.cos(), theta), dim=-1)[..., None, :]
+        local = (coef @ c["motion"]).unflatten(-1, (4, 4))[:, :, 0] + c["tree"]  # X_k J_k(θ_k)
+        poses = _prefix_product(local, c["eye"])  # ⁰T_k, (B, m, 4, 4)
         rot, pos = poses[..., :3, :3], poses[..., :3, 3]
         turned = rot @ c["axis"]  # (R s_ω, R s_v), (B, m, 3, 2)
         z = turned[..., 0]
         axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., 1]), -1)  # S_k, (B, m, 6)
         rt = rot.mT
-        zero = torch.zeros_like(rt)
         to_body = torch.cat(  # ᵏX_0 = [[Rᵀ, 0], [−Rᵀ[p]×, Rᵀ]], (B, m, 6, 6)
-            (torch.cat((rt, zero), -1), torch.cat((-rt @ _skew(pos), rt), -1)), -2
+            (
+                torch.cat((rt, torch.zeros_like(rt)), -1),
+                torch.cat((rt @ _skew(pos, c["minus_skew"]), rt), -1),
+            ),
+            -2,
         )
         inertia = to_body.mT @ c["body"] @ to_body  # I_k, (B, m, 6, 6)
         return _Kinematics(axes, inertia, poses), c
 
     @staticmethod
-    def _mass(axes: torch.Tensor, composite: torch.Tensor) -> torch.Tensor:
-        """CRBA: M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored: (B, m, m)."""
+    def _mass_gravity(
+        axes: torch.Tensor, composite: torch.Tensor, c: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """CRBA and gravity from the composites: M (B, m, m) and G (B, m).
+
+        M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored; G_i = S_iᵀ I^c_i a_g (the RNEA with θ̇ = 0
+        and the base accelerating at −g).
+        """
         force = (composite @ axes[..., None])[..., 0]  # I^c_j S_j, (B, m, 6)
-        upper = torch.triu(axes @ force.mT)  # S_i · I^c_j S_j, kept for i <= j
-        return upper + torch.triu(upper, 1).mT
+        product = axes @ force.mT  # S_i · I^c_j S_j, used for i <= j
+        mass = torch.where(c["upper"], product, product.mT)
+        return mass, (axes * (composite @ c["ag"])).sum(-1)
 
     @staticmethod
-    def _coriolis(kin: _Kinematics, dtheta: torch.Tensor) -> torch.Tensor:
+    def _coriolis(
+        kin: _Kinematics, dtheta: torch.Tensor, c: dict[str, torch.Tensor]
+    ) -> torch.Tensor:
         """RNEA with θ̈ = 0 and no gravity: h = Sᵀ Σ_{k>=i} (I a + v ×_f I v), (B, m)."""
         rate = kin.axes * dtheta[..., None]  # S_j θ̇_j, (B, m, 6)
         vel = rate.cumsum(1)  # v_k
-        acc = _cross_motion(vel, rate).cumsum(1)  # a_k
-        momentum = (kin.inertia @ vel[..., None])[..., 0]
-        force = (kin.inertia @ acc[..., None])[..., 0] + _cross_force(vel, momentum)  # f_k
+        cross = _cross_matrix(vel, c["spread"])  # [v_k]×, (B, m, 6, 6)
+        acc = (cross @ rate[..., None]).cumsum(1)  # a_k = Σ_j v_j × S_j θ̇_j, (B, m, 6, 1)
+        both = kin.inertia @ torch.cat((vel[..., None], acc), -1)  # (I_k v_k, I_k a_k)
+        force = both[..., 1] - (both[..., :1].mT @ cross)[..., 0, :]  # f_k = I a − [v]×ᵀ I v
         return (kin.axes * _suffix_sum(force)).sum(-1)
-
-    @staticmethod
-    def _gravity(axes: torch.Tensor, composite: torch.Tensor, c: dict) -> torch.Tensor:
-        """RNEA with θ̇ = 0 and the base accelerating at −g: G_i = S_iᵀ I^c_i a_g, (B, m)."""
-        return (axes * (composite @ c["ag"])).sum(-1)
 
     def terms(
         self, theta: torch.Tensor, dtheta: torch.Tensor
@@ -257,26 +281,23 @@ class ChainDynamics:
         (kg m² and N m for revolute joints; kg and N in the rows and columns of prismatic ones.)
         """
         kin, c = self._kinematics(theta)
-        composite = _suffix_sum(kin.inertia)  # I^c_k
-        return (
-            self._mass(kin.axes, composite),
-            self._coriolis(kin, dtheta),
-            self._gravity(kin.axes, composite, c),
-        )
+        mass, gravity = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)
+        return mass, self._coriolis(kin, dtheta, c), gravity
 
     def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
         """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
-        kin, _ = self._kinematics(theta)
-        return self._mass(kin.axes, _suffix_sum(kin.inertia))
+        kin, c = self._kinematics(theta)
+        return self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[0]
 
     def coriolis(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """Coriolis and centrifugal term h(θ, θ̇) = C(θ, θ̇) θ̇: ``(B, m), (B, m) -> (B, m)`` [N m]."""
-        return self._coriolis(self._kinematics(theta)[0], dtheta)
+        kin, c = self._kinematics(theta)
+        return self._coriolis(kin, dtheta, c)
 
     def gravity_torque(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity term G(θ) = ∂U/∂θ: ``(B, m) -> (B, m)`` [N m]."""
         kin, c = self._kinematics(theta)
-        return self._gravity(kin.axes, _suffix_sum(kin.inertia), c)
+        return self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[1]
 
     def kinetic_energy(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """K = ½ θ̇ᵀ M(θ) θ̇ (35): ``(B, m), (B, m) -> (B,)`` [J]."""
