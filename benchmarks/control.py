@@ -1,23 +1,36 @@
 """Speed of the distributed PTP control (Sec. IV): real-time factor and cost against the number of links.
 
-Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons); writes
-``benchmarks/results/control.md``. The real-time factor is simulated seconds per CPU second, with
-the configs' own integrator (dopri5, rtol 1e-6) and the rest test switched off so that every run
-covers its whole horizon; times are the process's CPU time (the machine is shared). Target: >= 10x
-real time for the 3-link arm of Fig. 12(a).
+Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer repeats,
+``--plant`` for the plant's tables only); writes ``benchmarks/results/control.md``. The real-time
+factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
+and the rest test switched off so that every run covers its whole horizon; times are the
+process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
+Fig. 12(a).
+
+The plant alone (M, h, G of (27) and θ̈): :class:`vanet.dynamics.PlanarDynamics` (closed form,
+planar arms), :class:`vanet.chain_dynamics.ChainDynamics` (any URDF chain, batched torch) and the
+reference, pinocchio's C++ CRBA, nonLinearEffects and computeGeneralizedGravity (ABA for θ̈) called
+per sample from Python on numpy arrays, the same states for all three.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import time
 from pathlib import Path
+from typing import NamedTuple
 
+import numpy as np
+import pinocchio as pin
 import torch
 
 from vanet.arms import Link, PlanarArm
+from vanet.arms.chain import ASSETS
+from vanet.arms.urdf import planar_urdf
+from vanet.chain_dynamics import ChainDynamics
 from vanet.config import load_config
 from vanet.control import (
     ControlConfig,
@@ -25,9 +38,10 @@ from vanet.control import (
     ExactKinematics,
     Multiplier,
     Subsystems,
+    build_controller,
     run_config,
 )
-from vanet.dynamics import JointStops, PlanarDynamics
+from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.potentials import Constant
 from vanet.virtual import VirtualPoint
 
@@ -60,6 +74,13 @@ def chain(m: int, n: int) -> tuple[Controller, torch.Tensor]:
     theta0 = torch.full((m,), 0.3, dtype=f64)
     dyn = PlanarDynamics(arm, 9.80665, JointStops(arm.limits(), 2000.0, 200.0))
     return Controller(dyn, subs, Constant(arm, theta0, 1.0), Multiplier(50.0, 1e-7)), theta0
+
+
+def fig12a_controller() -> tuple[Controller, torch.Tensor]:
+    """The closed loop of Fig. 12(a)'s config and its start."""
+    cfg = load_config(ROOT / "configs" / "fig12a.yaml", ControlConfig)
+    controller, theta0 = build_controller(cfg)
+    return controller, theta0
 
 
 def per_evaluation(controller: Controller, theta0: torch.Tensor, repeats: int) -> float:
@@ -97,16 +118,208 @@ def one_op() -> float:
     return (time.process_time() - start) / 20000 * 1e6
 
 
+def best_of(fn, repeats: int, rounds: int = 5) -> float:
+    """CPU time of one call of ``fn`` [µs], the best of ``rounds`` means over ``repeats`` calls."""
+    with torch.inference_mode():
+        fn()
+        best = math.inf
+        for _ in range(rounds):
+            start = time.process_time()
+            for _ in range(repeats):
+                fn()
+            best = min(best, (time.process_time() - start) / repeats * 1e6)
+    return best
+
+
+class Plant(NamedTuple):
+    """One arm's three plants, built from the same URDF."""
+
+    name: str
+    chain: ChainDynamics
+    planar: PlanarDynamics | None
+    model: pin.Model
+
+
+def planar_plant(m: int) -> Plant:
+    """An m-link arm of Table II links in the vertical plane."""
+    arm = PlanarArm([Link(0.4, 1.0, 0.2, 0.013333) for _ in range(m)], name=f"planar{m}")
+    model = pin.buildModelFromXML(planar_urdf(arm.links, arm.name))
+    model.gravity.linear = np.array([0.0, -STANDARD_GRAVITY, 0.0])
+    fast = PlanarDynamics(arm, STANDARD_GRAVITY)
+    return Plant(arm.name, ChainDynamics.planar(arm, STANDARD_GRAVITY), fast, model)
+
+
+def iiwa_plant() -> Plant:
+    """The KUKA iiwa 14 of ``vanet/assets``, gravity along −z."""
+    model = pin.buildModelFromUrdf(str(ASSETS / "iiwa14.urdf"))
+    model.gravity.linear = np.array([0.0, 0.0, -STANDARD_GRAVITY])
+    return Plant("iiwa14", ChainDynamics.from_urdf("iiwa14.urdf"), None, model)
+
+
+def plant_costs(plant: Plant, batch: int, repeats: int) -> dict[str, float]:
+    """CPU time [µs] of one evaluation of B states by each plant: M, h, G and θ̈."""
+    gen = torch.Generator().manual_seed(15)
+    m = plant.chain.n_joints
+    theta = (torch.rand(batch, m, generator=gen, dtype=torch.float64) * 2 - 1) * math.pi
+    dtheta, tau = torch.randn(2, batch, m, generator=gen, dtype=torch.float64)
+    data = plant.model.createData()
+    q, v, t = theta.numpy(), dtheta.numpy(), tau.numpy()
+
+    def pin_terms() -> None:
+        for b in range(batch):
+            pin.crba(plant.model, data, q[b])
+            pin.nonLinearEffects(plant.model, data, q[b], v[b])  # h + G
+            pin.computeGeneralizedGravity(plant.model, data, q[b])
+
+    def pin_forward() -> None:
+        for b in range(batch):
+            pin.aba(plant.model, data, q[b], v[b], t[b])
+
+    out = {
+        "chain": best_of(lambda: plant.chain.terms(theta, dtheta), repeats),
+        "chain_fd": best_of(lambda: plant.chain.acceleration(theta, dtheta, tau), repeats),
+        "pin": best_of(pin_terms, repeats),
+        "pin_fd": best_of(pin_forward, repeats),
+    }
+    if plant.planar is not None:
+        fast = plant.planar
+        out["planar"] = best_of(lambda: fast.terms(theta, dtheta), repeats)
+        out["planar_fd"] = best_of(lambda: fast.acceleration(theta, dtheta, tau), repeats)
+    return out
+
+
+def plant_tables(quick: bool) -> list[str]:
+    """The plant's three tables: the paper's arms and the iiwa, growth with links and with B."""
+    reps = 20 if quick else 200
+    fmt = lambda x: "-" if x is None else f"{x:.0f}" if x >= 10 else f"{x:.1f}"  # noqa: E731
+    lines = [
+        "## The plant alone: one evaluation of M, h, G (and θ̈)",
+        "",
+        "CPU time of one evaluation for one state (B = 1) [µs], best of 5 rounds: `planar` is the",
+        "closed form (PlanarDynamics), `chain` the general batched CRBA/RNEA (ChainDynamics), `pinocchio`",
+        "its C++ CRBA + nonLinearEffects + computeGeneralizedGravity called from Python (ABA for θ̈).",
+        "",
+        "| arm | planar M,h,G | chain M,h,G | pinocchio M,h,G | planar θ̈ | chain θ̈ | pinocchio θ̈ |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    growth = []
+    for plant in (planar_plant(3), planar_plant(5), iiwa_plant()):
+        c = plant_costs(plant, 1, reps)
+        row = [
+            c.get("planar"),
+            c["chain"],
+            c["pin"],
+            c.get("planar_fd"),
+            c["chain_fd"],
+            c["pin_fd"],
+        ]
+        lines.append(f"| {plant.name} | " + " | ".join(fmt(x) for x in row) + " |")
+        print(lines[-1], flush=True)
+    lines += [
+        "",
+        "Growth with the number of links (Table II links, vertical plane, B = 1) [µs]:",
+        "",
+        "| links | planar M,h,G | chain M,h,G | pinocchio M,h,G |",
+        "|---:|---:|---:|---:|",
+    ]
+    for m in (3, 5, 10, 20, 50):
+        c = plant_costs(planar_plant(m), 1, reps // 2)
+        growth.append(f"| {m} | {fmt(c['planar'])} | {fmt(c['chain'])} | {fmt(c['pin'])} |")
+        print(growth[-1], flush=True)
+    lines += growth
+    lines += [
+        "",
+        "Growth with the batch B: CPU time per state [µs] (the batch's time over B; pinocchio loops",
+        "over the states), for the 5-link arm and the iiwa:",
+        "",
+        "| B | planar5: planar | planar5: chain | planar5: pinocchio | iiwa14: chain | iiwa14: pinocchio |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    five, iiwa = planar_plant(5), iiwa_plant()
+    for batch in (1, 16, 256, 4096):
+        reps_b = max(2, (reps * 4) // batch)
+        a, b = plant_costs(five, batch, reps_b), plant_costs(iiwa, batch, reps_b)
+        row = [a["planar"], a["chain"], a["pin"], b["chain"], b["pin"]]
+        lines.append(f"| {batch} | " + " | ".join(fmt(x / batch) for x in row) + " |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+def target_lines(density: dict[str, float], rhs_fig12a: float, quick: bool) -> list[str]:
+    """How far the plant and today's right-hand side are from #15's closed-loop targets.
+
+    Args:
+        density: Right-hand-side evaluations per simulated second of fig12a and fig14a (six per
+            accepted dopri5 step, from the figures' runs).
+        rhs_fig12a: CPU time of one closed-loop evaluation of the 3-link arm [µs].
+        quick: Fewer repeats.
+    """
+    reps = 20 if quick else 200
+    three, five, iiwa = planar_plant(3), planar_plant(5), iiwa_plant()
+    single = plant_costs(three, 1, reps)
+    batched = plant_costs(five, 1000, 2 if quick else 5)
+    arm = plant_costs(iiwa, 1, reps)
+    rows = [
+        (
+            "fig12a, single: >= 100x real time",
+            density["fig12a"],
+            1e6 / (100 * density["fig12a"]),
+            single["planar_fd"],
+            single["chain_fd"],
+            rhs_fig12a,
+        ),
+        (
+            "1,000 fig14a-type runs: >= 10,000 simulated s per s",
+            density["fig14a"],
+            1e6 * 1000 / (10_000 * density["fig14a"]),
+            batched["planar_fd"],
+            batched["chain_fd"],
+            None,
+        ),
+        (
+            "iiwa14, single: >= 50x real time (at fig12a's density)",
+            density["fig12a"],
+            1e6 / (50 * density["fig12a"]),
+            None,
+            arm["chain_fd"],
+            None,
+        ),
+    ]
+    fmt = lambda x: "-" if x is None else f"{x:,.0f}"  # noqa: E731
+    lines = [
+        "",
+        "## Distance to the closed-loop targets of #15 (phase 2)",
+        "",
+        "A target fixes the CPU budget of one right-hand-side evaluation: budget = 1 / (factor ×",
+        "evaluations per simulated second); the evaluations per simulated second are the figures'",
+        "own (six per accepted dopri5 step). The plant's cost (θ̈ from M, h, G) is a floor under the",
+        "right-hand side, which adds the subsystems' torques; for the batched target the costs are",
+        "those of one batched call for all 1,000 runs.",
+        "",
+        "| target | evaluations per simulated s | budget [µs] | planar plant [µs] | chain plant [µs] | "
+        "today's right-hand side [µs] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, dens, budget, fast, general, rhs in rows:
+        lines.append(
+            f"| {name} | {dens:,.0f} | {budget:,.1f} | {fmt(fast)} | {fmt(general)} | {fmt(rhs)} |"
+        )
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
+    parser.add_argument("--plant", action="store_true", help="only the plant's tables")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    horizon = 3.0 if args.quick else 30.0
+    horizon = 3.0 if args.quick or args.plant else 30.0
+    command = "python benchmarks/control.py" + " --quick" * args.quick + " --plant" * args.plant
     lines = [
         "# Control benchmark (Sec. IV)",
         "",
-        f"`python benchmarks/control.py{' --quick' if args.quick else ''}` on {cpu()}, "
+        f"`{command}` on {cpu()}, "
         f"torch {torch.__version__}, 1 thread, float64, exact kinematics; load average "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the start. One small tensor multiply "
         f"costs {one_op():.1f} µs of CPU here: the loop is ~140 such operations an evaluation, so its",
@@ -117,8 +330,10 @@ def main() -> None:
         "| config | simulated [s] | CPU [s] | real-time factor | steps |",
         "|---|---:|---:|---:|---:|",
     ]
-    for name in ("fig12a", "fig12c", "fig14a", "fig14c"):
+    density = {}
+    for name in ("fig12a", "fig14a") if args.plant else ("fig12a", "fig12c", "fig14a", "fig14c"):
         cpu_s, rtf, steps = figure(name, horizon)
+        density[name] = 6 * steps / horizon
         lines.append(f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
         print(lines[-1], flush=True)
     lines += [
@@ -133,13 +348,17 @@ def main() -> None:
         "| links | 1 subsystem [µs] | 10 subsystems [µs] |",
         "|---:|---:|---:|",
     ]
+    quick = args.quick or args.plant
     for m in (3, 5, 10, 20, 50):
         costs = [
-            per_evaluation(*chain(m, n), 300 if args.quick else 2000) if n <= m else float("nan")
+            per_evaluation(*chain(m, n), 300 if quick else 2000) if n <= m else float("nan")
             for n in (1, 10)
         ]
         lines.append(f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
         print(lines[-1], flush=True)
+    rhs_fig12a = per_evaluation(*fig12a_controller(), 300 if quick else 2000)
+    lines += ["", *plant_tables(args.quick)]
+    lines += target_lines(density, rhs_fig12a, args.quick)
     out = ROOT / "benchmarks" / "results" / "control.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")

@@ -9,17 +9,20 @@ Then, on a serial chain, each recursion over the joints is a cumulative sum over
 batch of B states costs a few large tensor operations (no Python loop over joints or samples;
 only the poses take ⌈log₂ m⌉ batched products).
 
-Spatial vectors are (angular; linear), 6 components. Body k's pose ⁰T_k = (R_k, p_k) is the
-prefix product of :class:`~vanet.chain_model.ChainModel`'s transforms. Joint k's axis S_k and body
-k's spatial inertia I_k, both in base coordinates at the base's origin, are (ᵏX₀ the motion
-transform from base to body coordinates, [x]× the cross-product matrix)
+Spatial vectors are (angular; linear), 6 components. Body k's pose ⁰T_k = (R_k, p_k) (4 × 4) is
+the prefix product of :class:`~vanet.chain_model.ChainModel`'s transforms. Joint k's axis S_k and
+body k's spatial inertia I_k, both in base coordinates at the base's origin, are
 
 .. math::
-    S_k = (R_k s_ω;  p_k × R_k s_ω + R_k s_v)            S^b_k = (s_ω; s_v) = (a_k; 0) or (0; a_k)
-    I_k = ᵏX₀ᵀ I^b_k ᵏX₀,   ᵏX₀ = [[R_kᵀ, 0], [−R_kᵀ[p_k]×, R_kᵀ]],
-    I^b_k = [[Ī_k, [m_k c_k]×], [[m_k c_k]×ᵀ, m_k 1]],   Ī_k = I_k^c + m_k [c_k]×ᵀ[c_k]×
+    S_k = (R_k s_ω;  p_k × R_k s_ω + R_k s_v),    S^b_k = (s_ω; s_v) = (a_k; 0) or (0; a_k),
+    J_k = ⁰T_k J^b_k ⁰T_kᵀ,    J^b_k = [[Σ_k, m_k c_k], [m_k c_kᵀ, m_k]],  Σ_k = ½ tr(I^c_k) 1 − I^c_k + m_k c_k c_kᵀ,
+    I_k = [[tr(Σ) 1 − Σ, [h]×], [[h]×ᵀ, m 1]]   from J_k = [[Σ, h], [hᵀ, m]],
 
-with S (B, m, 6) [1 or m/rad] and I (B, m, 6, 6) [kg m², kg m, kg].
+with J the pseudo-inertia Σ_i m_i (r_i; 1)(r_i; 1)ᵀ of the body's mass points (it moves with the
+4 × 4 pose, two small products per body instead of the 6 × 6 congruence ᵏX₀ᵀ I^b ᵏX₀), I^c_k the
+URDF inertia about the centre of mass, [x]× the cross-product matrix; S (m, B, 6) [1 or m/rad] and
+I (m, B, 6, 6) [kg m², kg m, kg]. Tensors are joint-major inside, so that products with per-joint
+constants are m large matrix products rather than B·m tiny ones.
 
 CRBA: the composite inertia of bodies k .. m is a suffix sum, and
 
@@ -66,28 +69,56 @@ for _i, _j, _k, _sign in ((1, 2, 0, 1), (2, 0, 1, 1), (0, 1, 2, 1)):
     LEVI_CIVITA[_k, 3 * _i + _j], LEVI_CIVITA[_k, 3 * _j + _i] = -_sign, _sign
 
 
-def _skew(x: torch.Tensor, levi_civita: torch.Tensor = LEVI_CIVITA) -> torch.Tensor:
+def _skew(x: torch.Tensor) -> torch.Tensor:
     """[x]×, the cross-product matrix: ``(..., 3) -> (..., 3, 3)``."""
-    return (x @ levi_civita).unflatten(-1, (3, 3))
+    return (x @ LEVI_CIVITA.to(x)).unflatten(-1, (3, 3))
+
+
+def _pseudo_to_spatial() -> torch.Tensor:
+    """The linear map from pseudo-inertia to spatial inertia, (16, 36).
+
+    J = [[Σ, h], [hᵀ, m]] (Σ = Σ m_i r_i r_iᵀ) gives I = [[tr(Σ) 1 − Σ, [h]×], [[h]×ᵀ, m 1]] as
+    ``I.flatten() = J.flatten() @ map``.
+    """
+    out = torch.zeros(4, 4, 6, 6, dtype=F64)
+    eps = -LEVI_CIVITA.reshape(3, 3, 3).permute(1, 2, 0)  # ε_ijk
+    for i in range(3):
+        out[i, i, :3, :3] += torch.eye(3, dtype=F64)  # tr(Σ) 1
+        out[3, 3, 3 + i, 3 + i] = 1.0  # m 1
+        for j in range(3):
+            out[i, j, i, j] -= 1.0  # − Σ
+    for k in range(3):
+        out[k, 3, :3, 3:] = -eps[:, :, k]  # [h]×_ij = −ε_ijk h_k
+        out[k, 3, 3:, :3] = eps[:, :, k]  # ([h]×ᵀ)_ij = ε_ijk h_k
+    return out.reshape(16, 36)
+
+
+_PSEUDO_TO_SPATIAL = _pseudo_to_spatial()
 
 
 def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
-    """Σ_{j >= k} x_j along dim 1 (the bodies): the composite of bodies k .. m."""
-    return x.flip(1).cumsum(1).flip(1)
+    """Σ_{j >= k} x_j along dim 0 (the bodies): the composite of bodies k .. m."""
+    return x.flip(0).cumsum(0).flip(0)
 
 
 def _prefix_product(local: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
-    """⁰T_k = T_1 ⋯ T_k along dim 1 in ⌈log₂ m⌉ batched products (Hillis-Steele scan).
+    """⁰T_k = T_1 ⋯ T_k along dim 0 in ⌈log₂ m⌉ batched products (Hillis-Steele scan).
 
     Args:
-        local: (B, m, 4, 4) the joints' transforms T_k.
-        eye: (1, m, 4, 4) identities, the padding of the shifted operand.
+        local: (m, B, 4, 4) the joints' transforms T_k.
+        eye: (m, 1, 4, 4) identities, the padding of the shifted operand.
     """
-    out, span, m = local, 1, local.shape[1]
+    out, span, m = local, 1, local.shape[0]
     while span < m:
-        shifted = torch.cat((eye[:, :span].expand(out.shape[0], -1, -1, -1), out[:, : m - span]), 1)
+        shifted = torch.cat((eye[:span].expand(-1, out.shape[1], -1, -1), out[: m - span]), 0)
         out, span = shifted @ out, 2 * span
     return out
+
+
+def _per_joint(x: torch.Tensor, const: torch.Tensor) -> torch.Tensor:
+    """x_k @ C_k for each joint k as m large products: ``(m, B, r, s), (m, s, c) -> (m, B, r, c)``."""
+    m, b, r, s = x.shape
+    return (x.reshape(m, b * r, s) @ const).reshape(m, b, r, const.shape[-1])
 
 
 def _cross_matrix(v: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
@@ -102,9 +133,9 @@ def _cross_matrix(v: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
 class _Kinematics(NamedTuple):
     """The chain at one θ, in base coordinates."""
 
-    axes: torch.Tensor  # S_k, (B, m, 6)
-    inertia: torch.Tensor  # I_k, (B, m, 6, 6)
-    poses: torch.Tensor  # ⁰T_k, (B, m, 4, 4)
+    axes: torch.Tensor  # S_k, (m, B, 6)
+    inertia: torch.Tensor  # I_k, (m, B, 6, 6)
+    poses: torch.Tensor  # ⁰T_k, (m, B, 4, 4)
 
 
 class ChainDynamics:
@@ -142,29 +173,28 @@ class ChainDynamics:
         basis[:, 0, :3, :3], basis[:, 1, :3, :3] = k1, k1 @ k1
         basis[:, 2, :3, 3] = a * (1 - rev)
         com, mass = model.com, model.mass
-        bar = model.inertia + mass[:, None, None] * (_skew(com).mT @ _skew(com))
-        hx = _skew(mass[:, None] * com)
-        body = torch.cat(  # I^b_k, (m, 6, 6)
-            (
-                torch.cat((bar, hx), -1),
-                torch.cat((hx.mT, mass[:, None, None] * torch.eye(3, dtype=F64)), -1),
-            ),
-            -2,
-        )
+        trace = model.inertia.diagonal(dim1=-2, dim2=-1).sum(-1)[:, None, None]
+        second = 0.5 * trace * torch.eye(3, dtype=F64) - model.inertia  # Σ_c = Σ m_i r rᵀ at c
+        first = mass[:, None] * com
+        pseudo = torch.zeros(m, 4, 4, dtype=F64)  # J^b_k = Σ m_i (r; 1)(r; 1)ᵀ in body k's frame
+        pseudo[:, :3, :3] = second + first[:, :, None] * com[:, None, :]
+        pseudo[:, :3, 3] = pseudo[:, 3, :3] = first
+        pseudo[:, 3, 3] = mass
         spread = torch.zeros(6, 6, 6, dtype=F64)  # [v]×_ij = Σ_k spread_kij v_k
         spread[:3, :3, :3] = spread[:3, 3:, 3:] = LEVI_CIVITA.reshape(3, 3, 3)
         spread[3:, 3:, :3] = LEVI_CIVITA.reshape(3, 3, 3)
         spread = spread.reshape(6, 36)
+        zero = torch.zeros(m, 1, 2, dtype=F64)
         self._f64 = {
-            "tree": model.tree,  # (m, 4, 4)
+            "tree": model.tree[:, None],  # (m, 1, 4, 4)  # (m, 4, 4)
             "motion": (model.tree[:, None] @ basis).flatten(2),  # X_k (J_k − 1), (m, 3, 16)
-            "axis": torch.stack((a * rev, a * (1 - rev)), -1),  # (s_ω, s_v) of S^b_k, (m, 3, 2)
-            "body": body,
+            "axis": torch.cat((torch.stack((a * rev, a * (1 - rev)), -1), zero), 1),  # (m, 4, 2)
+            "pseudo": pseudo,
+            "spatial": _PSEUDO_TO_SPATIAL,
             "ag": torch.cat((torch.zeros(3, dtype=F64), -self.gravity)),  # (6,)
             "com": torch.cat((com, torch.ones(m, 1, dtype=F64)), -1) * mass[:, None],
-            "minus_skew": -LEVI_CIVITA,  # [−p]× = p @ minus_skew
             "spread": spread,
-            "eye": torch.eye(4, dtype=F64).expand(1, m, 4, 4),
+            "eye": torch.eye(4, dtype=F64).expand(m, 1, 4, 4),
             "upper": torch.ones(m, m, dtype=torch.bool).triu(),
         }
         self._cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {}
@@ -228,22 +258,15 @@ class ChainDynamics:
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
         c = self._constants(theta)
-        coef = torch.stack((theta.sin(), 1 - theta.cos(), theta), dim=-1)[..., None, :]
-        local = (coef @ c["motion"]).unflatten(-1, (4, 4))[:, :, 0] + c["tree"]  # X_k J_k(θ_k)
-        poses = _prefix_product(local, c["eye"])  # ⁰T_k, (B, m, 4, 4)
-        rot, pos = poses[..., :3, :3], poses[..., :3, 3]
-        turned = rot @ c["axis"]  # (R s_ω, R s_v), (B, m, 3, 2)
-        z = turned[..., 0]
-        axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., 1]), -1)  # S_k, (B, m, 6)
-        rt = rot.mT
-        to_body = torch.cat(  # ᵏX_0 = [[Rᵀ, 0], [−Rᵀ[p]×, Rᵀ]], (B, m, 6, 6)
-            (
-                torch.cat((rt, torch.zeros_like(rt)), -1),
-                torch.cat((rt @ _skew(pos, c["minus_skew"]), rt), -1),
-            ),
-            -2,
-        )
-        inertia = to_body.mT @ c["body"] @ to_body  # I_k, (B, m, 6, 6)
+        th = theta.T  # joint-major: the per-joint constants multiply whole batches
+        coef = torch.stack((th.sin(), 1 - th.cos(), th), dim=-1)  # (m, B, 3)
+        local = (coef @ c["motion"]).unflatten(-1, (4, 4)) + c["tree"]  # X_k J_k(θ_k)
+        poses = _prefix_product(local, c["eye"])  # ⁰T_k, (m, B, 4, 4)
+        turned = _per_joint(poses, c["axis"])  # (R s_ω, R s_v), (m, B, 4, 2)
+        z, pos = turned[..., :3, 0], poses[..., :3, 3]
+        axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., :3, 1]), -1)  # S_k
+        pseudo = _per_joint(poses, c["pseudo"]) @ poses.mT  # J_k = ⁰T_k J^b_k ⁰T_kᵀ
+        inertia = (pseudo.flatten(-2) @ c["spatial"]).unflatten(-1, (6, 6))  # I_k, (m, B, 6, 6)
         return _Kinematics(axes, inertia, poses), c
 
     @staticmethod
@@ -255,23 +278,23 @@ class ChainDynamics:
         M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored; G_i = S_iᵀ I^c_i a_g (the RNEA with θ̇ = 0
         and the base accelerating at −g).
         """
-        force = (composite @ axes[..., None])[..., 0]  # I^c_j S_j, (B, m, 6)
-        product = axes @ force.mT  # S_i · I^c_j S_j, used for i <= j
-        mass = torch.where(c["upper"], product, product.mT)
-        return mass, (axes * (composite @ c["ag"])).sum(-1)
+        force = (composite @ axes[..., None])[..., 0]  # I^c_j S_j, (m, B, 6)
+        product = axes.transpose(0, 1) @ force.permute(1, 2, 0)  # S_i · I^c_j S_j, (B, m, m)
+        mass = torch.where(c["upper"], product, product.mT)  # kept for i <= j, mirrored
+        return mass, (axes * (composite @ c["ag"])).sum(-1).T.contiguous()
 
     @staticmethod
     def _coriolis(
         kin: _Kinematics, dtheta: torch.Tensor, c: dict[str, torch.Tensor]
     ) -> torch.Tensor:
         """RNEA with θ̈ = 0 and no gravity: h = Sᵀ Σ_{k>=i} (I a + v ×_f I v), (B, m)."""
-        rate = kin.axes * dtheta[..., None]  # S_j θ̇_j, (B, m, 6)
-        vel = rate.cumsum(1)  # v_k
-        cross = _cross_matrix(vel, c["spread"])  # [v_k]×, (B, m, 6, 6)
-        acc = (cross @ rate[..., None]).cumsum(1)  # a_k = Σ_j v_j × S_j θ̇_j, (B, m, 6, 1)
+        rate = kin.axes * dtheta.T[..., None]  # S_j θ̇_j, (m, B, 6)
+        vel = rate.cumsum(0)  # v_k
+        cross = _cross_matrix(vel, c["spread"])  # [v_k]×, (m, B, 6, 6)
+        acc = (cross @ rate[..., None]).cumsum(0)  # a_k = Σ_j v_j × S_j θ̇_j, (m, B, 6, 1)
         both = kin.inertia @ torch.cat((vel[..., None], acc), -1)  # (I_k v_k, I_k a_k)
         force = both[..., 1] - (both[..., :1].mT @ cross)[..., 0, :]  # f_k = I a − [v]×ᵀ I v
-        return (kin.axes * _suffix_sum(force)).sum(-1)
+        return (kin.axes * _suffix_sum(force)).sum(-1).T.contiguous()
 
     def terms(
         self, theta: torch.Tensor, dtheta: torch.Tensor
@@ -306,7 +329,7 @@ class ChainDynamics:
     def potential_energy(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity's U = −g · Σ_k m_k x_k (zero at the base origin) plus the stops' U: ``(B,)`` [J]."""
         kin, c = self._kinematics(theta)
-        first_moment = (kin.poses[..., :3, :] @ c["com"][..., None])[..., 0].sum(1)  # Σ m x
+        first_moment = (kin.poses[..., :3, :] @ c["com"][:, None, :, None])[..., 0].sum(0)  # Σ m x
         energy = first_moment @ c["ag"][3:]  # a_g's linear part is −g
         stops = None if self.stops is None else self.stops.evaluate(theta, torch.zeros_like(theta))
         return energy if stops is None else energy + stops[1]
