@@ -170,60 +170,30 @@ def parse_chain_model(text: str | bytes, path: str = "urdf") -> ChainModel:
         robot = ET.fromstring(text)
     except ET.ParseError as exc:
         raise ArmError(f"{path}: not valid XML ({exc})") from None
-    links = {link.get("name"): link for link in robot.iter("link")}
-    children: dict[str, list[ET.Element]] = {name: [] for name in links}
-    parent_of: dict[str, str] = {}
-    for joint in robot.iter("joint"):
-        where = f"{path}: joint {joint.get('name')!r}"
-        parent, child = joint.find("parent"), joint.find("child")
-        if parent is None or child is None:
-            raise ArmError(f"{where}: needs a parent and a child link")
-        p, c = parent.get("link"), child.get("link")
-        if p not in links or c not in links:
-            raise ArmError(f"{where}: links {p!r} and {c!r} must both be defined")
-        if c in parent_of:
-            raise ArmError(f"{where}: link {c!r} has two parents")
-        kind = joint.get("type", "")
-        if kind not in KINDS and kind != "fixed":
-            raise ArmError(f"{where}: joint type {kind!r} is not revolute, prismatic or fixed")
-        children[p].append(joint)
-        parent_of[c] = p
-    roots = [name for name in links if name not in parent_of]
-    if len(roots) != 1:
-        raise ArmError(f"{path}: a robot needs exactly one root link, found {roots}")
-
-    names, kinds, tree, axes, limits, inertials = [], [], [], [], [], []
-    body_link, tip = roots[0], roots[0]
+    links, children, root = _tree(robot, path)
+    names: list[str] = []
+    kinds: list[str] = []
+    tree: list[torch.Tensor] = []
+    axes: list[list[float]] = []
+    limits: list[list[float]] = []
+    inertials: list[_Inertial] = []
+    body_link = root
     while True:
-        # the links fixed to this body, their poses in its frame, and the joints leaving them
-        pending, movable = [(body_link, torch.eye(4, dtype=F64))], []
-        total = None
-        while pending:
-            name, pose = pending.pop()
-            tip = name
-            part = _inertial(links[name], f"{path}: link {name!r}").moved(pose)
-            total = part if total is None else total + part
-            for joint in children[name]:
-                where = f"{path}: joint {joint.get('name')!r}"
-                child_pose = pose @ _pose(joint.find("origin"), where)
-                child = joint.find("child").get("link")  # type: ignore[union-attr]
-                if joint.get("type") == "fixed":
-                    pending.append((child, child_pose))
-                else:
-                    movable.append((joint, child_pose, child, where))
-        if names:
+        total, movable, tip = _body(body_link, links, children, path)
+        if names:  # the base's links (body 0) are fixed to the world and do not count
             inertials.append(total)
         if not movable:
             break
         if len(movable) > 1:
-            which = ", ".join(repr(j.get("name")) for j, *_ in movable)
+            which = ", ".join(repr(j.get("name")) for j, _ in movable)
             raise ArmError(f"{path}: not a serial chain, body of {body_link!r} carries {which}")
-        joint, child_pose, body_link, where = movable[0]
+        joint, child_pose = movable[0]
+        where = f"{path}: joint {joint.get('name')!r}"
+        body_link = _child(joint)
         axis = _floats(joint.find("axis"), "xyz", "1 0 0", where)
         norm = math.sqrt(sum(a * a for a in axis))
         if len(axis) != 3 or norm == 0:
             raise ArmError(f"{where}: axis must be three numbers, not all zero")
-        kind = KINDS[joint.get("type", "")]
         limit = joint.find("limit")
         if joint.get("type") == "continuous" or limit is None:
             lo, hi = -math.inf, math.inf
@@ -231,7 +201,7 @@ def parse_chain_model(text: str | bytes, path: str = "urdf") -> ChainModel:
             lo = _floats(limit, "lower", "0", where)[0]
             hi = _floats(limit, "upper", "0", where)[0]
         names.append(joint.get("name", ""))
-        kinds.append(kind)
+        kinds.append(KINDS[joint.get("type", "")])
         tree.append(child_pose)
         axes.append([a / norm for a in axis])
         limits.append([lo, hi])
@@ -255,3 +225,65 @@ def parse_chain_model(text: str | bytes, path: str = "urdf") -> ChainModel:
         tip=tip,
         name=robot.get("name", Path(path).stem),
     )
+
+
+def _child(joint: ET.Element) -> str:
+    """The child link's name of a joint that :func:`_tree` checked."""
+    return str(joint.find("child").get("link"))  # type: ignore[union-attr]
+
+
+def _tree(
+    robot: ET.Element, path: str
+) -> tuple[dict[str, ET.Element], dict[str, list[ET.Element]], str]:
+    """Links by name, the joints leaving each link, and the root link; checked."""
+    links: dict[str, ET.Element] = {}
+    for link in robot.iter("link"):
+        name = link.get("name")
+        if not name or name in links:
+            raise ArmError(f"{path}: every link needs a unique name, got {name!r}")
+        links[name] = link
+    children: dict[str, list[ET.Element]] = {name: [] for name in links}
+    parent_of: dict[str, str] = {}
+    for joint in robot.iter("joint"):
+        where = f"{path}: joint {joint.get('name')!r}"
+        parent, child = joint.find("parent"), joint.find("child")
+        p = None if parent is None else parent.get("link")
+        c = None if child is None else child.get("link")
+        if p is None or c is None or p not in links or c not in links:
+            raise ArmError(f"{where}: links {p!r} and {c!r} must both be defined")
+        if c in parent_of:
+            raise ArmError(f"{where}: link {c!r} has two parents")
+        kind = joint.get("type", "")
+        if kind not in KINDS and kind != "fixed":
+            raise ArmError(f"{where}: joint type {kind!r} is not revolute, prismatic or fixed")
+        children[p].append(joint)
+        parent_of[c] = p
+    roots = [name for name in links if name not in parent_of]
+    if len(roots) != 1:
+        raise ArmError(f"{path}: a robot needs exactly one root link, found {roots}")
+    return links, children, roots[0]
+
+
+def _body(
+    link: str, links: dict[str, ET.Element], children: dict[str, list[ET.Element]], path: str
+) -> tuple[_Inertial, list[tuple[ET.Element, torch.Tensor]], str]:
+    """One body: ``link`` and the links fixed to it, fused.
+
+    Returns:
+        The fused inertial in ``link``'s frame, the movable joints leaving the body with their
+        poses in that frame, and the last link reached (the chain's tip, for the last body).
+    """
+    pending = [(link, torch.eye(4, dtype=F64))]
+    total = _Inertial(0.0, torch.zeros(3, dtype=F64), torch.zeros(3, 3, dtype=F64))
+    movable, tip = [], link
+    while pending:
+        name, pose = pending.pop()
+        tip = name
+        total = total + _inertial(links[name], f"{path}: link {name!r}").moved(pose)
+        for joint in children[name]:
+            child_pose = pose @ _pose(joint.find("origin"), f"{path}: joint {joint.get('name')!r}")
+            if joint.get("type") == "fixed":
+                pending.append((_child(joint), child_pose))
+            else:
+                movable.append((joint, child_pose))
+    return total, movable, tip
