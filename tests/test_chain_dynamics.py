@@ -31,7 +31,8 @@ def _origin(rng: np.random.Generator, scale: float = 0.3) -> str:
 
 def _inertial(rng: np.random.Generator) -> str:
     a = rng.normal(size=(3, 3)) * 0.2
-    tensor = a @ a.T + 0.01 * np.eye(3)  # symmetric positive definite, off-diagonal terms
+    second = a @ a.T + 0.01 * np.eye(3)  # Σ m r rᵀ of some mass distribution
+    tensor = np.trace(second) * np.eye(3) - second  # its inertia: full, physical (A + B >= C)
     (xx, xy, xz), (_, yy, yz), (_, _, zz) = tensor.tolist()
     mass = float(rng.uniform(0.5, 3.0))
     return (
