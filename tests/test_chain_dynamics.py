@@ -130,7 +130,9 @@ def test_m_h_g_and_forward_dynamics_equal_pinocchio(name, random_file, gen):
         np.testing.assert_allclose(mass[b].numpy(), m_ref, atol=1e-10, rtol=0)
         np.testing.assert_allclose(h[b].numpy(), h_ref, atol=1e-10, rtol=0)
         np.testing.assert_allclose(g[b].numpy(), g_ref, atol=1e-10, rtol=0)
-        np.testing.assert_allclose(ddtheta[b].numpy(), pin.aba(model, data, q, v, t), atol=1e-10)
+        np.testing.assert_allclose(  # θ̈ up to ~1e4 rad/s², cond(M) up to ~6e3: ~cond·eps relative
+            ddtheta[b].numpy(), pin.aba(model, data, q, v, t), atol=1e-10, rtol=1e-12
+        )
         assert float(kinetic[b]) == pytest.approx(
             pin.computeKineticEnergy(model, data, q, v), abs=1e-10
         )
