@@ -16,6 +16,9 @@ class KinematicsNetwork(nn.Module):
     Output k is subsystem k's virtual end-point o^k (Fig. 3: m input units, l output units per
     subsystem). A network holds one or more subsystems; :meth:`select` returns a network that holds
     only some of them (what one process owns when subsystems are distributed).
+    :meth:`points_and_jacobian` is the one call generation and control make: the outputs and their
+    input Jacobians J_v^k = ∂o^k/∂θ, by back-propagation here, by closed forms in the structured
+    networks.
 
     Attributes:
         points: The virtual end-points of the held subsystems, in output order.
@@ -31,6 +34,7 @@ class KinematicsNetwork(nn.Module):
         self.points = tuple(points)
         self.n_joints = n_joints
         self.task_dim = task_dim
+        self._units: dict = {}
 
     @property
     def n_points(self) -> int:
@@ -44,3 +48,30 @@ class KinematicsNetwork(nn.Module):
     def forward(self, theta: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         """``(B, m) -> (B, n, l)``."""
         raise NotImplementedError
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The outputs and their input Jacobians, by back-propagation through :meth:`forward`.
+
+        One backward pass: the network runs on n l copies of θ, copy c carrying the unit cotangent
+        of output coordinate c, so the gradient of copy c is row c of J_v. Structured networks
+        override this with closed forms that agree with it (``tests/test_network_jacobians.py``).
+
+        Args:
+            theta: (B, m) joint angles [rad]; it need not (and may) require grad.
+
+        Returns:
+            points (B, n, l) and jacobian (B, n, l, m) = ∂points/∂θ, in θ's dtype and device,
+            neither requiring grad (also under ``torch.inference_mode``).
+        """
+        b, m = theta.shape
+        k = self.n_points * self.task_dim
+        with torch.inference_mode(False), torch.enable_grad():
+            copies = theta.detach().clone().repeat(k, 1).requires_grad_(True)  # (k B, m)
+            x = self(copies)  # (k B, n, l)
+            key = (b, x.dtype, x.device)
+            if key not in self._units:  # the unit cotangents, (k B, n, l); one entry kept
+                unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
+                self._units = {key: unit.expand(k, b, *x.shape[1:]).flatten(0, 1)}
+            (grad,) = torch.autograd.grad(x, copies, self._units[key])
+        jac = grad.reshape(k, b, m).transpose(0, 1).reshape(b, *x.shape[1:], m)
+        return x[:b].detach(), jac

@@ -17,6 +17,16 @@ weights w^i_1 .. w^i_k for the links up to its point, and its outputs sum them w
 
 A point at fraction a along link K (a midpoint) is X = P_{K-1} + a l_K (cos φ_K, sin φ_K), so its
 last weight learns a l_K; :meth:`SinusoidalNetwork.learned_link_lengths` divides it back out.
+
+Both networks (and the planar arm itself) are linear in the sinusoidal units: x_v^i = Σ_k C_ik
+(cos φ_k, sin φ_k) with an (n, m) coefficient matrix C, so that, as ∂φ_k/∂θ_j = 1 for j <= k,
+
+.. math::
+
+    \frac{∂x_v^i}{∂θ_j} = -\sum_{k >= j} C_{ik} \sin φ_k, \qquad
+    \frac{∂y_v^i}{∂θ_j} = \sum_{k >= j} C_{ik} \cos φ_k:
+
+points and Jacobians are one matrix product of [cos φ | sin φ] (:func:`sinusoidal_form`).
 """
 
 from __future__ import annotations
@@ -36,6 +46,62 @@ def point_tag(point: VirtualPoint, n_links: int) -> str:
     if point.at == 1.0:
         return point.label(n_links).replace(" ", "")
     return f"link{point.link}@{point.at:g}"
+
+
+def sinusoidal_form(
+    coefficients: torch.Tensor, links: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """The matrix that maps the sinusoidal units to every point and its Jacobian in one product.
+
+    Row block k of the matrix holds what cos φ_k (then sin φ_k, then θ_k) contributes to the
+    points x_v^i = Σ_k C_ik (cos φ_k, sin φ_k) and to their Jacobians (module docstring); with
+    ``links`` every point gets a third coordinate, its link's angle φ_{k_i} = Σ_{j <= k_i} θ_j,
+    whose Jacobian row is constant (the bias).
+
+    Args:
+        coefficients: (n, m) C [m].
+        links: (n,) 0-based link k_i of each point's angle coordinate, or None (positions only).
+
+    Returns:
+        matrix (2m, or 3m with ``links``; n l (1 + m)) and bias (n l (1 + m),) or None, for
+        :func:`sinusoidal_kinematics`.
+    """
+    n, m = coefficients.shape
+    l = 2 if links is None else 3
+    j = torch.arange(m, device=coefficients.device)
+    moves = (j[:, None] >= j[None, :]).to(coefficients)  # (k, j): θ_j turns link k's angle
+    spread = (coefficients[:, :, None] * moves).transpose(0, 1)  # (k, n, j): C_ik [j <= k]
+    rows = (3 if links is not None else 2) * m
+    pts = coefficients.new_zeros(rows, n, l)
+    jac = coefficients.new_zeros(rows, n, l, m)
+    pts[:m, :, 0] = pts[m : 2 * m, :, 1] = coefficients.T  # cos φ_k -> x, sin φ_k -> y
+    jac[m : 2 * m, :, 0] = -spread  # sin φ_k -> ∂x/∂θ_j
+    jac[:m, :, 1] = spread  # cos φ_k -> ∂y/∂θ_j
+    bias = None
+    if links is not None:
+        pts[2 * m :, :, 2] = moves[links].T  # θ_j -> φ_{k_i}
+        const = coefficients.new_zeros(n, l, m)
+        const[:, 2] = moves[links]
+        bias = torch.cat((coefficients.new_zeros(n * l), const.flatten()))
+    return torch.cat((pts.flatten(1), jac.flatten(1)), dim=1), bias
+
+
+def sinusoidal_kinematics(
+    theta: torch.Tensor, matrix: torch.Tensor, bias: torch.Tensor | None, n: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Points and Jacobians of a :func:`sinusoidal_form`: ``(B, m) -> ((B, n, l), (B, n, l, m))``.
+
+    φ = cumsum θ (layer 2), [cos φ | sin φ (| θ)] (layer 3), then one product with ``matrix``
+    (in θ's dtype and device).
+    """
+    b, m = theta.shape
+    phi = torch.cumsum(theta, dim=-1)
+    units = [phi.cos(), phi.sin()] + ([theta] if bias is not None else [])
+    inputs = torch.cat(units, dim=-1)  # (B, 2m or 3m)
+    out = inputs @ matrix if bias is None else torch.addmm(bias, inputs, matrix)
+    nl = matrix.shape[1] // (1 + m)
+    l = nl // n
+    return out[:, :nl].view(b, n, l), out[:, nl:].view(b, n, l, m)
 
 
 class SinusoidalNetwork(KinematicsNetwork):
@@ -88,6 +154,7 @@ class SinusoidalNetwork(KinematicsNetwork):
         )
         self.register_buffer("contributions", contributions.to(dtype), persistent=False)
         self.weight = nn.Parameter(torch.empty(len(names), dtype=dtype))
+        self._form: tuple | None = None  # (key, matrix) of points_and_jacobian
         self.reset_parameters(generator)
 
     def _wiring(self) -> tuple[list[int], list[float], list[str], torch.Tensor]:
@@ -129,6 +196,32 @@ class SinusoidalNetwork(KinematicsNetwork):
         units = torch.stack((phi.cos(), phi.sin()), dim=-1)  # (B, m, 2) layer 3
         return self.weight.to(theta.dtype)[:, None] * units[:, self.weight_link - 1]
 
+    def coefficients(self) -> torch.Tensor:
+        """C (n, m) [m]: output i is Σ_k C_ik (cos φ_k, sin φ_k), the weights on link k it sums."""
+        onehot = nn.functional.one_hot(self.weight_link - 1, self.n_joints).to(self.weight)
+        return self.contributions @ (self.weight.detach()[:, None] * onehot)
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Outputs and input Jacobians in closed form (module docstring), one matrix product.
+
+        Args:
+            theta: (B, m) joint angles [rad].
+
+        Returns:
+            points (B, n, 2) [m] and jacobian (B, n, 2, m) [m/rad], in θ's dtype and device, not
+            requiring grad. The matrix is rebuilt whenever the weights change.
+        """
+        if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
+            raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
+        w = self.weight
+        key = (w.data_ptr(), w._version, theta.dtype, theta.device)
+        if self._form is None or self._form[0] != key:
+            with torch.no_grad():
+                matrix, _ = sinusoidal_form(self.coefficients().to(theta))
+            self._form = (key, matrix)
+        with torch.no_grad():
+            return sinusoidal_kinematics(theta.detach(), self._form[1], None, self.n_points)
+
 
 class CumulativeNetwork(SinusoidalNetwork):
     """Fig. 5(a), eqs. (20)/(21): every subsystem sums its own weighted link terms.
@@ -169,4 +262,10 @@ class CumulativeNetwork(SinusoidalNetwork):
         return net.requires_grad_(self.weight.requires_grad).train(self.training)  # frozen stays so
 
 
-__all__ = ["CumulativeNetwork", "SinusoidalNetwork", "point_tag"]
+__all__ = [
+    "CumulativeNetwork",
+    "SinusoidalNetwork",
+    "point_tag",
+    "sinusoidal_form",
+    "sinusoidal_kinematics",
+]

@@ -8,6 +8,11 @@ the hidden units" (Sec. III-A.1). The n subsystem networks are independent; they
 
 The linear input units map the training domain of each joint onto [-1, 1] (fixed weights and
 offsets, not trained), so that the logistic hidden units start away from saturation.
+
+The input Jacobian is carried forward through the layers with the values (forward mode): with
+z = h W + b and h' = σ(z), ∂z/∂θ = (∂h/∂θ) W and ∂h'/∂θ = σ(z)(1 − σ(z)) ∂z/∂θ, starting from
+∂x/∂θ = diag(1/scale) at the input units. Values and the m tangents go through each layer as one
+batched product, (B (1 + m), fan_in) per subsystem.
 """
 
 from __future__ import annotations
@@ -94,6 +99,33 @@ class MLPNetwork(KinematicsNetwork):
             if k < last:
                 h = torch.sigmoid(h)
         return h.transpose(0, 1)  # (B, n, l)
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every subsystem's output and input Jacobian, in forward mode (module docstring).
+
+        Args:
+            theta: (B, m) joint angles [rad].
+
+        Returns:
+            points (B, n, l) and jacobian (B, n, l, m), in θ's dtype and device, not requiring grad.
+        """
+        if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
+            raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
+        n, (b, m) = self.n_points, theta.shape
+        with torch.no_grad():
+            theta = theta.detach()
+            scale = self.scale.to(theta)
+            x = (theta - self.center.to(theta)) / scale  # linear input units
+            w, bias = self.weights[0].to(theta.dtype), self.biases[0].to(theta.dtype)
+            z = torch.baddbmm(bias, x.expand(n, b, m), w)  # (n, B, h_1)
+            tangent = (w / scale[:, None])[:, None]  # (n, 1, m, h_1): ∂z/∂θ_j, the same for all B
+            for w, bias in zip(self.weights[1:], self.biases[1:]):
+                h = torch.sigmoid(z)
+                both = torch.cat((h[:, :, None], tangent * (h * (1 - h))[:, :, None]), dim=2)
+                out = torch.bmm(both.flatten(1, 2), w.to(theta.dtype))  # (n, B (1 + m), fan_out)
+                out = out.view(n, b, 1 + m, -1)
+                z, tangent = out[:, :, 0] + bias.to(theta.dtype), out[:, :, 1:]
+            return z.transpose(0, 1), tangent.permute(1, 0, 3, 2)  # (B, n, l), (B, n, l, m)
 
     def select(self, indices: Sequence[int]) -> MLPNetwork:
         """The subsystems ``indices`` with copies of their own networks."""
