@@ -1,61 +1,90 @@
-"""vanet's generation against pytorch-kinematics' ``PseudoInverseIK`` on the same reachable goals.
+"""vanet's generation against pytorch-kinematics and the Robotics Toolbox on the same goals and starts.
 
-For each arm (the paper's 5-link planar arm, the 7-DOF KUKA iiwa 14) and batch size B = 1, 64,
-1024, the goals are the end-effector positions of B postures drawn uniformly within the joint
-limits (seeded), so every goal is reachable. Both solvers start from the same posture θ(0) and
-stop at the same position tolerance (1 mm). vanet runs its generation mode with the exact network
-and no virtual arm (the paper's Fig. 8(a) setting), with the solver's defaults, with λ(0) = 100, and
-with λ(0) = 100 and looser path tolerances; the peer runs with its defaults, position only (orientation weight 0), once with its joint-limit
-enforcement (wrap by 2π, clamp, refine; the default) and once without.
+For the paper's 5-link planar arm and the 7-DOF KUKA iiwa 14, B goals are the end-effector
+positions of B postures drawn uniformly within the joint limits (seeded; every goal reachable),
+and U further goals lie beyond the arm's reach. Every solver gets the same goals and the same
+starts, once from the arm's config θ(0) (``configs/fig8a.yaml``, ``configs/iiwa14_generate.yaml``)
+and once from per-goal random postures within the limits, and stops at 1 mm:
 
-Measured per solver: success (final end-effector error <= 1 mm, by the arm's own kinematics),
-wall time of the solve, solutions outside the joint limits, joint displacement |θ − θ(0)| [rad]
-(mean over the goals every solver reached), and the largest joint jump max_j |Δθ_j| [rad] between
-consecutive iterates of the path to the returned solution.
+- vanet's generation mode with the exact network, one subsystem (the end-effector, Fig. 8(a)'s
+  setting) and its **default** solver (``SolverConfig(tol=1 mm)``: the goal tolerance is the
+  common 1 mm, nothing else changed); once more with a loosened path, labelled so;
+- the floor (``benchmarks/floor.py``): the same flow, integrator and acceptance rule in a minimal
+  eager torch loop, which ends at the same postures; the per-iteration cost vanet could reach;
+- pytorch-kinematics ``PseudoInverseIK``, position only, in each of its joint-limit modes: the
+  default (wrap by 2π, clamp, refine), clamping after every step, and none;
+- roboticstoolbox-python ``ik_LM`` (C++ Levenberg-Marquardt, position mask), one search and with
+  its default random restarts (``slimit = 100``), joint limits on.
 
-    python benchmarks/peers.py            # writes benchmarks/results/peers.md
+Reported per solver: success (end-effector within 1 mm, by the arm's own kinematics), time per
+goal (CPU time of this process and wall time, median of interleaved repeats), solutions outside
+the joint limits, mean |θ − θ(0)| over the goals every solver reached, the largest joint step
+max_j |Δθ_j| along the path to the solution, and on the unreachable goals how many each solver
+claims to have solved. Then the issue's targets as ratios from the same run, the cost of one
+Fig. 8(a) solve after warm-up, vanet's cost growth with the batch (1 … 16,384) and with the links
+(5 … 50), and the peak memory of 10,000 goals.
+
+    python benchmarks/peers.py                 # writes benchmarks/results/peers.md
+    python benchmarks/peers.py --quick --out /tmp/peers.md   # small batches, seconds
 """
 
 from __future__ import annotations
 
+import argparse
+import functools
 import math
 import os
 import platform
+import resource
+import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pytorch_kinematics as pk
 import torch
 
-from vanet.arms.chain import ChainArm
-from vanet.config import ArmConfig, load_config
-from vanet.generation import Generator, SolverConfig
-from vanet.networks.exact import ExactNetwork
-from vanet.planning import GoalPlanner
-from vanet.virtual import VirtualPoint
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from floor import solve as floor_solve  # noqa: E402
+
+from vanet.arms import PlanarArm  # noqa: E402
+from vanet.arms.chain import ChainArm  # noqa: E402
+from vanet.commands.generate import GenerateConfig, build  # noqa: E402
+from vanet.config import ArmConfig, load_config  # noqa: E402
+from vanet.generation import Generator, SolverConfig, Status  # noqa: E402
+from vanet.networks.exact import ExactNetwork  # noqa: E402
+from vanet.planning import GoalPlanner  # noqa: E402
+from vanet.virtual import VirtualPoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "peers.md"
-TOL = 1e-3  # [m], both solvers
-BATCHES = (1, 64, 1024)
+TOL = 1e-3  # [m], every solver
 SEED = 2026
-#: Arm config and the common start posture θ(0) [rad] (inside the limits, away from singularities).
+#: Per arm: its arm config, the config whose θ(0) is the common start, and unreachable goals'
+#: distance range [m] from the centre of the reachable workspace (planar: the base, 2 m reach;
+#: iiwa: the shoulder, joint 2, 0.95 m reach).
 ARMS = {
-    "planar5": ("configs/arms/planar5.yaml", (0.6, 0.5, 0.4, 0.3, 0.2)),
-    "iiwa14": ("configs/arms/iiwa14.yaml", (0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0)),
-}
-#: vanet's solver: the generation mode's defaults, with a larger initial multiplier λ(0), and with
-#: that and 10x looser local-error tolerances of the path (fewer, larger steps).
-SOLVERS = {
-    "vanet generation (λ(0) = 10, default)": SolverConfig(tol=TOL),
-    "vanet generation (λ(0) = 100)": SolverConfig(tol=TOL, lambda0=100.0),
-    "vanet generation (λ(0) = 100, atol = rtol = 1e-2)": SolverConfig(
-        tol=TOL, lambda0=100.0, atol=1e-2, rtol=1e-2
+    "planar5": ("configs/arms/planar5.yaml", "configs/fig8a.yaml", (0.0, 0.0), (2.2, 3.0)),
+    "iiwa14": (
+        "configs/arms/iiwa14.yaml",
+        "configs/iiwa14_generate.yaml",
+        (0.0, 0.0, 0.36),
+        (1.2, 1.6),
     ),
 }
+VANET = "vanet (defaults)"
+FLOOR = "floor (same flow, minimal eager)"
+LOOSE = "vanet (loosened: λ(0) = 100, atol = rtol = 1e-2)"
+PK_MODES = {  # label: (enforce_joint_limits, clamp_to_limits)
+    "PK PseudoInverseIK (default: wrap, clamp, refine)": (True, False),
+    "PK PseudoInverseIK (clamp every step)": (False, True),
+    "PK PseudoInverseIK (no limit handling)": (False, False),
+}
+RTB_MODES = {"RTB ik_LM C++ (one search)": 1, "RTB ik_LM C++ (restarts, slimit 100)": 100}
 
 
 class Outcome(NamedTuple):
@@ -63,17 +92,40 @@ class Outcome(NamedTuple):
 
     Attributes:
         theta: (B, m) returned postures [rad].
-        path_jump: (B,) largest max_j |Δθ_j| between consecutive iterates [rad].
-        seconds: Wall time of the solve [s].
-        cpu: CPU time of this process during the solve [s] (less sensitive to a shared machine).
-        iterations: Iterations (vanet: accepted steps) of the batch's slowest element.
+        claimed: (B,) the solver's own success flag.
+        jump: (B,) largest max_j |Δθ_j| along the path [rad] (RTB: |θ − θ(0)|∞, no path).
+        cpu: CPU time of this process [s].
+        wall: Wall time [s].
+        iterations: Loop passes or iterations of the slowest element (RTB: the most in a goal).
+        statuses: vanet's status per goal (others: empty).
     """
 
     theta: torch.Tensor
-    path_jump: torch.Tensor
-    seconds: float
+    claimed: torch.Tensor
+    jump: torch.Tensor
     cpu: float
+    wall: float
     iterations: int
+    statuses: tuple[str, ...] = ()
+
+
+class Setup(NamedTuple):
+    """An arm with everything the solvers need."""
+
+    name: str
+    arm: object  # vanet's model (PlanarArm or ChainArm)
+    chain: ChainArm | None  # the same chain through pytorch-kinematics
+    robot: object | None  # roboticstoolbox ETS of the same URDF
+    theta0: torch.Tensor  # (m,) the config's start
+    limits: torch.Tensor  # (m, 2)
+    end: VirtualPoint
+
+
+def clock(fn: Callable[[], tuple]) -> tuple[tuple, float, float]:
+    """(result, CPU seconds, wall seconds) of ``fn()``."""
+    c, w = time.process_time(), time.perf_counter()
+    out = fn()
+    return out, time.process_time() - c, time.perf_counter() - w
 
 
 def largest_jump(path: torch.Tensor) -> torch.Tensor:
@@ -83,27 +135,26 @@ def largest_jump(path: torch.Tensor) -> torch.Tensor:
     return path.diff(dim=1).abs().amax(dim=(1, 2))
 
 
-def timed(solve: Callable[[], Outcome], repeats: int) -> Outcome:
-    """The outcome of ``solve`` with the least CPU time of ``repeats`` runs."""
-    runs = [solve() for _ in range(repeats)]
-    return min(runs, key=lambda o: o.cpu)
-
-
-def vanet_solve(arm, goals: torch.Tensor, theta0: torch.Tensor, solver: SolverConfig) -> Outcome:
-    """vanet's generation mode: one subsystem (the end-effector), the exact network."""
-    end = VirtualPoint(arm.n_joints)
+def vanet_solve(s: Setup, goals, starts, solver: SolverConfig) -> Outcome:
+    """vanet's generation mode: the end-effector's subsystem on the exact network."""
     planner = GoalPlanner(goals, schedule="inverse-distance")
-    gen = Generator.from_network(ExactNetwork(arm, [end]), [planner], arm.limits(), solver)
-    start = theta0.expand(goals.shape[0], -1)
-    t, c = time.perf_counter(), time.process_time()
-    traj = gen.run(start)
-    seconds, cpu = time.perf_counter() - t, time.process_time() - c
-    steps = int(traj.steps.max())
-    return Outcome(traj.theta[:, -1], largest_jump(traj.theta), seconds, cpu, steps)
+    gen = Generator.from_network(ExactNetwork(s.arm, [s.end]), [planner], s.limits, solver)
+    traj, cpu, wall = clock(lambda: gen.run(starts))
+    claimed = torch.tensor([st is Status.CONVERGED for st in traj.status])
+    statuses = tuple(st.value for st in traj.status)
+    return Outcome(traj.theta[:, -1], claimed, largest_jump(traj.theta), cpu, wall, -1, statuses)
+
+
+def floor_run(s: Setup, goals, starts, solver: SolverConfig) -> Outcome:
+    """The floor of ``benchmarks/floor.py`` on the same problem."""
+    net = ExactNetwork(s.arm, [s.end])
+    res, cpu, wall = clock(lambda: floor_solve(net, goals, starts, s.limits, solver))
+    claimed = res.status == list(Status).index(Status.CONVERGED)
+    return Outcome(res.theta, claimed, res.largest_step(), cpu, wall, res.iterations)
 
 
 class _Recorder:
-    """Wraps the peer's FK-and-Jacobian call to record every iterate it is evaluated at."""
+    """Wraps the peer's FK-and-Jacobian call to keep every iterate it is evaluated at."""
 
     def __init__(self, fn):
         self.fn, self.calls = fn, []
@@ -113,157 +164,436 @@ class _Recorder:
         return self.fn(q, *args)
 
 
-def peer_solve(
-    arm: ChainArm, goals: torch.Tensor, theta0: torch.Tensor, enforce: bool, record: bool
-) -> Outcome:
-    """``PseudoInverseIK`` from θ(0), position only, at the same tolerance.
+def pk_solve(s: Setup, goals, starts, enforce: bool, clamp: bool, record: bool = False) -> Outcome:
+    """``PseudoInverseIK``, position only, one try per goal from its start.
 
-    With ``record``, every iterate is kept (in a run that is not the timed one) and the path to
-    each returned solution is rebuilt: the main iterations up to the first one within tolerance
-    (the peer keeps that one), then, with ``enforce``, the wrapped-and-clamped start and the
-    clamped refinement iterations.
+    With ``record`` (an untimed run) every iterate is kept and the path to each solution rebuilt:
+    the iterations up to the first within tolerance (the peer keeps that one), then, with
+    ``enforce``, the wrapped-and-clamped start and the clamped refinement iterations.
     """
-    chain = arm.chain
     goals3 = goals if goals.shape[-1] == 3 else torch.nn.functional.pad(goals, (0, 1))
+    b = goals.shape[0]
     ik = pk.PseudoInverseIK(
-        chain,
+        s.chain.chain,
         pos_tolerance=TOL,
         rot_tolerance=math.inf,
-        retry_configs=theta0[None],
-        joint_limits=arm.limits(),
+        retry_configs=starts[:1],
+        joint_limits=s.limits,
         orientation_weight=0.0,
         enforce_joint_limits=enforce,
+        clamp_to_limits=clamp,
     )
+    ik.initial_config = starts.reshape(b, 1, -1)  # one retry per goal: its own start
     recorder = _Recorder(ik._jacobian_fn) if record else None
     if recorder is not None:
         ik._jacobian_fn = recorder
     target = pk.Transform3d(pos=goals3, dtype=torch.float64)
-    t, c = time.perf_counter(), time.process_time()
-    sol = ik.solve(target)
-    seconds, cpu = time.perf_counter() - t, time.process_time() - c
+    sol, cpu, wall = clock(lambda: ik.solve(target))
     theta = sol.solutions[:, 0]
-    if recorder is None:
-        nan = torch.full((goals.shape[0],), math.nan)
-        return Outcome(theta, nan, seconds, cpu, sol.iterations)
-    calls = torch.stack(recorder.calls, dim=1)  # (B, calls, m)
-    main = calls[:, : sol.iterations + 1]
-    end = VirtualPoint(arm.n_joints)
-    err = torch.stack(
-        [(arm.points(main[:, k], [end])[:, 0] - goals).norm(dim=-1) for k in range(main.shape[1])],
-        dim=1,
-    )  # (B, iterates)
-    hit = err <= TOL
-    first = torch.where(hit.any(1), hit.float().argmax(1), main.shape[1] - 1)
-    jumps = []
-    for b in range(goals.shape[0]):
-        path = [main[b, : int(first[b]) + 1]]
-        if enforce:
-            path.append(calls[b, sol.iterations + 1 :])
-        jumps.append(largest_jump(torch.cat(path)[None])[0])
-    return Outcome(theta, torch.stack(jumps), seconds, cpu, sol.iterations)
+    jump = torch.full((b,), math.nan)
+    if recorder is not None:
+        calls = torch.stack(recorder.calls, dim=1)  # (B, calls, m)
+        main = calls[:, : sol.iterations + 1]
+        err = torch.stack(
+            [
+                (s.arm.points(main[:, k], [s.end])[:, 0] - goals).norm(dim=-1)
+                for k in range(main.shape[1])
+            ],
+            dim=1,
+        )
+        hit = err <= TOL
+        first = torch.where(hit.any(1), hit.float().argmax(1), main.shape[1] - 1)
+        jumps = []
+        for k in range(b):
+            path = [main[k, : int(first[k]) + 1]]
+            if enforce:
+                path.append(calls[k, sol.iterations + 1 :])
+            jumps.append(largest_jump(torch.cat(path)[None])[0])
+        jump = torch.stack(jumps)
+    return Outcome(theta, sol.converged_any.clone(), jump, cpu, wall, sol.iterations)
 
 
-def measure(name: str) -> list[dict]:
-    """Every solver on every batch size for arm ``name``: one row each."""
-    path, theta0 = ARMS[name]
-    arm_cfg = load_config(ROOT / path, ArmConfig)
+def rtb_robot(urdf: Path):
+    """The URDF as a roboticstoolbox ETS (its C++ ``ik_LM``)."""
+    import roboticstoolbox as rtb
+    from roboticstoolbox.models.URDF.URDFRobot import URDF_file
+
+    links, name, _ = URDF_file(str(urdf.resolve()))
+    return rtb.Robot(links, name=name).ets()
+
+
+def rtb_solve(s: Setup, goals, starts, searches: int) -> Outcome:
+    """``ik_LM`` per goal from its start; E = ½|e|² <= ½ (1 mm)² is its stopping residual."""
+    dim = goals.shape[-1]
+    mask = np.array([1.0] * dim + [0.0] * (6 - dim))
+    poses = np.tile(np.eye(4), (goals.shape[0], 1, 1))
+    poses[:, :dim, 3] = goals.numpy()
+    q0 = starts.numpy()
+    tol = 0.5 * TOL**2
+
+    def run():
+        return [
+            s.robot.ik_LM(t, q0=q, slimit=searches, tol=tol, mask=mask, joint_limits=True)
+            for t, q in zip(poses, q0)
+        ]
+
+    sols, cpu, wall = clock(run)
+    theta = torch.tensor(np.stack([sol.q for sol in sols]))
+    claimed = torch.tensor([bool(sol.success) for sol in sols])
+    iterations = max(int(sol.iterations) for sol in sols)
+    return Outcome(theta, claimed, (theta - starts).abs().amax(-1), cpu, wall, iterations)
+
+
+@functools.cache
+def setup(name: str) -> Setup:
+    """Arm ``name`` for every solver (built once)."""
+    arm_path, start_path = ARMS[name][:2]
+    arm_cfg = load_config(ROOT / arm_path, ArmConfig)
     arm = arm_cfg.build()
-    links = [lk.to_link() for lk in arm_cfg.links]  # the same chain for the peer, from its URDF
-    chain_arm = ChainArm.from_urdf(arm_cfg.urdf, links=links or None)
-    theta0 = torch.tensor(theta0, dtype=torch.float64)
-    limits = arm.limits()
-    end = VirtualPoint(arm.n_joints)
-    rows = []
-    for b in BATCHES:
-        gen = torch.Generator().manual_seed(SEED + b)
-        draw = torch.rand(b, arm.n_joints, generator=gen, dtype=torch.float64)
-        goals = arm.points(limits[:, 0] + draw * (limits[:, 1] - limits[:, 0]), [end])[:, 0]
-        repeats = 3 if b < 1024 else 1
-        solvers = {
-            **{
-                label: lambda g=goals, c=cfg: vanet_solve(arm, g, theta0, c)
-                for label, cfg in SOLVERS.items()
-            },
-            "PseudoInverseIK (limits enforced)": lambda g=goals: peer_solve(
-                chain_arm, g, theta0, True, False
-            ),
-            "PseudoInverseIK (no limit step)": lambda g=goals: peer_solve(
-                chain_arm, g, theta0, False, False
-            ),
+    links = [lk.to_link() for lk in arm_cfg.links]
+    chain = arm if isinstance(arm, ChainArm) else ChainArm.from_urdf(arm_cfg.urdf, links=links)
+    urdf = ROOT / "vanet" / "assets" / Path(arm_cfg.urdf).name
+    theta0 = load_config(ROOT / start_path, GenerateConfig).initial_posture()
+    return Setup(
+        name, arm, chain, rtb_robot(urdf), theta0, arm.limits(), VirtualPoint(arm.n_joints)
+    )
+
+
+def uniform_postures(s: Setup, b: int, seed: int) -> torch.Tensor:
+    gen = torch.Generator().manual_seed(seed)
+    draw = torch.rand(b, s.arm.n_joints, generator=gen, dtype=torch.float64)
+    return s.limits[:, 0] + draw * (s.limits[:, 1] - s.limits[:, 0])
+
+
+def reachable_goals(s: Setup, b: int, seed: int = SEED) -> torch.Tensor:
+    """End-effector positions of b postures uniform within the limits, (b, l)."""
+    return s.arm.points(uniform_postures(s, b, seed), [s.end])[:, 0]
+
+
+def unreachable_goals(s: Setup, u: int) -> torch.Tensor:
+    """u goals at random directions, beyond the reach (ARMS' distance range), (u, l)."""
+    centre, (near, far) = torch.tensor(ARMS[s.name][2], dtype=torch.float64), ARMS[s.name][3]
+    gen = torch.Generator().manual_seed(SEED - 1)
+    direction = torch.randn(u, len(centre), generator=gen, dtype=torch.float64)
+    direction = direction / direction.norm(dim=-1, keepdim=True)
+    radius = near + (far - near) * torch.rand(u, 1, generator=gen, dtype=torch.float64)
+    return centre + radius * direction
+
+
+def solvers(s: Setup, goals, starts) -> dict[str, Callable[[], Outcome]]:
+    """Every solver on one problem, as thunks (same goals and starts)."""
+    out = {
+        VANET: lambda: vanet_solve(s, goals, starts, SolverConfig(tol=TOL)),
+        FLOOR: lambda: floor_run(s, goals, starts, SolverConfig(tol=TOL)),
+        LOOSE: lambda: vanet_solve(
+            s, goals, starts, SolverConfig(tol=TOL, lambda0=100.0, atol=1e-2, rtol=1e-2)
+        ),
+    }
+    for label, (enforce, clamp) in PK_MODES.items():
+        out[label] = lambda e=enforce, c=clamp: pk_solve(s, goals, starts, e, c)
+    for label, searches in RTB_MODES.items():
+        out[label] = lambda n=searches: rtb_solve(s, goals, starts, n)
+    return out
+
+
+def compare(s: Setup, goals, starts, repeats: int) -> dict[str, dict]:
+    """Every solver on the goals, interleaved ``repeats`` times; one row of numbers each."""
+    thunks = solvers(s, goals, starts)
+    runs: dict[str, list[Outcome]] = {k: [] for k in thunks}
+    for _ in range(repeats):
+        for label, fn in thunks.items():
+            print(f"  {s.name} B={len(goals)}: {label}", file=sys.stderr, flush=True)
+            runs[label].append(fn())
+    outcomes = {k: v[-1] for k, v in runs.items()}
+    for label, (enforce, clamp) in PK_MODES.items():  # the peer's path, from an untimed run
+        jump = pk_solve(s, goals, starts, enforce, clamp, record=True).jump
+        outcomes[label] = outcomes[label]._replace(jump=jump)
+    reached = {
+        k: (s.arm.points(o.theta, [s.end])[:, 0] - goals).norm(dim=-1) <= TOL
+        for k, o in outcomes.items()
+    }
+    common = torch.stack(list(reached.values())).all(0)
+    rows = {}
+    for label, o in outcomes.items():
+        outside = ((o.theta < s.limits[:, 0]) | (o.theta > s.limits[:, 1])).any(-1)
+        disp = (o.theta - starts).norm(dim=-1)
+        rows[label] = {
+            "success": float(reached[label].double().mean()),
+            "claimed": float(o.claimed.double().mean()),
+            "cpu": statistics.median(r.cpu for r in runs[label]) / len(goals),
+            "wall": statistics.median(r.wall for r in runs[label]) / len(goals),
+            "iterations": o.iterations,
+            "outside": int(outside.sum()),
+            "displacement": float(disp[common].mean()) if common.any() else math.nan,
+            "jump": float(o.jump.max()),
+            "theta": o.theta,
         }
-        outcomes = {}
-        for label, solve in solvers.items():
-            print(f"{name} B={b}: {label}", file=sys.stderr)
-            best = timed(solve, repeats)
-            if label.startswith("PseudoInverseIK"):  # the path, from an untimed recorded run
-                jumps = peer_solve(chain_arm, goals, theta0, "enforced" in label, True).path_jump
-                best = best._replace(path_jump=jumps)
-            outcomes[label] = best
-        reached = {
-            k: (arm.points(o.theta, [end])[:, 0] - goals).norm(dim=-1) <= TOL
-            for k, o in outcomes.items()
-        }
-        common = torch.stack(list(reached.values())).all(0)
-        for label, o in outcomes.items():
-            outside = ((o.theta < limits[:, 0]) | (o.theta > limits[:, 1])).any(-1)
-            disp = (o.theta - theta0).norm(dim=-1)
-            rows.append(
-                {
-                    "arm": name,
-                    "B": b,
-                    "solver": label,
-                    "success": float(reached[label].float().mean()),
-                    "seconds": o.seconds,
-                    "cpu": o.cpu,
-                    "iterations": o.iterations,
-                    "outside": int(outside.sum()),
-                    "displacement": float(disp[common].mean()) if common.any() else math.nan,
-                    "jump": float(o.path_jump.max()),
-                }
-            )
     return rows
 
 
-def table(rows: list[dict]) -> str:
-    """The markdown table of all rows."""
-    head = (
-        "| arm | B | solver | success (≤ 1 mm) | CPU time [s] | wall time [s] | iterations | "
-        "outside limits | mean \\|θ − θ(0)\\| [rad] | largest joint jump [rad] |\n"
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|\n"
-    )
+def compare_table(rows: dict[str, dict]) -> list[str]:
     lines = [
-        f"| {r['arm']} | {r['B']} | {r['solver']} | {100 * r['success']:.1f}% | {r['cpu']:.3f} | "
-        f"{r['seconds']:.3f} | {r['iterations']} | {r['outside']} | {r['displacement']:.3f} | "
-        f"{r['jump']:.3f} |"
-        for r in rows
+        "| solver | within 1 mm | claims | CPU ms/goal | wall ms/goal | iterations | outside "
+        "limits | mean \\|θ − θ(0)\\| [rad] | largest joint step [rad] |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    return head + "\n".join(lines) + "\n"
+    for label, r in rows.items():
+        it = "–" if r["iterations"] < 0 else str(r["iterations"])
+        lines.append(
+            f"| {label} | {100 * r['success']:.1f}% | {100 * r['claimed']:.1f}% | "
+            f"{1000 * r['cpu']:.3f} | {1000 * r['wall']:.3f} | {it} | {r['outside']} | "
+            f"{r['displacement']:.3f} | {r['jump']:.3f} |"
+        )
+    return lines
 
 
-def main() -> int:
-    """Measure both arms and write the results file."""
+def unreachable(s: Setup, u: int) -> list[str]:
+    """Goals beyond reach from θ(0): how many each solver claims, and what vanet says."""
+    goals = unreachable_goals(s, u)
+    starts = s.theta0.expand(u, -1)
+    lines = [
+        "| solver | claims success | actually within 1 mm | CPU ms/goal | vanet's statuses |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for label, fn in solvers(s, goals, starts).items():
+        if label == LOOSE:
+            continue
+        o = fn()
+        within = (s.arm.points(o.theta, [s.end])[:, 0] - goals).norm(dim=-1) <= TOL
+        st = o.statuses
+        words = ", ".join(f"{k} {st.count(k)}" for k in sorted(set(st))) if st else "–"
+        lines.append(
+            f"| {label} | {int(o.claimed.sum())}/{u} | {int(within.sum())}/{u} | "
+            f"{1000 * o.cpu / u:.3f} | {words} |"
+        )
+    return lines
+
+
+def one_solve(repeats: int) -> tuple[list[str], dict[str, float]]:
+    """Fig. 8(a) as configured (one goal, B = 1) after a warm-up: median CPU [ms] per solver."""
+    cfg = load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig)
+    gen, theta0 = build(cfg)
+    s = setup("planar5")
+    goal = torch.tensor([cfg.generation.planners[0].goal], dtype=torch.float64)
+    thunks = {
+        "vanet (configs/fig8a.yaml as configured)": lambda: clock(lambda: gen.run(theta0))[1],
+        "floor (same solver)": lambda: clock(
+            lambda: floor_solve(
+                ExactNetwork(s.arm, [s.end]), goal, theta0, s.limits, cfg.generation.solver
+            )
+        )[1],
+        "PK PseudoInverseIK (default)": lambda: pk_solve(s, goal, theta0, True, False).cpu,
+        "RTB ik_LM C++ (one search)": lambda: rtb_solve(s, goal, theta0, 1).cpu,
+    }
+    for fn in thunks.values():
+        fn()  # warm-up
+    times = {k: [] for k in thunks}
+    for _ in range(repeats):
+        for label, fn in thunks.items():
+            times[label].append(fn())
+    med = {k: 1000 * statistics.median(v) for k, v in times.items()}
+    lines = ["| solver | CPU ms (median) |", "|---|---:|"]
+    lines += [f"| {k} | {v:.3f} |" for k, v in med.items()]
+    return lines, med
+
+
+def growth(batches: tuple[int, ...], links: tuple[int, ...], b_links: int) -> list[str]:
+    """vanet's (and the floor's) time per goal against the batch and the number of links."""
+    s = setup("planar5")
+    lines = [
+        "| B | vanet CPU ms/goal | floor CPU ms/goal | vanet within 1 mm |",
+        "|---:|---:|---:|---:|",
+    ]
+    solver = SolverConfig(tol=TOL)
+    for b in batches:
+        goals = reachable_goals(s, b, SEED + 1)
+        starts = s.theta0.expand(b, -1)
+        print(f"  growth B={b}", file=sys.stderr, flush=True)
+        v = vanet_solve(s, goals, starts, solver)
+        f = floor_run(s, goals, starts, solver)
+        ok = (s.arm.points(v.theta, [s.end])[:, 0] - goals).norm(dim=-1) <= TOL
+        lines.append(
+            f"| {b} | {1000 * v.cpu / b:.3f} | {1000 * f.cpu / b:.3f} | "
+            f"{100 * float(ok.double().mean()):.1f}% |"
+        )
+    lines += [
+        "",
+        f"| links m (2 m in all), B = {b_links} | vanet CPU ms/goal | floor CPU ms/goal | vanet "
+        "within 1 mm |",
+        "|---:|---:|---:|---:|",
+    ]
+    for m in links:
+        arm = PlanarArm.uniform(m, 2.0 / m)
+        sm = s._replace(arm=arm, limits=arm.limits(), end=VirtualPoint(m))
+        theta0 = torch.full((m,), 1.5 / m, dtype=torch.float64)  # the 0.3-rad arc's curvature
+        gen = torch.Generator().manual_seed(SEED + m)
+        draw = (2 * torch.rand(b_links, m, generator=gen, dtype=torch.float64) - 1) * math.pi
+        goals = arm.points(draw, [sm.end])[:, 0]
+        starts = theta0.expand(b_links, -1)
+        print(f"  growth m={m}", file=sys.stderr, flush=True)
+        v = vanet_solve(sm, goals, starts, solver)
+        f = floor_run(sm, goals, starts, solver)
+        ok = (arm.points(v.theta, [sm.end])[:, 0] - goals).norm(dim=-1) <= TOL
+        lines.append(
+            f"| {m} | {1000 * v.cpu / b_links:.3f} | {1000 * f.cpu / b_links:.3f} | "
+            f"{100 * float(ok.double().mean()):.1f}% |"
+        )
+    return lines
+
+
+def memory_child(b: int) -> None:
+    """In a fresh process: resident memory before vanet solves b planar goals and its peak [MB]."""
     torch.set_num_threads(1)
-    loads, rows = [os.getloadavg()[0]], []
-    for name in ARMS:
-        rows += measure(name)
-        loads.append(os.getloadavg()[0])
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    note = (
-        "# vanet generation vs pytorch_kinematics.PseudoInverseIK\n\n"
-        f"`python benchmarks/peers.py` on {platform.processor() or platform.machine()}, "
-        f"torch {torch.__version__}, one thread, float64, load average "
-        f"{min(loads):.1f}-{max(loads):.1f} on {os.cpu_count()} cores (other work shared the "
-        "machine). Goals: end-effector positions of "
-        f"postures uniform within the limits (seed {SEED} + B); tolerance {TOL * 1000:g} mm; "
-        "start postures: planar5 θ(0) = "
-        f"{list(ARMS['planar5'][1])}, iiwa14 θ(0) = {list(ARMS['iiwa14'][1])} rad. Displacement: "
-        "mean over the goals every solver reached. Times: the run of least CPU time of 3 (B = 1024: "
-        "one run). Iterations: of the batch's slowest element (vanet: accepted steps of its "
-        "linearly implicit Euler integrator, one m x m solve each; the peer: damped "
-        "least-squares steps).\n\n"
+    arm = load_config(ROOT / ARMS["planar5"][0], ArmConfig).build()
+    theta0 = load_config(ROOT / ARMS["planar5"][1], GenerateConfig).initial_posture()
+    s = Setup("planar5", arm, None, None, theta0, arm.limits(), VirtualPoint(arm.n_joints))
+    goals = reachable_goals(s, b)
+    with open("/proc/self/status") as status:
+        rss = next(line for line in status if line.startswith("VmRSS"))
+    before = float(rss.split()[1]) / 1024
+    vanet_solve(s, goals, theta0.expand(b, -1), SolverConfig(tol=TOL))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"{before:.0f} {peak:.0f}")
+
+
+def memory(b: int) -> tuple[float, float]:
+    """(resident memory before the run, peak) [MB] of a fresh process solving b goals."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    out = subprocess.run(
+        [sys.executable, __file__, "--memory-child", str(b)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=env,
     )
-    OUT.write_text(note + table(rows))
-    print(table(rows))
+    before, after = (float(v) for v in out.stdout.split()[-2:])
+    return before, after
+
+
+def agreement(rows: dict[str, dict]) -> float:
+    """Largest |θ_vanet − θ_floor| over the goals [rad]: the floor follows the same flow."""
+    return float((rows[VANET]["theta"] - rows[FLOOR]["theta"]).abs().max())
+
+
+def targets(results, fig8a: dict[str, float], mem: tuple[float, float], n_mem: int) -> list[str]:
+    """The issue's targets, each as measured in this run."""
+    pk_default = next(iter(PK_MODES))
+    rtb_one = next(iter(RTB_MODES))
+    lines = ["| target | measured | met |", "|---|---|---|"]
+
+    def row(what, value, met):
+        lines.append(f"| {what} | {value} | {'yes' if met else 'no'} |")
+
+    for name, limit in (("planar5", 0.5), ("iiwa14", 1.0)):
+        r = results[(name, "config θ(0)")]
+        v, p, f = r[VANET], r[pk_default], r[FLOOR]
+        ratio = v["cpu"] / p["cpu"]
+        row(f"{name}: vanet time ≤ {limit:g}× PK's (default mode)", f"{ratio:.2f}×", ratio <= limit)
+        row(
+            f"{name}: vanet ≥ 99.5 % within 1 mm",
+            f"{100 * v['success']:.1f}%",
+            v["success"] >= 0.995,
+        )
+        row(f"{name}: vanet 0 limit violations", str(v["outside"]), v["outside"] == 0)
+        ratio_rtb = v["cpu"] / r[rtb_one]["cpu"]
+        row(f"{name}: vanet time / RTB C++ (aim ≤ 3×)", f"{ratio_rtb:.1f}×", ratio_rtb <= 3)
+        ratio_floor = v["cpu"] / f["cpu"]
+        row(
+            f"{name}: vanet per-iteration cost / floor's (≤ 1.5×; same iterations)",
+            f"{ratio_floor:.2f}×",
+            ratio_floor <= 1.5,
+        )
+    one = fig8a["vanet (configs/fig8a.yaml as configured)"]
+    row("one Fig. 8(a) solve ≤ 10 ms after warm-up", f"{one:.1f} ms", one <= 10)
+    grown = mem[1] - mem[0]
+    row(
+        f"{n_mem:,} goals in < 500 MB (peak resident memory less the {mem[0]:.0f} MB the "
+        "process held before the run)",
+        f"{grown:.0f} MB",
+        grown < 500,
+    )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure and write the results (``--quick``: small batches, only to ``--out``)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small batches (seconds)")
+    parser.add_argument("--out", type=Path, help=f"results file (default {OUT}; quick: none)")
+    parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    if args.memory_child:
+        memory_child(args.memory_child)
+        return 0
+    quick = args.quick
+    b, u, repeats = (8, 2, 1) if quick else (1024, 64, 3)
+    loads = [os.getloadavg()[0]]
+    results, sections = {}, []
+    for name in ARMS:
+        s = setup(name)
+        random_starts = uniform_postures(s, b, SEED + 7)
+        for start, starts in (("config θ(0)", s.theta0.expand(b, -1)), ("random", random_starts)):
+            rows = compare(s, reachable_goals(s, b), starts, repeats)
+            results[(name, start)] = rows
+            sections += [
+                f"### {name}, B = {b}, start: {start}",
+                "",
+                *compare_table(rows),
+                "",
+                f"vanet and the floor end {agreement(rows):.1e} rad apart (the same flow).",
+                "",
+            ]
+            loads.append(os.getloadavg()[0])
+        sections += [f"### {name}: {u} goals beyond reach, from θ(0)", "", *unreachable(s, u), ""]
+    one_lines, fig8a = one_solve(1 if quick else 20)
+    if quick:
+        grow = growth((1, 8), (5, 8), 8)
+    else:
+        grow = growth((1, 16, 256, 1024, 4096, 16384), (5, 10, 20, 50), 256)
+    n_mem = 50 if quick else 10_000
+    mem = memory(n_mem)
+    loads.append(os.getloadavg()[0])
+    head = [
+        "# vanet generation vs pytorch-kinematics and the Robotics Toolbox",
+        "",
+        f"`python benchmarks/peers.py{' --quick' if quick else ''}` on "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores shared with other "
+        f"work (load average {min(loads):.1f}-{max(loads):.1f}), torch {torch.__version__}, one "
+        "thread, float64. Times are CPU time of this process per goal (the steadier measure on "
+        f"a shared machine; wall time beside it), the median of {repeats} interleaved runs. "
+        f"Goals: end-effector positions of postures uniform within the limits (seed {SEED}); "
+        "tolerance 1 mm for every solver; starts: the config's θ(0) "
+        f"(planar5 {ARMS['planar5'][1]}, iiwa14 {ARMS['iiwa14'][1]}) or per-goal postures "
+        "uniform within the limits, the same for every solver. 'within 1 mm': by vanet's own "
+        "kinematics; 'claims': the solver's own success flag. Iterations: of the slowest "
+        "goal (vanet's loop passes equal the floor's; PK: damped least-squares steps; RTB: "
+        "LM iterations over all searches). Largest joint step: along the returned path (RTB "
+        "returns no path: |θ − θ(0)|∞).",
+        "",
+        "## Targets (issue 14), from this run",
+        "",
+        *targets(results, fig8a, mem, n_mem),
+        "",
+        "## Reachable goals",
+        "",
+    ]
+    tail = [
+        "## One goal: Fig. 8(a) after warm-up",
+        "",
+        *one_lines,
+        "",
+        "## Cost growth (planar, from θ(0) = 0.3 rad at every joint; links: 1.5/m rad each)",
+        "",
+        *grow,
+        "",
+    ]
+    text = "\n".join(head + sections + tail)
+    print(text)
+    out = args.out or (None if quick else OUT)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
     return 0
 
 

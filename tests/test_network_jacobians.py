@@ -136,9 +136,7 @@ def test_closed_form_equals_central_differences(kind, chains):
     h = 1e-5
     eye = torch.eye(net.n_joints, dtype=theta.dtype)
     with torch.no_grad():
-        fd = torch.stack(
-            [(net(theta + h * e) - net(theta - h * e)) / (2 * h) for e in eye], dim=-1
-        )
+        fd = torch.stack([(net(theta + h * e) - net(theta - h * e)) / (2 * h) for e in eye], dim=-1)
     # Truncation h²/6 |f'''| plus rounding of the two evaluations (a few ε |f| / h each).
     tol = REACH * (h**2 / 6 + 4 * EPS64 / h)
     torch.testing.assert_close(jac, fd, rtol=0, atol=tol)

@@ -112,8 +112,11 @@ class ExactNetwork(KinematicsNetwork):
         c, s = first[:, 0], first[:, 1]  # (n, B)
         phi = torch.atan2(s, c).T  # φ = atan2(R_10, R_00), as ChainArm.points; (B, n)
         # ∂R[:, 0]/∂θ_j = ω_j × R[:, 0] for the joints j <= k that move the frame.
-        turn = torch.linalg.cross(kin.omega.expand(len(link), -1, -1, -1), first[:, None].expand(
-            -1, self.n_joints, -1, -1), dim=2)  # (n, m, 3, B)
+        turn = torch.linalg.cross(
+            kin.omega.expand(len(link), -1, -1, -1),
+            first[:, None].expand(-1, self.n_joints, -1, -1),
+            dim=2,
+        )  # (n, m, 3, B)
         dphi = (c[:, None] * turn[:, :, 1] - s[:, None] * turn[:, :, 0]) / (c * c + s * s)[:, None]
         moves = torch.arange(self.n_joints, device=theta.device)[None, :] <= link[:, None]
         dphi = (dphi * moves[..., None]).permute(2, 0, 1)  # (B, n, m)

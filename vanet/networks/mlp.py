@@ -9,10 +9,10 @@ the hidden units" (Sec. III-A.1). The n subsystem networks are independent; they
 The linear input units map the training domain of each joint onto [-1, 1] (fixed weights and
 offsets, not trained), so that the logistic hidden units start away from saturation.
 
-The input Jacobian is carried forward through the layers with the values (forward mode): with
-z = h W + b and h' = σ(z), ∂z/∂θ = (∂h/∂θ) W and ∂h'/∂θ = σ(z)(1 − σ(z)) ∂z/∂θ, starting from
-∂x/∂θ = diag(1/scale) at the input units. Values and the m tangents go through each layer as one
-batched product, (B (1 + m), fan_in) per subsystem.
+The input Jacobian is back-propagated by hand, for the l output coordinates of every subsystem at
+once: with z_k = h_{k-1} W_k + b_k and h_k = σ(z_k), a row g of ∂o/∂z_k becomes
+(g W_kᵀ) ⊙ σ(z_{k-1})(1 − σ(z_{k-1})) of ∂o/∂z_{k-1}; at the input units ∂x/∂θ = diag(1/scale).
+The first rows, W_Lᵀ, are the same for every θ, so the pass costs about l forward products.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class MLPNetwork(KinematicsNetwork):
         return h.transpose(0, 1)  # (B, n, l)
 
     def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Every subsystem's output and input Jacobian, in forward mode (module docstring).
+        """Every subsystem's output and input Jacobian, back-propagated by hand (module docstring).
 
         Args:
             theta: (B, m) joint angles [rad].
@@ -112,20 +112,23 @@ class MLPNetwork(KinematicsNetwork):
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
         n, (b, m) = self.n_points, theta.shape
+        weights = [w.detach().to(theta.dtype) for w in self.weights]
+        biases = [c.detach().to(theta.dtype) for c in self.biases]
         with torch.no_grad():
-            theta = theta.detach()
             scale = self.scale.to(theta)
-            x = (theta - self.center.to(theta)) / scale  # linear input units
-            w, bias = self.weights[0].to(theta.dtype), self.biases[0].to(theta.dtype)
-            z = torch.baddbmm(bias, x.expand(n, b, m), w)  # (n, B, h_1)
-            tangent = (w / scale[:, None])[:, None]  # (n, 1, m, h_1): ∂z/∂θ_j, the same for all B
-            for w, bias in zip(self.weights[1:], self.biases[1:]):
-                h = torch.sigmoid(z)
-                both = torch.cat((h[:, :, None], tangent * (h * (1 - h))[:, :, None]), dim=2)
-                out = torch.bmm(both.flatten(1, 2), w.to(theta.dtype))  # (n, B (1 + m), fan_out)
-                out = out.view(n, b, 1 + m, -1)
-                z, tangent = out[:, :, 0] + bias.to(theta.dtype), out[:, :, 1:]
-            return z.transpose(0, 1), tangent.permute(1, 0, 3, 2)  # (B, n, l), (B, n, l, m)
+            h = ((theta.detach() - self.center.to(theta)) / scale).expand(n, b, m)  # input units
+            hidden = []
+            for w, c in zip(weights[:-1], biases[:-1]):
+                h = torch.sigmoid(torch.baddbmm(c, h, w))  # (n, B, width)
+                hidden.append(h)
+            out = torch.baddbmm(biases[-1], h, weights[-1])  # (n, B, l)
+            grad = weights[-1].transpose(1, 2)[:, None]  # (n, 1, l, width): ∂o/∂h_{L-1}
+            for w, h in zip(reversed(weights[:-1]), reversed(hidden)):
+                grad = grad * torch.addcmul(h, h, h, value=-1.0)[:, :, None]  # ∂o/∂z = ∂o/∂h σ'(z)
+                grad = grad.flatten(1, 2) @ w.transpose(1, 2)  # (n, B l, fan_in)
+                grad = grad.view(n, b, -1, w.shape[1])
+            jac = (grad / scale).permute(1, 0, 2, 3)  # (B, n, l, m)
+        return out.transpose(0, 1), jac
 
     def select(self, indices: Sequence[int]) -> MLPNetwork:
         """The subsystems ``indices`` with copies of their own networks."""
