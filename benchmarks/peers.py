@@ -569,7 +569,8 @@ def main(argv: list[str] | None = None) -> int:
         "kinematics; 'claims': the solver's own success flag. Iterations: of the slowest "
         "goal (vanet's loop passes equal the floor's; PK: damped least-squares steps; RTB: "
         "LM iterations over all searches). Largest joint step: along the returned path (RTB "
-        "returns no path: |θ − θ(0)|∞).",
+        "returns no path: |θ − θ(0)|∞); PK's default mode wraps revolute joints by 2π after "
+        "solving, the same kinematics but a 6.283 rad step of the joints.",
         "",
         "## Targets (issue 14), from this run",
         "",

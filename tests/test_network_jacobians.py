@@ -249,3 +249,9 @@ def test_wrong_shape_is_refused(kind, chains):
     net = build(kind, chains)
     with pytest.raises(ArmError, match="theta must have shape"):
         net.points_and_jacobian(torch.zeros(2, net.n_joints + 1, dtype=torch.float64))
+
+
+def test_a_point_beyond_the_chain_is_refused():
+    net = ExactNetwork(PlanarArm(TABLE2), [VirtualPoint(6)])
+    with pytest.raises(ArmError, match="outside the 5-link chain"):
+        net.points_and_jacobian(torch.zeros(1, 5, dtype=torch.float64))

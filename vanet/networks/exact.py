@@ -74,9 +74,6 @@ class ExactNetwork(KinematicsNetwork):
             return super().points_and_jacobian(theta)
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
-        for p in self.points:
-            if p.link > self.n_joints:
-                raise ArmError(f"point on link {p.link} is outside the {self.n_joints}-link chain")
         key = (theta.dtype, theta.device)
         with torch.no_grad():
             if key not in self._forms:
@@ -88,6 +85,9 @@ class ExactNetwork(KinematicsNetwork):
 
     def _constants(self, form: str, like: torch.Tensor) -> tuple:
         """The closed form's fixed tensors in ``like``'s dtype and device."""
+        for p in self.points:
+            if p.link > self.n_joints:
+                raise ArmError(f"point on link {p.link} is outside the {self.n_joints}-link chain")
         link = torch.tensor([p.link - 1 for p in self.points], device=like.device)
         at = torch.tensor([p.at for p in self.points], dtype=like.dtype, device=like.device)
         if form == "planar":
