@@ -127,6 +127,9 @@ class SinusoidalNetwork(KinematicsNetwork):
 
     #: The paper's figure, for plots.
     figure: str = ""
+    weight_link: torch.Tensor  # buffers (n_w,) and (n, n_w), see __init__
+    weight_fraction: torch.Tensor
+    contributions: torch.Tensor
 
     def __init__(
         self,

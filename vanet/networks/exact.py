@@ -13,6 +13,7 @@ rotations of :func:`~vanet.networks.spatial.chain_kinematics` with the chain's t
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import torch
 
@@ -80,7 +81,8 @@ class ExactNetwork(KinematicsNetwork):
                 self._forms[key] = self._constants(form, theta)
             consts = self._forms[key]
             if form == "planar":
-                return sinusoidal_kinematics(theta.detach(), *consts, self.n_points)
+                matrix, bias = consts
+                return sinusoidal_kinematics(theta.detach(), matrix, bias, self.n_points)
             return self._chain(theta.detach(), *consts)
 
     def _constants(self, form: str, like: torch.Tensor) -> tuple:
@@ -90,23 +92,25 @@ class ExactNetwork(KinematicsNetwork):
                 raise ArmError(f"point on link {p.link} is outside the {self.n_joints}-link chain")
         link = torch.tensor([p.link - 1 for p in self.points], device=like.device)
         at = torch.tensor([p.at for p in self.points], dtype=like.dtype, device=like.device)
+        arm = cast(Any, self.arm)  # a PlanarArm or a ChainArm, as _closed_form found
         if form == "planar":
-            lengths = self.arm.lengths(like)
+            lengths = arm.lengths(like)
             j = torch.arange(self.n_joints, device=like.device)
             coef = lengths * (j[None, :] < link[:, None]).to(like)  # (n, m): l_k before link K
             coef[torch.arange(len(link)), link] = at * lengths[link]  # a l_K on link K
-            return sinusoidal_form(coef, link if self.arm.orientation else None)
-        s = self.arm.structure()
+            return sinusoidal_form(coef, link if arm.orientation else None)
+        s = arm.structure()
         consts = chain_constants(s.axes, s.rotations[:-1], s.offsets[0], self.points, like)
         return (*consts, s.offsets[1:].to(like))
 
     def _chain(self, theta, basis, axes, base, link, at, offsets):
         """A URDF chain: positions (planar: x, y) and, for a planar chain, the link angle."""
         kin = chain_kinematics(theta, basis, axes, base, offsets, link, at)
-        if not self.arm.planar:
+        arm = cast(Any, self.arm)
+        if not arm.planar:
             return kin.points, kin.jacobian
         x, jac = kin.points[:, :, :2], kin.jacobian[:, :, :2]
-        if not self.arm.orientation:
+        if not arm.orientation:
             return x, jac
         first = kin.frames[link, :, 0]  # (n, 3, B): the link frame's x axis R[:, 0]
         c, s = first[:, 0], first[:, 1]  # (n, B)

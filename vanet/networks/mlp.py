@@ -48,6 +48,8 @@ class MLPNetwork(KinematicsNetwork):
 
     kind = "mlp"
     figure = "Fig. 3"
+    center: torch.Tensor  # buffers (m,): the input units' offsets and scales
+    scale: torch.Tensor
 
     def __init__(
         self,

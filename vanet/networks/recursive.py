@@ -56,6 +56,8 @@ class RecursiveNetwork(SinusoidalNetwork):
 
     kind = "recursive"
     figure = "Fig. 5(b)"
+    point_segment: torch.Tensor  # buffers: each point's and each weight's chain segment
+    weight_segment: torch.Tensor
 
     def _wiring(self):
         self.chain = tuple(sorted(set(self.points), key=lambda p: (p.link, p.at)))

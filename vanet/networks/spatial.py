@@ -181,6 +181,9 @@ class SpatialNetwork(KinematicsNetwork):
     """
 
     kind = "spatial"
+    axes: torch.Tensor  # buffers: (m, 3) axes, (m, 3, 3) fixed rotations, (3,) base offset
+    rotations: torch.Tensor
+    base: torch.Tensor
 
     def __init__(
         self,
