@@ -16,6 +16,9 @@ class KinematicsNetwork(nn.Module):
     Output k is subsystem k's virtual end-point o^k (Fig. 3: m input units, l output units per
     subsystem). A network holds one or more subsystems; :meth:`select` returns a network that holds
     only some of them (what one process owns when subsystems are distributed).
+    :meth:`points_and_jacobian` is the one call generation and control make: the outputs and their
+    input Jacobians J_v^k = ∂o^k/∂θ, by back-propagation here, by closed forms in the structured
+    networks.
 
     Attributes:
         points: The virtual end-points of the held subsystems, in output order.
@@ -33,6 +36,7 @@ class KinematicsNetwork(nn.Module):
         self.points = tuple(points)
         self.n_joints = n_joints
         self.task_dim = task_dim
+        self._units: dict = {}
 
     @property
     def n_points(self) -> int:
@@ -48,26 +52,28 @@ class KinematicsNetwork(nn.Module):
         raise NotImplementedError
 
     def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The held points X_v^k and their Jacobians J_v^k = ∂X_v^k/∂θ, by back-propagation.
+        """The outputs and their input Jacobians, by back-propagation through :meth:`forward`.
 
-        The one kinematics call of generation and control. This generic version makes one
-        backward pass: the network is evaluated on n l copies of θ, copy c carrying the unit
-        cotangent of output coordinate c, so the gradient of copy c is row c of J_v. Networks
-        with a closed form override it. Works inside ``torch.inference_mode`` too.
+        One backward pass: the network runs on n l copies of θ, copy c carrying the unit cotangent
+        of output coordinate c, so the gradient of copy c is row c of J_v. Structured networks
+        override this with closed forms that agree with it (``tests/test_network_jacobians.py``).
 
         Args:
-            theta: (B, m) joint angles [rad].
+            theta: (B, m) joint angles [rad]; it need not (and may) require grad.
 
         Returns:
-            (B, n, l) points and (B, n, l, m) Jacobians, in θ's dtype and device, not requiring
-            grad.
+            points (B, n, l) and jacobian (B, n, l, m) = ∂points/∂θ, in θ's dtype and device,
+            neither requiring grad (also under ``torch.inference_mode``).
         """
         b, m = theta.shape
         k = self.n_points * self.task_dim
         with torch.inference_mode(False), torch.enable_grad():
-            copies = theta.detach().repeat(k, 1).requires_grad_(True)  # (k B, m)
+            copies = theta.detach().clone().repeat(k, 1).requires_grad_(True)  # (k B, m)
             x = self(copies)  # (k B, n, l)
-            unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
-            (grad,) = torch.autograd.grad(x, copies, unit.expand(k, b, *x.shape[1:]).flatten(0, 1))
+            key = (b, x.dtype, x.device)
+            if key not in self._units:  # the unit cotangents, (k B, n, l); one entry kept
+                unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
+                self._units = {key: unit.expand(k, b, *x.shape[1:]).flatten(0, 1)}
+            (grad,) = torch.autograd.grad(x, copies, self._units[key])
         jac = grad.reshape(k, b, m).transpose(0, 1).reshape(b, *x.shape[1:], m)
         return x[:b].detach(), jac

@@ -56,7 +56,7 @@ class RecursiveNetwork(SinusoidalNetwork):
 
     kind = "recursive"
     figure = "Fig. 5(b)"
-    point_segment: torch.Tensor
+    point_segment: torch.Tensor  # buffers: each point's and each weight's chain segment
     weight_segment: torch.Tensor
 
     def _wiring(self):
