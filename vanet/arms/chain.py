@@ -2,8 +2,15 @@
 
 Points are addressed as on the planar arm: ``VirtualPoint(link=k, at=a)`` is the point at fraction
 ``a`` of the way from the origin of movable joint k's child frame to the origin of the next movable
-joint (or of the chain's end frame). Jacobians come from autograd through pytorch-kinematics' forward
-kinematics, one backward pass per task coordinate.
+joint (or of the chain's end frame). Its frame is link k's (movable joint k's child frame), except
+for the end-effector (k = m, a = 1), whose frame is the chain's end frame (the flange or tool).
+
+Task coordinates: (x, y) or (x, y, φ) for a planar chain (φ the link angle); (x, y, z) for a
+spatial one, or with ``orientation`` the pose (x, y, z, φ_x, φ_y, φ_z), l = 6, where φ = log R is the
+rotation vector of the point's frame in the base frame (:func:`vanet.rotations.log`, |φ| <= π).
+Differences of rotation vectors are not rotation errors: a pose subsystem measures its error with
+:func:`vanet.pose.pose_error` (docs/spatial.md). Jacobians are the closed-form geometric Jacobian
+(:meth:`ChainArm.geometric_jacobian`), composed for φ with the inverse right Jacobian of SO(3).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from typing import NamedTuple
 import pytorch_kinematics as pk
 import torch
 
+from vanet import rotations
 from vanet.arms.link import Link
 from vanet.errors import ArmError
 from vanet.virtual import VirtualPoint
@@ -114,7 +122,8 @@ class ChainArm:
         chain: The pytorch-kinematics serial chain.
         planar: Task coordinates are (x, y) in the base frame (the chain turns about z), else (x, y, z).
         orientation: Append the orientation: for a planar chain the link angle φ = atan2(R_10, R_00)
-            [rad] (wrapped to (-π, π]); spatial orientation is not supported yet.
+            [rad] (wrapped to (-π, π]), for a spatial one the rotation vector φ = log R [rad] of
+            the point's frame (l = 6, see the module docstring).
         links: Per-link dynamic parameters, if known (planar arms from :func:`planar_urdf`).
         name: A name for messages and files.
     """
@@ -127,8 +136,6 @@ class ChainArm:
         links: Sequence[Link] | None = None,
         name: str = "chain",
     ):
-        if orientation and not planar:
-            raise ArmError("orientation task coordinates are only supported for planar chains")
         self.chain = chain.to(dtype=torch.float64)
         self.planar = planar
         self.orientation = orientation
@@ -138,6 +145,8 @@ class ChainArm:
         self._reach = self._structure.offsets[1:]  # (m, 3)
         lo, hi = self.chain.get_joint_limits()
         self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
+        lo, hi = self.chain.get_joint_velocity_limits()
+        self._velocity = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
 
     @classmethod
     def from_urdf(
@@ -167,6 +176,10 @@ class ChainArm:
         """Movable frames and the chain's fixed structure, read from its frames at θ = 0."""
         frames = self.chain._serial_frames
         movable = [f for f in frames if f.joint.joint_type != "fixed"]
+        for f in movable:
+            if f.joint.joint_type != "revolute":
+                kind = f.joint.joint_type
+                raise ArmError(f"joint {f.joint.name!r} is {kind}: only revolute joints are supported")
         zero = torch.zeros(1, len(movable), dtype=torch.float64)
         poses = self.chain.forward_kinematics(zero, end_only=False)
         world = [torch.eye(4, dtype=torch.float64)]  # base, movable frames, end frame
@@ -191,8 +204,27 @@ class ChainArm:
 
     @property
     def task_dim(self) -> int:
-        """l: 2 or 3 for a planar chain (with orientation), 3 for a spatial one."""
-        return (2 if self.planar else 3) + (1 if self.orientation else 0)
+        """l: 2 or 3 for a planar chain (with orientation), 3 or 6 for a spatial one."""
+        if self.planar:
+            return 3 if self.orientation else 2
+        return 6 if self.orientation else 3
+
+    @property
+    def frame_dim(self) -> int:
+        """Degrees of freedom of a rigid frame in the task space: 3 in the plane, 6 in space."""
+        return 3 if self.planar else 6
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The URDF names of the movable joints, base outwards."""
+        return tuple(self.chain.get_joint_parameter_names())
+
+    def velocity_limits(self, like: torch.Tensor | None = None) -> torch.Tensor:
+        """Joint velocity limits from the URDF's ``<limit velocity>`` [rad/s], (m, 2) as (min, max).
+
+        ±inf for a joint whose URDF gives none.
+        """
+        return self._velocity if like is None else self._velocity.to(like)
 
     def limits(self, like: torch.Tensor | None = None) -> torch.Tensor:
         """Joint limits from the URDF [rad], (m, 2)."""
@@ -210,49 +242,132 @@ class ChainArm:
             if p.link > self.n_joints:
                 raise ArmError(f"point on link {p.link} is outside the {self.n_joints}-link chain")
 
+    def _poses(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Movable frames 1..m and the end frame in the base frame, by the chain's structure.
+
+        T_j = T_{j-1} Trans(o_{j-1}) R_{j-1} Rot(a_j, θ_j) (:class:`ChainStructure`), Rot by
+        Rodrigues' formula, all joints at once.
+
+        Returns:
+            (B, m + 1, 3, 3) rotations and (B, m + 1, 3) origins [m].
+        """
+        st = self._structure
+        axes, fixed, offsets = (t.to(theta) for t in st)
+        k = rotations.hat(axes)  # (m, 3, 3)
+        sin, cos = torch.sin(theta)[..., None, None], torch.cos(theta)[..., None, None]
+        turn = torch.eye(3, dtype=theta.dtype, device=theta.device) + sin * k + (1 - cos) * (k @ k)
+        rot = torch.eye(3, dtype=theta.dtype, device=theta.device).expand(theta.shape[0], 3, 3)
+        org = offsets[0].expand(theta.shape[0], 3)
+        rots, orgs = [], []
+        for j in range(self.n_joints):
+            if j > 0:
+                org = org + rot @ offsets[j]
+            rot = rot @ fixed[j] @ turn[:, j]
+            rots.append(rot)
+            orgs.append(org)
+        orgs.append(org + rot @ offsets[-1])
+        rots.append(rot @ fixed[-1])
+        return torch.stack(rots, 1), torch.stack(orgs, 1)
+
+    def _frames_of(self, poses, points: Sequence[VirtualPoint]):
+        """Positions (B, n, 3) and frame rotations (B, n, 3, 3) of the points, from :meth:`_poses`."""
+        rots, orgs = poses
+        m = self.n_joints
+        link = [p.link - 1 for p in points]
+        local = torch.stack([p.at * self._reach[p.link - 1] for p in points]).to(orgs)  # (n, 3)
+        rot = rots[:, link]  # (B, n, 3, 3)
+        pos = orgs[:, link] + (rot @ local[..., None])[..., 0]
+        ends = [k for k, p in enumerate(points) if p.link == m and p.at == 1.0]
+        if ends:  # the end-effector's frame is the chain's end frame
+            rot = rot.clone()
+            rot[:, ends] = rots[:, m : m + 1]
+        return pos, rot
+
+    def frames(
+        self, theta: torch.Tensor, points: Sequence[VirtualPoint]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Position and orientation of the points' frames in the base frame.
+
+        Args:
+            theta: (B, m) joint angles [rad].
+            points: The n points.
+
+        Returns:
+            (B, n, 3) positions [m] and (B, n, 3, 3) rotation matrices (the point's link frame;
+            the chain's end frame for the end-effector).
+        """
+        self._check(theta, points)
+        return self._frames_of(self._poses(theta), points)
+
+    def frames_and_jacobian(
+        self, theta: torch.Tensor, points: Sequence[VirtualPoint]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`frames` and :meth:`geometric_jacobian` from one forward pass.
+
+        Column j of a point x on link k is (ω_j × (x − o_j), ω_j) for j <= k and zero beyond, with
+        o_j the origin and ω_j = R_j a_j the axis of joint j in the base frame; the linear rows are
+        ∂x/∂θ and the angular ones give Ṙ = [J_ω θ̇]× R.
+
+        Returns:
+            (B, n, 3) positions [m], (B, n, 3, 3) rotations and the (B, n, 6, m) geometric
+            Jacobian, rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) [m/rad, rad/rad].
+        """
+        self._check(theta, points)
+        poses = self._poses(theta)
+        pos, rot = self._frames_of(poses, points)
+        m = self.n_joints
+        axes = self._structure.axes.to(theta)  # (m, 3), each in its own frame
+        omega = (poses[0][:, :m] @ axes[..., None])[..., 0]  # (B, m, 3)
+        lin = torch.linalg.cross(omega[:, None], pos[:, :, None] - poses[1][:, None, :m])
+        link = torch.tensor([p.link for p in points], device=theta.device)
+        mask = (torch.arange(m, device=theta.device)[None] < link[:, None]).to(theta)  # (n, m)
+        jac = torch.cat((lin, omega[:, None].expand_as(lin)), -1) * mask[..., None]
+        return pos, rot, jac.transpose(-1, -2)  # (B, n, 6, m)
+
+    def geometric_jacobian(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
+        """The geometric Jacobian of the points' frames: ``(B, m) -> (B, n, 6, m)``.
+
+        See :meth:`frames_and_jacobian`.
+        """
+        return self.frames_and_jacobian(theta, points)[2]
+
     def points(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
         """Task coordinates of the given chain points: ``(B, m) -> (B, n, l)``."""
-        self._check(theta, points)
-        chain = self.chain.to(dtype=theta.dtype, device=theta.device)
-        frames = chain.forward_kinematics(theta, end_only=False)
-        out = []
-        for p in points:
-            mat = frames[self._frames[p.link - 1]].get_matrix()  # (B, 4, 4)
-            local = p.at * self._reach[p.link - 1].to(theta)  # (3,)
-            pos = mat[:, :3, :3] @ local + mat[:, :3, 3]  # (B, 3)
-            coords = pos[:, :2] if self.planar else pos
-            if self.orientation:
-                phi = torch.atan2(mat[:, 1, 0], mat[:, 0, 0])
-                coords = torch.cat((coords, phi[:, None]), dim=-1)
-            out.append(coords)
-        return torch.stack(out, dim=1)
+        pos, rot = self.frames(theta, points)
+        coords = pos[..., :2] if self.planar else pos
+        if not self.orientation:
+            return coords
+        if self.planar:
+            phi = torch.atan2(rot[..., 1, 0], rot[..., 0, 0])[..., None]
+        else:
+            phi = rotations.log(rot)
+        return torch.cat((coords, phi), dim=-1)
 
     def joint_positions(self, theta: torch.Tensor) -> torch.Tensor:
         """Joint 1's origin, every further joint and the chain's end: ``(B, m) -> (B, m + 1, p)``.
 
         p is 2 for a planar chain, 3 for a spatial one [m] (no orientation coordinate).
         """
-        first = VirtualPoint(1, 1.0)
-        self._check(theta, [first])
-        ends = [VirtualPoint(k, 1.0) for k in range(1, self.n_joints + 1)]
-        chain = self.chain.to(dtype=theta.dtype, device=theta.device)
-        base = chain.forward_kinematics(theta, end_only=False)[self._frames[0]].get_matrix()
-        start = base[:, :3, 3][:, None, : 2 if self.planar else 3]  # (B, 1, p)
-        tips = self.points(theta, ends)[..., : 2 if self.planar else 3]  # (B, m, p)
-        return torch.cat((start, tips), dim=1)
+        self._check(theta, [])
+        _, origins = self._poses(theta)  # joint 1 .. m and the end frame, (B, m + 1, 3)
+        return origins[..., : 2 if self.planar else 3]
 
     def jacobian(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
-        """Jacobians by autograd: ``(B, m) -> (B, n, l, m)``."""
-        with torch.enable_grad():
-            th = theta.detach().requires_grad_(True)
-            x = self.points(th, points)  # (B, n, l)
-            flat = x.reshape(x.shape[0], -1)
-            rows = [
-                torch.autograd.grad(flat[:, r].sum(), th, retain_graph=True)[0]
-                for r in range(flat.shape[1])
-            ]
-        jac = torch.stack(rows, dim=1)  # (B, n l, m)
-        return jac.reshape(x.shape[0], x.shape[1], x.shape[2], -1)
+        """Jacobians ∂X/∂θ of the task coordinates, in closed form: ``(B, m) -> (B, n, l, m)``.
+
+        The rows of :meth:`geometric_jacobian` that the coordinates use: (x, y) and the z
+        angular row for a planar chain (the chain turns about z), the linear rows for a spatial
+        one and, with ``orientation``, J_r(φ)^{-1} Rᵀ J_ω for φ = log R (from R(θ + dθ) =
+        exp[J_ω dθ]× R = R exp[Rᵀ J_ω dθ]× and exp(φ + dφ) = exp(φ) exp(J_r(φ) dφ)).
+        """
+        _, rot, geo = self.frames_and_jacobian(theta, points)
+        if self.planar:
+            return geo[:, :, [0, 1, 5] if self.orientation else [0, 1]]
+        if not self.orientation:
+            return geo[:, :, :3]
+        phi = rotations.log(rot)
+        body = rot.mT @ geo[:, :, 3:]  # Rᵀ J_ω, (B, n, 3, m)
+        return torch.cat((geo[:, :, :3], rotations.right_jacobian_inverse(phi) @ body), -2)
 
     def __repr__(self) -> str:
         return f"ChainArm(name={self.name!r}, joints={self.n_joints}, l={self.task_dim})"

@@ -1,0 +1,133 @@
+"""SO(3): exp and log against scipy, their round trip near 0 and π, and the Jacobians of SO(3)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from vanet import rotations as so3
+
+F64 = torch.float64
+
+
+def axes(gen: torch.Generator, n: int) -> torch.Tensor:
+    """n random unit vectors, (n, 3)."""
+    v = torch.randn(n, 3, generator=gen, dtype=F64)
+    return v / v.norm(dim=-1, keepdim=True)
+
+
+def test_exp_and_log_equal_scipy(gen):
+    r = so3.random(500, gen)
+    eye = torch.eye(3, dtype=F64)
+    # rotations built from normalised quaternions: orthonormal to rounding
+    torch.testing.assert_close(r.mT @ r, eye.expand_as(r), rtol=0, atol=1e-14)
+    assert (torch.linalg.det(r) > 0).all()
+    ref = torch.from_numpy(Rotation.from_matrix(r.numpy()).as_rotvec())
+    torch.testing.assert_close(so3.log(r), ref, rtol=0, atol=1e-12)  # two float64 algorithms
+    phi = ref
+    mat = torch.from_numpy(Rotation.from_rotvec(phi.numpy()).as_matrix())
+    torch.testing.assert_close(so3.exp(phi), mat, rtol=0, atol=1e-14)  # Rodrigues, a few ulps
+    angles = torch.from_numpy(Rotation.from_matrix(r.numpy()).magnitude())
+    torch.testing.assert_close(so3.angle(r), angles, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "theta",
+    [0.0, 1e-12, 1e-8, 0.99e-4, 1.01e-4, 1e-3, 0.5, 1.999, 2.001, 3.0, math.pi - 1e-6],
+)
+def test_log_inverts_exp_on_the_principal_branch(theta, gen):
+    phi = theta * axes(gen, 64)
+    back = so3.log(so3.exp(phi))
+    # float64 rounding of the matrix entries (~1e-16) carried through θ/sin θ (<= 1e6 at the
+    # angle closest to π here, where the near-π branch keeps it at the rounding level)
+    torch.testing.assert_close(back, phi, rtol=0, atol=1e-12)
+    torch.testing.assert_close(so3.angle(so3.exp(phi)), phi.norm(dim=-1), rtol=0, atol=1e-12)
+
+
+def test_log_at_pi_is_a_logarithm_of_norm_pi(gen):
+    k = axes(gen, 64)
+    r = so3.exp(math.pi * k)
+    phi = so3.log(r)
+    # at π both ±πk are logarithms: either one, of norm π, mapping back to R
+    close = torch.minimum((phi - math.pi * k).norm(dim=-1), (phi + math.pi * k).norm(dim=-1))
+    assert close.max() < 1e-12  # the axis from the symmetric part: rounding only
+    torch.testing.assert_close(phi.norm(dim=-1), torch.full((64,), math.pi, dtype=F64), rtol=0, atol=1e-12)
+    torch.testing.assert_close(so3.exp(phi), r, rtol=0, atol=1e-14)
+    assert torch.isfinite(so3.right_jacobian_inverse(phi)).all()  # finite up to 2π
+
+
+def test_log_is_continuous_across_its_branches(gen):
+    """The three branches (series, regular, near π) meet without a jump."""
+    k = axes(gen, 8)
+    for edge in (so3.SMALL, so3.NEAR_PI):
+        for t in (edge * (1 - 1e-9), edge * (1 + 1e-9)):
+            phi = t * k
+            torch.testing.assert_close(so3.log(so3.exp(phi)), phi, rtol=0, atol=1e-14)
+
+
+def test_log_has_finite_gradients_at_the_identity_and_near_pi(gen):
+    k = axes(gen, 4)
+    for theta in (0.0, 1e-9, math.pi - 1e-3):
+        phi = (theta * k).requires_grad_(True)
+        grad = torch.autograd.functional.jacobian(lambda p: so3.log(so3.exp(p)).sum(0), phi)
+        # d log(exp φ)/dφ = I: a chain of two exact maps
+        eye = torch.eye(3, dtype=F64).expand(4, 3, 3)
+        torch.testing.assert_close(grad.permute(1, 0, 2), eye, rtol=0, atol=1e-9)
+
+
+def right_jacobian_by_differences(phi: torch.Tensor, h: float = 1e-6) -> torch.Tensor:
+    """Column i: log(exp(φ)ᵀ exp(φ + h e_i)) / h, central (the definition of J_r)."""
+    cols = []
+    for i in range(3):
+        step = torch.zeros(3, dtype=F64)
+        step[i] = h
+        plus = so3.log(so3.exp(phi).mT @ so3.exp(phi + step))
+        minus = so3.log(so3.exp(phi).mT @ so3.exp(phi - step))
+        cols.append((plus - minus) / (2 * h))
+    return torch.stack(cols, -1)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1e-6, 0.3, 1.5, 2.5, 3.1])
+def test_right_and_left_jacobians(theta, gen):
+    phi = theta * axes(gen, 6)
+    jr = so3.right_jacobian(phi)
+    # central differences with h = 1e-6: truncation h² |J''| ~ 1e-12, rounding 1e-16 / h ~ 1e-10
+    torch.testing.assert_close(jr, right_jacobian_by_differences(phi), rtol=0, atol=1e-8)
+    # autograd: ∂exp(φ)/∂φ_i = exp(φ) [J_r e_i]×
+    dr = torch.autograd.functional.jacobian(lambda p: so3.exp(p).sum(0), phi)  # (3, 3, 6, 3)
+    body = so3.vee(so3.exp(phi).mT[:, None] @ dr.permute(2, 3, 0, 1))  # (6, 3, 3): column i
+    torch.testing.assert_close(body.mT, jr, rtol=0, atol=1e-13)  # exact chain rules, rounding
+    eye = torch.eye(3, dtype=F64).expand_as(jr)
+    torch.testing.assert_close(so3.right_jacobian_inverse(phi) @ jr, eye, rtol=0, atol=1e-13)
+    torch.testing.assert_close(so3.left_jacobian(phi), so3.exp(phi) @ jr, rtol=0, atol=1e-14)
+    torch.testing.assert_close(so3.left_jacobian_inverse(phi) @ so3.left_jacobian(phi), eye, rtol=0, atol=1e-13)
+
+
+def test_derivative_of_log_is_the_inverse_right_jacobian(gen):
+    """d/dε log(exp(φ) exp(ε e_i)) at ε = 0 is J_r(φ)^{-1} e_i, by autograd through log."""
+    phi = torch.tensor([0.4, -1.1, 2.2], dtype=F64)  # |φ| = 2.49 > NEAR_PI: the near-π branch
+    for p in (phi, phi / 3, phi * 1e-7):
+        grad = torch.autograd.functional.jacobian(
+            lambda eps, p=p: so3.log(so3.exp(p) @ so3.exp(eps)), torch.zeros(3, dtype=F64)
+        )
+        torch.testing.assert_close(grad, so3.right_jacobian_inverse(p), rtol=0, atol=1e-12)
+
+
+def test_rpy_and_quaternions_equal_scipy(gen):
+    rpy = (torch.rand(32, 3, generator=gen, dtype=F64) * 2 - 1) * math.pi
+    ref = Rotation.from_euler("xyz", rpy.numpy()).as_matrix()  # extrinsic x, y, z = Rz Ry Rx
+    torch.testing.assert_close(so3.from_rpy(rpy), torch.from_numpy(ref), rtol=0, atol=1e-14)
+    q = torch.randn(32, 4, generator=gen, dtype=F64)
+    ref = Rotation.from_quat(q.numpy()).as_matrix()  # scalar-last, as ROS
+    torch.testing.assert_close(so3.from_quaternion(q), torch.from_numpy(ref), rtol=0, atol=1e-14)
+    ident = so3.from_quaternion(torch.tensor([0.0, 0.0, 0.0, -2.0], dtype=F64))
+    torch.testing.assert_close(ident, torch.eye(3, dtype=F64), rtol=0, atol=0)
+
+
+def test_hat_and_vee(gen):
+    v, w = torch.randn(2, 10, 3, generator=gen, dtype=F64)
+    torch.testing.assert_close((so3.hat(v) @ w[..., None])[..., 0], torch.linalg.cross(v, w), rtol=0, atol=1e-15)
+    torch.testing.assert_close(so3.vee(so3.hat(v)), v, rtol=0, atol=0)

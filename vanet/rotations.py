@@ -1,0 +1,193 @@
+r"""Rotations SO(3): the exponential and logarithm maps and their Jacobians, batched in torch.
+
+A rotation vector φ ∈ R³ (axis times angle θ = |φ| [rad]) and a rotation matrix R are related by
+Rodrigues' formula, with [φ]× the skew matrix of φ (:func:`hat`):
+
+.. math::
+    R = \exp[φ]_× = I + \frac{\sin θ}{θ} [φ]_× + \frac{1 - \cos θ}{θ^2} [φ]_×^2 .
+
+:func:`log` is its inverse on the principal branch θ ∈ [0, π]. The right Jacobian J_r(φ) relates a
+change of φ to a rotation in the body frame, exp(φ + dφ) = exp(φ) exp(J_r(φ) dφ) to first order, and
+the left one to a rotation in the fixed frame, exp(φ + dφ) = exp(J_l(φ) dφ) exp(φ):
+
+.. math::
+    J_r(φ) = I - \frac{1 - \cos θ}{θ^2} [φ]_× + \frac{θ - \sin θ}{θ^3} [φ]_×^2, \qquad
+    J_r^{-1}(φ) = I + \tfrac12 [φ]_× + \left(\frac{1}{θ^2} - \frac{\cot(θ/2)}{2θ}\right) [φ]_×^2,
+
+and J_l(φ) = J_r(-φ). Every coefficient switches to its Taylor series for small θ, so that values
+and autograd gradients stay finite at θ = 0; :func:`log` reads the axis from the symmetric part of R
+when θ is near π, where sin θ → 0 leaves the antisymmetric part without precision. J_r^{-1} is
+finite on the whole principal branch (its only singularity is θ = 2π).
+
+Shapes: vectors (..., 3), matrices (..., 3, 3); results keep the input's dtype and device.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+#: Below this angle [rad] the coefficients use their Taylor series (the truncation error of the
+#: series kept is below θ⁶/1000 ~ 1e-27, far under float64 rounding).
+SMALL = 1e-4
+#: Above this angle [rad] :func:`log` takes the axis from the symmetric part of R.
+NEAR_PI = 2.0
+
+
+def hat(v: torch.Tensor) -> torch.Tensor:
+    """The skew matrix [v]× with [v]× w = v × w: (..., 3) -> (..., 3, 3)."""
+    x, y, z = v.unbind(-1)
+    zero = torch.zeros_like(x)
+    rows = (
+        torch.stack((zero, -z, y), -1),
+        torch.stack((z, zero, -x), -1),
+        torch.stack((-y, x, zero), -1),
+    )
+    return torch.stack(rows, -2)
+
+
+def vee(m: torch.Tensor) -> torch.Tensor:
+    """The vector of the antisymmetric part of ``m``, vee([v]×) = v: (..., 3, 3) -> (..., 3)."""
+    return 0.5 * torch.stack(
+        (m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1
+    )
+
+
+def _angle(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """θ² and θ (..., 1, 1) of rotation vectors, with θ safe (1) where θ is small, and the mask."""
+    t2 = (phi * phi).sum(-1)[..., None, None]
+    small = t2 < SMALL**2
+    t = torch.where(small, torch.ones_like(t2), t2).sqrt()
+    return t2, t, small
+
+
+def exp(phi: torch.Tensor) -> torch.Tensor:
+    """Rodrigues' formula R = exp[φ]×: (..., 3) -> (..., 3, 3)."""
+    t2, t, small = _angle(phi)
+    a = torch.where(small, 1 - t2 / 6 + t2 * t2 / 120, torch.sin(t) / t)
+    b = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / t2.where(~small, 1))
+    k = hat(phi)
+    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
+    return eye + a * k + b * (k @ k)
+
+
+def angle(r: torch.Tensor) -> torch.Tensor:
+    """The rotation angle θ ∈ [0, π] of R [rad]: (..., 3, 3) -> (...); accurate for every θ."""
+    c = 0.5 * (r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1)
+    s = vee(r).norm(dim=-1)
+    return torch.atan2(s, c)
+
+
+def log(r: torch.Tensor) -> torch.Tensor:
+    """The rotation vector φ of R on the principal branch |φ| <= π: (..., 3, 3) -> (..., 3).
+
+    At θ = π both ±φ are logarithms; the sign then follows the antisymmetric part's rounding.
+    """
+    c = (0.5 * (r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1)).clamp(-1.0, 1.0)
+    v = vee(r)  # sin θ · axis
+    s2 = (v * v).sum(-1)
+    nonzero = s2 > 0
+    s = torch.where(nonzero, torch.where(nonzero, s2, 1.0).sqrt(), 0.0)  # |v|, finite gradient
+    t = torch.atan2(s, c)
+    small = s2 < SMALL**2  # sin θ below SMALL: θ small (or near π, the next branch)
+    near_pi = t > NEAR_PI
+    # θ / sin θ, by its series where sin θ is small.
+    ratio = torch.where(small, 1 + s2 / 6 + 7 * s2 * s2 / 360, t / torch.where(small, 1.0, s))
+    regular = ratio[..., None] * v
+    if not bool(near_pi.any()):
+        return regular
+    # Near π: (R + Rᵀ)/2 = cos θ I + (1 - cos θ) k kᵀ; take k from its largest diagonal entry.
+    eye = torch.eye(3, dtype=r.dtype, device=r.device)
+    scale = torch.where(near_pi, 1 - c, 1.0)[..., None, None]
+    kk = (0.5 * (r + r.mT) - c[..., None, None] * eye) / scale
+    i = kk.diagonal(dim1=-2, dim2=-1).argmax(-1)[..., None]  # k_i² >= 1/3 there
+    col = torch.take_along_dim(kk, i[..., None].expand(*i.shape[:-1], 3, 1), -1)[..., 0]
+    kii = torch.take_along_dim(col, i, -1)
+    k = col / torch.where(near_pi[..., None], kii, 1.0).clamp_min(1e-300).sqrt()
+    k = torch.where((k * v).sum(-1, keepdim=True) < 0, -k, k)
+    return torch.where(near_pi[..., None], t[..., None] * k, regular)
+
+
+def _jacobian_coefficients(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(1 - cos θ)/θ², (θ - sin θ)/θ³ and 1/θ² - cot(θ/2)/(2θ), each (..., 1, 1)."""
+    t2, t, small = _angle(phi)
+    big = t2.where(~small, 1)
+    alpha = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / big)
+    gamma = torch.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (t - torch.sin(t)) / (big * t))
+    beta = torch.where(
+        small,
+        1 / 12 + t2 / 720 + t2 * t2 / 30240,
+        1 / big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
+    )
+    return alpha, gamma, beta
+
+
+def right_jacobian(phi: torch.Tensor) -> torch.Tensor:
+    """J_r(φ): exp(φ + dφ) = exp(φ) exp(J_r(φ) dφ) to first order. (..., 3) -> (..., 3, 3)."""
+    alpha, gamma, _ = _jacobian_coefficients(phi)
+    k = hat(phi)
+    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
+    return eye - alpha * k + gamma * (k @ k)
+
+
+def right_jacobian_inverse(phi: torch.Tensor) -> torch.Tensor:
+    """J_r(φ)^{-1} in closed form, finite for |φ| < 2π. (..., 3) -> (..., 3, 3)."""
+    _, _, beta = _jacobian_coefficients(phi)
+    k = hat(phi)
+    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
+    return eye + 0.5 * k + beta * (k @ k)
+
+
+def left_jacobian(phi: torch.Tensor) -> torch.Tensor:
+    """J_l(φ) = J_r(-φ): exp(φ + dφ) = exp(J_l(φ) dφ) exp(φ). (..., 3) -> (..., 3, 3)."""
+    return right_jacobian(-phi)
+
+
+def left_jacobian_inverse(phi: torch.Tensor) -> torch.Tensor:
+    """J_l(φ)^{-1} = J_r(-φ)^{-1}. (..., 3) -> (..., 3, 3)."""
+    return right_jacobian_inverse(-phi)
+
+
+def from_rpy(rpy: Sequence[float] | torch.Tensor, like: torch.Tensor | None = None) -> torch.Tensor:
+    """The URDF convention Rz(yaw) Ry(pitch) Rx(roll) of (roll, pitch, yaw) [rad]: (..., 3, 3)."""
+    rpy = torch.as_tensor(rpy, dtype=torch.float64 if like is None else like.dtype)
+    r, p, y = rpy.unbind(-1)
+    unit = torch.eye(3, dtype=rpy.dtype, device=rpy.device)
+    rz, ry, rx = (exp(a[..., None] * unit[i]) for a, i in ((y, 2), (p, 1), (r, 0)))
+    return rz @ ry @ rx
+
+
+def from_quaternion(q: Sequence[float] | torch.Tensor, like: torch.Tensor | None = None):
+    """R of a quaternion (x, y, z, w) (ROS order), normalised first: (..., 4) -> (..., 3, 3)."""
+    q = torch.as_tensor(q, dtype=torch.float64 if like is None else like.dtype)
+    q = q / q.norm(dim=-1, keepdim=True)
+    vec, w = q[..., :3], q[..., 3:]
+    # φ = 2 atan2(|v|, w) v/|v|: the shorter of the two rotations (w >= 0 after a sign flip)
+    vec = torch.where(w < 0, -vec, vec)
+    n = vec.norm(dim=-1, keepdim=True)
+    half = torch.atan2(n, w.abs())
+    scale = torch.where(n > SMALL, 2 * half / n.clamp_min(SMALL), 2 / w.abs().clamp_min(0.5))
+    return exp(scale * vec)
+
+
+def random(n: int, generator: torch.Generator | None = None, dtype=torch.float64) -> torch.Tensor:
+    """n rotations uniform on SO(3) (normalised Gaussian quaternions): (n, 3, 3)."""
+    q = torch.randn(n, 4, generator=generator, dtype=dtype)
+    return from_quaternion(q)
+
+
+__all__ = [
+    "angle",
+    "exp",
+    "from_quaternion",
+    "from_rpy",
+    "hat",
+    "left_jacobian",
+    "left_jacobian_inverse",
+    "log",
+    "random",
+    "right_jacobian",
+    "right_jacobian_inverse",
+    "vee",
+]
