@@ -54,7 +54,9 @@ def test_log_at_pi_is_a_logarithm_of_norm_pi(gen):
     # at π both ±πk are logarithms: either one, of norm π, mapping back to R
     close = torch.minimum((phi - math.pi * k).norm(dim=-1), (phi + math.pi * k).norm(dim=-1))
     assert close.max() < 1e-12  # the axis from the symmetric part: rounding only
-    torch.testing.assert_close(phi.norm(dim=-1), torch.full((64,), math.pi, dtype=F64), rtol=0, atol=1e-12)
+    torch.testing.assert_close(
+        phi.norm(dim=-1), torch.full((64,), math.pi, dtype=F64), rtol=0, atol=1e-12
+    )
     torch.testing.assert_close(so3.exp(phi), r, rtol=0, atol=1e-14)
     assert torch.isfinite(so3.right_jacobian_inverse(phi)).all()  # finite up to 2π
 
@@ -103,7 +105,9 @@ def test_right_and_left_jacobians(theta, gen):
     eye = torch.eye(3, dtype=F64).expand_as(jr)
     torch.testing.assert_close(so3.right_jacobian_inverse(phi) @ jr, eye, rtol=0, atol=1e-13)
     torch.testing.assert_close(so3.left_jacobian(phi), so3.exp(phi) @ jr, rtol=0, atol=1e-14)
-    torch.testing.assert_close(so3.left_jacobian_inverse(phi) @ so3.left_jacobian(phi), eye, rtol=0, atol=1e-13)
+    torch.testing.assert_close(
+        so3.left_jacobian_inverse(phi) @ so3.left_jacobian(phi), eye, rtol=0, atol=1e-13
+    )
 
 
 def test_derivative_of_log_is_the_inverse_right_jacobian(gen):
@@ -129,5 +133,7 @@ def test_rpy_and_quaternions_equal_scipy(gen):
 
 def test_hat_and_vee(gen):
     v, w = torch.randn(2, 10, 3, generator=gen, dtype=F64)
-    torch.testing.assert_close((so3.hat(v) @ w[..., None])[..., 0], torch.linalg.cross(v, w), rtol=0, atol=1e-15)
+    torch.testing.assert_close(
+        (so3.hat(v) @ w[..., None])[..., 0], torch.linalg.cross(v, w), rtol=0, atol=1e-15
+    )
     torch.testing.assert_close(so3.vee(so3.hat(v)), v, rtol=0, atol=0)

@@ -48,7 +48,7 @@ def hat(v: torch.Tensor) -> torch.Tensor:
 
 
 def vee(m: torch.Tensor) -> torch.Tensor:
-    """The vector of the antisymmetric part of ``m``, vee([v]×) = v: (..., 3, 3) -> (..., 3)."""
+    """The vector v of the antisymmetric part of ``m`` (vee of [v]× is v): (..., 3, 3) -> (..., 3)."""
     return 0.5 * torch.stack(
         (m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1
     )
@@ -172,7 +172,7 @@ def from_quaternion(q: Sequence[float] | torch.Tensor, like: torch.Tensor | None
 
 
 def random(n: int, generator: torch.Generator | None = None, dtype=torch.float64) -> torch.Tensor:
-    """n rotations uniform on SO(3) (normalised Gaussian quaternions): (n, 3, 3)."""
+    """Random rotations, uniform on SO(3) (normalised Gaussian quaternions): (n, 3, 3)."""
     q = torch.randn(n, 4, generator=generator, dtype=dtype)
     return from_quaternion(q)
 

@@ -179,7 +179,9 @@ class ChainArm:
         for f in movable:
             if f.joint.joint_type != "revolute":
                 kind = f.joint.joint_type
-                raise ArmError(f"joint {f.joint.name!r} is {kind}: only revolute joints are supported")
+                raise ArmError(
+                    f"joint {f.joint.name!r} is {kind}: only revolute joints are supported"
+                )
         zero = torch.zeros(1, len(movable), dtype=torch.float64)
         poses = self.chain.forward_kinematics(zero, end_only=False)
         world = [torch.eye(4, dtype=torch.float64)]  # base, movable frames, end frame
@@ -324,7 +326,9 @@ class ChainArm:
         jac = torch.cat((lin, omega[:, None].expand_as(lin)), -1) * mask[..., None]
         return pos, rot, jac.transpose(-1, -2)  # (B, n, 6, m)
 
-    def geometric_jacobian(self, theta: torch.Tensor, points: Sequence[VirtualPoint]) -> torch.Tensor:
+    def geometric_jacobian(
+        self, theta: torch.Tensor, points: Sequence[VirtualPoint]
+    ) -> torch.Tensor:
         """The geometric Jacobian of the points' frames: ``(B, m) -> (B, n, 6, m)``.
 
         See :meth:`frames_and_jacobian`.
