@@ -1,0 +1,194 @@
+"""Pose task coordinates on the iiwa14: the orientation error, its Jacobian, δ, and a pose reached."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+from test_spatial import reference_frames, within_limits
+
+from vanet import rotations as so3
+from vanet.arms.chain import ChainArm
+from vanet.errors import ArmError
+from vanet.generation import Generator, SolverConfig, Status
+from vanet.pose import PoseNetwork, PosePlanner, pose_distance, pose_error, pose_residual
+from vanet.virtual import VirtualPoint
+
+F64 = torch.float64
+EE, ELBOW, WRIST = VirtualPoint(7), VirtualPoint.joint(4), VirtualPoint.joint(6)
+POINTS = (EE, ELBOW, WRIST, VirtualPoint(5, 0.5), VirtualPoint(1, 0.3))
+READY = torch.tensor([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], dtype=F64)
+
+
+@pytest.fixture(scope="module")
+def iiwa() -> ChainArm:
+    """The iiwa14 with pose task coordinates (x, y, z, φ), l = 6."""
+    return ChainArm.from_urdf("iiwa14.urdf", planar=False, orientation=True)
+
+
+def test_pose_coordinates_equal_the_urdf_product(iiwa, gen):
+    theta = within_limits(gen, 8)
+    x = iiwa.points(theta, (EE, ELBOW))
+    assert x.shape == (8, 2, 6) and iiwa.task_dim == 6 and iiwa.frame_dim == 6
+    for b, t in enumerate(theta.numpy()):
+        poses, flange = reference_frames(t)
+        # the flange frame is joint 7's (rpy = 0), the elbow lies on link 3 (joint 3's frame)
+        for k, (pos, rot) in enumerate(
+            ((flange, poses[6][:3, :3]), (poses[3][:3, 3], poses[2][:3, :3]))
+        ):
+            ref = np.concatenate((pos, Rotation.from_matrix(rot).as_rotvec()))
+            # scipy's rotvec vs vanet's log of the same matrix, and two float64 FK products
+            np.testing.assert_allclose(x[b, k].numpy(), ref, rtol=0, atol=1e-9)
+
+
+def test_pose_jacobian_equals_autograd_and_central_differences(iiwa, gen):
+    theta = within_limits(gen, 4, margin=0.1)
+    jac = iiwa.jacobian(theta, POINTS)  # closed form
+    auto = torch.autograd.functional.jacobian(lambda t: iiwa.points(t, POINTS).sum(0), theta)
+    # closed form vs autograd through the FK and the log: float64 rounding of ~1 m terms
+    torch.testing.assert_close(jac, auto.permute(2, 0, 1, 3), rtol=0, atol=1e-12)
+    h = 1e-6
+    for j in range(7):
+        step = torch.zeros(7, dtype=F64)
+        step[j] = h
+        diff = (iiwa.points(theta + step, POINTS) - iiwa.points(theta - step, POINTS)) / (2 * h)
+        # central differences: truncation h²|X'''| ~ 1e-12, rounding 1e-16/h ~ 1e-10
+        torch.testing.assert_close(jac[..., j], diff, rtol=0, atol=1e-8)
+
+
+def test_angular_rows_of_the_geometric_jacobian_move_the_frame(iiwa, gen):
+    """Ṙ = [J_ω θ̇]× R: the angular rows against the difference of the frames' rotations."""
+    theta = within_limits(gen, 3, margin=0.1)
+    geo = iiwa.geometric_jacobian(theta, POINTS)
+    h = 1e-6
+    for j in range(7):
+        step = torch.zeros(7, dtype=F64)
+        step[j] = h
+        r_plus, r_minus = iiwa.frames(theta + step, POINTS)[1], iiwa.frames(theta - step, POINTS)[1]
+        omega = so3.vee((r_plus - r_minus) / (2 * h) @ iiwa.frames(theta, POINTS)[1].mT)
+        torch.testing.assert_close(geo[..., 3:, j], omega, rtol=0, atol=1e-8)  # as above
+
+
+def test_pose_error_is_the_relative_rotation_not_a_difference(iiwa, gen):
+    theta = within_limits(gen, 16)
+    x, target = iiwa.points(theta, [EE]), iiwa.points(theta.flip(0), [EE])
+    e = pose_error(x, target)
+    r, r_t = so3.exp(x[..., 3:]), so3.exp(target[..., 3:])
+    ref = Rotation.from_matrix((r.mT @ r_t).reshape(-1, 3, 3).numpy()).as_rotvec()
+    torch.testing.assert_close(e[..., 3:].reshape(-1, 3), torch.from_numpy(ref), rtol=0, atol=1e-12)
+    torch.testing.assert_close(e[..., :3], target[..., :3] - x[..., :3], rtol=0, atol=0)
+    # the same rotation written with the other rotation vector φ (1 - 2π/|φ|) has the same error
+    phi = x[..., 3:]
+    other = torch.cat((x[..., :3], phi * (1 - 2 * math.pi / phi.norm(dim=-1, keepdim=True))), -1)
+    torch.testing.assert_close(pose_error(other, target), e, rtol=0, atol=1e-12)
+    dist, ang = pose_distance(x, target)
+    torch.testing.assert_close(ang, so3.angle(r.mT @ r_t), rtol=0, atol=1e-12)
+    assert (ang <= math.pi).all() and (pose_error(x, x).abs().max() < 1e-14)
+
+
+def test_residual_jacobian_and_delta_equal_autograd_and_differences(iiwa, gen):
+    """J̃ = −∂e/∂θ and δ = J̃ᵀ W e = −∂E/∂θ for E = ½ eᵀ W e (the issue's units: N/m, N·m/rad)."""
+    theta = within_limits(gen, 4, margin=0.1)
+    target = iiwa.points(within_limits(gen, 4), POINTS)
+    e, jt = pose_residual(iiwa.points(theta, POINTS), target, iiwa.jacobian(theta, POINTS))
+
+    def error(t):
+        return pose_error(iiwa.points(t, POINTS), target)
+
+    auto = torch.autograd.functional.jacobian(lambda t: error(t).sum(0), theta).permute(2, 0, 1, 3)
+    torch.testing.assert_close(jt, -auto, rtol=0, atol=1e-11)  # closed form vs autograd, rounding
+    h = 1e-6
+    for j in range(7):
+        step = torch.zeros(7, dtype=F64)
+        step[j] = h
+        diff = (error(theta + step) - error(theta - step)) / (2 * h)
+        torch.testing.assert_close(-jt[..., j], diff, rtol=0, atol=1e-8)  # as for the coordinates
+    w = torch.tensor([2.0, 1.0, 0.5, 0.3, 0.2, 0.1], dtype=F64)
+    delta = torch.einsum("bnlm,bnl->bm", jt, w * e)
+
+    def energy(t):
+        err = error(t)
+        return 0.5 * (w * err * err).sum()
+
+    grad = torch.autograd.functional.jacobian(energy, theta)
+    torch.testing.assert_close(delta, -grad, rtol=0, atol=1e-11)
+
+
+def test_pose_network_turns_subtraction_into_the_pose_error(iiwa, gen):
+    """With the reference at the target orientation, X* − X for X* = (p*, 0) is the pose error."""
+    theta, goal = within_limits(gen, 6, margin=0.1), within_limits(gen, 1)
+    p, r = iiwa.frames(goal, [ELBOW, EE])
+    net = PoseNetwork(iiwa, [ELBOW, EE], references=[None, r[0, 1]])
+    x = net(theta)
+    target = torch.cat((p[0], torch.zeros(2, 3, dtype=F64)), -1)  # (2, 6)
+    in_base = torch.cat((p[0], so3.log(r[0])), -1)
+    torch.testing.assert_close(
+        (target - x)[:, 1],
+        pose_error(iiwa.points(theta, [EE]), in_base[1])[:, 0],
+        rtol=0,
+        atol=1e-12,
+    )
+    torch.testing.assert_close(
+        x[:, 0], iiwa.points(theta, [ELBOW])[:, 0], rtol=0, atol=0
+    )  # no reference
+    points, jac = net.points_and_jacobian(theta)
+    auto = torch.autograd.functional.jacobian(lambda t: net(t).sum(0), theta).permute(2, 0, 1, 3)
+    torch.testing.assert_close(points, x, rtol=0, atol=0)
+    torch.testing.assert_close(jac, auto, rtol=0, atol=1e-12)  # closed form vs autograd, rounding
+    sub = net.select([1])
+    torch.testing.assert_close(sub(theta), x[:, 1:], rtol=0, atol=0)
+
+
+def test_pose_network_and_planner_refuse_bad_input(iiwa):
+    with pytest.raises(ArmError, match="spatial ChainArm"):
+        PoseNetwork(ChainArm.from_urdf("planar5.urdf", planar=True), [VirtualPoint(5)])
+    with pytest.raises(ArmError, match=r"references\[0\]: not a rotation"):
+        PoseNetwork(iiwa, [EE], references=[2 * torch.eye(3, dtype=F64)])
+    with pytest.raises(ArmError, match="expected 1 rotations, got 2"):
+        PoseNetwork(iiwa, [EE], references=[None, None])
+    with pytest.raises(ArmError, match="weight: expected 2 or 6 values"):
+        PosePlanner(torch.zeros(6), weight=(1.0, 2.0, 3.0))
+    with pytest.raises(ArmError, match="6 values"):
+        pose_error(torch.zeros(3), torch.zeros(3))
+
+
+def test_pose_planner_divides_each_part_by_its_own_distance():
+    goal = torch.tensor([0.1, 0.2, 0.3, 0.0, 0.0, 0.0], dtype=F64)
+    x = torch.tensor([[0.1, 0.2, 0.7, 0.0, 0.0, 0.5]], dtype=F64)  # 0.4 m and 0.5 rad away
+    plan = PosePlanner(goal, weight=(2.0, 0.3)).plan(x, torch.zeros(1, dtype=F64))
+    expected = torch.tensor([[5.0, 5.0, 5.0, 0.6, 0.6, 0.6]], dtype=F64)  # 2/0.4, 0.3/0.5
+    torch.testing.assert_close(plan.weight, expected, rtol=1e-15, atol=0)
+    torch.testing.assert_close(plan.target, goal.expand(1, 6), rtol=0, atol=0)
+
+
+def test_generation_reaches_a_pose_goal_with_limits_held_and_v_decreasing(iiwa):
+    """The unchanged generator on a PoseNetwork: the flange to a pose 42° and 0.36 m away."""
+    goal_theta = torch.tensor([[0.6, 0.9, -0.4, -1.1, 0.7, 1.0, -0.5]], dtype=F64)
+    p, r = iiwa.frames(goal_theta, [EE])
+    net = PoseNetwork(iiwa, [EE], references=[r[0, 0]])
+    goal = torch.cat((p[0, 0], torch.zeros(3, dtype=F64)))
+    # W: 1 N/m on the position and 0.1 N·m/rad on the orientation, both divided by their own
+    # distance (Fig. 8's schedule); λ(0) = 100 as on the iiwa's position goals (docs/spatial.md)
+    planner = PosePlanner(goal, weight=(1.0, 0.1))
+    solver = SolverConfig(tol=1e-3, lambda0=100.0)
+    traj = Generator.from_network(net, [planner], iiwa.limits(), solver).run(READY)
+    assert traj.status == (Status.CONVERGED,)
+    reached_p, reached_r = iiwa.frames(traj.theta[:, -1], [EE])
+    assert float((reached_p[0, 0] - p[0, 0]).norm()) <= 1e-3  # the issue's 1 mm, by the arm's FK
+    assert math.degrees(float(so3.angle(reached_r[0, 0].mT @ r[0, 0]))) <= 1.0  # and 1°
+    lo, hi = iiwa.limits().unbind(-1)
+    assert ((traj.theta >= lo) & (traj.theta <= hi)).all()  # (25) at every step
+    # V (9) recomputed from the arm's own FK and the pose error in base coordinates (not from
+    # the network): each accepted step lowers it at the step's plan (W is replanned between steps)
+    target = torch.cat((p[0, 0], so3.log(r[0, 0])))
+    x = iiwa.points(traj.theta[0], [EE])[:, 0]  # (T, 6)
+    e = pose_error(x, target)
+    d = traj.theta[0, 0] - traj.theta[0]
+    for i in range(int(traj.steps[0])):
+        w, lam = traj.weights[0, i, 0], traj.lam[0, i, 0]
+        v_now = lam * 0.5 * (w * e[i] ** 2).sum() + 0.5 * d[i] @ d[i]
+        v_next = traj.lam[0, i + 1, 0] * 0.5 * (w * e[i + 1] ** 2).sum() + 0.5 * d[i + 1] @ d[i + 1]
+        assert v_next <= v_now
