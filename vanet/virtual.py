@@ -64,6 +64,20 @@ class KinematicModel(Protocol):
         """m, the number of joints."""
         ...
 
+    @property
+    def task_dim(self) -> int:
+        """l, the task coordinates of a point."""
+        ...
+
+    @property
+    def frame_dim(self) -> int:
+        """Degrees of freedom of a rigid frame in the task space: 3 in the plane, 6 in space."""
+        ...
+
+    def limits(self, like: torch.Tensor | None = None) -> torch.Tensor:
+        """Joint limits [rad], (m, 2)."""
+        ...
+
     def points(self, theta: torch.Tensor, points: tuple[VirtualPoint, ...]) -> torch.Tensor:
         """Task coordinates of the points: ``(B, m) -> (B, n, l)``."""
         ...
@@ -82,13 +96,36 @@ class Case(str, Enum):
     SINGULAR = "singular"
 
 
+#: :attr:`Gap.outer` of a point listed twice with shared coordinates.
+TWICE = "itself (listed twice)"
+
+
+class Gap(NamedTuple):
+    """Two consecutive controlled points of which the outer cannot be placed independently.
+
+    Attributes:
+        inner: The inner point's label (``base`` for the manipulator base).
+        outer: The outer point's label.
+        joints: Joints between them (a point on link k is moved by joints 1..k).
+        free: Degrees of freedom the outer point has once the inner points are placed.
+        needed: The outer point's controlled task coordinates, more than ``free``.
+    """
+
+    inner: str
+    outer: str
+    joints: int
+    free: int
+    needed: int
+
+
 class CaseReport(NamedTuple):
     """Result of :meth:`VirtualArmSet.analyse`.
 
     Attributes:
         case: Which case of Fig. 2 applies.
         rank: Numerical rank of the concatenated Jacobian J_v at the posture.
-        rows: l * n, the number of task coordinates of the concatenated map (2).
+        rows: Σ_k l_k, the number of controlled task coordinates of the concatenated map (2)
+            (l n when every point controls all its l coordinates).
         joints: m, the number of joints.
         reason: The explanation, in words.
     """
@@ -107,10 +144,14 @@ class VirtualArmSet:
     Args:
         arm: The kinematic model (``PlanarArm`` or ``ChainArm``).
         points: The n virtual end-points, in subsystem order.
+        coordinates: Which of its l task coordinates each point controls: one mask of l booleans
+            per point (e.g. position only, of a pose arm's (x, y, z, φ)); None: all of them.
+            A coordinate of zero weight in W^k (7) is not controlled (:meth:`from_weights`).
     """
 
     arm: KinematicModel
     points: tuple[VirtualPoint, ...]
+    coordinates: tuple[tuple[bool, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         if len(self.points) == 0:
@@ -119,11 +160,34 @@ class VirtualArmSet:
         for p in self.points:
             if p.link > m:
                 raise ArmError(f"virtual point on link {p.link} is outside the {m}-link chain")
+        if self.coordinates is not None:
+            masks = tuple(tuple(bool(c) for c in mask) for mask in self.coordinates)
+            l = self.arm.task_dim
+            if len(masks) != len(self.points) or any(len(mask) != l for mask in masks):
+                raise ArmError(
+                    f"coordinates: expected {len(self.points)} masks of {l} task coordinates"
+                )
+            if not any(any(mask) for mask in masks):
+                raise ArmError("coordinates: no point controls any task coordinate")
+            object.__setattr__(self, "coordinates", masks)
+
+    @classmethod
+    def from_weights(cls, arm: KinematicModel, points, weights) -> VirtualArmSet:
+        """The set whose points control the coordinates of positive weight: ``weights`` (n, l)."""
+        w = torch.as_tensor(weights, dtype=torch.float64).expand(len(points), arm.task_dim)
+        return cls(arm, tuple(points), tuple(tuple(bool(v > 0) for v in row) for row in w))
 
     @property
     def n(self) -> int:
         """Number of virtual arms (subsystems)."""
         return len(self.points)
+
+    @property
+    def masks(self) -> tuple[tuple[bool, ...], ...]:
+        """The controlled coordinates of every point, (n, l) booleans."""
+        if self.coordinates is None:
+            return ((True,) * self.arm.task_dim,) * self.n
+        return self.coordinates
 
     def forward(self, theta: torch.Tensor) -> torch.Tensor:
         """Eq. (2): every virtual end-point. ``(B, m) -> (B, n, l)``."""
@@ -134,66 +198,113 @@ class VirtualArmSet:
         return self.arm.jacobian(theta, self.points)
 
     def concatenated_jacobian(self, theta: torch.Tensor) -> torch.Tensor:
-        """J_v of (13): the per-arm Jacobians stacked. ``(B, m) -> (B, l n, m)``."""
+        """J_v of (13): the per-arm Jacobians' controlled rows stacked. ``(B, m) -> (B, rows, m)``."""
         j = self.jacobians(theta)
-        return j.reshape(j.shape[0], -1, j.shape[-1])
+        j = j.reshape(j.shape[0], -1, j.shape[-1])
+        if self.coordinates is None:
+            return j
+        keep = torch.tensor(self.masks, device=j.device).reshape(-1)
+        return j[:, keep]
 
-    def structural_gaps(self, l: int) -> list[tuple[str, str, int]]:
-        """Pairs of consecutive controlled points (base first) with fewer than ``l`` joints between.
+    def structural_gaps(self) -> list[Gap]:
+        """Consecutive controlled points (base first) of which the outer cannot be placed freely.
 
-        A point on link k is moved by joints 1..k, so between a point on link a and a point on link
-        b > a lie joints a+1..b. With fewer than l of them, the outer point cannot be placed
-        independently of the inner one (Fig. 2(c)); the base counts as a point on "link 0".
+        A point on link k is moved by joints 1..k. Walking out from the base (a fixed frame), the
+        frame of the next point's link has g = min(d, f + j) degrees of freedom left, with j the
+        joints since the previous point, f what the previous point left of its own frame and d
+        the dof of a frame (3 in the plane, 6 in space); a point controlling l_k coordinates
+        needs l_k <= g and leaves f = g - l_k. With l_k = d for every point this is the rule of
+        Fig. 2(c): fewer than l joints between two points. A gap means that J_v loses rank at
+        every posture. Points listed twice merge their coordinates (one controlling the position,
+        another the orientation); a coordinate controlled twice is a gap.
         """
         m = self.arm.n_joints
-        ordered = sorted(set(self.points), key=lambda p: (p.link, p.at))
+        merged: dict[VirtualPoint, list[bool]] = {}
         gaps = []
-        prev_link, prev_name = 0, "base"
-        for p in ordered:
-            between = p.link - prev_link
-            if between < l:
-                gaps.append((prev_name, p.label(m), between))
+        for p, mask in zip(self.points, self.masks):
+            if p in merged and any(a and b for a, b in zip(merged[p], mask)):
+                gaps.append(Gap(p.label(m), TWICE, 0, 0, sum(mask)))
+            merged[p] = [a or b for a, b in zip(merged.get(p, mask), mask)]
+        d = self.arm.frame_dim
+        free, prev_link, prev_name = 0, 0, "base"
+        for p in sorted(merged, key=lambda q: (q.link, q.at)):
+            needed = sum(merged[p])
+            if needed == 0:
+                continue
+            joints = p.link - prev_link
+            dof = min(d, free + joints)
+            if needed > dof:
+                gaps.append(Gap(prev_name, p.label(m), joints, dof, needed))
+            free = max(dof - needed, 0)
             prev_link, prev_name = p.link, p.label(m)
-        if len(ordered) < len(self.points):
-            gaps.append(("a point", "itself (listed twice)", 0))
         return gaps
 
-    def analyse(self, theta: torch.Tensor, rtol: float = 1e-9) -> CaseReport:
+    def _rank(self, theta: torch.Tensor, rtol: float) -> torch.Tensor:
+        """Numerical rank of J_v at each posture (B, m) -> (B,)."""
+        jv = self.concatenated_jacobian(theta).double()
+        s = torch.linalg.svdvals(jv)
+        rows, m = jv.shape[-2:]
+        tol = rtol * max(rows, m) * s.amax(-1, keepdim=True)
+        return (s > tol).sum(-1)
+
+    def analyse(self, theta: torch.Tensor, rtol: float = 1e-9, samples: int = 8) -> CaseReport:
         """Which case of Fig. 2 the inverse problem of (2) is at posture ``theta``, and why.
 
         Args:
             theta: (m,) or (1, m) joint vector [rad].
-            rtol: Singular values below ``rtol * max(l n, m) * s_max`` count as zero.
+            rtol: Singular values below ``rtol * max(rows, m) * s_max`` count as zero.
+            samples: Where J_v loses rank at ``theta``, the number of random postures within the
+                limits (seeded) at which the rank is checked too, to tell the arm's geometry from
+                a singular posture.
 
         Returns:
-            A :class:`CaseReport`. Over-constrained when l n > m (more task coordinates than joints,
-            Fig. 2(b)); singular when two controlled points have fewer than l joints between them
-            (Fig. 2(c)) or J_v loses rank at this posture; otherwise redundant (l n < m) or
-            determined (l n = m).
+            A :class:`CaseReport`, counting each point's controlled coordinates (``rows`` = Σ l_k).
+            Over-constrained when rows > m (more task coordinates than joints, Fig. 2(b));
+            singular when a point cannot be placed independently of the inner ones
+            (:meth:`structural_gaps`, Fig. 2(c)) or J_v loses rank at this posture; otherwise
+            redundant (rows < m) or determined (rows = m).
         """
         theta = theta.reshape(1, -1)
-        jv = self.concatenated_jacobian(theta)[0]
-        rows, m = jv.shape
-        l = rows // self.n
-        s = torch.linalg.svdvals(jv.double())
-        tol = rtol * max(rows, m) * float(s.max()) if s.numel() else 0.0
-        rank = int((s > tol).sum())
+        m = self.arm.n_joints
+        rows = sum(sum(mask) for mask in self.masks)
+        rank = int(self._rank(theta, rtol)[0])
+        counts = [sum(mask) for mask in self.masks]
+        if len(set(counts)) == 1:
+            what = f"{self.n} virtual arms x {counts[0]}"
+        else:
+            what = f"{self.n} virtual arms with {' + '.join(map(str, counts))}"
         if rows > m:
             reason = (
-                f"{self.n} virtual arms x {l} task coordinates = {rows} > {m} joints: no posture "
+                f"{what} task coordinates = {rows} > {m} joints: no posture "
                 f"satisfies (2) in general; the equilibrium is the least-squares point (19)"
             )
             return CaseReport(Case.OVER_CONSTRAINED, rank, rows, m, reason)
-        gaps = self.structural_gaps(l)
+        gaps = self.structural_gaps()
         if gaps:
-            a, b, k = gaps[0]
-            reason = (
-                f"only {k} joint(s) between {a} and {b}, fewer than the {l} task coordinates: both "
-                f"cannot be placed at once (rank of J_v is {rank} < {rows})"
-            )
+            g = gaps[0]
+            left = "" if g.free == min(g.joints, self.arm.frame_dim) else f" ({g.free} dof left)"
+            if g.outer == TWICE:
+                reason = f"{g.inner} is listed twice with shared task coordinates"
+            else:
+                reason = (
+                    f"only {g.joints} joint(s) between {g.inner} and {g.outer}{left}, fewer than "
+                    f"its {g.needed} task coordinates: both cannot be placed at once"
+                )
+            reason += f" (rank of J_v is {rank} < {rows})"
             return CaseReport(Case.SINGULAR, rank, rows, m, reason)
         if rank < rows:
             reason = f"J_v loses rank at this posture ({rank} < {rows}): a kinematic singularity"
+            if samples > 0:
+                gen = torch.Generator().manual_seed(0)
+                limits = self.arm.limits(theta)
+                u = torch.rand(samples, m, generator=gen, dtype=theta.dtype).to(theta.device)
+                others = limits[:, 0] + u * (limits[:, 1] - limits[:, 0])
+                if bool((self._rank(others, rtol) < rows).all()):
+                    reason = (
+                        f"J_v has rank {rank} < {rows} here and at {samples} random postures "
+                        "within the limits: the arm's geometry ties these coordinates (e.g. a "
+                        "point on the axes of the joints beyond it), not a singular posture"
+                    )
             return CaseReport(Case.SINGULAR, rank, rows, m, reason)
         if rows < m:
             reason = (

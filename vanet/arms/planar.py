@@ -44,6 +44,9 @@ class PlanarArm:
         """m, the number of joints (= links)."""
         return len(self.links)
 
+    #: Degrees of freedom of a rigid frame in the plane (x, y, angle).
+    frame_dim = 3
+
     @property
     def task_dim(self) -> int:
         """l, the dimension of a point's task coordinates."""
