@@ -7,11 +7,13 @@ import math
 import numpy as np
 import pytest
 import torch
+from conftest import CONFIGS
 from scipy.spatial.transform import Rotation
 from test_spatial import reference_frames, within_limits
 
 from vanet import rotations as so3
 from vanet.arms.chain import ChainArm
+from vanet.config import ArmConfig, load_config
 from vanet.errors import ArmError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.pose import PoseNetwork, PosePlanner, pose_distance, pose_error, pose_residual
@@ -25,8 +27,10 @@ READY = torch.tensor([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], dtype=F64)
 
 @pytest.fixture(scope="module")
 def iiwa() -> ChainArm:
-    """The iiwa14 with pose task coordinates (x, y, z, φ), l = 6."""
-    return ChainArm.from_urdf("iiwa14.urdf", planar=False, orientation=True)
+    """The iiwa14 with pose task coordinates (x, y, z, φ), l = 6, from its shipped arm config."""
+    arm = load_config(CONFIGS / "arms" / "iiwa14_pose.yaml", ArmConfig).build()
+    assert isinstance(arm, ChainArm) and arm.orientation and not arm.planar
+    return arm
 
 
 def test_pose_coordinates_equal_the_urdf_product(iiwa, gen):
