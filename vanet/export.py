@@ -57,7 +57,10 @@ def _from_arrays(names, t, pos, vel, acc, source: str) -> TimedTrajectory:
     if any(a.ndim != 2 or a.shape != (len(t), m) for a in arrays) or not len(t):
         raise ExportError(f"{source}: every sample needs {m} positions, velocities, accelerations")
     none = np.zeros(0, dtype=int)
-    return TimedTrajectory(tuple(names), np.asarray(t, dtype=float), *arrays, none, none)
+    pos_a, vel_a, acc_a = arrays
+    return TimedTrajectory(
+        tuple(names), np.asarray(t, dtype=float), pos_a, vel_a, acc_a, none, none
+    )
 
 
 def write_json(path: str | Path, traj: TimedTrajectory) -> Path:
@@ -78,7 +81,7 @@ def read_json(path: str | Path) -> TimedTrajectory:
         cols = [[p[f] for p in pts] for f in _PLURAL]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ExportError(f"{path}: not a JointTrajectory JSON ({exc})") from exc
-    return _from_arrays(names, t, *cols, str(path))
+    return _from_arrays(names, t, cols[0], cols[1], cols[2], str(path))
 
 
 def write_csv(path: str | Path, traj: TimedTrajectory) -> Path:
@@ -107,4 +110,5 @@ def read_csv(path: str | Path) -> TimedTrajectory:
     expected = ["time_from_start"] + [f"{n}.{f}" for f in _FIELDS for n in names]
     if header != expected or body.ndim != 2 or body.shape[1] != len(header):
         raise ExportError(f"{path}: expected the columns {', '.join(expected)}")
-    return _from_arrays(names, body[:, 0], *np.split(body[:, 1:], 3, axis=1), str(path))
+    pos, vel, acc = np.split(body[:, 1:], 3, axis=1)
+    return _from_arrays(names, body[:, 0], pos, vel, acc, str(path))

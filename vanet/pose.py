@@ -110,6 +110,7 @@ class PoseNetwork(KinematicsNetwork):
     """
 
     kind = "pose"
+    references: torch.Tensor  # (n, 3, 3), a buffer
 
     def __init__(self, arm, points: Sequence[VirtualPoint], references=None):
         if getattr(arm, "planar", True) or not hasattr(arm, "frames"):

@@ -151,18 +151,18 @@ def left_jacobian_inverse(phi: torch.Tensor) -> torch.Tensor:
 
 def from_rpy(rpy: Sequence[float] | torch.Tensor, like: torch.Tensor | None = None) -> torch.Tensor:
     """The URDF convention Rz(yaw) Ry(pitch) Rx(roll) of (roll, pitch, yaw) [rad]: (..., 3, 3)."""
-    rpy = torch.as_tensor(rpy, dtype=torch.float64 if like is None else like.dtype)
-    r, p, y = rpy.unbind(-1)
-    unit = torch.eye(3, dtype=rpy.dtype, device=rpy.device)
+    angles = torch.as_tensor(rpy, dtype=torch.float64 if like is None else like.dtype)
+    r, p, y = angles.unbind(-1)
+    unit = torch.eye(3, dtype=angles.dtype, device=angles.device)
     rz, ry, rx = (exp(a[..., None] * unit[i]) for a, i in ((y, 2), (p, 1), (r, 0)))
     return rz @ ry @ rx
 
 
 def from_quaternion(q: Sequence[float] | torch.Tensor, like: torch.Tensor | None = None):
     """R of a quaternion (x, y, z, w) (ROS order), normalised first: (..., 4) -> (..., 3, 3)."""
-    q = torch.as_tensor(q, dtype=torch.float64 if like is None else like.dtype)
-    q = q / q.norm(dim=-1, keepdim=True)
-    vec, w = q[..., :3], q[..., 3:]
+    quat = torch.as_tensor(q, dtype=torch.float64 if like is None else like.dtype)
+    quat = quat / quat.norm(dim=-1, keepdim=True)
+    vec, w = quat[..., :3], quat[..., 3:]
     # φ = 2 atan2(|v|, w) v/|v|: the shorter of the two rotations (w >= 0 after a sign flip)
     vec = torch.where(w < 0, -vec, vec)
     n = vec.norm(dim=-1, keepdim=True)
