@@ -4,8 +4,9 @@ The goals are the flange poses (position and orientation) of B postures drawn un
 joint limits (seeded), so every goal is reachable. Every solver starts from the same θ(0) and is
 judged by vanet's own forward kinematics: success is the flange within 1 mm and 1° of the goal.
 
-- vanet: the generation mode with one pose subsystem per goal, W = diag(1 N/m, 0.1 N·m/rad), each
-  part divided by its own distance (:class:`vanet.pose.PosePlanner`), λ(0) = 100, the generator's
+- vanet: the generation mode with one pose subsystem per goal, W = diag(1 N/m, w_R) with w_R = 0.1
+  and 0.3 N·m/rad, each part divided by its own distance (:class:`vanet.pose.PosePlanner`),
+  λ(0) = 100, the generator's
   other defaults, tolerance 1e-3 on the 6-vector pose error (1 mm and 0.057°). Today's generator
   subtracts targets from points; :class:`PoseGroup` below wires the pose error of
   :func:`vanet.pose.pose_residual` into it (e and J̃ in place of X* − X and J_v), as phase 2 of
@@ -78,10 +79,10 @@ def judge(arm: ChainArm, theta: torch.Tensor, p: torch.Tensor, r: torch.Tensor):
     return dist, ang, outside
 
 
-def vanet_solve(arm, p, r, theta0):
-    """One pose subsystem per goal, all goals in one batch."""
+def vanet_solve(arm, p, r, theta0, w_r: float):
+    """One pose subsystem per goal, all goals in one batch; orientation weight ``w_r`` [N·m/rad]."""
     goals = torch.cat((p, so3.log(r)), -1)  # (B, 6): the targets in pose coordinates
-    group = PoseGroup(arm, [EE], [PosePlanner(goals, weight=(1.0, 0.1))])
+    group = PoseGroup(arm, [EE], [PosePlanner(goals, weight=(1.0, w_r))])
     gen = Generator([group], arm.limits(), SolverConfig(tol=1e-3, lambda0=100.0))
     traj = gen.run(theta0.expand(p.shape[0], -1))
     return traj.theta[:, -1], int(traj.steps.max()), traj
@@ -137,7 +138,12 @@ def main(b: int = 1024) -> int:
     theta0 = torch.tensor(THETA0, dtype=torch.float64)
     robot = rtb_robot()
     solvers = {
-        "vanet generation, pose error (λ(0) = 100)": lambda: vanet_solve(arm, p, r, theta0),
+        "vanet generation, pose error (w_R = 0.1 N·m/rad)": lambda: vanet_solve(
+            arm, p, r, theta0, 0.1
+        ),
+        "vanet generation, pose error (w_R = 0.3 N·m/rad)": lambda: vanet_solve(
+            arm, p, r, theta0, 0.3
+        ),
         "pytorch-kinematics PseudoInverseIK (pose)": lambda: pk_solve(arm, p, r, theta0),
         "roboticstoolbox ik_LM (pose)": lambda: rtb_solve(robot, p, r, theta0),
     }
@@ -155,9 +161,9 @@ def main(b: int = 1024) -> int:
             lo, hi = lim.unbind(-1)
             held = bool(((traj.theta >= lo) & (traj.theta <= hi)).all())
             statuses = {s.value: traj.status.count(s) for s in set(traj.status)}
-            extra = (
-                f"vanet: every joint within its limits at every step of every path: {held}; "
-                f"statuses {statuses}.\n"
+            extra += (
+                f"- {label}: every joint within its limits at every step of every path: {held}; "
+                f"statuses {statuses}; failures {ok.logical_not().nonzero()[:, 0].tolist()}.\n"
             )
     base = rows[0][5]
     lines = [
