@@ -145,6 +145,7 @@ class ChainArm:
         self._reach = self._structure.offsets[1:]  # (m, 3)
         lo, hi = self.chain.get_joint_limits()
         self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
+        self._check_structure()
         lo, hi = self.chain.get_joint_velocity_limits()
         self._velocity = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
 
@@ -190,6 +191,22 @@ class ChainArm:
         axes = torch.stack([f.joint.axis.to(torch.float64) for f in movable])
         axes = axes / axes.norm(dim=-1, keepdim=True)
         return [f.name for f in movable], ChainStructure(axes, rel[:, :3, :3], rel[:, :3, 3])
+
+    def _check_structure(self) -> None:
+        """Refuse a chain whose frames the structure's recursion does not reproduce."""
+        theta = torch.linspace(0.3, 1.1, self.n_joints, dtype=torch.float64)[None]
+        frames = self.chain.forward_kinematics(theta, end_only=False)
+        names = (*self._frames, self.chain._serial_frames[-1].name)
+        mats = torch.stack([frames[n].get_matrix()[0] for n in names])  # (m + 1, 4, 4)
+        rots, orgs = self._poses(theta)
+        err = max(
+            float((mats[:, :3, :3] - rots[0]).abs().max()),
+            float((mats[:, :3, 3] - orgs[0]).abs().max()),
+        )
+        if not err < 1e-9:
+            raise ArmError(
+                f"chain {self.name!r}: its frames do not follow T_j = T_(j-1) O_j Rot(a_j, θ_j)"
+            )
 
     def structure(self) -> ChainStructure:
         """The fixed structure of the chain: joint axes, fixed rotations and link offsets.
