@@ -212,10 +212,12 @@ class ChainDynamics:
     ) -> ChainDynamics:
         """The dynamics of a URDF (path, relative to ``base``, or a bundled asset's name).
 
-        ``arm`` defaults to the URDF's :class:`~vanet.arms.chain.ChainArm` ending at the chain's tip.
+        ``arm`` defaults to the URDF's :class:`~vanet.arms.chain.ChainArm` ending at the chain's tip;
+        a chain with a prismatic joint, which ChainArm does not model, gets none (its dynamics are
+        still computed; a controller needs an arm).
         """
         model = read_chain_model(urdf, base)
-        if arm is None:
+        if arm is None and "prismatic" not in model.kinds:
             arm = ChainArm.from_urdf(urdf, end=model.tip, planar=False, base=base)
         return cls(model, arm, gravity, stops, dtype)
 
