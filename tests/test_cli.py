@@ -63,9 +63,9 @@ def test_run_directory_is_all_or_nothing(tmp_path):
     with run_directory(out) as stage:
         (stage / "done.txt").write_text("ok")
     assert (out / "done.txt").read_text() == "ok"
-    with run_directory(out) as stage:  # a rerun replaces the old run whole
+    with run_directory(out) as stage:  # a rerun replaces what the old run wrote
         (stage / "new.txt").write_text("ok")
-    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [".vanet-run", "new.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 

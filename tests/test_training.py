@@ -18,6 +18,7 @@ from vanet.checkpoint import FILE, load_network, read_checkpoint
 from vanet.cli import main
 from vanet.config import load_config
 from vanet.errors import CheckpointError
+from vanet.io import MARKER
 from vanet.training import TrainConfig, train
 from vanet.virtual import VirtualPoint
 
@@ -141,7 +142,15 @@ def test_tensorboard_events_equal_the_returned_history(short_run):
 
 def test_run_directory_holds_checkpoint_events_history_and_curve(short_run):
     names = {p.name for p in short_run.out.iterdir()}
-    assert names == {FILE, "config.yaml", "tb", "history.npz", "history.json", "learning_curve.png"}
+    assert names == {
+        FILE,
+        "config.yaml",
+        "tb",
+        "history.npz",
+        "history.json",
+        "learning_curve.png",
+        MARKER,
+    }
     assert load_config(short_run.out / "config.yaml", TrainConfig).network.kind == "cumulative"
 
 

@@ -33,22 +33,40 @@ from vanet.virtual import VirtualArmSet, VirtualPoint
 
 T = TypeVar("T")
 _PI_EXPR = re.compile(r"^[-+*/ ().0-9e]*(pi)?[-+*/ ().0-9e]*$")
+#: Integers in configs are counts, seeds and indices: they must fit in a signed 64-bit integer.
+_INT_BOUND = 2**63
+#: What a run name may be: it names the directory ``runs/<name>/``.
+_NAME = re.compile(r"[^/\\\x00-\x1f.][^/\\\x00-\x1f]*")
 
 # ----------------------------------------------------------------------------------------------
 # Generic strict conversion
 
 
 def _float(value: Any, key: str) -> float:
+    """A finite float from a YAML number, a numeric string or an expression of ``pi``.
+
+    NaN and ±inf are refused: no config value of vanet means "unbounded" or "undefined".
+    """
+    number = _number(value, key)
+    if not math.isfinite(number):
+        raise ValueError(f"{key}: must be a finite number, got {value!r}")
+    return number
+
+
+def _number(value: Any, key: str) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{key}: expected a number, got {value!r}")
     if isinstance(value, (int, float)):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise ValueError(f"{key}: {value} is too large for a float") from None
     if isinstance(value, str):
         try:
             return float(value)  # YAML 1.1 reads 1e-2 (no dot) as a string
         except ValueError:
             pass
-    if isinstance(value, str) and "pi" in value and _PI_EXPR.match(value.strip()):
+    if isinstance(value, str) and "pi" in value and "**" not in value and _PI_EXPR.match(value):
         try:
             return float(eval(value, {"__builtins__": {}}, {"pi": math.pi}))  # noqa: S307
         except Exception as exc:  # noqa: BLE001 - any failure is a bad expression
@@ -103,6 +121,8 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"{key}: expected an integer, got {value!r}")
+        if not -_INT_BOUND <= value < _INT_BOUND:
+            raise ValueError(f"{key}: {value} is out of range (|n| < 2^63)")
         return value
     if tp is bool:
         if not isinstance(value, bool):
@@ -175,8 +195,10 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
 
 def _read_yaml(path: Path) -> Any:
     try:
-        with open(path) as fh:
+        with open(path, encoding="utf-8") as fh:
             return yaml.safe_load(fh)
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (YAML must be UTF-8)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
@@ -220,7 +242,10 @@ def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = No
             else:
                 raise ConfigError(f"--set {item}: {k!r} is not a section")
         last = keys[-1]
-        value = yaml.safe_load(raw)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item}: the value {raw!r} is not valid YAML") from None
         if isinstance(node, list):
             if not (last.isdigit() and int(last) < len(node)):
                 raise ConfigError(f"--set {item}: {last!r} is not an index of the list")
@@ -247,6 +272,12 @@ def parse_config(
     data: Mapping, cls: type[T], source: str = "<config>", base: Path | None = None
 ) -> T:
     """Build ``cls`` from an in-memory mapping, with errors naming ``source``."""
+    name = data.get("name")
+    if isinstance(name, str) and not (_NAME.fullmatch(name) and len(name.encode()) <= 200):
+        raise ConfigError(
+            f"{source}: name: {name!r} must be a plain directory name of at most 200 "
+            "bytes (no '/', '\\', control characters or leading '.'): it names runs/<name>/"
+        )
     try:
         return _build(cls, dict(data), "", base)
     except ValueError as exc:

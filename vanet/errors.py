@@ -13,6 +13,21 @@ class ConfigError(VanetError):
     """A configuration file, key or override is invalid."""
 
 
+class ParameterError(VanetError, ValueError):
+    """An argument of a constructor or a value of a config section is invalid.
+
+    Also a :class:`ValueError`, so that the config loader prefixes the message with the key.
+    """
+
+
+class UsageError(VanetError):
+    """A command-line flag is invalid (a value out of range, flags that contradict each other)."""
+
+
+class OutputError(UsageError):
+    """``--out`` names a place vanet may not write a run to (a file, a foreign directory, ...)."""
+
+
 class ArmError(VanetError):
     """An arm model is built with invalid parameters or asked for something it does not have."""
 

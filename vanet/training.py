@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import shutil
 import sys
 from pathlib import Path
 from typing import Literal, NamedTuple
@@ -41,8 +40,8 @@ from vanet import viz
 from vanet.checkpoint import FILE, read_checkpoint, save_checkpoint
 from vanet.config import SceneConfig, check_scene, to_dict
 from vanet.data import DataConfig, TeachingSet, make_data
-from vanet.errors import CheckpointError, ConfigError
-from vanet.io import run_directory, save_npz
+from vanet.errors import CheckpointError
+from vanet.io import open_run, run_directory, save_npz
 from vanet.networks import NETWORKS, KinematicsNetwork, MLPNetwork, SinusoidalNetwork
 from vanet.networks.cumulative import point_tag
 
@@ -360,18 +359,6 @@ def _payload(cfg, net, optimizer, scheduler, k, generator, rec) -> dict:
     }
 
 
-def _prepare(out: Path, resume: bool) -> None:
-    """Create ``out``; unless resuming, clear what a previous run of the same name left there."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot create the run directory ({exc.strerror})") from exc
-    if not resume:
-        for stale in (FILE, "history.npz", "history.json", "learning_curve.png"):
-            (out / stale).unlink(missing_ok=True)
-        shutil.rmtree(out / "tb", ignore_errors=True)
-
-
 def train(
     cfg: TrainConfig, out: str | Path | None = None, resume: bool = False, progress: bool = True
 ) -> TrainResult:
@@ -409,11 +396,11 @@ def train(
     start = payload["iteration"] if payload is not None else 0
     writer, run = None, contextlib.nullcontext()
     if out is not None:
-        _prepare(out, resume)
+        open_run(out, fresh=not resume)
         # A session start in every events file: TensorBoard purges the steps a resumed run redoes
         # when it meets a second one (the first only marks the beginning).
         writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if resume else 0)
-        run = run_directory(out, cfg, keep=True)
+        run = run_directory(out, cfg, keep=True, fresh=False)  # opened (and cleared) above
     rows = None if payload is None else {k: list(v) for k, v in payload["history"].items()}
     rec = _Recorder(net, arm, data, validation, writer, rows)
     if payload is None:
@@ -444,6 +431,8 @@ def train(
                         out / FILE, _payload(cfg, net, optimizer, scheduler, k, generator, rec)
                     )
                     saved = k
+            if out is not None:
+                _write_outputs(out, cfg, net, rec.history(), rec.targets)
     except KeyboardInterrupt:
         if out is not None:
             held = "no checkpoint yet" if saved is None else f"the checkpoint of iteration {saved}"
@@ -453,10 +442,7 @@ def train(
         bar.close()
         if writer is not None:
             writer.close()
-    history = rec.history()
-    if out is not None:
-        _write_outputs(out, cfg, net, history, rec.targets)
-    return TrainResult(net, history, rec.targets, out)
+    return TrainResult(net, rec.history(), rec.targets, out)
 
 
 def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
@@ -496,13 +482,13 @@ def train_comparison(
     """
     out = None if out is None else Path(out)
     results = {}
-    for kind in cfg.compare:
-        sub = dataclasses.replace(
-            cfg, network=dataclasses.replace(cfg.network, kind=kind), compare=()
-        )
-        results[kind] = train(sub, None if out is None else out / kind, resume, progress)
-    if out is not None:
-        with run_directory(out, cfg, keep=True):
+    with contextlib.nullcontext() if out is None else run_directory(out, cfg, True, not resume):
+        for kind in cfg.compare:
+            sub = dataclasses.replace(
+                cfg, network=dataclasses.replace(cfg.network, kind=kind), compare=()
+            )
+            results[kind] = train(sub, None if out is None else out / kind, resume, progress)
+        if out is not None:
             curves = {
                 f"{NETWORKS[k].figure} ({k})": (r.history.iteration, r.history.loss)
                 for k, r in results.items()

@@ -8,18 +8,23 @@ from pathlib import Path
 
 from vanet.config import load_config
 from vanet.control import ControlConfig, ControlResult, run_config
-from vanet.io import default_out, run_directory, save_npz
+from vanet.io import out_directory, run_directory, save_npz
 
 HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14)"
 SECTION = "control"
 SCHEMA = ControlConfig
+#: Shown at the end of ``vanet control --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet control configs/fig12a.yaml",
+    "vanet control configs/fig14a.yaml --set control.t_final=5 --out runs/fig14a-5s",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (or ``--config``), ``--set`` overrides, ``--out`` and ``--quiet``."""
     from vanet.cli import add_config_arguments
 
-    add_config_arguments(p)
+    add_config_arguments(p, example="control.t_final=5")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -48,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)
-    out = Path(args.out) if args.out else default_out(cfg.name)
+    out = out_directory(args.out, cfg.name)
     with run_directory(out, cfg) as stage:
         result = run_config(cfg, progress=not args.quiet)
         write_outputs(stage, cfg, result)

@@ -21,10 +21,10 @@ from vanet import viz
 from vanet.avoidance import FieldConfig, PotentialFieldPlanner, assess
 from vanet.cli import config_path
 from vanet.config import SceneConfig, check_scene, load_config
-from vanet.errors import ConfigError
+from vanet.errors import ConfigError, UsageError
 from vanet.exchange import Exchange
 from vanet.generation import Generator, SolverConfig, Status, SubsystemGroup, Trajectory
-from vanet.io import default_out, run_directory, save_npz
+from vanet.io import out_directory, run_directory, save_npz
 from vanet.networks import ExactNetwork
 from vanet.networks.base import KinematicsNetwork
 from vanet.obstacles import Obstacle
@@ -34,6 +34,13 @@ HELP = "generate a joint trajectory by the subsystems' cooperation and competiti
 SECTION = "generation"
 #: Batches up to this size get one summary line per element; larger ones a table.
 LINES = 16
+#: Shown at the end of ``vanet generate --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet generate configs/fig8a.yaml",
+    "vanet generate configs/fig8a.yaml --set generation.solver.max_steps=500 --out runs/fig8a-500",
+    "vanet generate configs/fig8a.yaml --set generation.random_goals=64   # -> runs/fig8a-random64/",
+    "vanet generate configs/fig8c.yaml --nproc 2",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,15 +287,16 @@ def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``, ``--nproc``, ``--split``."""
-    from vanet.cli import add_config_arguments
+    from vanet.cli import add_config_arguments, positive_float, positive_int
 
-    add_config_arguments(p)
+    add_config_arguments(p, example="generation.solver.max_steps=500")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--nproc",
-        type=int,
+        type=positive_int,
         default=1,
-        help="run in N processes on this machine (vanet.parallel; default 1: in-process)",
+        help="run in N processes on this machine (vanet.parallel; default 1: in-process); at "
+        "most one per subsystem (or per goal, with --split goals)",
     )
     p.add_argument(
         "--split",
@@ -297,7 +305,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="with --nproc: give each process a block of subsystems or of the batch's goals",
     )
     p.add_argument(
-        "--timeout", type=float, default=30.0, help="with --nproc: a lost process ends the run [s]"
+        "--timeout",
+        type=positive_float,
+        default=30.0,
+        help="with --nproc: a lost process ends the run [s]",
     )
 
 
@@ -319,11 +330,36 @@ def generate(cfg: GenerateConfig, args: argparse.Namespace, out: Path) -> Trajec
     return parallel.spawn(parallel.generate, args.nproc, task, timeout=args.timeout)[0].trajectory
 
 
+def default_name(cfg: GenerateConfig) -> str:
+    """``<name>``, or ``<name>-random<N>`` for a batch of N random goals (not to replace the run)."""
+    n = cfg.generation.random_goals
+    return f"{cfg.name}-random{n}" if n else cfg.name
+
+
+def check_processes(cfg: GenerateConfig, args: argparse.Namespace, path: str) -> None:
+    """Refuse more processes than there are subsystems (or goals, with ``--split goals``)."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    procs, flag = (world, "WORLD_SIZE") if world > 1 else (args.nproc, "--nproc")
+    if procs <= 1:
+        return
+    if args.split == "goals":
+        gen = cfg.generation
+        count, what = len(gen.goals) or gen.random_goals or 1, "goals"
+    else:
+        count, what = len(cfg.points), "subsystems"
+    if procs > count:
+        raise UsageError(
+            f"{flag} {procs}: more processes than the {count} {what} of {path} "
+            f"(at most {count} with --split {args.split})"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     """Load the config, generate, write the run directory and print the summary."""
     path = config_path(args)
     cfg = load_config(path, GenerateConfig, args.overrides)
-    out = Path(args.out) if args.out else default_out(cfg.name)
+    check_processes(cfg, args, path)
+    out = out_directory(args.out, default_name(cfg))
     traj = generate(cfg, args, out)
     if traj is None:  # a torchrun rank other than the first of a goal-sharded run
         return 0

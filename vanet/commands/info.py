@@ -10,13 +10,18 @@ import yaml
 from vanet.config import SceneConfig, load_config
 
 HELP = "print the arm, the virtual points and the case analysis (Fig. 2) at θ(0)"
+#: Shown at the end of ``vanet info --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet info configs/planar5.yaml",
+    "vanet info configs/planar5.yaml --set points=[end-effector]",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG and ``--set`` (info writes nothing)."""
     from vanet.cli import add_config_arguments
 
-    add_config_arguments(p, out=False)
+    add_config_arguments(p, out=False, example="theta0=[0.1,0.2,0.3,0.4,0.5]")
 
 
 def schema_for(path: str | Path) -> type:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from vanet import reproduce as rp
 from vanet.errors import ConfigError
+from vanet.io import check_destination
 
 HELP = "run every figure of the paper and write the reproduction report (docs/reproduction.md)"
 
@@ -72,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     figures = rp.select(args.only)
     configs = configs_dir(args.configs)
     out = Path(args.out) if args.out else default_out(args.quick, bool(args.only))
+    check_destination(out, parents=args.out is None)
     start = time.perf_counter()
     with rp.staged_report(out) as stage:
         results = rp.reproduce(

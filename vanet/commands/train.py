@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from vanet.cli import config_path
 from vanet.config import load_config
-from vanet.io import default_out
+from vanet.io import out_directory
 from vanet.training import TrainConfig, TrainResult, train, train_comparison
 
 HELP = "train the subsystem networks (Fig. 3, Fig. 5(a)/(b)); with compare:, draw Fig. 6"
@@ -15,13 +14,19 @@ SECTION = "training"
 SCHEMA = TrainConfig
 #: The config trained when none is given: Fig. 5(b), the paper's five subsystems and settings.
 DEFAULT_CONFIG = "configs/train.yaml"
+#: Shown at the end of ``vanet train --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet train                  # configs/train.yaml: Fig. 5(b) -> runs/train/",
+    "vanet train configs/train.yaml --set network.kind=cumulative --out runs/fig5a",
+    "vanet train configs/train.yaml --resume",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (optional; also ``--config``), ``--set``, ``--out``, ``--resume``, ``--quiet``."""
     from vanet.cli import add_config_arguments
 
-    add_config_arguments(p, default=DEFAULT_CONFIG)
+    add_config_arguments(p, default=DEFAULT_CONFIG, example="training.iterations=20")
     p.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
     )
@@ -48,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the config, train (one network or the ``compare`` list) and print a summary."""
     path = config_path(args, DEFAULT_CONFIG)
     cfg = load_config(path, TrainConfig, args.overrides)
-    out = Path(args.out) if args.out else default_out(cfg.name)
+    out = out_directory(args.out, cfg.name)
     if cfg.compare:
         results = train_comparison(cfg, out, args.resume, progress=not args.quiet)
         for kind, result in results.items():
