@@ -47,6 +47,7 @@ from collections.abc import Sequence
 
 import torch
 
+from vanet.errors import ParameterError
 from vanet.obstacles import Circle, _closest_on_segment, clearance, link_distances
 from vanet.planning import PLANNERS, Plan, Planner, PlannerConfig
 
@@ -71,9 +72,9 @@ class FieldConfig:
         """Positive influence, step and floor; a non-negative gain."""
         for name in ("influence", "step", "floor"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+                raise ParameterError(f"{name}: must be > 0, got {getattr(self, name)}")
         if not self.gain >= 0:
-            raise ValueError(f"gain: must be >= 0, got {self.gain}")
+            raise ParameterError(f"gain: must be >= 0, got {self.gain}")
 
 
 def _circle_arrays(circles: Sequence) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -178,7 +179,7 @@ class PotentialFieldPlanner(Planner):
     ) -> PotentialFieldPlanner:
         """The planner of ``cfg`` sensing ``obstacles`` with the run's ``field``."""
         if cfg.goal is not None and len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+            raise ParameterError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
         return cls(obstacles, cfg.goal, field, **cls._kwargs(cfg, task_dim))
 
     def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:

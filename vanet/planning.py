@@ -21,6 +21,8 @@ from typing import Literal, NamedTuple
 
 import torch
 
+from vanet.errors import ParameterError
+
 
 class Plan(NamedTuple):
     """What a planner answers for one step.
@@ -131,7 +133,7 @@ class Planner(ABC):
     @staticmethod
     def _kwargs(cfg: PlannerConfig, task_dim: int) -> dict:
         if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
-            raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
+            raise ParameterError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
         return {
             "weight": cfg.weight,
             "schedule": cfg.schedule,
@@ -160,7 +162,7 @@ class GoalPlanner(Planner):
     def from_config(cls, cfg: PlannerConfig, task_dim: int) -> GoalPlanner:
         """A goal planner; the goal must have ``task_dim`` coordinates."""
         if len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+            raise ParameterError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
         return cls(cfg.goal, **cls._kwargs(cfg, task_dim))
 
 

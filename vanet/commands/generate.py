@@ -39,7 +39,6 @@ EXAMPLES = (
     "vanet generate configs/fig8a.yaml",
     "vanet generate configs/fig8a.yaml --set generation.solver.max_steps=500 --out runs/fig8a-500",
     "vanet generate configs/fig8a.yaml --set generation.random_goals=64   # -> runs/fig8a-random64/",
-    "vanet generate configs/fig8c.yaml --nproc 2",
 )
 
 

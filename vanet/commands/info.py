@@ -30,7 +30,7 @@ def schema_for(path: str | Path) -> type:
 
     try:
         data = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError):
+    except (OSError, ValueError, yaml.YAMLError):  # ValueError: not UTF-8
         return SceneConfig  # load_config reports the problem with the file
     for module in available_commands().values():
         section = getattr(module, "SECTION", None)

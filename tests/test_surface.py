@@ -1,0 +1,403 @@
+"""The surface a user meets: every mistake is one line on stderr with exit status 2, refused before
+any computation, and nothing outside the run directory changes (issue #12).
+
+Each case checks the exit status, the one line, and that the whole temporary tree (the user's files
+included) is byte-for-byte unchanged except for the run directory.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import CONFIGS, ROOT
+
+from vanet import parallel
+from vanet.avoidance import FieldConfig, PotentialFieldPlanner
+from vanet.cli import main
+from vanet.config import SceneConfig, load_config
+from vanet.errors import OutputError, ParameterError, VanetError
+from vanet.io import MARKER, open_run, run_directory, seal_run
+
+FIG8A = str(CONFIGS / "fig8a.yaml")
+#: Two accepted steps: a complete run (status max_steps) that costs little to plot.
+SHORT = ["--set", "generation.solver.max_steps=2", "--quiet"]
+#: One iteration over the 2^5 postures of a two-value grid.
+TRAIN_SHORT = ["--set", "training.iterations=1", "--set", "data.grid=[0.0, 1.0]", "--quiet"]
+
+
+def tree(root: Path, skip: Path | None = None) -> dict[str, bytes | None]:
+    """Every entry under ``root`` (but ``skip``): file -> its bytes, directory -> None."""
+    found: dict[str, bytes | None] = {}
+    for path in sorted(root.rglob("*")):
+        if skip is not None and (path == skip or skip in path.parents):
+            continue
+        rel = str(path.relative_to(root))
+        found[rel] = None if path.is_dir() else path.read_bytes()
+    return found
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch) -> Path:
+    """A user's working directory (the current one) with files of their own."""
+    (tmp_path / "thesis").mkdir()
+    (tmp_path / "thesis" / "thesis.tex").write_text("\\documentclass{article}\n")
+    (tmp_path / "notes.txt").write_text("do not lose me\n")
+    (tmp_path / "data.bin").write_bytes(bytes(range(256)))
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def refused(argv: list[str], capsys) -> str:
+    """Run ``vanet argv``; assert exit status 2 and one line on stderr; return that line."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("vanet: error: ")
+    return err[0]
+
+
+# -- --out: refused up front, nothing touched ---------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "out, reason",
+    [
+        ("thesis", "--out thesis: directory is not empty and not a vanet run (holds thesis.tex)"),
+        ("notes.txt", "--out notes.txt: is a file, not a directory"),
+        (".", "--out .: is the current directory or contains it"),
+        ("..", "--out ..: is the current directory or contains it"),
+        ("/proc/vanet-run", "--out /proc/vanet-run: under /proc, a kernel filesystem"),
+        ("missing/run", "--out missing/run: its parent"),
+        ("notes.txt/run", "--out notes.txt/run: its parent"),
+    ],
+)
+def test_out_is_refused_in_one_line_and_nothing_changes(home, capsys, out, reason):
+    before = tree(home)
+    line = refused(["generate", FIG8A, "--out", out, *SHORT], capsys)
+    assert reason in line
+    assert tree(home) == before  # no .notes.txt.old, no ..xxxx staging directory, nothing
+
+
+def test_out_missing_parent_names_it(home, capsys):
+    line = refused(["generate", FIG8A, "--out", "missing/run", *SHORT], capsys)
+    assert line.endswith(f"its parent {home / 'missing'} does not exist (create it first)")
+
+
+def _as_an_ordinary_user() -> None:
+    """In the child before exec: drop root's licence to ignore file permissions, if root."""
+    if os.geteuid() == 0:
+        libc = ctypes.CDLL(None, use_errno=True)
+        for cap in (1, 2):  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH, via prctl(PR_CAPBSET_DROP)
+            if libc.prctl(24, cap, 0, 0, 0) != 0:
+                raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP)")
+
+
+def test_out_in_a_read_only_parent_is_refused(tmp_path):
+    shutil.copytree(CONFIGS, tmp_path / "configs")
+    ro = tmp_path / "readonly"
+    ro.mkdir()
+    (ro / "kept.txt").write_text("mine\n")
+    ro.chmod(0o555)
+    before = tree(tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "vanet.cli", "generate", "configs/fig8a.yaml"]
+        + ["--out", "readonly/run", *SHORT],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        preexec_fn=_as_an_ordinary_user,
+        capture_output=True,
+        text=True,
+    )
+    ro.chmod(0o755)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == [
+        f"vanet: error: --out readonly/run: cannot write in {ro} (Permission denied)"
+    ]
+    assert tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("name", ["../escaped", "a/b", "..", ".hidden", "tab\there", ""])
+def test_run_name_that_would_leave_runs_is_refused(home, capsys, name):
+    before = tree(home)
+    line = refused(["generate", FIG8A, "--set", f"name={json.dumps(name)}", *SHORT], capsys)
+    assert f"name: {name!r} must be a plain directory name" in line
+    assert tree(home) == before
+
+
+def test_out_refusals_come_before_any_computation(home, capsys, monkeypatch):
+    def boom(*args, **kwargs):
+        raise AssertionError("computed before refusing --out")
+
+    from vanet.commands import control, generate
+
+    monkeypatch.setattr(generate, "generate", boom)
+    monkeypatch.setattr(control, "run_config", boom)
+    refused(["generate", FIG8A, "--out", "notes.txt"], capsys)
+    refused(["control", str(CONFIGS / "fig12a.yaml"), "--out", "thesis"], capsys)
+    refused(["train", str(CONFIGS / "train.yaml"), "--out", "."], capsys)
+
+
+# -- --out: what is accepted, and that only vanet's files are replaced --------------------------
+
+
+def test_a_rerun_replaces_only_what_vanet_wrote(home, capsys):
+    out = home / "runs" / "fig8a"
+    assert main(["generate", FIG8A, *SHORT]) == 0
+    first = tree(out)
+    assert json.loads((out / MARKER).read_text())["entries"] == sorted(
+        p.name for p in out.iterdir() if p.name != MARKER
+    )
+    (out / "my-notes.md").write_text("looked at this run\n")
+    before = tree(home, skip=out)
+    assert main(["generate", FIG8A, "--set", "generation.solver.max_steps=3", "--quiet"]) == 0
+    assert tree(home, skip=out) == before
+    assert (out / "my-notes.md").read_text() == "looked at this run\n"
+    assert tree(out)["config.yaml"] != first["config.yaml"]  # the new run's config
+    assert "my-notes.md" not in json.loads((out / MARKER).read_text())["entries"]
+    # A batch of random goals has its own default directory: the single run stays as it was.
+    single = tree(out)
+    assert main(["generate", FIG8A, *SHORT, "--set", "generation.random_goals=3"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "run in runs/fig8a-random3/"
+    assert tree(out) == single
+    assert (home / "runs" / "fig8a-random3" / "trajectory.npz").is_file()
+
+
+def test_an_empty_directory_is_accepted(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with run_directory(tmp_path / "empty") as stage:
+        (stage / "a.txt").write_text("a")
+    assert sorted(p.name for p in (tmp_path / "empty").iterdir()) == [MARKER, "a.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
+
+
+def test_stale_entries_of_the_previous_run_go_and_the_users_stay(tmp_path):
+    out = tmp_path / "run"
+    with run_directory(out) as stage:
+        (stage / "a.txt").write_text("old a")
+        (stage / "b.txt").write_text("old b")
+    (out / "mine.txt").write_text("mine")
+    with run_directory(out) as stage:
+        (stage / "a.txt").write_text("new a")
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "a.txt", "mine.txt"]
+    assert (out / "a.txt").read_text() == "new a" and (out / "mine.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging left
+
+
+def test_a_users_file_under_a_run_files_name_is_never_overwritten(tmp_path):
+    out = tmp_path / "run"
+    with run_directory(out) as stage:
+        (stage / "a.txt").write_text("vanet's")
+    (out / "b.txt").write_text("the user's b")  # named like a file of the next run
+    with pytest.raises(OutputError, match=r"b.txt there were not written by vanet; the finished"):
+        with run_directory(out) as stage:
+            (stage / "a.txt").write_text("new")
+            (stage / "b.txt").write_text("new")
+    assert (out / "b.txt").read_text() == "the user's b" and (
+        out / "a.txt"
+    ).read_text() == "vanet's"
+    kept = [p for p in tmp_path.iterdir() if p.name.startswith(".run.")]
+    assert len(kept) == 1 and (kept[0] / "b.txt").read_text() == "new"  # the run is not lost
+
+
+def test_a_run_in_place_owns_what_appeared_even_if_killed(tmp_path):
+    out = tmp_path / "train"
+    seal_run(open_run(out))  # a finished (empty) run
+    (out / "mine.txt").write_text("mine")  # the user's, added later
+    open_run(out)
+    (out / "checkpoint.pt").write_text("x")  # ... and the process is killed here: no seal
+    assert json.loads((out / MARKER).read_text())["foreign"] == ["mine.txt"]
+    open_run(out)  # a fresh rerun deletes the killed run's files, not the user's
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "mine.txt"]
+    (out / "history.npz").write_text("y")
+    seal_run(out)
+    assert json.loads((out / MARKER).read_text()) == {
+        "vanet": "run directory",
+        "entries": ["history.npz"],
+    }
+
+
+def test_training_reruns_keep_the_users_files(home, capsys):
+    args = ["train", str(CONFIGS / "train.yaml"), *TRAIN_SHORT]
+    assert main(args) == 0
+    out = home / "runs" / "train"
+    (out / "notes.txt").write_text("mine")
+    before = tree(home, skip=out)
+    assert main(args) == 0
+    assert (out / "notes.txt").read_text() == "mine"
+    assert tree(home, skip=out) == before
+
+
+def test_a_comparison_run_is_one_vanet_run(home, capsys):
+    args = ["train", str(CONFIGS / "fig6.yaml"), *TRAIN_SHORT]
+    assert main([*args, "--out", "fig6"]) == 0
+    (home / "fig6" / "recursive" / "notes.txt").write_text("mine")
+    assert main([*args, "--out", "fig6"]) == 0  # the rerun replaces it, except the notes
+    assert (home / "fig6" / "recursive" / "notes.txt").read_text() == "mine"
+    marker = json.loads((home / "fig6" / MARKER).read_text())
+    assert marker["entries"] == ["config.yaml", "cumulative", "learning_curves.png", "recursive"]
+
+
+# -- tracebacks that became one line -------------------------------------------------------------
+
+
+def test_binary_garbage_as_a_config(home, capsys):
+    (home / "garbage.yaml").write_bytes(bytes(range(128, 256)) * 4)
+    before = tree(home)
+    line = refused(["info", "garbage.yaml"], capsys)
+    assert line == "vanet: error: garbage.yaml: not a text file (YAML must be UTF-8)"
+    refused(["generate", "garbage.yaml"], capsys)
+    assert tree(home) == before
+
+
+@pytest.mark.parametrize(
+    "value", ["[1, 2", "{a: 1", "a: b: c", "'open", "!!python/object:os.system"]
+)
+def test_yaml_syntax_error_inside_set(home, capsys, value):
+    before = tree(home)
+    line = refused(["generate", FIG8A, "--set", f"generation.goals={value}"], capsys)
+    assert (
+        line
+        == f"vanet: error: --set generation.goals={value}: the value {value!r} is not valid YAML"
+    )
+    assert tree(home) == before
+
+
+@pytest.mark.parametrize(
+    "flags, reason",
+    [
+        (["--nproc", "11"], "--nproc 11: more processes than the 10 subsystems of"),
+        (["--nproc", "64"], "--nproc 64: more processes than the 10 subsystems of"),
+        (["--nproc", "3", "--split", "goals"], "--nproc 3: more processes than the 1 goals of"),
+        (["--nproc", "0"], "argument --nproc: must be >= 1, got 0"),
+        (["--nproc", "-1"], "argument --nproc: must be >= 1, got -1"),
+        (["--nproc", "two"], "argument --nproc: expected an integer >= 1, got 'two'"),
+        (["--nproc", "2", "--timeout", "0"], "argument --timeout: must be a finite number > 0"),
+        (["--nproc", "2", "--timeout", "nan"], "argument --timeout: must be a finite number > 0"),
+    ],
+)
+def test_process_counts_are_checked_before_any_process_starts(
+    home, capsys, monkeypatch, flags, reason
+):
+    def boom(*args, **kwargs):
+        raise AssertionError("a process was started")
+
+    monkeypatch.setattr(parallel, "spawn", boom)
+    before = tree(home)
+    assert reason in refused(["generate", str(CONFIGS / "fig8c.yaml"), *flags], capsys)
+    assert tree(home) == before
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("arm.links.0.length=.inf", "arm.links[0].length"),
+        ("arm.links.2.limits=[-.inf, .inf]", "arm.links[2].limits[0]"),
+        ("arm.links.1.mass=1e400", "arm.links[1].mass"),
+        ("theta0=[.nan, 0.3, 0.3, 0.3, 0.3]", "theta0[0]"),
+        ("generation.solver.tol=.inf", "generation.solver.tol"),
+        ("generation.solver.eta=.nan", "generation.solver.eta"),
+        ("generation.planners=[{kind: goal, goal: [.nan, 0.6]}]", "generation.planners[0].goal[0]"),
+        ("generation.goals=[[-0.2, .inf]]", "generation.goals[0][1]"),
+        ("generation.failures={'3': .nan}", "generation.failures.3"),
+        ("generation.field.influence=-.inf", "generation.field.influence"),
+    ],
+)
+def test_nan_and_inf_are_refused_naming_the_key(home, capsys, override, key):
+    before = tree(home)
+    line = refused(["generate", FIG8A, "--set", override, *SHORT], capsys)
+    assert f"{FIG8A}: {key}: must be a finite number, got " in line
+    assert tree(home) == before
+
+
+def test_nan_in_the_control_and_training_sections(capsys):
+    line = refused(
+        ["control", str(CONFIGS / "fig12a.yaml"), "--set", "control.t_final=.nan"], capsys
+    )
+    assert "control.t_final: must be a finite number, got nan" in line
+    line = refused(["train", str(CONFIGS / "train.yaml"), "--set", "training.lr=.inf"], capsys)
+    assert "training.lr: must be a finite number, got inf" in line
+
+
+def test_a_nan_in_an_included_arm_file_is_refused(tmp_path, capsys):
+    arm = yaml.safe_load((CONFIGS / "arms" / "planar5.yaml").read_text())
+    arm["links"][3]["limits"] = [-math.pi, float("nan")]
+    (tmp_path / "arm.yaml").write_text(yaml.safe_dump(arm))
+    scene = {"arm": "arm.yaml", "points": ["end-effector"]}
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scene))
+    assert "arm.links[3].limits[1]: must be a finite number, got nan" in refused(
+        ["info", str(tmp_path / "scene.yaml")], capsys
+    )
+
+
+def test_tol_inf_no_longer_reports_converged_far_from_the_goal():
+    with pytest.raises(VanetError, match="generation.solver.tol: must be a finite number"):
+        from vanet.commands.generate import GenerateConfig
+
+        load_config(FIG8A, GenerateConfig, ["generation.solver.tol=.inf"])
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        (
+            "generation.seed=100000000000000000000",
+            "generation.seed: 100000000000000000000 is out of range",
+        ),
+        ("generation.solver.tol='pi**pi**pi'", "generation.solver.tol: expected a number"),
+        ("generation.solver.tol=1e400", "generation.solver.tol: must be a finite number, got"),
+        ("generation.solver.tol='pi/0'", "generation.solver.tol: cannot read 'pi/0' as a number"),
+    ],
+)
+def test_numbers_out_of_range(capsys, override, message):
+    assert message in refused(["info", FIG8A, "--set", override], capsys)
+
+
+def test_control_characters_in_a_message_stay_on_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text('arm: {links: [{length: 1}]}\n"line\\nbreak": 1\n')
+    line = refused(["info", str(bad)], capsys)
+    assert "line\\nbreak: unknown key" in line
+
+
+def test_flag_errors_are_one_line(capsys):
+    assert "invalid choice: 'frobnicate'" in refused(["frobnicate"], capsys)
+    assert "the following arguments are required: COMMAND" in refused([], capsys)
+    assert "unrecognized arguments: --bogus" in refused(["info", FIG8A, "--bogus"], capsys)
+
+
+def test_help_exits_zero(capsys):
+    assert main(["generate", "--help"]) == 0
+    assert "vanet generate configs/fig8a.yaml" in capsys.readouterr().out
+
+
+# -- one error type at the surface ---------------------------------------------------------------
+
+
+def test_an_invalid_field_is_a_vanet_error():
+    with pytest.raises(ParameterError, match="influence: must be > 0, got -1"):
+        PotentialFieldPlanner(field=FieldConfig(influence=-1))
+    assert issubclass(ParameterError, VanetError) and issubclass(ParameterError, ValueError)
+
+
+def test_a_planner_goal_of_the_wrong_size_is_a_vanet_error():
+    from vanet.planning import GoalPlanner, PlannerConfig
+
+    with pytest.raises(VanetError, match="goal: expected 2 coordinates, got 3"):
+        GoalPlanner.from_config(PlannerConfig(kind="goal", goal=(1.0, 2.0, 3.0)), 2)
+
+
+def test_the_scene_of_a_config_with_inf_limits_is_refused_by_info(capsys):
+    line = refused(
+        ["info", str(CONFIGS / "planar5.yaml"), "--set", "arm.links.0.limits=[0, .inf]"], capsys
+    )
+    assert "arm.links[0].limits[1]: must be a finite number, got inf" in line
+    assert load_config(CONFIGS / "planar5.yaml", SceneConfig).arm.n_joints == 5
