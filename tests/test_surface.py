@@ -401,3 +401,44 @@ def test_the_scene_of_a_config_with_inf_limits_is_refused_by_info(capsys):
     )
     assert "arm.links[0].limits[1]: must be a finite number, got inf" in line
     assert load_config(CONFIGS / "planar5.yaml", SceneConfig).arm.n_joints == 5
+
+
+def test_a_planner_goal_of_the_wrong_size_is_refused_at_load(capsys):
+    line = refused(
+        ["generate", FIG8A, "--set", "generation.planners=[{kind: goal, goal: [1, 2, 3]}]"], capsys
+    )
+    assert line.endswith("generation.planners[0].goal: expected 2 coordinates")
+
+
+@pytest.mark.parametrize(
+    "config, override, message",
+    [
+        (
+            "fig8a.yaml",
+            "generation.random_goals=1000000000000",
+            "generation.random_goals: must be in",
+        ),
+        ("train.yaml", "data.samples=1000000000000", "data.samples: must be in [1, 1e+07]"),
+        ("train.yaml", "data.validation=1000000000000", "data.validation: must be in [0, 1e+07]"),
+        ("train.yaml", "network.hidden=[1000000000000]", "network.hidden: layers wider than 3162"),
+        (
+            "train.yaml",
+            "data.grid=[0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7, 2.8, 2.9, 3]",
+            "data.grid: 31^5 postures exceed 1e+07",
+        ),
+        (
+            "fig12a.yaml",
+            "control.record_dt=1e-99",
+            "control.record_dt: t_final / record_dt exceeds",
+        ),
+        (
+            "fig12a.yaml",
+            "control.integrator={name: rk4, dt: 1.0e-9}",
+            "control.integrator.dt: t_final / dt exceeds",
+        ),
+        ("fig8a.yaml", "arm.links.0.length=1e300", "arm.links[0].length: 1e+300 is out of range"),
+    ],
+)
+def test_huge_requests_are_refused_before_allocating(capsys, config, override, message):
+    # Each of these was an allocation of terabytes (a traceback) or hours of stepping.
+    assert message in refused(["info", str(CONFIGS / config), "--set", override], capsys)

@@ -33,8 +33,15 @@ from vanet.virtual import VirtualArmSet, VirtualPoint
 
 T = TypeVar("T")
 _PI_EXPR = re.compile(r"^[-+*/ ().0-9e]*(pi)?[-+*/ ().0-9e]*$")
+#: The largest magnitude of a config number: products of three stay finite in float64 (1e300).
+MAX_MAGNITUDE = 1e100
+#: The most postures, goals, samples, weights or steps one run may ask for: more needs gigabytes
+#: and hours, and is a typo more often than not.
+MAX_COUNT = 10**7
 #: Integers in configs are counts, seeds and indices: they must fit in a signed 64-bit integer.
 _INT_BOUND = 2**63
+#: libyaml's safe loader where PyYAML has it (same documents, ~10x faster), else PyYAML's.
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: What a run name may be: it names the directory ``runs/<name>/``.
 _NAME = re.compile(r"[^/\\\x00-\x1f.][^/\\\x00-\x1f]*")
 
@@ -45,11 +52,14 @@ _NAME = re.compile(r"[^/\\\x00-\x1f.][^/\\\x00-\x1f]*")
 def _float(value: Any, key: str) -> float:
     """A finite float from a YAML number, a numeric string or an expression of ``pi``.
 
-    NaN and ±inf are refused: no config value of vanet means "unbounded" or "undefined".
+    NaN and ±inf are refused: no config value of vanet means "unbounded" or "undefined". So are
+    magnitudes above :data:`MAX_MAGNITUDE`, whose squares and products overflow to inf.
     """
     number = _number(value, key)
     if not math.isfinite(number):
         raise ValueError(f"{key}: must be a finite number, got {value!r}")
+    if abs(number) > MAX_MAGNITUDE:
+        raise ValueError(f"{key}: {number:g} is out of range (|x| <= {MAX_MAGNITUDE:g})")
     return number
 
 
@@ -97,7 +107,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
         tagged = {_tag(a): a for a in others if _tag(a) is not None}
         if tagged and len(tagged) == len(others):  # a union chosen by its ``type`` key
             kind = value.get("type") if isinstance(value, Mapping) else None
-            if kind not in tagged:
+            if not isinstance(kind, str) or kind not in tagged:
                 raise ValueError(
                     f"{key}.type: must be one of {', '.join(map(repr, tagged))}, got {kind!r}"
                 )
@@ -162,7 +172,7 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         path = (base / value).resolve()
         if not path.is_file():
             raise ValueError(f"{key}: included file {value!r} not found (looked in {base})")
-        value = _read_yaml(path)
+        value = read_yaml(path)
     if not isinstance(value, Mapping):
         raise ValueError(f"{key or 'config'}: expected a mapping, got {value!r}")
     hints = typing.get_type_hints(cls)
@@ -193,10 +203,11 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
     return obj
 
 
-def _read_yaml(path: Path) -> Any:
+def read_yaml(path: Path) -> Any:
+    """The YAML document at ``path``; ConfigError (one line) if unreadable or not YAML."""
     try:
         with open(path, encoding="utf-8") as fh:
-            return yaml.safe_load(fh)
+            return yaml.load(fh, Loader=_LOADER)  # noqa: S506 - a safe loader
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file (YAML must be UTF-8)") from None
     except yaml.YAMLError as exc:
@@ -213,7 +224,7 @@ def _inline(node: Any, key: str, base: Path | None) -> Any:
     if isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
         path = (base / value).resolve()
         if path.is_file():
-            node[key] = _read_yaml(path)
+            node[key] = read_yaml(path)
     return node[key]
 
 
@@ -258,7 +269,7 @@ def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = No
 def load_config(path: str | Path, cls: type[T], overrides: Iterable[str] = ()) -> T:
     """Read ``path`` and build the frozen dataclass ``cls``; raise ConfigError on any problem."""
     path = Path(path)
-    data = _read_yaml(path)
+    data = read_yaml(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):

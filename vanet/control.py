@@ -30,7 +30,7 @@ import torch
 from tqdm import tqdm
 
 from vanet.arms.planar import PlanarArm
-from vanet.config import SceneConfig, check_scene
+from vanet.config import MAX_COUNT, SceneConfig, check_scene
 from vanet.dynamics import INTEGRATORS, EmbeddedRK, Integrator, JointStops, PlanarDynamics
 from vanet.errors import ConfigError, VanetError
 from vanet.networks.base import KinematicsNetwork
@@ -691,6 +691,11 @@ class ControlSettings:
                 raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
         if self.gravity < 0:
             raise ValueError(f"gravity: must be >= 0 (it acts along -y), got {self.gravity}")
+        if self.t_final / self.record_dt > MAX_COUNT:
+            raise ValueError(f"record_dt: t_final / record_dt exceeds {MAX_COUNT:.0e} samples")
+        fixed = not issubclass(INTEGRATORS[self.integrator.name], EmbeddedRK)
+        if fixed and self.t_final / self.integrator.dt > MAX_COUNT:
+            raise ValueError(f"integrator.dt: t_final / dt exceeds {MAX_COUNT:.0e} steps")
 
 
 @dataclasses.dataclass(frozen=True)

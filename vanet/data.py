@@ -15,6 +15,7 @@ from typing import Literal, NamedTuple
 
 import torch
 
+from vanet.config import MAX_COUNT
 from vanet.virtual import KinematicModel, VirtualPoint
 
 
@@ -58,12 +59,12 @@ class DataConfig:
             raise ValueError("grid: needs at least one value")
         if len(set(self.grid)) != len(self.grid):
             raise ValueError(f"grid: values must be distinct, got {list(self.grid)}")
-        if self.samples < 1:
-            raise ValueError(f"samples: must be >= 1, got {self.samples}")
+        if not 1 <= self.samples <= MAX_COUNT:
+            raise ValueError(f"samples: must be in [1, {MAX_COUNT:.0e}], got {self.samples}")
         if self.range is not None and not self.range[0] < self.range[1]:
             raise ValueError(f"range: low must be < high, got {list(self.range)}")
-        if self.validation < 0:
-            raise ValueError(f"validation: must be >= 0, got {self.validation}")
+        if not 0 <= self.validation <= MAX_COUNT:
+            raise ValueError(f"validation: must be in [0, {MAX_COUNT:.0e}], got {self.validation}")
 
     def domain(self, limits: torch.Tensor) -> torch.Tensor:
         """The box the postures lie in, (m, 2) [rad], given the joint limits (m, 2)."""

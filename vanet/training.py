@@ -38,7 +38,7 @@ from tqdm import tqdm
 
 from vanet import viz
 from vanet.checkpoint import FILE, read_checkpoint, save_checkpoint
-from vanet.config import SceneConfig, check_scene, to_dict
+from vanet.config import MAX_COUNT, SceneConfig, check_scene, to_dict
 from vanet.data import DataConfig, TeachingSet, make_data
 from vanet.errors import CheckpointError
 from vanet.io import open_run, run_directory, save_npz
@@ -68,6 +68,10 @@ class NetworkConfig:
             raise ValueError(f"init: low must be < high, got {list(self.init)}")
         if not self.hidden or min(self.hidden) < 1:
             raise ValueError(f"hidden: needs layers of width >= 1, got {list(self.hidden)}")
+        if max(self.hidden) ** 2 > MAX_COUNT:
+            raise ValueError(
+                f"hidden: layers wider than {int(MAX_COUNT**0.5)}, got {list(self.hidden)}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,6 +150,10 @@ class TrainConfig(SceneConfig):
             )
         d = self.data
         span = {"grid": d.grid, "random": d.range or ()}[d.sampling]
+        if d.sampling == "grid" and len(d.grid) ** self.arm.n_joints > MAX_COUNT:
+            raise ValueError(
+                f"data.grid: {len(d.grid)}^{self.arm.n_joints} postures exceed {MAX_COUNT:.0e}"
+            )
         for j, lk in enumerate(self.arm.links, start=1):
             lo, hi = lk.limits
             for v in span:

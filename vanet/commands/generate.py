@@ -20,7 +20,7 @@ import torch
 from vanet import viz
 from vanet.avoidance import FieldConfig, PotentialFieldPlanner, assess
 from vanet.cli import config_path
-from vanet.config import SceneConfig, check_scene, load_config
+from vanet.config import MAX_COUNT, SceneConfig, check_scene, load_config
 from vanet.errors import ConfigError, UsageError
 from vanet.exchange import Exchange
 from vanet.generation import Generator, SolverConfig, Status, SubsystemGroup, Trajectory
@@ -78,8 +78,10 @@ class GenerationConfig:
         """Goals and random goals are exclusive; at most one batch source."""
         if self.goals and self.random_goals:
             raise ValueError("goals: give goals or random_goals, not both")
-        if self.random_goals < 0:
-            raise ValueError(f"random_goals: must be >= 0, got {self.random_goals}")
+        if not 0 <= self.random_goals <= MAX_COUNT:
+            raise ValueError(
+                f"random_goals: must be in [0, {MAX_COUNT:.0e}], got {self.random_goals}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,6 +125,12 @@ class GenerateConfig(SceneConfig):
                 raise ValueError(
                     f"generation.goals[{i}]: expected {self.arm.build().task_dim} values"
                 )
+        dim = self.arm.build().task_dim
+        for i, pc in enumerate(gen.planners):
+            if pc.goal is not None and len(pc.goal) != dim:
+                raise ValueError(f"generation.planners[{i}].goal: expected {dim} coordinates")
+            if isinstance(pc.weight, tuple) and len(pc.weight) not in (1, dim):
+                raise ValueError(f"generation.planners[{i}].weight: expected 1 or {dim} values")
 
 
 SCHEMA = GenerateConfig

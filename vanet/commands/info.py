@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import yaml
-
-from vanet.config import SceneConfig, load_config
+from vanet.config import SceneConfig, load_config, read_yaml
+from vanet.errors import ConfigError
 
 HELP = "print the arm, the virtual points and the case analysis (Fig. 2) at θ(0)"
 #: Shown at the end of ``vanet info --help`` (and run by tests/test_readme.py).
@@ -29,8 +28,8 @@ def schema_for(path: str | Path) -> type:
     from vanet.cli import available_commands
 
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, ValueError, yaml.YAMLError):  # ValueError: not UTF-8
+        data = read_yaml(Path(path)) or {}
+    except ConfigError:
         return SceneConfig  # load_config reports the problem with the file
     for module in available_commands().values():
         section = getattr(module, "SECTION", None)
