@@ -442,3 +442,32 @@ def test_a_planner_goal_of_the_wrong_size_is_refused_at_load(capsys):
 def test_huge_requests_are_refused_before_allocating(capsys, config, override, message):
     # Each of these was an allocation of terabytes (a traceback) or hours of stepping.
     assert message in refused(["info", str(CONFIGS / config), "--set", override], capsys)
+
+
+@pytest.mark.parametrize(
+    "content, reason",
+    [
+        (None, "cannot read (No such file or directory)"),
+        ("", "arm: missing required key"),
+        ("- a\n- list\n", "expected a mapping at the top level"),
+        ("arm: [unclosed\n", "line 2 not valid YAML"),
+        (
+            "\ufeffarm: {links: [{length: .nan}]}\n",
+            "arm.links[0].length: must be a finite number, got nan",
+        ),
+    ],
+)
+def test_odd_config_files_are_one_line(home, capsys, content, reason):
+    path = home / "odd.yaml"
+    if content is not None:
+        path.write_text(content, encoding="utf-8")
+    before = tree(home)
+    for command in ("info", "generate", "control", "train"):
+        assert refused([command, "odd.yaml"], capsys) == f"vanet: error: odd.yaml: {reason}"
+    assert tree(home) == before
+
+
+def test_a_directory_as_the_config_is_one_line(home, capsys):
+    assert (
+        refused(["info", "thesis"], capsys) == "vanet: error: thesis: cannot read (Is a directory)"
+    )
