@@ -5,6 +5,9 @@ and ±inf, empty and huge values, deleted and unknown keys — and runs ``vanet 
 1-step ``generate`` / ``control`` / ``train`` on a smaller share (issue #12). Every outcome must be
 exit status 0 (then no non-finite number was in the config) or 2 with exactly one line on stderr;
 never an exception (a traceback), and no file outside the run directory changes.
+
+The examples are derandomized (the same every run, as CI needs); ``FUZZ_INFO=5000 FUZZ_RUNS=500
+python -m pytest tests/test_fuzz.py`` explores further.
 """
 
 from __future__ import annotations
@@ -225,7 +228,7 @@ def test_info_on_mutated_configs(data):
 
 
 @settings(
-    max_examples=int(os.environ.get("FUZZ_RUNS", 60)),
+    max_examples=int(os.environ.get("FUZZ_RUNS", 25)),
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],

@@ -471,3 +471,17 @@ def test_a_directory_as_the_config_is_one_line(home, capsys):
     assert (
         refused(["info", "thesis"], capsys) == "vanet: error: thesis: cannot read (Is a directory)"
     )
+
+
+@pytest.mark.parametrize(
+    "out, reason",
+    [
+        ("notes.txt", "--out notes.txt: is a file, not a directory"),
+        ("/proc/report", "--out /proc/report: under /proc, a kernel filesystem"),
+        ("missing/report", "--out missing/report: its parent"),
+    ],
+)
+def test_reproduce_out_is_refused_before_any_figure_runs(home, capsys, out, reason):
+    before = tree(home)
+    assert reason in refused(["reproduce", "--only", "fig8a", "--quick", "--out", out], capsys)
+    assert tree(home) == before

@@ -65,9 +65,8 @@ def _read_marker(path: Path) -> dict | None:
         return None
     try:
         data = json.loads(marker.read_text())
-        entries = data["entries"]
-        foreign = data.get("foreign")
-        if not all(isinstance(e, str) for e in [*entries, *(foreign or [])]):
+        lists = [data["entries"], data.get("foreign") or []]
+        if not all(isinstance(x, list) and all(isinstance(e, str) for e in x) for x in lists):
             raise TypeError
     except (OSError, ValueError, KeyError, TypeError):
         raise OutputError(f"--out {path}: its {MARKER} is unreadable; remove it by hand") from None
