@@ -17,6 +17,7 @@ from vanet.checkpoint import FILE, read_checkpoint
 from vanet.cli import main
 from vanet.config import load_config
 from vanet.errors import CheckpointError
+from vanet.io import MARKER
 from vanet.runs.train import TrainConfig, load_network, train
 from vanet.virtual import VirtualPoint
 
@@ -118,7 +119,15 @@ def short_run(tmp_path_factory):
 
 def test_run_directory_holds_checkpoint_events_history_and_curve(short_run):
     names = {p.name for p in short_run.out.iterdir()}
-    assert names == {FILE, "config.yaml", "tb", "history.npz", "history.json", "learning_curve.png"}
+    assert names == {
+        FILE,
+        "config.yaml",
+        "tb",
+        "history.npz",
+        "history.json",
+        "learning_curve.png",
+        MARKER,
+    }
     assert load_config(short_run.out / "config.yaml", TrainConfig).network.kind == "cumulative"
 
 

@@ -46,6 +46,7 @@ from collections.abc import Sequence
 
 import torch
 
+from vanet.errors import ParameterError
 from vanet.obstacles import Circle, _closest_on_segment, clearance, link_distances
 from vanet.verdicts import Verdict
 
@@ -70,9 +71,9 @@ class FieldConfig:
         """Positive influence, step and floor; a non-negative gain."""
         for name in ("influence", "step", "floor"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+                raise ParameterError(f"{name}: must be > 0, got {getattr(self, name)}")
         if not self.gain >= 0:
-            raise ValueError(f"gain: must be >= 0, got {self.gain}")
+            raise ParameterError(f"gain: must be >= 0, got {self.gain}")
 
 
 #: The field of :class:`FieldConfig`'s defaults.

@@ -32,26 +32,50 @@ from vanet.arms.link import Link
 from vanet.arms.planar import PlanarArm
 from vanet.errors import ArgumentError, ArmError, ConfigError
 from vanet.io import dump_yaml, to_dict  # noqa: F401 - the resolved config as data and YAML
+from vanet.limits import MAX_MAGNITUDE
 from vanet.virtual import VirtualArmSet, VirtualPoint
 
 T = TypeVar("T")
 _PI_EXPR = re.compile(r"^[-+*/ ().0-9e]*(pi)?[-+*/ ().0-9e]*$")
+#: Integers in configs are counts, seeds and indices: they must fit in a signed 64-bit integer.
+_INT_BOUND = 2**63
+#: libyaml's safe loader where PyYAML has it (same documents, ~10x faster), else PyYAML's.
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: What a run name may be: it names the directory ``runs/<name>/``.
+_NAME = re.compile(r"[^/\\\x00-\x1f.][^/\\\x00-\x1f]*")
 
 # ----------------------------------------------------------------------------------------------
 # Generic strict conversion
 
 
 def _float(value: Any, key: str) -> float:
+    """A finite float from a YAML number, a numeric string or an expression of ``pi``.
+
+    NaN and ±inf are refused: no config value of vanet means "unbounded" or "undefined". So are
+    magnitudes above :data:`MAX_MAGNITUDE`, whose squares and products overflow to inf.
+    """
+    number = _number(value, key)
+    if not math.isfinite(number):
+        raise ValueError(f"{key}: must be a finite number, got {value!r}")
+    if abs(number) > MAX_MAGNITUDE:
+        raise ValueError(f"{key}: {number:g} is out of range (|x| <= {MAX_MAGNITUDE:g})")
+    return number
+
+
+def _number(value: Any, key: str) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{key}: expected a number, got {value!r}")
     if isinstance(value, (int, float)):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise ValueError(f"{key}: {value} is too large for a float") from None
     if isinstance(value, str):
         try:
             return float(value)  # YAML 1.1 reads 1e-2 (no dot) as a string
         except ValueError:
             pass
-    if isinstance(value, str) and "pi" in value and _PI_EXPR.match(value.strip()):
+    if isinstance(value, str) and "pi" in value and "**" not in value and _PI_EXPR.match(value):
         try:
             return float(eval(value, {"__builtins__": {}}, {"pi": math.pi}))  # noqa: S307
         except Exception as exc:  # noqa: BLE001 - any failure is a bad expression
@@ -82,7 +106,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
         tagged = {_tag(a): a for a in others if _tag(a) is not None}
         if tagged and len(tagged) == len(others):  # a union chosen by its ``type`` key
             kind = value.get("type") if isinstance(value, Mapping) else None
-            if kind not in tagged:
+            if not isinstance(kind, str) or kind not in tagged:
                 raise ValueError(
                     f"{key}.type: must be one of {', '.join(map(repr, tagged))}, got {kind!r}"
                 )
@@ -106,6 +130,8 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"{key}: expected an integer, got {value!r}")
+        if not -_INT_BOUND <= value < _INT_BOUND:
+            raise ValueError(f"{key}: {value} is out of range (|n| < 2^63)")
         return value
     if tp is bool:
         if not isinstance(value, bool):
@@ -145,7 +171,7 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         path = (base / value).resolve()
         if not path.is_file():
             raise ValueError(f"{key}: included file {value!r} not found (looked in {base})")
-        value = _read_yaml(path)
+        value = read_yaml(path)
     if not isinstance(value, Mapping):
         raise ValueError(f"{key or 'config'}: expected a mapping, got {value!r}")
     hints = typing.get_type_hints(cls)
@@ -176,10 +202,13 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
     return obj
 
 
-def _read_yaml(path: Path) -> Any:
+def read_yaml(path: Path) -> Any:
+    """The YAML document at ``path``; ConfigError (one line) if unreadable or not YAML."""
     try:
-        with open(path) as fh:
-            return yaml.safe_load(fh)
+        with open(path, encoding="utf-8") as fh:
+            return yaml.load(fh, Loader=_LOADER)  # noqa: S506 - a safe loader
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (YAML must be UTF-8)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
@@ -194,7 +223,7 @@ def _inline(node: Any, key: str, base: Path | None) -> Any:
     if isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
         path = (base / value).resolve()
         if path.is_file():
-            node[key] = _read_yaml(path)
+            node[key] = read_yaml(path)
     return node[key]
 
 
@@ -223,7 +252,10 @@ def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = No
             else:
                 raise ConfigError(f"--set {item}: {k!r} is not a section")
         last = keys[-1]
-        value = yaml.safe_load(raw)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item}: the value {raw!r} is not valid YAML") from None
         if isinstance(node, list):
             if not (last.isdigit() and int(last) < len(node)):
                 raise ConfigError(f"--set {item}: {last!r} is not an index of the list")
@@ -236,7 +268,7 @@ def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = No
 def load_config(path: str | Path, cls: type[T], overrides: Iterable[str] = ()) -> T:
     """Read ``path`` and build the frozen dataclass ``cls``; raise ConfigError on any problem."""
     path = Path(path)
-    data = _read_yaml(path)
+    data = read_yaml(path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -250,6 +282,12 @@ def parse_config(
     data: Mapping, cls: type[T], source: str = "<config>", base: Path | None = None
 ) -> T:
     """Build ``cls`` from an in-memory mapping, with errors naming ``source``."""
+    name = data.get("name")
+    if isinstance(name, str) and not (_NAME.fullmatch(name) and len(name.encode()) <= 200):
+        raise ConfigError(
+            f"{source}: name: {name!r} must be a plain directory name of at most 200 "
+            "bytes (no '/', '\\', control characters or leading '.'): it names runs/<name>/"
+        )
     try:
         return _build(cls, dict(data), "", base)
     except ValueError as exc:

@@ -13,6 +13,14 @@ class ConfigError(VanetError):
     """A configuration file, key or override is invalid."""
 
 
+class UsageError(VanetError):
+    """A command-line flag is invalid (a value out of range, flags that contradict each other)."""
+
+
+class OutputError(UsageError):
+    """``--out`` names a place vanet may not write a run to (a file, a foreign directory, ...)."""
+
+
 class ArmError(VanetError):
     """An arm model is built with invalid parameters or asked for something it does not have."""
 
@@ -45,3 +53,14 @@ class ArgumentError(VanetError):
 
 class ArmArgumentError(ArgumentError, ArmError):
     """An arm, one of its links or its plant was built with an invalid argument."""
+
+
+class ParameterError(ArgumentError, ValueError):
+    """An :class:`ArgumentError` whose message reads ``<argument>: <reason>``.
+
+    Also a :class:`ValueError`, so that the config loader prefixes the message with the key.
+    """
+
+    def __init__(self, message: str):
+        argument, _, reason = message.partition(": ")
+        super().__init__(message, argument, reason)

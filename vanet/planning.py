@@ -26,6 +26,7 @@ from typing import Any, Literal, NamedTuple
 import torch
 
 from vanet.avoidance import DEFAULT_FIELD, FieldConfig, Sensor, repulsion
+from vanet.errors import ParameterError
 
 
 class Plan(NamedTuple):
@@ -146,9 +147,9 @@ class Planner(ABC):
             field: The run's potential field (``potential-field`` planners only).
         """
         if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
-            raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
+            raise ParameterError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
         if cfg.goal is not None and len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+            raise ParameterError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
         common: dict[str, Any] = {
             "weight": cfg.weight,
             "schedule": cfg.schedule,

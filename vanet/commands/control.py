@@ -7,21 +7,25 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from vanet.config import load_config
-from vanet.io import default_out
+from vanet.io import out_directory
 from vanet.runs.control import SCHEMA, SECTION, ControlConfig
 from vanet.runs.control import run as run_control
 
 HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14)"
+#: Shown at the end of ``vanet control --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet control configs/fig12a.yaml",
+    "vanet control configs/fig14a.yaml --set control.t_final=5 --out runs/fig14a-5s",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (or ``--config``), ``--set`` overrides, ``--out`` and ``--quiet``."""
     from vanet.cli import add_config_arguments
 
-    add_config_arguments(p)
+    add_config_arguments(p, example="control.t_final=5")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -31,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)
-    out = Path(args.out) if args.out else default_out(cfg.name)
+    out = out_directory(args.out, cfg.name)
     result = run_control(cfg, out, progress=not args.quiet)
     err = (result.points[-1] - result.targets).norm(dim=-1)
     print(
@@ -43,4 +47,4 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["HELP", "SCHEMA", "SECTION", "add_arguments", "run"]
+__all__ = ["EXAMPLES", "HELP", "SCHEMA", "SECTION", "add_arguments", "run"]

@@ -9,19 +9,26 @@ line per batch element (a summary table for large batches). The run itself is
 from __future__ import annotations
 
 import argparse
+import os
 from collections import Counter
-from pathlib import Path
 
 from vanet.cli import config_path
 from vanet.config import load_config
+from vanet.errors import UsageError
 from vanet.generation import Status, Trajectory
-from vanet.io import default_out
+from vanet.io import out_directory
 from vanet.runs.generate import SCHEMA, SECTION, GenerateConfig, judge, labels
 from vanet.runs.generate import run as run_generation
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
 #: Batches up to this size get one summary line per element; larger ones a table.
 LINES = 16
+#: Shown at the end of ``vanet generate --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet generate configs/fig8a.yaml",
+    "vanet generate configs/fig8a.yaml --set generation.solver.max_steps=500 --out runs/fig8a-500",
+    "vanet generate configs/fig8a.yaml --set generation.random_goals=64   # -> runs/fig8a-random64/",
+)
 
 
 def summary(traj: Trajectory, labels: list[str]) -> list[str]:
@@ -50,15 +57,16 @@ def summary(traj: Trajectory, labels: list[str]) -> list[str]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``, ``--nproc``, ``--split``."""
-    from vanet.cli import add_config_arguments
+    from vanet.cli import add_config_arguments, positive_float, positive_int
 
-    add_config_arguments(p)
+    add_config_arguments(p, example="generation.solver.max_steps=500")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--nproc",
-        type=int,
+        type=positive_int,
         default=1,
-        help="run in N processes on this machine (vanet.parallel; default 1: in-process)",
+        help="run in N processes on this machine (vanet.parallel; default 1: in-process); at "
+        "most one per subsystem (or per goal, with --split goals)",
     )
     p.add_argument(
         "--split",
@@ -67,15 +75,43 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="with --nproc: give each process a block of subsystems or of the batch's goals",
     )
     p.add_argument(
-        "--timeout", type=float, default=30.0, help="with --nproc: a lost process ends the run [s]"
+        "--timeout",
+        type=positive_float,
+        default=30.0,
+        help="with --nproc: a lost process ends the run [s]",
     )
+
+
+def default_name(cfg: GenerateConfig) -> str:
+    """``<name>``, or ``<name>-random<N>`` for a batch of N random goals (not to replace the run)."""
+    n = cfg.generation.random_goals
+    return f"{cfg.name}-random{n}" if n else cfg.name
+
+
+def check_processes(cfg: GenerateConfig, args: argparse.Namespace, path: str) -> None:
+    """Refuse more processes than there are subsystems (or goals, with ``--split goals``)."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    procs, flag = (world, "WORLD_SIZE") if world > 1 else (args.nproc, "--nproc")
+    if procs <= 1:
+        return
+    if args.split == "goals":
+        gen = cfg.generation
+        count, what = len(gen.goals) or gen.random_goals or 1, "goals"
+    else:
+        count, what = len(cfg.points), "subsystems"
+    if procs > count:
+        raise UsageError(
+            f"{flag} {procs}: more processes than the {count} {what} of {path} "
+            f"(at most {count} with --split {args.split})"
+        )
 
 
 def run(args: argparse.Namespace) -> int:
     """Load the config, generate, write the run directory and print the summary."""
     path = config_path(args)
     cfg = load_config(path, GenerateConfig, args.overrides)
-    out = Path(args.out) if args.out else default_out(cfg.name)
+    check_processes(cfg, args, path)
+    out = out_directory(args.out, default_name(cfg))
     traj = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
     if traj is None:  # a torchrun rank that does not write
         return 0
@@ -92,4 +128,4 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["HELP", "SCHEMA", "SECTION", "add_arguments", "run", "summary"]
+__all__ = ["EXAMPLES", "HELP", "SCHEMA", "SECTION", "add_arguments", "run", "summary"]

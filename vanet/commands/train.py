@@ -6,24 +6,29 @@ The run itself is :mod:`vanet.runs.train`.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from vanet.cli import config_path
 from vanet.config import load_config
-from vanet.io import default_out
+from vanet.io import out_directory
 from vanet.runs.train import SCHEMA, SECTION, TrainConfig, train, train_comparison
 from vanet.training import TrainResult
 
 HELP = "train the subsystem networks (Fig. 3, Fig. 5(a)/(b)); with compare:, draw Fig. 6"
 #: The config trained when none is given: Fig. 5(b), the paper's five subsystems and settings.
 DEFAULT_CONFIG = "configs/train.yaml"
+#: Shown at the end of ``vanet train --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet train                  # configs/train.yaml: Fig. 5(b) -> runs/train/",
+    "vanet train configs/train.yaml --set network.kind=cumulative --out runs/fig5a",
+    "vanet train configs/train.yaml --resume",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (optional; also ``--config``), ``--set``, ``--out``, ``--resume``, ``--quiet``."""
     from vanet.cli import add_config_arguments
 
-    add_config_arguments(p, default=DEFAULT_CONFIG)
+    add_config_arguments(p, default=DEFAULT_CONFIG, example="training.iterations=20")
     p.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
     )
@@ -50,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the config, train (one network or the ``compare`` list) and print a summary."""
     path = config_path(args, DEFAULT_CONFIG)
     cfg = load_config(path, TrainConfig, args.overrides)
-    out = Path(args.out) if args.out else default_out(cfg.name)
+    out = out_directory(args.out, cfg.name)
     if cfg.compare:
         results = train_comparison(cfg, out, args.resume, progress=not args.quiet)
         for kind, result in results.items():
@@ -61,4 +66,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["DEFAULT_CONFIG", "HELP", "SCHEMA", "SECTION", "add_arguments", "run", "summary"]
+__all__ = [
+    "DEFAULT_CONFIG",
+    "EXAMPLES",
+    "HELP",
+    "SCHEMA",
+    "SECTION",
+    "add_arguments",
+    "run",
+    "summary",
+]

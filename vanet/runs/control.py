@@ -27,8 +27,9 @@ from vanet.control import (
     simulate,
 )
 from vanet.dynamics import JointStops, PlanarDynamics
-from vanet.integrators import ODE_INTEGRATORS, ODEIntegrator
+from vanet.integrators import ODE_INTEGRATORS, EmbeddedRK, ODEIntegrator
 from vanet.io import run_directory, save_npz
+from vanet.limits import MAX_COUNT
 from vanet.networks import ExactNetwork, KinematicsNetwork
 from vanet.potentials import POTENTIALS
 from vanet.runs.common import subsystem_network
@@ -167,6 +168,11 @@ class ControlSettings:
         for key in ("t_final", "record_dt", "rest_velocity", "rest_delta"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
+        if self.t_final / self.record_dt > MAX_COUNT:
+            raise ValueError(f"record_dt: t_final / record_dt exceeds {MAX_COUNT:.0e} samples")
+        fixed = not issubclass(ODE_INTEGRATORS[self.integrator.name], EmbeddedRK)
+        if fixed and self.t_final / self.integrator.dt > MAX_COUNT:
+            raise ValueError(f"integrator.dt: t_final / dt exceeds {MAX_COUNT:.0e} steps")
 
 
 @dataclasses.dataclass(frozen=True)

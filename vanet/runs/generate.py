@@ -22,6 +22,7 @@ from vanet.config import SceneConfig, check_scene
 from vanet.exchange import Exchange
 from vanet.generation import Generator, SolverConfig, SubsystemGroup, Trajectory
 from vanet.io import run_directory, save_npz
+from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork
 from vanet.obstacles import Obstacle
 from vanet.planning import GoalPlanner, PlannerConfig, PotentialFieldPlanner, build_planner
@@ -67,8 +68,10 @@ class GenerationConfig:
         """Goals and random goals are exclusive; at most one batch source."""
         if self.goals and self.random_goals:
             raise ValueError("goals: give goals or random_goals, not both")
-        if self.random_goals < 0:
-            raise ValueError(f"random_goals: must be >= 0, got {self.random_goals}")
+        if not 0 <= self.random_goals <= MAX_COUNT:
+            raise ValueError(
+                f"random_goals: must be in [0, {MAX_COUNT:.0e}], got {self.random_goals}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,11 +110,15 @@ class GenerateConfig(SceneConfig):
             raise ValueError(
                 f"generation.solver.lambda0: expected 1 or {len(self.points)} values, got {len(lam)}"
             )
+        dim = self.arm.build().task_dim
         for i, g in enumerate(gen.goals):
-            if len(g) != self.arm.build().task_dim:
-                raise ValueError(
-                    f"generation.goals[{i}]: expected {self.arm.build().task_dim} values"
-                )
+            if len(g) != dim:
+                raise ValueError(f"generation.goals[{i}]: expected {dim} values")
+        for i, pc in enumerate(gen.planners):
+            if pc.goal is not None and len(pc.goal) != dim:
+                raise ValueError(f"generation.planners[{i}].goal: expected {dim} coordinates")
+            if isinstance(pc.weight, tuple) and len(pc.weight) not in (1, dim):
+                raise ValueError(f"generation.planners[{i}].weight: expected 1 or {dim} values")
 
 
 #: The schema of this command's configs.

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
-from vanet.config import SceneConfig
+from vanet.config import SceneConfig, read_yaml
+from vanet.errors import ConfigError
 from vanet.runs import control, generate, train
 
 #: The schema of each command's configs, by the section that marks them.
@@ -18,8 +17,8 @@ SCHEMAS: dict[str, type[SceneConfig]] = {
 def schema_for(path: str | Path) -> type[SceneConfig]:
     """The schema of the command whose section the config has (SceneConfig if none)."""
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError):
+        data = read_yaml(Path(path)) or {}
+    except ConfigError:
         return SceneConfig  # load_config reports the problem with the file
     for section, schema in SCHEMAS.items():
         if isinstance(data, dict) and section in data:

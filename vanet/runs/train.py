@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import shutil
 import sys
 from pathlib import Path
 from typing import Any, Literal
@@ -24,8 +23,9 @@ from vanet import training, viz
 from vanet.checkpoint import FILE, read_checkpoint, save_checkpoint, verify
 from vanet.config import SceneConfig, check_scene, parse_config
 from vanet.data import DataConfig, make_data
-from vanet.errors import CheckpointError, ConfigError, VanetError
-from vanet.io import run_directory, save_npz, to_dict
+from vanet.errors import CheckpointError, VanetError
+from vanet.io import open_run, run_directory, save_npz, to_dict
+from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork, build
 from vanet.training import History, Recorder, TrainResult
 from vanet.virtual import VirtualPoint
@@ -55,6 +55,10 @@ class NetworkConfig:
             raise ValueError(f"init: low must be < high, got {list(self.init)}")
         if not self.hidden or min(self.hidden) < 1:
             raise ValueError(f"hidden: needs layers of width >= 1, got {list(self.hidden)}")
+        if max(self.hidden) ** 2 > MAX_COUNT:
+            raise ValueError(
+                f"hidden: layers wider than {int(MAX_COUNT**0.5)}, got {list(self.hidden)}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,6 +137,10 @@ class TrainConfig(SceneConfig):
             )
         d = self.data
         span = {"grid": d.grid, "random": d.range or ()}[d.sampling]
+        if d.sampling == "grid" and len(d.grid) ** self.arm.n_joints > MAX_COUNT:
+            raise ValueError(
+                f"data.grid: {len(d.grid)}^{self.arm.n_joints} postures exceed {MAX_COUNT:.0e}"
+            )
         for j, lk in enumerate(self.arm.links, start=1):
             lo, hi = lk.limits
             for v in span:
@@ -253,18 +261,6 @@ def _check_resumable(path: Path, payload: dict, cfg: TrainConfig) -> None:
         )
 
 
-def _prepare(out: Path, resume: bool) -> None:
-    """Create ``out``; unless resuming, clear what a previous run of the same name left there."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot create the run directory ({exc.strerror})") from exc
-    if not resume:
-        for stale in (FILE, "history.npz", "history.json", "learning_curve.png"):
-            (out / stale).unlink(missing_ok=True)
-        shutil.rmtree(out / "tb", ignore_errors=True)
-
-
 def train(
     cfg: TrainConfig, out: str | Path | None = None, resume: bool = False, progress: bool = True
 ) -> TrainResult:
@@ -305,11 +301,11 @@ def train(
     if out is not None:
         from torch.utils.tensorboard import SummaryWriter  # deferred: slow to import, runs only
 
-        _prepare(out, resume)
+        open_run(out, fresh=not resume)
         # A session start in every events file: TensorBoard purges the steps a resumed run redoes
         # when it meets a second one (the first only marks the beginning).
         writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if resume else 0)
-        run = run_directory(out, cfg, keep=True)
+        run = run_directory(out, cfg, keep=True, fresh=False)  # opened (and cleared) above
     rows = None if payload is None else {k: list(v) for k, v in payload["history"].items()}
     rec = Recorder(net, arm, data, validation, writer, rows)
     if payload is None:
@@ -341,6 +337,8 @@ def train(
                 checkpoint,
                 progress,
             )
+            if out is not None:
+                _write_outputs(out, cfg, net, rec.history(), rec.targets)
     except KeyboardInterrupt:
         if out is not None:
             held = "no checkpoint yet" if saved is None else f"the checkpoint of iteration {saved}"
@@ -349,10 +347,7 @@ def train(
     finally:
         if writer is not None:
             writer.close()
-    history = rec.history()
-    if out is not None:
-        _write_outputs(out, cfg, net, history, rec.targets)
-    return TrainResult(net, history, rec.targets, out)
+    return TrainResult(net, rec.history(), rec.targets, out)
 
 
 def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
@@ -392,13 +387,16 @@ def train_comparison(
     """
     out = None if out is None else Path(out)
     results: dict[str, TrainResult] = {}
-    for kind in cfg.compare:
-        sub = dataclasses.replace(
-            cfg, network=dataclasses.replace(cfg.network, kind=kind), compare=()
-        )
-        results[kind] = train(sub, None if out is None else out / kind, resume, progress)
-    if out is not None:
-        with run_directory(out, cfg, keep=True):
+    claim: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+    if out is not None:  # one run holding the nested runs of every kind
+        claim = run_directory(out, cfg, True, not resume)
+    with claim:
+        for kind in cfg.compare:
+            sub = dataclasses.replace(
+                cfg, network=dataclasses.replace(cfg.network, kind=kind), compare=()
+            )
+            results[kind] = train(sub, None if out is None else out / kind, resume, progress)
+        if out is not None:
             curves = {
                 f"{r.network.figure} ({k})": (r.history.iteration, r.history.loss)
                 for k, r in results.items()
