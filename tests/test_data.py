@@ -71,8 +71,9 @@ def test_random_range_restricts_the_box(gen):
         ("data.grid=[0, 0.5, 0.5]", "data.grid: values must be distinct"),
         ("data.grid=[0, 4.0]", "data.grid: 4 rad is outside joint 1's limits"),
         ("data.range=[1, -1]", "data.range: low must be < high"),
-        ("data.validation=-1", "data.validation: must be >= 0"),
-        ("data.samples=0", "data.samples: must be >= 1"),
+        ("data.validation=-1", "data.validation: must be in [0, 1e+07], got -1"),
+        ("data.samples=0", "data.samples: must be in [1, 1e+07], got 0"),
+        ("data.samples=1000000000", "data.samples: must be in [1, 1e+07], got 1000000000"),
     ],
 )
 def test_bad_data_configs_are_one_line(override, message):
