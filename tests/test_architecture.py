@@ -157,7 +157,10 @@ registered = sorted(PLANNERS)
 built = {}
 for kind in registered:
     data = {"kind": kind, "goal": [0.1, 0.2]} if kind in ("goal", "potential-field") else {"kind": kind}
-    built[kind] = type(build_planner(parse_config(data, PlannerConfig), 2)).__name__
+    if kind == "pose":  # pose coordinates (l = 6): a position goal, weights (w_p, w_R)
+        data = {"kind": kind, "goal": [0.1, 0.2, 0.3], "weight": [1.0, 0.0]}
+    dim = 6 if kind == "pose" else 2
+    built[kind] = type(build_planner(parse_config(data, PlannerConfig), dim)).__name__
 print(json.dumps({"cheap": cheap, "registered": registered, "built": built}))
 """
 

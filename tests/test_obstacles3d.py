@@ -185,29 +185,3 @@ def test_3d_obstacles_from_config_by_type():
             {"obstacles": [{"type": "box3d", "center": [0, 0, 0], "half_extents": [1, 0, 1]}]},
             Scene,
         )
-
-
-def test_the_shelf_scene_admits_a_collision_free_reaching_posture():
-    """docs/drafts/iiwa14_shelf.yaml: its obstacles load, and a posture (found by the pose flow,
-    here a witness) puts the flange at the goal pose with every 6 cm link clear of the shelf."""
-    import yaml
-    from conftest import ROOT
-
-    from vanet import rotations as so3
-    from vanet.virtual import VirtualPoint
-
-    raw = yaml.safe_load((ROOT / "docs" / "drafts" / "iiwa14_shelf.yaml").read_text())
-    scene = parse_config({"obstacles": raw["obstacles"]}, Scene).obstacles
-    assert len(scene) == 6 and raw["link_radius"] == 0.06
-    goal = torch.tensor(raw["generation"]["planners"][-1]["goal"], dtype=F64)
-    assert min(float(o.point_distance(goal)) for o in scene) > 0.1  # between the boards
-    arm = ChainArm.from_urdf("iiwa14.urdf", planar=False)
-    witness = torch.tensor(
-        [[-0.1629, 0.7983, 0.1674, -1.1214, -0.1345, -0.3391, 0.0072]], dtype=F64
-    )
-    pos, rot = arm.frames(witness, [VirtualPoint(7)])
-    assert float((pos[0, 0] - goal).norm()) < 1e-3  # 4 decimals of the angles: < 1 mm
-    tool_z = torch.tensor([1.0, 0.0, 0.0], dtype=F64)  # rpy (0, π/2, 0): z into the shelf
-    assert math.degrees(float(torch.arccos((rot[0, 0, :, 2] @ tool_z).clamp(-1, 1)))) < 1.0
-    assert float(so3.angle(rot[0, 0].mT @ so3.from_rpy([0.0, math.pi / 2, 0.0]))) < math.radians(1)
-    assert float(clearance(arm.joint_positions(witness), scene, radii=raw["link_radius"])) > 0.1

@@ -14,9 +14,10 @@ from test_spatial import reference_frames, within_limits
 from vanet import rotations as so3
 from vanet.arms.chain import ChainArm
 from vanet.config import ArmConfig, load_config
-from vanet.errors import ArmError
+from vanet.errors import ArgumentError, ArmError
 from vanet.generation import Generator, SolverConfig, Status
-from vanet.pose import PoseNetwork, PosePlanner, pose_distance, pose_error, pose_residual
+from vanet.planning import PosePlanner
+from vanet.pose import PoseGroup, pose_distance, pose_error, pose_residual
 from vanet.virtual import VirtualPoint
 
 F64 = torch.float64
@@ -121,40 +122,49 @@ def test_residual_jacobian_and_delta_equal_autograd_and_differences(iiwa, gen):
     torch.testing.assert_close(delta, -grad, rtol=0, atol=1e-11)
 
 
-def test_pose_network_turns_subtraction_into_the_pose_error(iiwa, gen):
-    """With the reference at the target orientation, X* − X for X* = (p*, 0) is the pose error."""
-    theta, goal = within_limits(gen, 6, margin=0.1), within_limits(gen, 1)
-    p, r = iiwa.frames(goal, [ELBOW, EE])
-    net = PoseNetwork(iiwa, [ELBOW, EE], references=[None, r[0, 1]])
-    x = net(theta)
-    target = torch.cat((p[0], torch.zeros(2, 3, dtype=F64)), -1)  # (2, 6)
-    in_base = torch.cat((p[0], so3.log(r[0])), -1)
-    torch.testing.assert_close(
-        (target - x)[:, 1],
-        pose_error(iiwa.points(theta, [EE]), in_base[1])[:, 0],
-        rtol=0,
-        atol=1e-12,
+def test_pose_group_hands_the_flow_the_pose_error_and_its_gradient(iiwa, gen):
+    """PoseGroup: closed-form pose coordinates, and the flow's sums of the pose error (7), (12).
+
+    δ = Σ_k J̃ᵀ W e must be −∂E/∂θ of E = Σ_k ½ eᵀ W e with e = pose_error(FK(θ), X*), by autograd
+    through the arm's FK (not through the group), for per-element target orientations.
+    """
+    theta, goal = within_limits(gen, 5, margin=0.1), within_limits(gen, 5)
+    points = (ELBOW, EE)
+    targets = iiwa.points(goal, points)  # (5, 2, 6): a pose per element and point
+    weights = torch.tensor(
+        [[0.3, 0.3, 0.3, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 0.1, 0.2, 0.3]], dtype=F64
     )
+    weights = weights.expand(5, 2, 6)
+    planners = [PosePlanner(targets[:, k], weight=(1.0, 1.0)) for k in range(2)]
+    group = PoseGroup(iiwa, points, planners)
+    kin = group.kinematics(theta)
+    torch.testing.assert_close(kin.points, iiwa.points(theta, points), rtol=0, atol=1e-15)
+    torch.testing.assert_close(kin.jacobian, iiwa.jacobian(theta, points), rtol=0, atol=1e-13)
+    lam = torch.tensor([[2.0, 5.0]], dtype=F64).expand(5, 2)
+    sums = group.contribution(kin, lam, targets, weights).sums
+    m = iiwa.n_joints
+
+    def energy(th, scale):
+        e = pose_error(iiwa.points(th, points), targets)
+        return (scale * 0.5 * (weights * e**2).sum(-1)).sum()
+
+    for col, scale in ((0, lam), (m, torch.ones_like(lam))):
+        grad = torch.autograd.functional.jacobian(lambda th, sc=scale: energy(th, sc), theta)
+        torch.testing.assert_close(sums[:, col : col + m], -grad, rtol=0, atol=1e-11)
+    e = pose_error(iiwa.points(theta, points), targets)
     torch.testing.assert_close(
-        x[:, 0], iiwa.points(theta, [ELBOW])[:, 0], rtol=0, atol=0
-    )  # no reference
-    points, jac = net.points_and_jacobian(theta)
-    auto = torch.autograd.functional.jacobian(lambda t: net(t).sum(0), theta).permute(2, 0, 1, 3)
-    torch.testing.assert_close(points, x, rtol=0, atol=0)
-    torch.testing.assert_close(jac, auto, rtol=0, atol=1e-12)  # closed form vs autograd, rounding
-    sub = net.select([1])
-    torch.testing.assert_close(sub(theta), x[:, 1:], rtol=0, atol=0)
+        sums[:, 2 * m], 0.5 * (weights * e**2).sum((-1, -2)), rtol=1e-12, atol=0
+    )
 
 
-def test_pose_network_and_planner_refuse_bad_input(iiwa):
-    with pytest.raises(ArmError, match="spatial ChainArm"):
-        PoseNetwork(ChainArm.from_urdf("planar5.urdf", planar=True), [VirtualPoint(5)])
-    with pytest.raises(ArmError, match=r"references\[0\]: not a rotation"):
-        PoseNetwork(iiwa, [EE], references=[2 * torch.eye(3, dtype=F64)])
-    with pytest.raises(ArmError, match="expected 1 rotations, got 2"):
-        PoseNetwork(iiwa, [EE], references=[None, None])
-    with pytest.raises(ArmError, match="weight: expected 2 or 6 values"):
+def test_pose_group_and_planner_refuse_bad_input(iiwa):
+    planner = PosePlanner(torch.zeros(6), weight=(1.0, 0.1))
+    with pytest.raises(ArmError, match="spatial ChainArm with pose coordinates"):
+        PoseGroup(ChainArm.from_urdf("planar5.urdf", planar=True), [VirtualPoint(5)], [planner])
+    with pytest.raises(ArgumentError, match="weight: expected 2 or 6 values"):
         PosePlanner(torch.zeros(6), weight=(1.0, 2.0, 3.0))
+    with pytest.raises(ArgumentError, match="schedule: must be constant or inverse-distance"):
+        PosePlanner(torch.zeros(6), schedule="linear")
     with pytest.raises(ArmError, match="6 values"):
         pose_error(torch.zeros(3), torch.zeros(3))
 
@@ -168,31 +178,34 @@ def test_pose_planner_divides_each_part_by_its_own_distance():
     torch.testing.assert_close(plan.target, goal.expand(1, 6), rtol=0, atol=0)
 
 
-def test_generation_reaches_a_pose_goal_with_limits_held_and_v_decreasing(iiwa):
-    """The unchanged generator on a PoseNetwork: the flange to a pose 42° and 0.36 m away."""
-    goal_theta = torch.tensor([[0.6, 0.9, -0.4, -1.1, 0.7, 1.0, -0.5]], dtype=F64)
+def test_generation_reaches_a_pose_per_element_with_limits_held_and_v_decreasing(iiwa):
+    """PoseGroup in the generator: two elements, each its own target pose (42° and 89° away)."""
+    goal_theta = torch.tensor(
+        [[0.6, 0.9, -0.4, -1.1, 0.7, 1.0, -0.5], [-0.5, 0.4, 0.6, -1.6, -0.8, 0.3, 1.2]], dtype=F64
+    )
     p, r = iiwa.frames(goal_theta, [EE])
-    net = PoseNetwork(iiwa, [EE], references=[r[0, 0]])
-    goal = torch.cat((p[0, 0], torch.zeros(3, dtype=F64)))
+    target = torch.cat((p[:, 0], so3.log(r[:, 0])), -1)  # (2, 6)
     # W: 1 N/m on the position and 0.1 N·m/rad on the orientation, both divided by their own
     # distance (Fig. 8's schedule); λ(0) = 100 as on the iiwa's position goals (docs/spatial.md)
-    planner = PosePlanner(goal, weight=(1.0, 0.1))
+    group = PoseGroup(iiwa, [EE], [PosePlanner(target, weight=(1.0, 0.1))])
     solver = SolverConfig(tol=1e-3, lambda0=100.0)
-    traj = Generator.from_network(net, [planner], iiwa.limits(), solver).run(READY)
-    assert traj.status == (Status.CONVERGED,)
+    traj = Generator([group], iiwa.limits(), solver).run(READY.expand(2, -1))
+    assert traj.status == (Status.CONVERGED,) * 2
     reached_p, reached_r = iiwa.frames(traj.theta[:, -1], [EE])
-    assert float((reached_p[0, 0] - p[0, 0]).norm()) <= 1e-3  # the issue's 1 mm, by the arm's FK
-    assert math.degrees(float(so3.angle(reached_r[0, 0].mT @ r[0, 0]))) <= 1.0  # and 1°
+    assert float((reached_p[:, 0] - p[:, 0]).norm(dim=-1).max()) <= 1e-3  # 1 mm, by the arm's FK
+    angle = so3.angle(reached_r[:, 0].mT @ r[:, 0])
+    assert math.degrees(float(angle.max())) <= 1.0  # and 1°
     lo, hi = iiwa.limits().unbind(-1)
     assert ((traj.theta >= lo) & (traj.theta <= hi)).all()  # (25) at every step
     # V (9) recomputed from the arm's own FK and the pose error in base coordinates (not from
-    # the network): each accepted step lowers it at the step's plan (W is replanned between steps)
-    target = torch.cat((p[0, 0], so3.log(r[0, 0])))
-    x = iiwa.points(traj.theta[0], [EE])[:, 0]  # (T, 6)
-    e = pose_error(x, target)
-    d = traj.theta[0, 0] - traj.theta[0]
-    for i in range(int(traj.steps[0])):
-        w, lam = traj.weights[0, i, 0], traj.lam[0, i, 0]
-        v_now = lam * 0.5 * (w * e[i] ** 2).sum() + 0.5 * d[i] @ d[i]
-        v_next = traj.lam[0, i + 1, 0] * 0.5 * (w * e[i + 1] ** 2).sum() + 0.5 * d[i + 1] @ d[i + 1]
-        assert v_next <= v_now
+    # the flow): each accepted step lowers it at the step's plan (W is replanned between steps)
+    for b in range(2):
+        x = iiwa.points(traj.theta[b], [EE])[:, 0]  # (T, 6)
+        e = pose_error(x, target[b])
+        d = traj.theta[b, 0] - traj.theta[b]
+        for i in range(int(traj.steps[b])):
+            w, lam = traj.weights[b, i, 0], traj.lam[b, i, 0]
+            v_now = lam * 0.5 * (w * e[i] ** 2).sum() + 0.5 * d[i] @ d[i]
+            lam_next = traj.lam[b, i + 1, 0]
+            v_next = lam_next * 0.5 * (w * e[i + 1] ** 2).sum() + 0.5 * d[i + 1] @ d[i + 1]
+            assert v_next <= v_now

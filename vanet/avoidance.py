@@ -42,7 +42,8 @@ every accepted step and holds the plan fixed within it (:mod:`vanet.planning`).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 
 import torch
 
@@ -200,6 +201,9 @@ class Assessment:
         goal_error: (B,) final distance of the end-effector from its goal [m].
         outcome: One :class:`Outcome` per element.
         message: One line per element saying why, with the numbers.
+        link_clearance: (B, T, m) each link's smallest signed distance to the obstacles [m].
+        between: (B, T - 1) certified lower bounds of the clearance along the joint-space chord
+            between consecutive rows (:func:`chord_clearance`), or None if not computed.
     """
 
     clearance: torch.Tensor
@@ -207,6 +211,8 @@ class Assessment:
     goal_error: torch.Tensor
     outcome: tuple[Outcome, ...]
     message: tuple[str, ...]
+    link_clearance: torch.Tensor | None = None
+    between: torch.Tensor | None = None
 
 
 def assess(
@@ -216,28 +222,41 @@ def assess(
     goal: torch.Tensor | Sequence[float],
     reference_error: torch.Tensor | None = None,
     tol: float = 1e-3,
+    radii: float | torch.Tensor = 0.0,
+    between: torch.Tensor | None = None,
+    angle: torch.Tensor | None = None,
+    angle_tol: float = math.radians(1.0),
 ) -> Assessment:
     """Judge motions among obstacles: clearance at every row, and how each one ended.
 
     Args:
-        joints: (B, T, m + 1, 2) base, joint and end-effector positions along the motions [m].
+        joints: (B, T, m + 1, p) base (or joint 1), joint and end-effector positions along the
+            motions [m], p = 2 in the plane, 3 in space.
         s: (B, T) time variable of the rows.
         obstacles: The obstacles (``segment_distance`` and ``point_distance``).
-        goal: (l,) or (B, l) goal of the end-effector [m].
+        goal: (p,) or (B, p) goal position of the end-effector [m].
         reference_error: (B,) final goal error [m] of the same motion without obstacles (the
             end-effector's ``goal`` planner alone, same fixed joints), or None if not run: it tells
             an unreachable goal from a trap.
         tol: The end-effector reached its goal when within ``tol`` [m].
+        radii: The links' radii [m] (:func:`vanet.obstacles.link_distances`).
+        between: (B, T - 1) certified lower bounds of the clearance between consecutive rows
+            (:func:`chord_clearance`), or None: rows only.
+        angle: (B,) final angle [rad] between the end-effector's frame and its goal orientation
+            (pose goals), or None: position goals.
+        angle_tol: With ``angle``, reached also needs the angle within this [rad].
 
     Returns:
         The :class:`Assessment`.
     """
     b = joints.shape[0]
     goal = torch.as_tensor(goal, dtype=joints.dtype).expand(b, joints.shape[-1])
-    dist = link_distances(joints, obstacles)  # (B, T, m, O)
-    clear = clearance(joints, obstacles)  # (B, T)
+    dist = link_distances(joints, obstacles, radii)  # (B, T, m, O)
+    clear = clearance(joints, obstacles, radii)  # (B, T)
     low = clear.amin(-1)
+    gap = None if between is None or between.shape[-1] == 0 else between.amin(-1)
     err = (joints[:, -1, -1] - goal).norm(dim=-1)
+    turned = torch.zeros_like(err) if angle is None else angle.to(err)
     inside = torch.stack([o.point_distance(goal) for o in obstacles], -1) if obstacles else None
     outcome, message = [], []
     for i in range(b):
@@ -256,11 +275,20 @@ def assess(
                 f"link {link + 1} entered obstacle {ob + 1} at s = {float(s[i, t]):.4g} "
                 f"(clearance {float(low[i]):.3g} m)"
             )
-        elif float(err[i]) <= tol:
-            outcome.append(Outcome.REACHED)
+        elif gap is not None and between is not None and float(gap[i]) <= 0:
+            t = int((between[i] <= 0).nonzero()[0])
+            outcome.append(Outcome.COLLISION)
             message.append(
-                f"end-effector {1000 * float(err[i]):.3g} mm from the goal, "
-                f"clearance >= {float(low[i]):.3g} m"
+                f"a link enters an obstacle between s = {float(s[i, t]):.4g} and "
+                f"{float(s[i, t + 1]):.4g} (clearance bound {float(gap[i]):.3g} m along the chord)"
+            )
+        elif float(err[i]) <= tol and float(turned[i]) <= angle_tol:
+            outcome.append(Outcome.REACHED)
+            turn = "" if angle is None else f" and {math.degrees(float(turned[i])):.3g}°"
+            floor = float(low[i]) if gap is None else min(float(low[i]), float(gap[i]))
+            message.append(
+                f"end-effector {1000 * float(err[i]):.3g} mm{turn} from the goal, "
+                f"clearance >= {floor:.3g} m"
             )
         elif reference_error is not None and float(reference_error[i]) > tol:
             outcome.append(Outcome.UNREACHABLE)
@@ -271,11 +299,81 @@ def assess(
         else:
             outcome.append(Outcome.TRAPPED)
             known = "" if reference_error is None else " although it is reachable without obstacles"
+            turn = "" if angle is None else f" and {math.degrees(float(turned[i])):.3g}°"
             message.append(
-                f"trapped {float(err[i]):.3g} m from the goal{known} (a local minimum of the field)"
+                f"trapped {float(err[i]):.3g} m{turn} from the goal{known} (a local minimum of "
+                "the field)"
             )
-    return Assessment(clear, low, err, tuple(outcome), tuple(message))
+    links = dist.amin(-1) if dist.shape[-1] else dist.new_full(dist.shape[:-1], math.inf)
+    return Assessment(clear, low, err, tuple(outcome), tuple(message), links, between)
 
 
 def _xy(x: torch.Tensor) -> str:
     return "(" + ", ".join(f"{float(v):.3g}" for v in x) + ")"
+
+
+def chord_clearance(
+    theta: torch.Tensor,
+    joints_of: Callable[[torch.Tensor], torch.Tensor],
+    reach: torch.Tensor,
+    obstacles: Sequence,
+    radii: float | torch.Tensor = 0.0,
+    depth: int = 12,
+) -> torch.Tensor:
+    r"""Certified lower bounds of the clearance along the joint-space chords between rows.
+
+    Between rows a and b the arm is taken along the chord θ(t) = θ_a + t (θ_b − θ_a), t ∈ [0, 1].
+    Turning joint j moves every point beyond it at most ρ_j |dθ_j| (ρ_j bounds its distance
+    from the joint: ``reach``), so along the chord no point of the arm moves farther than
+    D = Σ_j ρ_j |θ_b,j − θ_a,j|, and the clearance c (1-Lipschitz in the links' displacement)
+    is at least max(c_a − t D, c_b − (1 − t) D):
+
+    .. math::
+        c(t) \ge \begin{cases} (c_a + c_b - D)/2 & |c_a - c_b| \le D \\
+        \min(c_a, c_b) & \text{otherwise.} \end{cases}
+
+    A chord whose bound is not positive while both ends are clear is halved (the clearance of
+    the midpoint computed exactly) up to ``depth`` times; the answer is the smallest bound of
+    the pieces, so a positive value proves that no posture of the chord touches an obstacle.
+
+    Args:
+        theta: (B, T, m) joint angles of the rows [rad].
+        joints_of: Joint positions of postures, (N, m) -> (N, m + 1, p) [m].
+        reach: (m,) ρ_j [m]: no point of the links beyond joint j is farther from joint j.
+        obstacles: The obstacles.
+        radii: The links' radii [m].
+        depth: Halvings at most per chord (2^depth pieces).
+
+    Returns:
+        (B, T - 1) lower bounds [m] (+inf without obstacles).
+    """
+    b, t, m = theta.shape
+    if not obstacles or t < 2:
+        return theta.new_full((b, max(t - 1, 0)), math.inf)
+    rho = torch.as_tensor(reach, dtype=theta.dtype, device=theta.device)
+
+    def clear(th: torch.Tensor) -> torch.Tensor:
+        return clearance(joints_of(th), obstacles, radii)
+
+    rows = clear(theta.reshape(b * t, m)).reshape(b, t)
+    lo_th, hi_th = theta[:, :-1].reshape(-1, m), theta[:, 1:].reshape(-1, m)
+    lo_c, hi_c = rows[:, :-1].reshape(-1), rows[:, 1:].reshape(-1)
+    owner = torch.arange(lo_c.numel(), device=theta.device)
+    out = torch.full_like(lo_c, math.inf)
+    for level in range(depth + 1):
+        span = ((hi_th - lo_th).abs() * rho).sum(-1)  # D
+        bound = torch.where(
+            (lo_c - hi_c).abs() <= span, 0.5 * (lo_c + hi_c - span), torch.minimum(lo_c, hi_c)
+        )
+        split = (bound <= 0) & (lo_c > 0) & (hi_c > 0) & (level < depth)
+        done = ~split
+        out.scatter_reduce_(0, owner[done], bound[done], "amin")
+        if not split.any():
+            break
+        a, z, ca, cz, who = lo_th[split], hi_th[split], lo_c[split], hi_c[split], owner[split]
+        mid = 0.5 * (a + z)
+        cm = clear(mid)
+        lo_th, hi_th = torch.cat((a, mid)), torch.cat((mid, z))
+        lo_c, hi_c = torch.cat((ca, cm)), torch.cat((cm, cz))
+        owner = torch.cat((who, who))
+    return out.reshape(b, t - 1)

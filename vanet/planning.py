@@ -6,10 +6,15 @@ generator calls each planner once per accepted step and holds the plan fixed wit
 that the Lyapunov function V (9) is a function of the state alone during a step.
 
 Every planner kind lives here, in :data:`PLANNERS`: the fixed-target planners of Figs. 8 and 9 -- a
-goal (``goal``), the initial position (``hold``) and the manipulator base (``base``) -- and the
+goal (``goal``), the initial position (``hold``) and the manipulator base (``base``) -- the
 potential field among obstacles of Fig. 10 (``potential-field``, sensing through
-:mod:`vanet.avoidance`). Each is built from its :class:`PlannerConfig` by the same
-:meth:`Planner.from_config`. The weight schedule of Fig. 8 makes W inversely
+:mod:`vanet.avoidance`) and, on pose task coordinates (l = 6, ``docs/spatial.md``), a pose goal
+(``pose``). Each is built from its :class:`PlannerConfig` by the same :meth:`Planner.from_config`.
+
+On pose coordinates X = (p, φ = log R) rotation vectors are never subtracted: the generator's pose
+groups measure the error with :func:`vanet.pose.pose_error`, and the inverse-distance schedule
+divides the position weights by |p* − p| and the orientation weights by the angle between R and R*
+(each its own exact penalty). The weight schedule of Fig. 8 makes W inversely
 proportional to the distance between the point and its target (the paper's [9]), which turns the
 subsystem's error into an exact penalty: E = ½ w |X* - X| pulls with a constant force at any
 distance, so the point reaches its target exactly instead of stopping at a penalty equilibrium (see
@@ -25,7 +30,13 @@ from typing import Any, Literal, NamedTuple
 
 import torch
 
+from vanet import rotations
 from vanet.avoidance import DEFAULT_FIELD, FieldConfig, Sensor, repulsion
+from vanet.errors import ArgumentError
+from vanet.rotations import OrientationConfig
+
+#: l of pose task coordinates (x, y, z, φx, φy, φz).
+POSE_DIM = 6
 
 
 class Plan(NamedTuple):
@@ -46,11 +57,18 @@ class PlannerConfig:
 
     Attributes:
         kind: ``goal`` (a fixed desired point), ``hold`` (the initial position), ``base`` (the
-            manipulator base, the origin of the task coordinates) or ``potential-field`` (away
-            from the obstacles, and toward the goal if one is given: :mod:`vanet.avoidance`).
+            manipulator base, the origin of the task coordinates), ``potential-field`` (away
+            from the obstacles, and toward the goal if one is given: :mod:`vanet.avoidance`) or
+            ``pose`` (a position and/or orientation goal on pose coordinates, l = 6).
         goal: The desired point [m] of a ``goal`` planner (optional for ``potential-field``: the
-            actual end-effector's), l coordinates.
-        weight: w of W = diag(w) (7): one value for every coordinate or one per coordinate.
+            actual end-effector's), l coordinates; on pose coordinates the position (x, y, z)
+            of a ``pose`` or ``potential-field`` planner.
+        orientation: The target orientation of a ``pose`` or ``potential-field`` planner on pose
+            coordinates (:class:`OrientationConfig`).
+        weight: w of W = diag(w) (7): one value for every coordinate or one per coordinate; on
+            pose coordinates (w_p [N/m], w_R [N·m/rad]) or six values (a scalar would mix the
+            units), zero on the part a planner does not control (a pose planner without a
+            goal or an orientation, a potential field without an orientation).
         schedule: ``constant`` (W = diag(w)) or ``inverse-distance`` (W = diag(w) / |X* - X|, the
             paper's schedule of Fig. 8).
         min_distance: Distance floor [m] of the ``inverse-distance`` schedule: within it W stays
@@ -61,6 +79,7 @@ class PlannerConfig:
 
     kind: str = "goal"
     goal: tuple[float, ...] | None = None
+    orientation: OrientationConfig | None = None
     weight: float | tuple[float, ...] = 1.0
     schedule: Literal["constant", "inverse-distance"] = "constant"
     min_distance: float = 1e-5
@@ -74,6 +93,12 @@ class PlannerConfig:
             raise ValueError("goal: a 'goal' planner needs a goal")
         if self.goal is not None and self.kind in ("hold", "base"):
             raise ValueError(f"goal: a {self.kind!r} planner takes no goal")
+        if self.orientation is not None and self.kind not in ("pose", "potential-field"):
+            raise ValueError(f"orientation: a {self.kind!r} planner takes no orientation")
+        if self.kind == "pose" and self.goal is None and self.orientation is None:
+            raise ValueError(
+                "goal: a 'pose' planner needs a goal (position), an orientation or both"
+            )
         weights = self.weight if isinstance(self.weight, tuple) else (self.weight,)
         if not weights or any(not w >= 0 for w in weights) or not any(w > 0 for w in weights):
             raise ValueError(f"weight: must be >= 0 and not all zero, got {self.weight!r}")
@@ -93,6 +118,9 @@ class Planner(ABC):
         min_distance: Floor [m] of the inverse-distance schedule.
         required: Whether the point must reach its target for convergence (None: the class's
             :attr:`required`).
+        pose: The points have pose coordinates (p, φ = log R), l = 6: the inverse-distance
+            schedule divides the position weights by |p* − p| and the orientation weights by the
+            angle between R and R* (:func:`scale`).
     """
 
     #: Whether points of this planner must reach their targets for the motion to converge.
@@ -104,12 +132,14 @@ class Planner(ABC):
         schedule: str = "constant",
         min_distance: float = 1e-5,
         required: bool | None = None,
+        pose: bool = False,
     ):
         self.weight = weight
         self.schedule = schedule
         self.min_distance = min_distance
         if required is not None:
             self.required = required
+        self.pose = pose
         self.x0: torch.Tensor | None = None
 
     def reset(self, x0: torch.Tensor) -> None:
@@ -125,9 +155,17 @@ class Planner(ABC):
         target = self.target(x, s)
         w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
         if self.schedule == "inverse-distance":
-            dist = (target - x).norm(dim=-1, keepdim=True).clamp_min(self.min_distance)
-            w = w / dist
+            w = w / scale(target, x, self.pose).clamp_min(self.min_distance)
         return Plan(target, w)
+
+    @property
+    def has_goal(self) -> bool:
+        """Whether the planner has a goal that a batch of goals replaces (:meth:`retarget`)."""
+        return getattr(self, "goal", None) is not None
+
+    def retarget(self, goals: torch.Tensor) -> None:
+        """Replace the goal by one per batch element, ``goals`` (B, l) (a planner with a goal)."""
+        self.goal = goals
 
     @classmethod
     def from_config(
@@ -145,15 +183,34 @@ class Planner(ABC):
             obstacles: The task space's obstacles (sensed by ``potential-field`` planners only).
             field: The run's potential field (``potential-field`` planners only).
         """
-        if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
-            raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
-        if cfg.goal is not None and len(cfg.goal) != task_dim:
-            raise ValueError(f"goal: expected {task_dim} coordinates, got {len(cfg.goal)}")
+        pose = task_dim == POSE_DIM
+        if pose and cfg.kind == "goal":
+            raise ValueError(
+                "kind: 'goal' on pose coordinates (l = 6): use kind: pose, with goal (the "
+                "position) and orientation"
+            )
+        if pose:
+            weight: float | tuple[float, ...] = pose_weights(cfg)
+        else:
+            if cfg.kind == "pose":
+                raise ValueError(
+                    f"kind: 'pose' needs pose task coordinates (l = 6: a spatial URDF arm with "
+                    f"orientation: true); this arm's points have l = {task_dim}"
+                )
+            if isinstance(cfg.weight, tuple) and len(cfg.weight) not in (1, task_dim):
+                raise ValueError(f"weight: expected 1 or {task_dim} values, got {len(cfg.weight)}")
+            if cfg.orientation is not None:
+                raise ValueError("orientation: needs pose task coordinates (arm orientation: true)")
+            weight = cfg.weight
+        if cfg.goal is not None and len(cfg.goal) != (3 if pose else task_dim):
+            want = "3 (the position)" if pose else str(task_dim)
+            raise ValueError(f"goal: expected {want} coordinates, got {len(cfg.goal)}")
         common: dict[str, Any] = {
-            "weight": cfg.weight,
+            "weight": weight,
             "schedule": cfg.schedule,
             "min_distance": cfg.min_distance,
             "required": cfg.required,
+            "pose": pose,
         }
         return cls(**common, **cls._own(cfg, obstacles, field))
 
@@ -161,6 +218,46 @@ class Planner(ABC):
     def _own(cls, cfg: PlannerConfig, obstacles: Sequence, field: FieldConfig) -> dict[str, Any]:
         """The arguments of this kind beyond weight, schedule, min_distance and required."""
         return {}
+
+
+def scale(target: torch.Tensor, x: torch.Tensor, pose: bool = False) -> torch.Tensor:
+    """The distances of the inverse-distance schedule: (B, l), (B, l) -> (B, 1) or (B, 6).
+
+    |X* − X| for every coordinate; on pose coordinates (``pose``) |p* − p| [m] for the position
+    weights and the angle [rad] between R = exp φ and R* = exp φ* for the orientation weights.
+    """
+    if not pose:
+        return (target - x).norm(dim=-1, keepdim=True)
+    dist = (target[..., :3] - x[..., :3]).norm(dim=-1)
+    ang = rotations.angle(rotations.exp(x[..., 3:]).mT @ rotations.exp(target[..., 3:]))
+    return torch.stack((dist, ang), -1).repeat_interleave(3, -1)
+
+
+def pose_weights(cfg: PlannerConfig) -> tuple[float, ...]:
+    """The six weights (w_x, w_y, w_z [N/m], w_rx, w_ry, w_rz [N·m/rad]) of a planner on poses.
+
+    ``weight`` is (w_p, w_R) or six values; a scalar is refused (it would mix metres and
+    radians). The parts a planner does not control (a pose planner's missing goal or
+    orientation, a potential field's missing orientation) must have zero weights.
+    """
+    w = cfg.weight if isinstance(cfg.weight, tuple) else (cfg.weight,)
+    if len(w) == 2:
+        w = (w[0],) * 3 + (w[1],) * 3
+    if len(w) != POSE_DIM:
+        raise ValueError(
+            f"weight: on pose coordinates give (w_p [N/m], w_R [N·m/rad]) or 6 values, got "
+            f"{cfg.weight!r}"
+        )
+    if cfg.kind == "pose" and cfg.goal is None and any(w[:3]):
+        raise ValueError(
+            f"weight: a pose planner without a goal has zero position weights, got {w}"
+        )
+    if cfg.kind in ("pose", "potential-field") and cfg.orientation is None and any(w[3:]):
+        raise ValueError(
+            f"weight: a {cfg.kind!r} planner without an orientation has zero orientation "
+            f"weights, got {w}"
+        )
+    return w
 
 
 class GoalPlanner(Planner):
@@ -220,24 +317,11 @@ class PotentialFieldPlanner(Planner):
     point X, its own goal G (if it has one) and the obstacles it senses, and it is called with its
     own point only: it knows nothing of the other subsystems. With R(X) the repulsion of
     :func:`vanet.avoidance.repulsion`, a virtual end-point (no goal) plans a step of at most L along
-    R, with a weight that grows with |R| (the priority of points near obstacles):
-
-    .. math::
-        X^* = X + L \frac{R}{\max(1, |R|)}, \qquad W = \frac{w}{L} \max(1, |R|), \qquad
-        W (X^* - X) = w R .
-
-    The actual end-effector (goal G, ρ = |G - X|) composes the goal direction with the repulsion,
-    which fades out within ρ0 of the goal so that a goal near an obstacle stays an equilibrium (the
-    remedy of Ge and Cui for goals non-reachable with obstacles nearby); W follows Fig. 8's
-    schedule:
-
-    .. math::
-        X^* = G + ρ \min(1, ρ/ρ_0) R, \qquad W = w / ρ, \qquad
-        W (X^* - X) = w \left[\frac{G - X}{ρ} + \min(1, ρ/ρ_0) R\right] .
-
-    Both subsystems thus push with the same units: a pull of size w toward G, a barrier w R. Far
-    from obstacles the end-effector's planner is exactly the ``goal`` planner with the
-    inverse-distance schedule, and a virtual end-point has no target of its own (X^* = X, E = 0).
+    R with a weight that grows with |R|, X* = X + L R / max(1, |R|), W = w max(1, |R|) / L; the
+    actual end-effector (goal G, ρ = |G - X|) composes the goal direction with the repulsion,
+    X* = G + ρ min(1, ρ/ρ0) R, W = w / ρ (the equations and their reasons: :mod:`vanet.avoidance`).
+    Far from obstacles the end-effector's planner is exactly the ``goal`` planner with the
+    inverse-distance schedule, and a virtual end-point has no target of its own (X* = X, E = 0).
 
     Args:
         obstacles: What the subsystem senses (objects with ``point_distance``).
@@ -248,6 +332,10 @@ class PotentialFieldPlanner(Planner):
         min_distance: Floor [m] of the inverse-distance schedule.
         required: Whether the point must reach its target for convergence (default: only a point
             with a goal; a virtual end-point's step away from obstacles is a preference).
+        pose: The point has pose coordinates (p, φ), l = 6: the obstacles are sensed by the
+            position p, and the orientation is planned as :class:`PosePlanner` plans it.
+        orientation: (3,) or (B, 3) target rotation vector φ* = log R* on pose coordinates, or
+            None (orientation free: weight 0).
     """
 
     def __init__(
@@ -259,27 +347,60 @@ class PotentialFieldPlanner(Planner):
         schedule: str = "inverse-distance",
         min_distance: float = 1e-5,
         required: bool | None = None,
+        pose: bool = False,
+        orientation=None,
     ):
         required = goal is not None if required is None else required
-        super().__init__(weight, schedule, min_distance, required)
+        super().__init__(weight, schedule, min_distance, required, pose)
         field.check()
         self.sensor = Sensor(obstacles)
         self.goal = goal
+        self.orientation = orientation
         self.field = field
 
     @classmethod
     def _own(cls, cfg: PlannerConfig, obstacles: Sequence, field: FieldConfig) -> dict[str, Any]:
-        """The goal (if any), the obstacles it senses and the run's field."""
-        return {"obstacles": obstacles, "goal": cfg.goal, "field": field}
+        """The goal (if any), its orientation (pose coordinates), the obstacles and the field."""
+        turn = None if cfg.orientation is None else cfg.orientation.rotvec_of()
+        return {"obstacles": obstacles, "goal": cfg.goal, "field": field, "orientation": turn}
 
     def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         """X^{k*} (B, l) [m], as :meth:`plan`."""
         return self.plan(x, s).target
 
+    def retarget(self, goals: torch.Tensor) -> None:
+        """A goal per batch element (B, l); on pose coordinates (B, 6) sets position and orientation."""
+        if not self.pose:
+            self.goal = goals
+            return
+        self.goal = goals[..., :3]
+        if self.orientation is not None:
+            self.orientation = goals[..., 3:]
+
     def plan(self, x: torch.Tensor, s: torch.Tensor) -> Plan:
-        """X^{k*} and the diagonal of W^k (B, l) for the current point ``x`` (B, l)."""
-        r = repulsion(x, self.sensor, self.field)  # (B, l)
+        """X^{k*} and the diagonal of W^k (B, l) for the current point ``x`` (B, l).
+
+        On pose coordinates the position (B, 3) is planned among the obstacles as above and the
+        orientation as a ``pose`` planner's (its target R*, or the current φ with zero weight).
+        """
         w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
+        if not self.pose:
+            return self._position(x, w)
+        place = self._position(x[:, :3], w[:, :3])
+        if self.orientation is None:
+            turn = x[:, 3:]
+        else:
+            turn = torch.as_tensor(self.orientation, dtype=x.dtype, device=x.device)
+            turn = turn.expand_as(x[:, 3:])
+        wr = w[:, 3:]
+        if self.schedule == "inverse-distance":
+            angle = scale(torch.cat((x[:, :3], turn), -1), x, pose=True)[:, 3:]
+            wr = wr / angle.clamp_min(self.min_distance)
+        return Plan(torch.cat((place.target, turn), -1), torch.cat((place.weight, wr), -1))
+
+    def _position(self, x: torch.Tensor, w: torch.Tensor) -> Plan:
+        """The plan of Fig. 10 for positions ``x`` (B, p) with weights ``w`` (B, p)."""
+        r = repulsion(x, self.sensor, self.field)  # (B, p)
         if self.goal is None:
             size = r.norm(dim=-1, keepdim=True).clamp_min(1.0)
             return Plan(x + self.field.step * r / size, w * size / self.field.step)
@@ -291,12 +412,76 @@ class PotentialFieldPlanner(Planner):
         return Plan(goal + rho * fade * r, w)
 
 
+class PosePlanner(Planner):
+    """A fixed pose goal on pose coordinates X = (p, φ = log R): target X* = (p*, φ*).
+
+    The generator's pose groups measure the error as e = (p* − p, log(Rᵀ R*)) (never φ* − φ,
+    :func:`vanet.pose.pose_error`); the inverse-distance schedule of Fig. 8 divides each part of
+    W by its own distance (:func:`scale`), so that each is an exact penalty.
+
+    Args:
+        goal: (6,) or (B, 6) target (p* [m], φ* [rad]); an uncontrolled part's entries are
+            ignored (the target keeps the current value there).
+        weight: (w_p, w_R) [N/m, N·m/rad], or 6 values (w_x, w_y, w_z, w_rx, w_ry, w_rz), per axis
+            of the point's frame for the orientation.
+        schedule: ``inverse-distance`` or ``constant``.
+        min_distance: Floor [m, rad] of the inverse-distance schedule.
+        required: Whether the point must reach its target for convergence (default yes).
+        pose: Must be True (the planner exists on pose coordinates only).
+        controls: Which parts (position, orientation) the goal gives; the other's weights are 0.
+    """
+
+    def __init__(
+        self,
+        goal,
+        weight: Sequence[float] = (1.0, 1.0),
+        schedule: str = "inverse-distance",
+        min_distance: float = 1e-5,
+        required: bool | None = None,
+        pose: bool = True,
+        controls: tuple[bool, bool] = (True, True),
+    ):
+        w = tuple(float(v) for v in weight)
+        if len(w) == 2:
+            w = (w[0],) * 3 + (w[1],) * 3
+        bad = {
+            "weight": (len(w) != POSE_DIM or any(not v >= 0 for v in w) or not any(w))
+            and f"expected 2 or 6 values >= 0, not all zero, got {weight!r}",
+            "schedule": schedule not in ("constant", "inverse-distance")
+            and f"must be constant or inverse-distance, got {schedule!r}",
+            "pose": not pose and "must be True: a PosePlanner plans pose coordinates",
+        }
+        for name, why in bad.items():
+            if why:
+                raise ArgumentError(f"{name}: {why}", name, why)
+        super().__init__(w, schedule, min_distance, required, pose=True)
+        self.goal = goal
+        self.controls = tuple(bool(c) for c in controls)
+
+    @classmethod
+    def _own(cls, cfg: PlannerConfig, obstacles: Sequence, field: FieldConfig) -> dict[str, Any]:
+        """The goal (p*, φ*) from ``goal`` and ``orientation``, and which parts they give."""
+        place = torch.zeros(3, dtype=torch.float64) if cfg.goal is None else torch.tensor(cfg.goal)
+        turn = torch.zeros(3) if cfg.orientation is None else cfg.orientation.rotvec_of()
+        goal = torch.cat((place.to(torch.float64), turn.to(torch.float64)))
+        return {"goal": goal, "controls": (cfg.goal is not None, cfg.orientation is not None)}
+
+    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """X* (B, 6), the current value in an uncontrolled part."""
+        goal = torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
+        if all(self.controls):
+            return goal
+        keep = torch.tensor(self.controls, device=x.device).repeat_interleave(3)
+        return torch.where(keep, goal, x)
+
+
 #: Planner kinds by name, as YAML writes them.
 PLANNERS: dict[str, type[Planner]] = {
     "goal": GoalPlanner,
     "hold": HoldPlanner,
     "base": BasePlanner,
     "potential-field": PotentialFieldPlanner,
+    "pose": PosePlanner,
 }
 
 

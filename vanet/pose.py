@@ -24,11 +24,9 @@ from R*ᵀR(θ + dθ) = R*ᵀR exp[Rᵀ J_ω dθ]× and exp(ρ + dρ) = exp(ρ) 
 pose coordinates (and its Jacobian) serves: :func:`pose_residual` turns them into (e, J̃), where the
 generation flow of a position subsystem uses e = X* − X and J̃ = J_v.
 
-:class:`PoseNetwork` makes today's generator (which subtracts, e = X* − X) compute exactly this
-error: its coordinates are taken relative to a fixed reference rotation per point, ρ = log(R_refᵀ
-R), so with R_ref = R* and the target ρ* = 0 the subtraction gives e_R = −ρ = log(RᵀR*). The
-reference is shared by the whole batch (the generator evaluates the network on subsets and copies
-of its batch); per-element orientation goals need :func:`pose_residual` in the flow.
+:class:`PoseGroup` is the generator's holder of pose subsystems: it hands the flow e and J̃ in place
+of X* − X and J_v, so every sum of the flow (Σ λ δ, Σ E, the Gauss-Newton matrix) and V (9) are
+those of the pose error, with a target orientation per batch element (the planners' φ*).
 """
 
 from __future__ import annotations
@@ -39,8 +37,9 @@ import torch
 
 from vanet import rotations
 from vanet.errors import ArmError
-from vanet.networks.base import KinematicsNetwork
-from vanet.planning import Plan, Planner
+from vanet.generation import Kinematics, SubsystemGroup
+from vanet.networks.exact import ExactNetwork
+from vanet.planning import Planner
 from vanet.virtual import VirtualPoint
 
 
@@ -94,102 +93,39 @@ def pose_distance(points: torch.Tensor, targets: torch.Tensor) -> tuple[torch.Te
     return e[..., :3].norm(dim=-1), e[..., 3:].norm(dim=-1)
 
 
-class PoseNetwork(KinematicsNetwork):
-    """Exact pose coordinates of a spatial chain, relative to a fixed reference rotation per point.
+class PoseGroup(SubsystemGroup):
+    """Subsystems on pose coordinates: the generation flow sees the pose error and J̃.
 
-    Output k is (p_k, log(R_refᵏᵀ R_k)): the point's position and the rotation vector of its frame
-    relative to the reference (the base frame where none is given). With the reference at a
-    point's target orientation, the generator's e = X* − X with X* = (p*, 0) is the pose error of
-    :func:`pose_error` (module docstring), and its Jacobian is ∂X/∂θ = (J_p, J_r(ρ)^{-1} Rᵀ J_ω).
+    The points are pose coordinates (p, φ = log R) of a spatial
+    :class:`~vanet.arms.chain.ChainArm` with ``orientation`` (exact kinematics, closed form); for
+    each subsystem the flow's error is e = :func:`pose_error` (X, X*) and its Jacobian J̃
+    (:func:`pose_residual`) instead of X* − X and J_v, so that δ^k = J̃ᵀ W e = −∂E^k/∂θ (12) and
+    V (9) is the pose error's. A point whose orientation weights are zero is a position subsystem
+    (its e and J̃ are then p* − p and J_p).
 
     Args:
-        arm: A spatial :class:`~vanet.arms.chain.ChainArm`.
-        points: The virtual end-points of the held subsystems.
-        references: One (3, 3) rotation (or None: the base frame) per point; the whole batch shares
-            them.
+        arm: A spatial ChainArm with pose coordinates (l = 6).
+        points: The held subsystems' virtual end-points.
+        planners: One planner per point (targets in pose coordinates).
     """
 
-    kind = "pose"
-    references: torch.Tensor  # (n, 3, 3), a buffer
-
-    def __init__(self, arm, points: Sequence[VirtualPoint], references=None):
-        if getattr(arm, "planar", True) or not hasattr(arm, "frames"):
-            raise ArmError("a PoseNetwork needs a spatial ChainArm (URDF backend, 3-D chain)")
-        super().__init__(points, arm.n_joints, 6)
+    def __init__(self, arm, points: Sequence[VirtualPoint], planners: Sequence[Planner]):
+        if getattr(arm, "planar", True) or getattr(arm, "task_dim", 0) != 6:
+            raise ArmError("a PoseGroup needs a spatial ChainArm with pose coordinates (l = 6)")
+        super().__init__(ExactNetwork(arm, points), planners)
         self.arm = arm
-        refs = [None] * len(self.points) if references is None else list(references)
-        if len(refs) != len(self.points):
-            raise ArmError(f"references: expected {len(self.points)} rotations, got {len(refs)}")
-        eye = torch.eye(3, dtype=torch.float64)
-        mats = [eye if r is None else torch.as_tensor(r, dtype=torch.float64) for r in refs]
-        for k, r in enumerate(mats):
-            ortho = (r.mT @ r - eye).abs().max()
-            if r.shape != (3, 3) or not ortho < 1e-9 or not torch.linalg.det(r) > 0:
-                raise ArmError(f"references[{k}]: not a rotation matrix (RᵀR = I, det R = 1)")
-        self.register_buffer("references", torch.stack(mats))  # (n, 3, 3)
+        self.points = tuple(points)
 
-    def forward(self, theta: torch.Tensor) -> torch.Tensor:
-        """``(B, m) -> (B, n, 6)``: position [m] and log(R_refᵀ R) [rad] of every held point."""
-        pos, rot = self.arm.frames(theta, self.points)
-        rel = self.references.to(rot).mT @ rot
-        return torch.cat((pos, rotations.log(rel)), -1)
+    def kinematics(self, theta: torch.Tensor) -> Kinematics:
+        """Pose coordinates (B, n_h, 6) and ∂X/∂θ (B, n_h, 6, m) in closed form, one pass."""
+        pos, rot, geo = self.arm.frames_and_jacobian(theta.detach(), self.points)
+        phi = rotations.log(rot)
+        turn = rotations.right_jacobian_inverse(phi) @ (rot.mT @ geo[:, :, 3:])  # ∂φ/∂θ
+        return Kinematics(torch.cat((pos, phi), -1), torch.cat((geo[:, :, :3], turn), -2))
 
-    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Points (B, n, 6) and Jacobians (B, n, 6, m) in closed form (no autograd)."""
-        theta = theta.detach()
-        pos, rot = self.arm.frames(theta, self.points)
-        rho = rotations.log(self.references.to(rot).mT @ rot)
-        geo = self.arm.geometric_jacobian(theta, self.points)
-        turn = rotations.right_jacobian_inverse(rho) @ (rot.mT @ geo[:, :, 3:])
-        return torch.cat((pos, rho), -1), torch.cat((geo[:, :, :3], turn), -2)
-
-    def select(self, indices: Sequence[int]) -> PoseNetwork:
-        """The pose network of a subset of the subsystems (with their references)."""
-        return PoseNetwork(self.arm, [self.points[i] for i in indices], self.references[indices])
-
-
-class PosePlanner(Planner):
-    """A fixed pose goal: target X* = (p*, φ*) with separate weights for position and orientation.
-
-    Args:
-        goal: (6,) or (B, 6) target pose coordinates (p* [m], φ* [rad]) in the network's
-            coordinates (φ* = 0 for a :class:`PoseNetwork` whose reference is the target).
-        weight: (w_p, w_R) [N/m, N·m/rad], or 6 values (w_x, w_y, w_z, w_rx, w_ry, w_rz).
-        schedule: ``inverse-distance`` (Fig. 8: the position weights divided by the distance
-            |p* − p|, the orientation weights by the angle between R and R*, each floored at
-            ``min_distance``) or ``constant``.
-        min_distance: Floor [m, rad] of the inverse-distance schedule.
-        required: Whether the point must reach its target for convergence (default yes).
-    """
-
-    def __init__(
-        self,
-        goal,
-        weight: Sequence[float] = (1.0, 1.0),
-        schedule: str = "inverse-distance",
-        min_distance: float = 1e-5,
-        required: bool | None = None,
-    ):
-        w = tuple(float(v) for v in weight)
-        if len(w) == 2:
-            w = (w[0],) * 3 + (w[1],) * 3
-        if len(w) != 6 or any(not v >= 0 for v in w) or not any(v > 0 for v in w):
-            raise ArmError(f"weight: expected 2 or 6 values >= 0, not all zero, got {weight!r}")
-        if schedule not in ("constant", "inverse-distance"):
-            raise ArmError(f"schedule: must be constant or inverse-distance, got {schedule!r}")
-        super().__init__(w, schedule, min_distance, required)
-        self.goal = goal
-
-    def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-        """X*, broadcast to (B, 6)."""
-        return torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
-
-    def plan(self, x: torch.Tensor, s: torch.Tensor) -> Plan:
-        """X* and the diagonal of W (B, 6) for the current pose coordinates ``x`` (B, 6)."""
-        target = self.target(x, s)
-        w = torch.as_tensor(self.weight, dtype=x.dtype, device=x.device).expand_as(x)
-        if self.schedule == "inverse-distance":
-            dist, ang = pose_distance(x, target)
-            scale = torch.stack((dist, ang), -1).clamp_min(self.min_distance)  # (B, 2)
-            w = w / scale.repeat_interleave(3, -1)
-        return Plan(target, w)
+    def contribution(self, kin: Kinematics, lam, targets, weights, *args, **kwargs):
+        """The flow's sums with e = pose error and J̃ = −∂e/∂θ (as targets − (targets − e))."""
+        e, jt = pose_residual(kin.points, targets, kin.jacobian)
+        return super().contribution(
+            Kinematics(targets - e, jt), lam, targets, weights, *args, **kwargs
+        )

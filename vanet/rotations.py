@@ -24,6 +24,8 @@ Shapes: vectors (..., 3), matrices (..., 3, 3); results keep the input's dtype a
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Sequence
 
 import torch
@@ -177,7 +179,48 @@ def random(n: int, generator: torch.Generator | None = None, dtype=torch.float64
     return from_quaternion(q)
 
 
+@dataclasses.dataclass(frozen=True)
+class OrientationConfig:
+    """A target orientation R* in the base frame: exactly one of three ways to write it.
+
+    Attributes:
+        rpy: Roll, pitch, yaw [rad]: R* = Rz(yaw) Ry(pitch) Rx(roll) (the URDF convention).
+        quaternion: (x, y, z, w), the ROS order, of unit norm (to 1e-3; normalised).
+        rotvec: The rotation vector φ* [rad] (axis times angle).
+    """
+
+    rpy: tuple[float, float, float] | None = None
+    quaternion: tuple[float, float, float, float] | None = None
+    rotvec: tuple[float, float, float] | None = None
+
+    def check(self) -> None:
+        """Exactly one of the three, finite; a quaternion of unit norm."""
+        given = [k for k in ("rpy", "quaternion", "rotvec") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of rpy, quaternion, rotvec (got {given or 'none'})")
+        values = getattr(self, given[0])
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{given[0]}: must be finite, got {list(values)}")
+        if self.quaternion is not None:
+            norm = math.sqrt(sum(v * v for v in self.quaternion))
+            if not abs(norm - 1.0) <= 1e-3:
+                raise ValueError(
+                    f"quaternion: (x, y, z, w) must have unit norm, got |q| = {norm:.6g}"
+                )
+
+    def rotvec_of(self) -> torch.Tensor:
+        """φ* = log R* on the principal branch |φ*| <= π, (3,) float64 [rad]."""
+        if self.rpy is not None:
+            rot = from_rpy(self.rpy)
+        elif self.quaternion is not None:
+            rot = from_quaternion(self.quaternion)
+        else:
+            rot = exp(torch.tensor(self.rotvec, dtype=torch.float64))
+        return log(rot)
+
+
 __all__ = [
+    "OrientationConfig",
     "angle",
     "exp",
     "from_quaternion",

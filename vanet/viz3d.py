@@ -58,7 +58,7 @@ def _draw_obstacle(ax, ob) -> None:
         signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
         corners = np.asarray(ob.center, float) + (signs * h) @ ob.rotation.numpy().T
         faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
-        poly = Poly3DCollection([corners[f] for f in faces], alpha=0.3, facecolor=_GREY)
+        poly = Poly3DCollection([corners[f] for f in faces], alpha=0.18, facecolor=_GREY)
         poly.set_edgecolor("0.4")
         ax.add_collection3d(poly)
     else:
@@ -83,6 +83,16 @@ def _limits(ax, joints: np.ndarray, extra: np.ndarray) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+
+
+def _view(ax, obstacles) -> None:
+    """Look at the obstacles past the arm: the camera behind the base, 30° to the side, 25° up."""
+    centres = [np.asarray(getattr(ob, "center", None) or np.add(ob.a, ob.b) / 2) for ob in obstacles]
+    if not centres:
+        return
+    c = np.mean(centres, 0)
+    if np.hypot(c[0], c[1]) > 1e-9:
+        ax.view_init(elev=25, azim=float(np.degrees(np.arctan2(c[1], c[0]))) + 180 + 30)
 
 
 def _extent(obstacles) -> np.ndarray:
@@ -115,7 +125,8 @@ def stick_figure_3d(
             ``ChainArm.joint_positions(trajectory.theta[0])``.
         obstacles: Spheres, capsules and boxes (:mod:`vanet.obstacles`).
         goals: (n, 3) or (3,) goal positions [m], marked "G".
-        goal_rotations: (n, 3, 3) or (3, 3) goal orientations, drawn as frames at the goals.
+        goal_rotations: (n, 3, 3) or (3, 3) goal orientations, drawn as frames at the goals (NaN
+            for a goal without one).
         every: Draw every ``every``-th posture (default: about 8 postures in all).
         title: Axes title.
         path: Save the figure here (PNG) if given.
@@ -158,8 +169,10 @@ def stick_figure_3d(
         if goal_rotations is not None:
             rots = _np(goal_rotations).reshape(-1, 3, 3)
             for g, r in zip(marks, rots):
-                _draw_frame(ax, g, r, 0.1)
+                if np.isfinite(r).all():  # NaN: a goal without an orientation
+                    _draw_frame(ax, g, r, 0.1)
     _limits(ax, joints, np.concatenate((marks, _extent(obstacles), np.zeros((1, 3)))))
+    _view(ax, obstacles)
     if title:
         ax.set_title(title)
     if path is not None:
@@ -176,7 +189,7 @@ def animation_3d(
     frames: int = 30,
     title: str | None = None,
 ) -> None:
-    """An animated GIF of a spatial arm along a motion (matplotlib's PillowWriter).
+    """An animated GIF of a spatial arm along a motion (the fixed view drawn once, PIL frames).
 
     Args:
         joints: (T, m + 1, 3) joint positions [m] along the motion.
@@ -187,18 +200,24 @@ def animation_3d(
         frames: Number of postures shown (evenly spaced rows, the last one included).
         title: Axes title.
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     joints = _np(joints)
-    fig = stick_figure_3d(joints[-1:], obstacles, goals, goal_rotations, title=title)
+    fig = stick_figure_3d(joints, obstacles, goals, goal_rotations, len(joints), title=title)
+    fig.set_dpi(60)
     ax = fig.axes[0]
-    ax.lines[0].set_alpha(0.0)  # the final posture stays hidden until its frame
-    (line,) = ax.plot([], [], [], "-o", color="tab:blue", lw=2.5, ms=3)
+    for posture in ax.lines[: 1 if len(joints) == 1 else 2]:  # the first and last, shown per frame
+        posture.set_alpha(0.0)
+    (line,) = ax.plot([], [], [], "-o", color="tab:blue", lw=2.5, ms=3, animated=True)
     rows = np.unique(np.linspace(0, len(joints) - 1, frames).round().astype(int))
-
-    def draw(i):
+    canvas = fig.canvas
+    canvas.draw()  # the fixed view once: axes, obstacles, goals (the arm is animated)
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for i in rows:
+        canvas.restore_region(background)
         line.set_data_3d(*joints[i].T)
-        return (line,)
-
-    FuncAnimation(fig, draw, frames=rows).save(path, writer=PillowWriter(fps=10), dpi=60)
+        ax.draw_artist(line)
+        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB"))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=100, loop=0)
     plt.close(fig)

@@ -12,11 +12,14 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
+import torch
+
 from vanet.cli import config_path
 from vanet.config import load_config
 from vanet.generation import Status, Trajectory
 from vanet.io import default_out
-from vanet.runs.generate import SCHEMA, SECTION, GenerateConfig, judge, labels
+from vanet.runs.generate import SCHEMA, SECTION, GenerateConfig, judge, labels, notes
+from vanet.runs.generate import position_errors
 from vanet.runs.generate import run as run_generation
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
@@ -24,9 +27,12 @@ HELP = "generate a joint trajectory by the subsystems' cooperation and competiti
 LINES = 16
 
 
-def summary(traj: Trajectory, labels: list[str]) -> list[str]:
-    """One line per element (or a table for large batches): status, steps, s, worst errors."""
-    err = traj.error  # (B, n)
+def summary(traj: Trajectory, labels: list[str], err: torch.Tensor | None = None) -> list[str]:
+    """One line per element (or a table for large batches): status, steps, s, worst errors.
+
+    ``err`` (B, n): the points' distances from their targets [m] (default ``traj.error``).
+    """
+    err = traj.error if err is None else err  # (B, n)
     if len(traj.status) <= LINES:
         lines = []
         for b, st in enumerate(traj.status):
@@ -79,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     traj = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
     if traj is None:  # a torchrun rank that does not write
         return 0
-    for line in summary(traj, labels(cfg)):
+    for line in summary(traj, labels(cfg), position_errors(cfg, traj)):
         print(line)
     if any(st is not Status.CONVERGED for st in traj.status):
         print("; ".join(f"{st.value}: {st.describe()}" for st in set(traj.status)))
@@ -88,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
         for b, (o, msg) in enumerate(zip(verdict.outcome, verdict.message)):
             if b < LINES:
                 print(f"[{b}] {o.value}: {msg}")
+    for line in notes(cfg, traj, LINES):
+        print(line)
     print(f"run in {out}/")
     return 0
 

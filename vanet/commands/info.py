@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from vanet.config import SceneConfig, load_config
-from vanet.runs.info import schema_for
+from vanet.runs.info import schema_for, virtual_arm_set
 
 HELP = "print the arm, the virtual points and the case analysis (Fig. 2) at θ(0)"
 
@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def describe(cfg) -> str:
     """A few lines on the arm, the virtual points and the case at θ(0)."""
     arm = cfg.arm.build()
-    vset = SceneConfig.virtual_arm_set(cfg)
+    vset = virtual_arm_set(cfg)
     theta0 = SceneConfig.initial_posture(cfg)
     report = vset.analyse(theta0)
     lines = [f"arm      {arm!r}  ({cfg.arm.backend} backend)"]

@@ -1,8 +1,11 @@
 """Generation runs (``vanet generate``): the config, its generator, and the run directory.
 
 A run writes ``trajectory.npz`` (+ ``.json`` sidecar), ``config.yaml``, ``stick_figure.png`` (the arm
-along the motion, virtual points marked, goal G), ``motion.gif`` and ``curves.png`` (V, E, λ, A
-against s) into ``runs/<name>/``.
+along the motion, virtual points marked, goal G; in 3-D for spatial arms), ``motion.gif`` and
+``curves.png`` (V, E, λ, A against s) into ``runs/<name>/``; with a ``timing`` section also the
+timed trajectory, ``trajectory.json`` (a ROS ``JointTrajectory``) and ``trajectory.csv``
+(:mod:`vanet.runs.spatial`). On pose coordinates (``arm.orientation: true`` on a spatial URDF arm,
+l = 6) the subsystems are a :class:`vanet.pose.PoseGroup`: the flow sees the pose error.
 """
 
 from __future__ import annotations
@@ -17,15 +20,20 @@ from typing import Any
 import torch
 
 from vanet import viz
-from vanet.avoidance import Assessment, FieldConfig, assess
+from vanet.avoidance import Assessment, FieldConfig, assess, chord_clearance
 from vanet.config import SceneConfig, check_scene
+from vanet.errors import ArgumentError
 from vanet.exchange import Exchange
 from vanet.generation import Generator, SolverConfig, SubsystemGroup, Trajectory
 from vanet.io import run_directory, save_npz
 from vanet.networks import KinematicsNetwork
-from vanet.obstacles import Obstacle
-from vanet.planning import GoalPlanner, PlannerConfig, PotentialFieldPlanner, build_planner
+from vanet.obstacles import Box3D, Capsule3D, Obstacle, Obstacle3D, Sphere
+from vanet.planning import POSE_DIM, Planner, PlannerConfig, build_planner
+from vanet.pose import PoseGroup, pose_distance
+from vanet.runs import spatial
 from vanet.runs.common import subsystem_network
+from vanet.runs.spatial import TimingConfig
+from vanet.virtual import VirtualArmSet
 
 #: The config section this command reads (``vanet info`` picks the schema by it).
 SECTION = "generation"
@@ -48,6 +56,10 @@ class GenerationConfig:
             s at which they fail: (26) clamps them from then on, e.g. ``{"3": 1.0}``.
         obstacles: Obstacles of the task space (Fig. 10), sensed by ``potential-field`` planners;
             the clearance of every link is recorded and a motion that enters one is a collision.
+            Planar arms: ``circle``, ``capsule``, ``box``; spatial arms: ``sphere``,
+            ``capsule3d``, ``box3d`` (base frame).
+        link_radius: The links' radius [m] (one value or one per link): each link is the capsule
+            of that radius around the segment between its joints.
         field: Influence distance, repulsion gain and step length of the potential field.
         solver: Integration and stopping options.
     """
@@ -59,7 +71,8 @@ class GenerationConfig:
     random_goals: int = 0
     seed: int = 0
     failures: dict[str, float] = dataclasses.field(default_factory=dict)
-    obstacles: tuple[Obstacle, ...] = ()
+    obstacles: tuple[Obstacle | Obstacle3D, ...] = ()
+    link_radius: float | tuple[float, ...] = 0.0
     field: FieldConfig = FieldConfig()
     solver: SolverConfig = SolverConfig()
 
@@ -69,13 +82,23 @@ class GenerationConfig:
             raise ValueError("goals: give goals or random_goals, not both")
         if self.random_goals < 0:
             raise ValueError(f"random_goals: must be >= 0, got {self.random_goals}")
+        radii = self.link_radius if isinstance(self.link_radius, tuple) else (self.link_radius,)
+        if not radii or any(not (math.isfinite(r) and r >= 0) for r in radii):
+            raise ValueError(f"link_radius: must be finite and >= 0 [m], got {self.link_radius!r}")
 
 
 @dataclasses.dataclass(frozen=True)
 class GenerateConfig(SceneConfig):
-    """A generation run: the scene (arm, virtual end-points, θ(0)) and the ``generation`` section."""
+    """A generation run: the scene (arm, virtual end-points, θ(0)), ``generation`` and ``timing``.
+
+    Attributes:
+        generation: The subsystems' network and planners, obstacles, batch and solver.
+        timing: The time law of the generated path (:class:`vanet.runs.spatial.TimingConfig`),
+            or None: the path in s only.
+    """
 
     generation: GenerationConfig = GenerationConfig()
+    timing: TimingConfig | None = None
 
     def check(self) -> None:
         """The scene, one planner per point, fixed joints on the arm, θ(0) inside free limits."""
@@ -107,15 +130,74 @@ class GenerateConfig(SceneConfig):
             raise ValueError(
                 f"generation.solver.lambda0: expected 1 or {len(self.points)} values, got {len(lam)}"
             )
+        arm = self.arm.build()
+        dim = arm.task_dim
+        what = " (x, y, z [m] and a rotation vector [rad])" if dim == POSE_DIM else ""
         for i, g in enumerate(gen.goals):
-            if len(g) != self.arm.build().task_dim:
-                raise ValueError(
-                    f"generation.goals[{i}]: expected {self.arm.build().task_dim} values"
-                )
+            if len(g) != dim:
+                raise ValueError(f"generation.goals[{i}]: expected {dim} values{what}")
+        check_spatial(self, arm)
+
+
+def check_spatial(cfg: GenerateConfig, arm: Any) -> None:
+    """Obstacles of the arm's space, link radii, buildable planners, pose network, timing."""
+    gen = cfg.generation
+    dim, spatial = arm.task_dim, arm.frame_dim == 6
+    for i, ob in enumerate(gen.obstacles):
+        if isinstance(ob, Sphere | Capsule3D | Box3D) != spatial:
+            space, use = (
+                ("spatial", "sphere, capsule3d, box3d")
+                if spatial
+                else ("planar", "circle, capsule, box")
+            )
+            raise ValueError(
+                f"generation.obstacles[{i}]: a {ob.type!r} obstacle does not fit this {space} "
+                f"arm (use {use})"
+            )
+    if isinstance(gen.link_radius, tuple) and len(gen.link_radius) not in (1, arm.n_joints):
+        raise ValueError(
+            f"generation.link_radius: expected 1 or {arm.n_joints} values (one per link), got "
+            f"{len(gen.link_radius)}"
+        )
+    for i, pc in enumerate(gen.planners):
+        try:
+            build_planner(pc, dim, gen.obstacles, gen.field)
+        except (ValueError, ArgumentError) as exc:
+            raise ValueError(f"generation.planners[{i}].{exc}") from exc
+    if dim == POSE_DIM and gen.network != "exact":
+        raise ValueError(
+            "generation.network: pose coordinates use the exact kinematics (a structured network "
+            "holds the links' orientations fixed: nothing to learn, docs/spatial.md)"
+        )
+    if cfg.timing is not None:
+        if gen.goals or gen.random_goals:
+            raise ValueError("timing: a timed trajectory is of one motion, not of a batch of goals")
+        try:
+            cfg.timing.limits(arm)
+        except ValueError as exc:
+            raise ValueError(f"timing.{exc}") from exc
 
 
 #: The schema of this command's configs.
 SCHEMA = GenerateConfig
+
+
+def planner_weights(cfg: GenerateConfig) -> list[torch.Tensor]:
+    """Each planner's W diagonal (l,) as built: zero on the coordinates it does not control."""
+    arm = cfg.arm.build()
+    gen = cfg.generation
+    out = []
+    for pc in gen.planners:
+        planner = build_planner(pc, arm.task_dim, gen.obstacles, gen.field)
+        out.append(torch.as_tensor(planner.weight, dtype=torch.float64).expand(arm.task_dim))
+    return out
+
+
+def virtual_arm_set(cfg: GenerateConfig) -> VirtualArmSet:
+    """The scene's virtual-arm set counting the coordinates each point controls (weight > 0)."""
+    return VirtualArmSet.from_weights(
+        cfg.arm.build(), cfg.virtual_points(), torch.stack(planner_weights(cfg))
+    )
 
 
 def labels(cfg: GenerateConfig) -> list[str]:
@@ -167,22 +249,27 @@ def build(
         batch = None if batch is None else batch[list(elements)]
     held = range(len(cfg.points)) if subsystems is None else list(subsystems)
     gen = cfg.generation
-    planners = []
+    planners: list[Planner] = []
     for k in held:
         planner = build_planner(gen.planners[k], arm.task_dim, gen.obstacles, gen.field)
-        if batch is not None and isinstance(planner, GoalPlanner | PotentialFieldPlanner):
-            planner.goal = batch if planner.goal is not None else None
+        if batch is not None and planner.has_goal:
+            planner.retarget(batch)
         planners.append(planner)
     fixed = torch.zeros(arm.n_joints, dtype=torch.bool)
     fixed[[j - 1 for j in gen.fixed]] = True
     failures = torch.full((arm.n_joints,), torch.inf, dtype=torch.float64)
     for j, at in gen.failures.items():
         failures[int(j) - 1] = at
-    network = load_networks(cfg, arm)
-    if subsystems is not None:
-        network = network.select(list(held))
+    if arm.task_dim == POSE_DIM:  # pose coordinates: the flow sees the pose error
+        points = cfg.virtual_points()
+        group: SubsystemGroup = PoseGroup(arm, [points[k] for k in held], planners)
+    else:
+        network = load_networks(cfg, arm)
+        if subsystems is not None:
+            network = network.select(list(held))
+        group = SubsystemGroup(network, planners)
     generator = Generator(
-        [SubsystemGroup(network, planners)],
+        [group],
         arm.limits().to(torch.float64),
         gen.solver,
         fixed,
@@ -192,51 +279,121 @@ def build(
     return generator, cfg.initial_posture().expand(len(elements), -1)
 
 
+def radii(cfg: GenerateConfig) -> torch.Tensor:
+    """The links' radii [m], () or (m,)."""
+    return torch.tensor(cfg.generation.link_radius, dtype=torch.float64)
+
+
+def pose_errors(traj: Trajectory) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B, n) final distance [m] and angle [rad] of pose subsystems from their targets."""
+    return pose_distance(traj.points[:, -1], traj.targets[:, -1])
+
+
 def judge(cfg: GenerateConfig, traj: Trajectory) -> Assessment | None:
-    """The :class:`vanet.avoidance.Assessment` of a run with obstacles and a goal (else None)."""
-    if not cfg.generation.obstacles:
+    """The :class:`vanet.avoidance.Assessment` of a run with obstacles and a goal (else None).
+
+    Clearances are exact along every link at every row and certified along the joint-space chord
+    between consecutive rows (:func:`vanet.avoidance.chord_clearance`); on pose coordinates the
+    end-effector's pose goal is reached within 1 mm and 1°.
+    """
+    gen = cfg.generation
+    with_goal = [k for k, pc in enumerate(gen.planners) if pc.goal is not None]
+    if not gen.obstacles or not with_goal:
         return None
     arm = cfg.arm.build()
     b, t, m = traj.theta.shape
-    joints = arm.joint_positions(traj.theta.reshape(b * t, m)).reshape(b, t, m + 1, -1)[..., :2]
-    goals = [pc.goal for pc in cfg.generation.planners if pc.goal is not None]
-    if not goals:
-        return None
+    joints = arm.joint_positions(traj.theta.reshape(b * t, m)).reshape(b, t, m + 1, -1)
+    reach = arm.lengths().to(torch.float64).flip(0).cumsum(0).flip(0)  # ρ_j = Σ_{k>=j} |link k|
+    between = chord_clearance(traj.theta, arm.joint_positions, reach, gen.obstacles, radii(cfg))
+    k = with_goal[-1]
     batch = batch_goals(cfg, arm)
-    return assess(joints, traj.s, cfg.generation.obstacles, goals[-1] if batch is None else batch)
+    p = joints.shape[-1]
+    goal = torch.tensor(gen.planners[k].goal[:p]) if batch is None else batch[:, :p]
+    angle = None
+    if arm.task_dim == POSE_DIM and gen.planners[k].orientation is not None:
+        angle = pose_errors(traj)[1][:, k]
+    return assess(
+        joints, traj.s, gen.obstacles, goal, radii=radii(cfg), between=between, angle=angle
+    )
 
 
 def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
-    """trajectory.npz (+ sidecar), stick_figure.png, motion.gif and curves.png of element 0."""
+    """trajectory.npz (+ sidecar), the pictures of element 0, and the timed trajectory's files."""
     arm = cfg.arm.build()
     arrays = traj.arrays()
     verdict = judge(cfg, traj)
     if verdict is not None:
         arrays["clearance"] = verdict.clearance
+        arrays["link_clearance"] = verdict.link_clearance
+        arrays["clearance_between"] = verdict.between
         arrays["min_clearance"] = verdict.min_clearance
         arrays["outcome"] = [o.value for o in verdict.outcome]
         arrays["status"] = [
             "collision" if o.value == "collision" else st.value
             for o, st in zip(verdict.outcome, traj.status)
         ]
-    save_npz(out / "trajectory.npz", arrays, meta=cfg)
+    if arm.task_dim == POSE_DIM:
+        arrays["position_error"], arrays["angle_error"] = pose_errors(traj)
     first = traj.element(0)
+    if cfg.timing is not None:
+        spatial.write_timed(out, spatial.timed(cfg.timing, arm, first.theta[0]), arrays)
+    save_npz(out / "trajectory.npz", arrays, meta=cfg)
     goal_rows = torch.tensor([pc.goal is not None for pc in cfg.generation.planners])
-    goals = first.targets[0, -1].clone()
-    goals[~goal_rows] = math.nan
-    joints = arm.joint_positions(first.theta[0])[..., :2]
     title = f"{cfg.name}: {first.status[0].value}"
     if len(traj.status) > 1:
         title += f" (element 0 of {len(traj.status)})"
-    circles = [(*o.center, o.radius) for o in cfg.generation.obstacles if o.type == "circle"]
-    fig = viz.stick_figure(
-        joints, first.points[0][..., :2], goals[:, :2], obstacles=circles, title=title
-    )
-    fig.savefig(out / "stick_figure.png", dpi=120, bbox_inches="tight")
-    viz.animation(joints, out / "motion.gif", goals[:, :2], circles, title=title)
+    joints = arm.joint_positions(first.theta[0])
+    if arm.frame_dim == 6:
+        final = first.targets[0, -1]  # (n, l)
+        turns = None
+        if arm.task_dim == POSE_DIM:
+            has_turn = [pc.orientation is not None for pc in cfg.generation.planners]
+            turns = final[:, 3:].clone()
+            turns[~torch.tensor(has_turn)] = math.nan
+            turns = turns[goal_rows]
+        spatial.pictures(out, joints, cfg.generation.obstacles, final[goal_rows, :3], turns, title)
+    else:
+        goals = first.targets[0, -1].clone()
+        goals[~goal_rows] = math.nan
+        circles = [(*o.center, o.radius) for o in cfg.generation.obstacles if o.type == "circle"]
+        fig = viz.stick_figure(
+            joints, first.points[0][..., :2], goals[:, :2], obstacles=circles, title=title
+        )
+        fig.savefig(out / "stick_figure.png", dpi=120, bbox_inches="tight")
+        viz.animation(joints, out / "motion.gif", goals[:, :2], circles, title=title)
     series = {"V": first.V[0], "E": first.E[0], "λ": first.lam[0], "A": first.A[0]}
     fig = viz.curves(first.s[0], series, "s", log=("V", "E", "A"), title=cfg.name)
     fig.savefig(out / "curves.png", dpi=120, bbox_inches="tight")
+
+
+def position_errors(cfg: GenerateConfig, traj: Trajectory) -> torch.Tensor:
+    """(B, n) final distance of each point from its target position [m] (pose: the position part)."""
+    if cfg.arm.build().task_dim == POSE_DIM:
+        return pose_errors(traj)[0]
+    return traj.error
+
+
+def notes(cfg: GenerateConfig, traj: Trajectory, lines: int = 16) -> list[str]:
+    """What a run reports beyond the summary: pose errors (pose coordinates) and the timing."""
+    arm = cfg.arm.build()
+    out = []
+    if arm.task_dim == POSE_DIM and judge(cfg, traj) is None:  # a verdict gives the angle too
+        dist, angle = pose_errors(traj)
+        names = labels(cfg)
+        turned = [k for k, pc in enumerate(cfg.generation.planners) if pc.orientation is not None]
+        for b in range(min(lines, dist.shape[0])):
+            parts = [
+                f"{names[k]} {1000 * float(dist[b, k]):.3g} mm, {math.degrees(float(angle[b, k])):.3g}°"
+                for k in turned
+            ]
+            if parts:
+                out.append(f"[{b}] from the pose goal: " + "; ".join(parts))
+    if cfg.timing is not None:
+        first = traj.element(0)
+        out.append(
+            spatial.timing_line(spatial.timed(cfg.timing, arm, first.theta[0]), cfg.timing, arm)
+        )
+    return out
 
 
 def generate(
@@ -310,6 +467,10 @@ __all__ = [
     "judge",
     "labels",
     "load_networks",
+    "notes",
+    "planner_weights",
+    "position_errors",
     "run",
+    "virtual_arm_set",
     "write_outputs",
 ]

@@ -8,6 +8,7 @@ import yaml
 
 from vanet.config import SceneConfig
 from vanet.runs import control, generate, train
+from vanet.virtual import VirtualArmSet
 
 #: The schema of each command's configs, by the section that marks them.
 SCHEMAS: dict[str, type[SceneConfig]] = {
@@ -25,3 +26,14 @@ def schema_for(path: str | Path) -> type[SceneConfig]:
         if isinstance(data, dict) and section in data:
             return schema
     return SceneConfig
+
+
+def virtual_arm_set(cfg: SceneConfig) -> VirtualArmSet:
+    """The config's virtual-arm set; a generation run's counts the coordinates its planners weight.
+
+    A coordinate of zero weight in W^k (7) is not controlled (:meth:`VirtualArmSet.from_weights`):
+    e.g. the elbow's position beside a pose end-effector is 3 + 6 task coordinates, not 6 + 6.
+    """
+    if isinstance(cfg, generate.GenerateConfig):
+        return generate.virtual_arm_set(cfg)
+    return cfg.virtual_arm_set()
