@@ -28,5 +28,5 @@ generation:
   solver: {lambda0: 100.0, tol: 1.0e-3}
 # The time law of the generated path (vanet.timing, TOPP-RA; the optional extra [timing]): velocity
 # limits from the URDF's <limit velocity>, acceleration limits given [rad/s²]; writes t, θ, θ̇, θ̈
-# into trajectory.npz and trajectory.json (a ROS JointTrajectory) and trajectory.csv beside it.
+# into trajectory.npz, joint_trajectory.json (a ROS JointTrajectory) and joint_trajectory.csv.
 timing: {acceleration: 2.0, subdivide: 4}

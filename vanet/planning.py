@@ -94,7 +94,8 @@ class PlannerConfig:
         if self.goal is not None and self.kind in ("hold", "base"):
             raise ValueError(f"goal: a {self.kind!r} planner takes no goal")
         if self.orientation is not None and self.kind not in ("pose", "potential-field"):
-            raise ValueError(f"orientation: a {self.kind!r} planner takes no orientation")
+            hint = " (a pose goal is kind: pose)" if self.kind == "goal" else ""
+            raise ValueError(f"orientation: a {self.kind!r} planner takes no orientation{hint}")
         if self.kind == "pose" and self.goal is None and self.orientation is None:
             raise ValueError(
                 "goal: a 'pose' planner needs a goal (position), an orientation or both"

@@ -87,7 +87,9 @@ def _limits(ax, joints: np.ndarray, extra: np.ndarray) -> None:
 
 def _view(ax, obstacles) -> None:
     """Look at the obstacles past the arm: the camera behind the base, 30° to the side, 25° up."""
-    centres = [np.asarray(getattr(ob, "center", None) or np.add(ob.a, ob.b) / 2) for ob in obstacles]
+    centres = [
+        np.asarray(getattr(ob, "center", None) or np.add(ob.a, ob.b) / 2) for ob in obstacles
+    ]
     if not centres:
         return
     c = np.mean(centres, 0)

@@ -3,7 +3,7 @@
 A run writes ``trajectory.npz`` (+ ``.json`` sidecar), ``config.yaml``, ``stick_figure.png`` (the arm
 along the motion, virtual points marked, goal G; in 3-D for spatial arms), ``motion.gif`` and
 ``curves.png`` (V, E, λ, A against s) into ``runs/<name>/``; with a ``timing`` section also the
-timed trajectory, ``trajectory.json`` (a ROS ``JointTrajectory``) and ``trajectory.csv``
+timed trajectory, ``joint_trajectory.json`` (a ROS ``JointTrajectory``) and ``joint_trajectory.csv``
 (:mod:`vanet.runs.spatial`). On pose coordinates (``arm.orientation: true`` on a spatial URDF arm,
 l = 6) the subsystems are a :class:`vanet.pose.PoseGroup`: the flow sees the pose error.
 """

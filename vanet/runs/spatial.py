@@ -2,8 +2,8 @@
 
 Used by :mod:`vanet.runs.generate` (docs/spatial.md): the ``timing`` section's schema
 (:class:`TimingConfig`), the time law of a generated path (:func:`timed`, TOPP-RA through
-:mod:`vanet.timing`) and its files (``trajectory.json`` shaped as a ROS ``JointTrajectory``,
-``trajectory.csv`` and the arrays ``t``, ``theta_t``, ``dtheta_t``, ``ddtheta_t`` of
+:mod:`vanet.timing`) and its files (``joint_trajectory.json`` shaped as a ROS ``JointTrajectory``,
+``joint_trajectory.csv`` and the arrays ``t``, ``theta_t``, ``dtheta_t``, ``ddtheta_t`` of
 ``trajectory.npz``), and the 3-D stick figure and GIF (:mod:`vanet.viz3d`).
 """
 
@@ -129,9 +129,12 @@ def timed(timing: TimingConfig, arm: Any, path: torch.Tensor) -> TimedTrajectory
 
 
 def write_timed(out: Path, traj: TimedTrajectory, arrays: dict[str, object]) -> None:
-    """``trajectory.json`` and ``trajectory.csv`` into ``out``; t, θ, θ̇, θ̈ into ``arrays``."""
-    write_json(out / "trajectory.json", traj)
-    write_csv(out / "trajectory.csv", traj)
+    """``joint_trajectory.json`` and ``.csv`` into ``out``; t, θ, θ̇, θ̈ into ``arrays``.
+
+    (``trajectory.json`` is the sidecar of ``trajectory.npz``: the config of the run.)
+    """
+    write_json(out / "joint_trajectory.json", traj)
+    write_csv(out / "joint_trajectory.csv", traj)
     arrays["t"] = traj.t
     arrays["theta_t"] = traj.position
     arrays["dtheta_t"] = traj.velocity
