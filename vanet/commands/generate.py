@@ -12,12 +12,22 @@ import argparse
 import os
 from collections import Counter
 
+import torch
+
 from vanet.cli import config_path
 from vanet.config import load_config
 from vanet.errors import UsageError
 from vanet.generation import Status, Trajectory
 from vanet.io import out_directory
-from vanet.runs.generate import SCHEMA, SECTION, GenerateConfig, judge, labels
+from vanet.runs.generate import (
+    SCHEMA,
+    SECTION,
+    GenerateConfig,
+    judge,
+    labels,
+    notes,
+    position_errors,
+)
 from vanet.runs.generate import run as run_generation
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
@@ -31,9 +41,12 @@ EXAMPLES = (
 )
 
 
-def summary(traj: Trajectory, labels: list[str]) -> list[str]:
-    """One line per element (or a table for large batches): status, steps, s, worst errors."""
-    err = traj.error  # (B, n)
+def summary(traj: Trajectory, labels: list[str], err: torch.Tensor | None = None) -> list[str]:
+    """One line per element (or a table for large batches): status, steps, s, worst errors.
+
+    ``err`` (B, n): the points' distances from their targets [m] (default ``traj.error``).
+    """
+    err = traj.error if err is None else err  # (B, n)
     if len(traj.status) <= LINES:
         lines = []
         for b, st in enumerate(traj.status):
@@ -115,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     traj = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
     if traj is None:  # a torchrun rank that does not write
         return 0
-    for line in summary(traj, labels(cfg)):
+    for line in summary(traj, labels(cfg), position_errors(cfg, traj)):
         print(line)
     if any(st is not Status.CONVERGED for st in traj.status):
         print("; ".join(f"{st.value}: {st.describe()}" for st in set(traj.status)))
@@ -124,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
         for b, (o, msg) in enumerate(zip(verdict.outcome, verdict.message)):
             if b < LINES:
                 print(f"[{b}] {o.value}: {msg}")
+    for line in notes(cfg, traj, LINES):
+        print(line)
     print(f"run in {out}/")
     return 0
 
