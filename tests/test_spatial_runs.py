@@ -210,7 +210,10 @@ BAD = [
         "orientation: give exactly one of rpy, quaternion, rotvec",
     ),
     ("generation.planners.1.orientation={quaternion: [0, 0, 0, 2]}", "unit norm, got .q. = 2"),
-    ("generation.planners.1.orientation={rotvec: [0, .nan, 0]}", "rotvec: must be finite"),
+    (
+        "generation.planners.1.orientation={rotvec: [0, .nan, 0]}",
+        r"rotvec\[1\]: must be a finite number",
+    ),
     ("generation.planners.1.weight=1.0", r"planners\[1\]\.weight: on pose coordinates give"),
     ("generation.planners.1.weight=[1, 2, 3]", r"planners\[1\]\.weight: on pose coordinates"),
     ("generation.planners.1.kind=goal", "takes no orientation .a pose goal is kind: pose."),

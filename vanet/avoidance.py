@@ -82,10 +82,11 @@ DEFAULT_FIELD = FieldConfig()
 
 
 def _circle_arrays(circles: Sequence) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """Centres (B or 1, O, 2) and radii (B or 1, O) of circles, stacked for sensing all at once."""
+    """Centres (B or 1, O, l) and radii (B or 1, O) of circles (or balls), stacked for sensing."""
     if not circles:
         return None
-    centers = [torch.as_tensor(c.center, dtype=torch.float64).reshape(-1, 2) for c in circles]
+    centers = [torch.as_tensor(c.center, dtype=torch.float64) for c in circles]
+    centers = [c.reshape(-1, c.shape[-1]) for c in centers]
     radii = [torch.as_tensor(c.radius, dtype=torch.float64).reshape(-1) for c in circles]
     return torch.stack(torch.broadcast_tensors(*centers), 1), torch.stack(
         torch.broadcast_tensors(*radii), 1
@@ -146,7 +147,8 @@ def repulsion(x: torch.Tensor, sensor: Sensor, field: FieldConfig) -> torch.Tens
 class CircleBatch:
     """One circle per batch element (a batch of scenes): ``center`` (B, 2) [m], ``radius`` (B,) [m].
 
-    Points and segments passed in have the batch dimension first: (B, ..., 2).
+    Points and segments passed in have the batch dimension first: (B, ..., 2). In 3-D (``center``
+    (B, 3), points (B, ..., 3)) it is one ball (sphere) per batch element.
     """
 
     center: torch.Tensor
@@ -154,7 +156,7 @@ class CircleBatch:
 
     def _align(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         shape = (x.shape[0],) + (1,) * (x.dim() - 2)
-        c = self.center.to(x).reshape(*shape, 2)
+        c = self.center.to(x).reshape(*shape, x.shape[-1])
         return c, self.radius.to(x).reshape(shape)
 
     def point_distance(self, x: torch.Tensor) -> torch.Tensor:

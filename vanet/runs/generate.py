@@ -139,11 +139,12 @@ class GenerateConfig(SceneConfig):
         for i, g in enumerate(gen.goals):
             if len(g) != dim:
                 raise ValueError(f"generation.goals[{i}]: expected {dim} values{what}")
-        goal_dim = 3 if dim == POSE_DIM else dim  # a pose planner's goal is its position
-        for i, pc in enumerate(gen.planners):
-            if pc.goal is not None and len(pc.goal) != goal_dim:
-                raise ValueError(f"generation.planners[{i}].goal: expected {goal_dim} coordinates")
-            if dim != POSE_DIM and isinstance(pc.weight, tuple) and len(pc.weight) not in (1, dim):
+        for i, pc in enumerate(gen.planners):  # pose planners: checked by check_spatial
+            if dim == POSE_DIM:
+                break
+            if pc.goal is not None and len(pc.goal) != dim:
+                raise ValueError(f"generation.planners[{i}].goal: expected {dim} coordinates")
+            if isinstance(pc.weight, tuple) and len(pc.weight) not in (1, dim):
                 raise ValueError(f"generation.planners[{i}].weight: expected 1 or {dim} values")
         check_spatial(self, arm)
 
