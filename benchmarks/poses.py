@@ -7,10 +7,10 @@ judged by vanet's own forward kinematics: success is the flange within 1 mm and 
 - vanet: the generation mode with one pose subsystem per goal, W = diag(1 N/m, w_R) with w_R = 0.1
   and 0.3 N·m/rad, each part divided by its own distance (:class:`vanet.pose.PosePlanner`),
   λ(0) = 100, the generator's
-  other defaults, tolerance 1e-3 on the 6-vector pose error (1 mm and 0.057°). Today's generator
-  subtracts targets from points; :class:`PoseGroup` below wires the pose error of
-  :func:`vanet.pose.pose_residual` into it (e and J̃ in place of X* − X and J_v), as phase 2 of
-  issue #16 does in the library.
+  other defaults, tolerance 1e-3 on the 6-vector pose error (1 mm and 0.057°); the subsystems are
+  the library's :class:`vanet.pose.PoseGroup` (the flow sees the pose error e and J̃ in place of
+  X* − X and J_v), as ``vanet generate`` builds them on pose coordinates. A third row restarts the
+  elements the w_R = 0.1 run did not converge (its own status) once from θ(0) at w_R = 0.3.
 - pytorch-kinematics ``PseudoInverseIK``: position and orientation weights 1, tolerances 1 mm and
   1°, the one retry configuration θ(0), joint limits enforced (its default).
 - roboticstoolbox ``ik_LM`` (Levenberg-Marquardt, C++), its defaults (tol 1e-6 on the residual,
@@ -34,39 +34,17 @@ import torch
 
 from vanet import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
-from vanet.generation import Generator, Kinematics, SolverConfig, SubsystemGroup
-from vanet.networks.exact import ExactNetwork
-from vanet.pose import PosePlanner, pose_residual
+from vanet.generation import Generator, SolverConfig, Status
+from vanet.planning import PosePlanner
+from vanet.pose import PoseGroup
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "results" / "poses.md"
+OUT = Path(os.environ.get("POSES_OUT", ROOT / "benchmarks" / "results" / "poses.md"))
 SEED = 2026
 THETA0 = (0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0)
 POS_TOL, ROT_TOL = 1e-3, math.radians(1.0)
 EE = VirtualPoint(7)
-
-
-class PoseGroup(SubsystemGroup):
-    """Subsystems whose error is the pose error: the flow sees e and J̃ of ``pose_residual``.
-
-    The points are pose coordinates (p, φ = log R) of a ChainArm with ``orientation``, so every
-    batch element may have its own target orientation (the planner's (p*, φ*)).
-    """
-
-    def __init__(self, arm: ChainArm, points, planners):
-        super().__init__(ExactNetwork(arm, points), planners)
-        self.arm = arm
-
-    def kinematics(self, theta: torch.Tensor) -> Kinematics:
-        """Pose coordinates and their Jacobian in closed form."""
-        pts = self.network.points
-        return Kinematics(self.arm.points(theta, pts), self.arm.jacobian(theta, pts))
-
-    def contribution(self, kin, lam, targets, weights):
-        """The generator's sums with e = pose error and J̃ = −∂e/∂θ (targets − (targets − e) = e)."""
-        e, jt = pose_residual(kin.points, targets, kin.jacobian)
-        return super().contribution(Kinematics(targets - e, jt), lam, targets, weights)
 
 
 def judge(arm: ChainArm, theta: torch.Tensor, p: torch.Tensor, r: torch.Tensor):
@@ -157,6 +135,8 @@ def main(b: int = 1024) -> int:
         dist, ang, outside = judge(arm, theta, p, r)
         ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
         rows.append((label, ok, dist, ang, outside, cpu, wall, iters))
+        if len(rows) == 1:
+            first_theta, first_traj = theta, traj
         if traj is not None:
             lo, hi = lim.unbind(-1)
             held = bool(((traj.theta >= lo) & (traj.theta <= hi)).all())
@@ -165,6 +145,23 @@ def main(b: int = 1024) -> int:
                 f"- {label}: every joint within its limits at every step of every path: {held}; "
                 f"statuses {statuses}; failures {ok.logical_not().nonzero()[:, 0].tolist()}.\n"
             )
+    # vanet with one restart: the elements the w_R = 0.1 run did not converge (its own status),
+    # again from θ(0) at w_R = 0.3; CPU and wall times are the first run's plus the restart's.
+    first = rows[0]
+    theta = first_theta.clone()
+    again = torch.tensor([st is not Status.CONVERGED for st in first_traj.status])
+    t, c = time.perf_counter(), time.process_time()
+    if again.any():
+        theta[again] = vanet_solve(arm, p[again], r[again], theta0, 0.3)[0]
+    wall, cpu = time.perf_counter() - t + first[6], time.process_time() - c + first[5]
+    dist, ang, outside = judge(arm, theta, p, r)
+    ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
+    label = "vanet, w_R = 0.1, unconverged elements restarted once at w_R = 0.3"
+    rows.insert(2, (label, ok, dist, ang, outside, cpu, wall, first[7]))
+    extra += (
+        f"- {label}: {int(again.sum())} elements restarted; failures "
+        f"{ok.logical_not().nonzero()[:, 0].tolist()}.\n"
+    )
     base = rows[0][5]
     lines = [
         "| solver | success (≤ 1 mm and ≤ 1°, in limits) | CPU per goal [ms] | CPU vs vanet | "

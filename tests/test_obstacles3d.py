@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from vanet.arms.chain import ChainArm
-from vanet.avoidance import FieldConfig, Sensor, repulsion
+from vanet.avoidance import CircleBatch, FieldConfig, Sensor, repulsion
 from vanet.config import parse_config
 from vanet.errors import ConfigError
 from vanet.obstacles import (
@@ -150,6 +150,24 @@ def test_potential_field_repulsion_in_3d():
     plan = PotentialFieldPlanner([ball, box], field=field).plan(x, torch.zeros(3, dtype=F64))
     assert ((plan.target - x).norm(dim=-1) <= field.step + 1e-15).all()
     assert (((plan.target - x) * r).sum(-1) >= 0).all()
+
+
+def test_a_batch_of_balls_senses_and_measures_as_one_sphere_per_element(gen):
+    """CircleBatch in 3-D (benchmarks/scenes3d.py): element b's distances are Sphere b's."""
+    centers = torch.rand(4, 3, generator=gen, dtype=F64)
+    radii = 0.05 + 0.1 * torch.rand(4, generator=gen, dtype=F64)
+    batch = CircleBatch(centers, radii)
+    x = torch.rand(4, 3, generator=gen, dtype=F64) * 2 - 0.5
+    a, b = (torch.rand(4, 5, 3, generator=gen, dtype=F64) * 2 - 0.5 for _ in range(2))
+    d, n = Sensor([batch])(x)
+    for k in range(4):
+        ball = Sphere(tuple(centers[k].tolist()), float(radii[k]))
+        bd, bn = Sensor([ball])(x[k : k + 1])
+        torch.testing.assert_close(d[k], bd[0], rtol=0, atol=1e-14)  # float64 round-off
+        torch.testing.assert_close(n[k], bn[0], rtol=0, atol=1e-14)
+        torch.testing.assert_close(
+            batch.segment_distance(a, b)[k], ball.segment_distance(a[k], b[k]), rtol=0, atol=1e-14
+        )
 
 
 @dataclasses.dataclass(frozen=True)
