@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -210,9 +211,9 @@ def animation_3d(
     ax = fig.axes[0]
     for posture in ax.lines[: 1 if len(joints) == 1 else 2]:  # the first and last, shown per frame
         posture.set_alpha(0.0)
-    (line,) = ax.plot([], [], [], "-o", color="tab:blue", lw=2.5, ms=3, animated=True)
+    line: Any = ax.plot([], [], [], "-o", color="tab:blue", lw=2.5, ms=3, animated=True)[0]
     rows = np.unique(np.linspace(0, len(joints) - 1, frames).round().astype(int))
-    canvas = fig.canvas
+    canvas: Any = fig.canvas  # an Agg canvas (blitting, RGBA buffer)
     canvas.draw()  # the fixed view once: axes, obstacles, goals (the arm is animated)
     background = canvas.copy_from_bbox(fig.bbox)
     images = []

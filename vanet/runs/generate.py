@@ -318,7 +318,8 @@ def judge(cfg: GenerateConfig, traj: Trajectory) -> Assessment | None:
     k = with_goal[-1]
     batch = batch_goals(cfg, arm)
     p = joints.shape[-1]
-    goal = torch.tensor(gen.planners[k].goal[:p]) if batch is None else batch[:, :p]
+    goal_k = gen.planners[k].goal or ()  # with_goal: not None
+    goal = torch.tensor(goal_k[:p]) if batch is None else batch[:, :p]
     angle = None
     if arm.task_dim == POSE_DIM and gen.planners[k].orientation is not None:
         angle = pose_errors(traj)[1][:, k]
