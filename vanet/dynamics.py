@@ -65,7 +65,9 @@ class JointStops:
 
     def penetration(self, theta: torch.Tensor) -> torch.Tensor:
         """p: how far each joint is beyond its limit, signed (0 within): ``(B, m) -> (B, m)`` [rad]."""
-        return theta - theta.clamp(self.lower.to(theta), self.upper.to(theta))
+        if self.lower.dtype != theta.dtype or self.lower.device != theta.device:
+            self.lower, self.upper = self.lower.to(theta), self.upper.to(theta)
+        return theta - theta.clamp(self.lower, self.upper)
 
     def evaluate(
         self, theta: torch.Tensor, dtheta: torch.Tensor
@@ -77,7 +79,7 @@ class JointStops:
             within its limits.
         """
         p = self.penetration(theta)
-        if not bool((p != 0).any()):
+        if not bool(p.any()):
             return None
         push = -(self.stiffness * p + self.damping * p.abs() * dtheta)
         torque = push * (push * p <= 0)  # a stop only pushes
@@ -122,6 +124,15 @@ class PlanarDynamics:
         self._a = lever.T @ (mass[:, None] * lever) + torch.diag(inertia)  # (m, m)
         self._gb = self.gravity * (lever.T @ mass)  # g b, (m,)
         self._t = torch.tril(torch.ones(m, m, dtype=dtype))  # φ = T θ
+        self._cache: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, ...]] = {}
+
+    def _constants(self, like: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """A, Tᵀ, T and g b in ``like``'s dtype and device (converted once)."""
+        key = (like.dtype, like.device)
+        if key not in self._cache:
+            t = self._t.to(like)
+            self._cache[key] = (self._a.to(like), t.T.contiguous(), t, self._gb.to(like))
+        return self._cache[key]
 
     @property
     def n_joints(self) -> int:
@@ -130,16 +141,17 @@ class PlanarDynamics:
 
     def _inertia(self, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """M = Tᵀ (A ∘ cos(φ_i − φ_j)) T and A ∘ sin(φ_i − φ_j), each (B, m, m)."""
-        a, t = self._a.to(phi), self._t.to(phi)
+        a, t_t, t, _ = self._constants(phi)
         diff = phi[:, :, None] - phi[:, None, :]
-        return t.T @ (a * diff.cos()) @ t, a * diff.sin()
+        return t_t @ (a * diff.cos()) @ t, a * diff.sin()
 
     def _coriolis(self, a_sin: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         dphi = torch.cumsum(dtheta, dim=-1)
-        return (a_sin @ (dphi * dphi)[..., None])[..., 0] @ self._t.to(dtheta)  # Tᵀ h_φ
+        return (a_sin @ (dphi * dphi)[..., None])[..., 0] @ self._constants(dtheta)[2]  # Tᵀ h_φ
 
     def _gravity(self, phi: torch.Tensor) -> torch.Tensor:
-        return (self._gb.to(phi) * phi.cos()) @ self._t.to(phi)  # Tᵀ G_φ
+        _, _, t, gb = self._constants(phi)
+        return (gb * phi.cos()) @ t  # Tᵀ G_φ
 
     def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
         """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
@@ -167,7 +179,7 @@ class PlanarDynamics:
 
     def potential_energy(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity's potential energy g Σ_k m_k y_k (zero at the base) plus the stops' U: ``(B,)`` [J]."""
-        energy = torch.cumsum(theta, dim=-1).sin() @ self._gb.to(theta)
+        energy = torch.cumsum(theta, dim=-1).sin() @ self._constants(theta)[3]
         stops = None if self.stops is None else self.stops.evaluate(theta, torch.zeros_like(theta))
         return energy if stops is None else energy + stops[1]
 
@@ -179,4 +191,4 @@ class PlanarDynamics:
         stops = None if self.stops is None else self.stops.evaluate(theta, dtheta)
         if stops is not None:
             tau = tau + stops[0]
-        return torch.linalg.solve(mass, tau - h - g)
+        return torch.linalg.solve_ex(mass, tau - h - g)[0]

@@ -21,11 +21,19 @@ Two kinds of problem use it, with one set of tableaux and one step-size rule:
 
 - **Ordinary differential equations in time** ẏ = f(t, y) (the closed loop of Sec. IV),
   :data:`ODE_INTEGRATORS`: ``step(f, t, y, dt) -> Step`` accepts its own step, retrying smaller
-  until the embedded error's RMS, scaled by ``atol + rtol |y|``, is at most 1.
+  until the embedded error's RMS, scaled by ``atol + rtol |y|``, is at most 1; ``attempt(f, t, y,
+  h, slope) -> Attempt`` tries one step per row of a batch, each row with its own t and h and its
+  own error, so that a caller can accept or reject the rows one by one (``resize`` gives each
+  row's next step) and a row of a batch follows exactly the steps it takes alone.
 
   - ``rk4``: the classical fourth-order Runge-Kutta method with a fixed step.
   - ``dopri5``: Dormand-Prince 5(4), seven stages with FSAL (six evaluations a step).
   - ``bosh3``: Bogacki-Shampine 3(2), four stages with FSAL (three evaluations a step).
+  - ``rodas3``, ``rodas4``: stiffly accurate, L-stable Rosenbrock methods of order 3(2) with four
+    stages (three evaluations) and 4(3) with six stages (Hairer & Wanner, *Solving ODEs II*,
+    1996, Sec. IV.7), linearly implicit with the Jacobian ∂f/∂y the caller supplies
+    (:func:`jacobian_by_differences`): their steps are limited by accuracy, not by the stiffness
+    of the damping and the stops. For autonomous systems (ẏ = f(y)).
 
 Both kinds size the next step by :class:`StepSize`: h · clamp(0.9 err^(−1/p), 0.2, 5), p the order
 of the embedded (lower) solution plus one.
@@ -40,83 +48,10 @@ from typing import Any, NamedTuple, Protocol
 import torch
 
 from vanet.errors import ArgumentError, VanetError
+from vanet.tableaux import ROSENBROCK, TABLEAUX, RosenbrockTableau, Tableau
 
 # ----------------------------------------------------------------------------------------------
-# Tableaux and the step-size controller
-
-
-class Tableau(NamedTuple):
-    """An explicit Runge-Kutta method with an optional embedded error estimate.
-
-    Attributes:
-        c: (s,) stage times as fractions of the step (c[0] = 0).
-        a: s - 1 rows: the coefficients of stages 2..s on the stages before them.
-        b: (s,) weights of the propagated solution.
-        e: Error weights b - b̂ of the embedded solution b̂, over the s stages and, with s + 1
-            entries, the slope at the new state too (first same as last, FSAL); None without an
-            estimate.
-        order_low: Order of the embedded solution b̂ (None without an estimate).
-    """
-
-    c: tuple[float, ...]
-    a: tuple[tuple[float, ...], ...]
-    b: tuple[float, ...]
-    e: tuple[float, ...] | None = None
-    order_low: int | None = None
-
-
-def _difference(b: Sequence[float], b_low: Sequence[float]) -> tuple[float, ...]:
-    return tuple(x - y for x, y in zip(b, b_low))
-
-
-#: The methods' tableaux, by the names the registries use.
-TABLEAUX: dict[str, Tableau] = {
-    "euler": Tableau(c=(0.0,), a=(), b=(1.0,)),
-    "heun": Tableau(
-        c=(0.0, 1.0), a=((1.0,),), b=(0.5, 0.5), e=_difference((0.5, 0.5), (1.0, 0.0)), order_low=1
-    ),
-    "rkf45": Tableau(
-        c=(0.0, 1 / 4, 3 / 8, 12 / 13, 1.0, 1 / 2),
-        a=(
-            (1 / 4,),
-            (3 / 32, 9 / 32),
-            (1932 / 2197, -7200 / 2197, 7296 / 2197),
-            (439 / 216, -8.0, 3680 / 513, -845 / 4104),
-            (-8 / 27, 2.0, -3544 / 2565, 1859 / 4104, -11 / 40),
-        ),
-        b=(16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55),
-        e=_difference(
-            (16 / 135, 0.0, 6656 / 12825, 28561 / 56430, -9 / 50, 2 / 55),
-            (25 / 216, 0.0, 1408 / 2565, 2197 / 4104, -1 / 5, 0.0),
-        ),
-        order_low=4,
-    ),
-    "rk4": Tableau(
-        c=(0.0, 1 / 2, 1 / 2, 1.0),
-        a=((1 / 2,), (0.0, 1 / 2), (0.0, 0.0, 1.0)),
-        b=(1 / 6, 1 / 3, 1 / 3, 1 / 6),
-    ),
-    "dopri5": Tableau(
-        c=(0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0),
-        a=(
-            (1 / 5,),
-            (3 / 40, 9 / 40),
-            (44 / 45, -56 / 15, 32 / 9),
-            (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-            (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-        ),
-        b=(35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
-        e=(71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40),
-        order_low=4,
-    ),
-    "bosh3": Tableau(
-        c=(0.0, 1 / 2, 3 / 4),
-        a=((1 / 2,), (0.0, 3 / 4)),
-        b=(2 / 9, 1 / 3, 4 / 9),
-        e=(-5 / 72, 1 / 12, 1 / 9, -1 / 8),
-        order_low=2,
-    ),
-}
+# The step-size controller (the tableaux are in :mod:`vanet.tableaux`)
 
 
 def _weighted(h: Any, weights: Sequence[float], ks: Sequence[torch.Tensor]) -> torch.Tensor:
@@ -312,6 +247,21 @@ INTEGRATORS: dict[str, type[Integrator]] = {
 Rhs = Callable[[float, torch.Tensor], torch.Tensor]
 
 
+class Attempt(NamedTuple):
+    """One try of a step per row (see :meth:`ODEIntegrator.attempt`).
+
+    Attributes:
+        y: (B, d) proposed state at ``t + h``.
+        error: (B,) RMS of the embedded error estimate scaled by ``atol + rtol |y|`` (accept a
+            row when <= 1); zeros without an estimate.
+        slope: (B, d) f at the proposed state when the method evaluated it (FSAL), else None.
+    """
+
+    y: torch.Tensor
+    error: torch.Tensor
+    slope: torch.Tensor | None
+
+
 class Step(NamedTuple):
     """One accepted step of an ODE integrator.
 
@@ -385,6 +335,48 @@ class ODEIntegrator:
             if dt < self.dt_min:
                 raise VanetError(f"integrator: step below {self.dt_min:g} s at t = {t:.6g} s")
 
+    #: Whether :meth:`attempt` needs the Jacobian ∂f/∂y at y.
+    needs_jacobian = False
+
+    def attempt(
+        self,
+        f: Rhs,
+        t: torch.Tensor,
+        y: torch.Tensor,
+        h: torch.Tensor,
+        slope: torch.Tensor,
+        jacobian: torch.Tensor | None = None,
+    ) -> Attempt:
+        """Try one step per row: row b from (t_b, y_b) over h_b, on its own (nothing is accepted).
+
+        Args:
+            f: The right-hand side, called on (B, d) states (and (B,) times).
+            t: (B,) times [s].
+            y: (B, d) states.
+            h: (B,) steps [s].
+            slope: (B, d) f(t, y).
+            jacobian: Unused by explicit methods.
+        """
+        tab = self.tableau
+        hh = h[:, None]
+        k = [slope]
+        for c, row in zip(tab.c[1:], tab.a):
+            k.append(f(t + c * h, y + _weighted(hh, row, k)))
+        y_new = y + _weighted(hh, tab.b, k)
+        if tab.e is None:
+            return Attempt(y_new, torch.zeros_like(h), None)
+        if len(tab.e) > len(k):  # the slope at the new state (FSAL)
+            k.append(f(t + h, y_new))
+        scale = _tolerance(y, y_new, self.atol, self.rtol)
+        error = (_weighted(hh, tab.e, k) / scale).square().mean(-1).sqrt()
+        return Attempt(y_new, error, k[-1] if len(k) > len(tab.b) else None)
+
+    def resize(self, h: torch.Tensor, error: torch.Tensor) -> torch.Tensor:
+        """The step (B,) to try next after trying ``h`` with ``error`` (accepted or not)."""
+        if self.step_size is None:
+            return torch.full_like(h, self.dt)
+        return h * self.step_size.factor(error)
+
 
 class RK4(ODEIntegrator):
     """The classical fourth-order Runge-Kutta method with a fixed step (global error O(dt⁴))."""
@@ -408,9 +400,94 @@ class Bosh3(EmbeddedRK):
     tableau = TABLEAUX["bosh3"]
 
 
+class Rosenbrock(ODEIntegrator):
+    """A linearly implicit Rosenbrock method (:class:`RosenbrockTableau`) for ẏ = f(y).
+
+    Only :meth:`attempt` (with the Jacobian) is offered; ``step`` is for the explicit methods.
+    """
+
+    rosenbrock: RosenbrockTableau = ROSENBROCK["rodas3"]
+    needs_jacobian = True
+
+    def __init__(self, dt: float, rtol: float = 1e-6, atol: float = 1e-8, dt_min: float = 1e-9):
+        super().__init__(dt, rtol, atol, dt_min)
+        self.step_size = StepSize(self.rosenbrock.order_low + 1)
+
+    def step(self, f: Rhs, t: float, y: torch.Tensor, dt: float) -> Step:
+        """Not offered: Rosenbrock methods need the Jacobian, see :meth:`attempt`."""
+        raise VanetError(f"{type(self).__name__} steps through attempt(..., jacobian)")
+
+    def attempt(
+        self,
+        f: Rhs,
+        t: torch.Tensor,
+        y: torch.Tensor,
+        h: torch.Tensor,
+        slope: torch.Tensor,
+        jacobian: torch.Tensor | None = None,
+    ) -> Attempt:
+        """Try one step per row (as :meth:`ODEIntegrator.attempt`), with J = ∂f/∂y (B, d, d) at y."""
+        if jacobian is None:
+            raise VanetError(f"{type(self).__name__} needs the Jacobian df/dy")
+        tab = self.rosenbrock
+        hh = h[:, None]
+        eye = torch.eye(y.shape[-1], dtype=y.dtype, device=y.device)
+        lu = torch.linalg.lu_factor(eye / (tab.gamma * hh[..., None]) - jacobian)
+        k: list[torch.Tensor] = []
+        for i in range(len(tab.m)):
+            a = tab.a[i - 1] if i else ()
+            stage = f(t, y + sum(w * kj for w, kj in zip(a, k))) if any(a) else slope
+            if i:
+                stage = stage + sum(w * kj for w, kj in zip(tab.c[i - 1], k)) / hh
+            k.append(torch.linalg.lu_solve(*lu, stage[..., None])[..., 0])
+        y_new = y + sum(w * kj for w, kj in zip(tab.m, k) if w != 0.0)
+        error = sum(w * kj for w, kj in zip(tab.e, k) if w != 0.0)
+        error = torch.linalg.lu_solve(*lu, error[..., None])[..., 0] / (tab.gamma * hh)
+        scale = _tolerance(y, y_new, self.atol, self.rtol)
+        return Attempt(y_new, (error / scale).square().mean(-1).sqrt(), None)
+
+
+class Rodas3(Rosenbrock):
+    """RODAS3: order 3(2), four stages and three evaluations a step, L-stable."""
+
+    rosenbrock = ROSENBROCK["rodas3"]
+
+
+class Rodas4(Rosenbrock):
+    """RODAS4: order 4(3), six stages and six evaluations a step, L-stable."""
+
+    rosenbrock = ROSENBROCK["rodas4"]
+
+
+def jacobian_by_differences(
+    f: Rhs, t: torch.Tensor, y: torch.Tensor, slope: torch.Tensor
+) -> torch.Tensor:
+    """∂f/∂y by forward differences, all columns of all rows in one call of ``f``.
+
+    Column j of row b is (f(y_b + δ_j e_j) − f(y_b)) / δ_j with δ_j = √ε max(|y_bj|, 1).
+
+    Args:
+        f: The right-hand side, called once on the (B·d, d) perturbed states, row-major by
+            element (rows b·d .. b·d + d − 1 are element b's).
+        t: (B,) times.
+        y: (B, d) states.
+        slope: (B, d) f(t, y).
+
+    Returns:
+        (B, d, d) Jacobians, [b, i, j] = ∂f_i/∂y_j.
+    """
+    b, d = y.shape
+    step = torch.finfo(y.dtype).eps ** 0.5 * y.abs().clamp_min(1.0)  # (B, d)
+    moved = y[:, None, :] + torch.diag_embed(step)  # (B, d, d): row j moved along e_j
+    rates = f(t.repeat_interleave(d), moved.reshape(b * d, d)).reshape(b, d, d)
+    return ((rates - slope[:, None, :]) / step[..., None]).mT
+
+
 #: ODE integrators by name, for configs (``integrator: {name: dopri5, dt: 0.001}``).
 ODE_INTEGRATORS: dict[str, type[ODEIntegrator]] = {
     "rk4": RK4,
     "dopri5": Dopri5,
     "bosh3": Bosh3,
+    "rodas3": Rodas3,
+    "rodas4": Rodas4,
 }

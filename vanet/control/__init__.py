@@ -2,7 +2,9 @@
 
 - :mod:`vanet.control.law`: each subsystem's torque from its own virtual arm (32)-(33), the common
   multiplier μ = γ(q) (40)-(42) and the closed loop with its energy H (31), (34)-(39).
-- :mod:`vanet.control.simulation`: the loop integrated in time until rest (43), sampled.
+- :mod:`vanet.control.simulation`: the loop integrated in time until rest (43), sampled; one run
+  or a batch of runs side by side, each with its own steps.
+- :mod:`vanet.control.results`: the sampled runs and how each ended.
 
 A config becomes a :class:`Controller` in :mod:`vanet.runs.control`.
 """
@@ -11,19 +13,25 @@ from vanet.control.law import (
     Controller,
     ControlState,
     Multiplier,
+    Plant,
     SubsystemOutput,
     Subsystems,
     VirtualKinematics,
 )
-from vanet.control.simulation import ControlResult, simulate
+from vanet.control.results import ControlBatch, ControlResult, Status
+from vanet.control.simulation import simulate, simulate_batch
 
 __all__ = [
+    "ControlBatch",
     "ControlResult",
     "ControlState",
     "Controller",
     "Multiplier",
+    "Plant",
+    "Status",
     "SubsystemOutput",
     "Subsystems",
     "VirtualKinematics",
     "simulate",
+    "simulate_batch",
 ]

@@ -17,18 +17,43 @@ the sigmoid (41) is increasing — q̇ <= 0 and μ decreases. The energy H = K +
 Ḣ = −θ̇ᵀ B θ̇ − n a(q) |δ| <= 0 (43); the derivation and the paper's sign slips are in
 ``docs/control.md``. :meth:`Controller.rhs` is the right-hand side of the state y = (θ, θ̇, q, D) that
 :func:`vanet.control.simulate` integrates.
+
+**Batches.** Every gain may carry a leading batch axis (targets (B, n, l), weights (B, n, l),
+damping (B, n, m), γ_max and α (B,), the potential's θ(0) (B, m)): row b of a state is then run b,
+with its own goal, gains and μ settings; :meth:`Controller.select` takes a subset of the runs.
+Unbatched gains are shared by every row.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import torch
 
-from vanet.dynamics import PlanarDynamics
+from vanet.dynamics import JointStops
 from vanet.errors import ArgumentError, VanetError
+from vanet.integrators import jacobian_by_differences
 from vanet.potentials import Potential
+
+
+def batch_size(*values: torch.Tensor | float, ndim: tuple[int, ...]) -> int | None:
+    """The common leading batch size of the batched ``values`` (None if none is batched).
+
+    ``values[i]`` is batched when it is a tensor of ``ndim[i] + 1`` dimensions.
+    """
+    sizes = {
+        v.shape[0] for v, d in zip(values, ndim) if isinstance(v, torch.Tensor) and v.ndim == d + 1
+    }
+    if len(sizes) > 1:
+        raise VanetError(f"batched gains disagree on the batch size: {sorted(sizes)}")
+    return sizes.pop() if sizes else None
+
+
+def take(value, rows: torch.Tensor, ndim: int):
+    """``value[rows]`` if ``value`` is batched (``ndim + 1`` dimensions), else ``value``."""
+    return value[rows] if isinstance(value, torch.Tensor) and value.ndim == ndim + 1 else value
+
 
 # ----------------------------------------------------------------------------------------------
 # A subsystem's own virtual arm: X_v^i and J_v^i
@@ -73,12 +98,13 @@ class Subsystems:
 
     Every row is computed from that subsystem's own virtual arm, goal and gains only (row-wise
     operations), as if each ran on its own processor; they share θ, θ̇ and the common μ, ∂Q/∂θ, G.
+    Targets, weights and damping may carry a leading batch axis (one set per run of a batch).
 
     Args:
         kinematics: Their virtual arms (row i: X_v^i and J_v^i).
-        targets: (n, l) desired virtual end-points X_v^{i*} [m].
-        weights: (n, l) diagonals of W^i [N/m].
-        damping: (n, m) diagonals of B^i [N m s/rad].
+        targets: (n, l) or (B, n, l) desired virtual end-points X_v^{i*} [m].
+        weights: (n, l) or (B, n, l) diagonals of W^i [N/m].
+        damping: (n, m) or (B, n, m) diagonals of B^i [N m s/rad].
         gravity_shares: (n,) the fraction of G(θ) each compensates (G^i = share · G), summing to 1.
     """
 
@@ -89,11 +115,11 @@ class Subsystems:
     gravity_shares: torch.Tensor
 
     def __post_init__(self) -> None:
-        n = self.targets.shape[0]
+        n = self.targets.shape[-2]
         if n == 0:
             raise VanetError("the controller needs at least one subsystem")
         if not (
-            self.weights.shape[0] == self.damping.shape[0] == self.gravity_shares.shape[0] == n
+            self.weights.shape[-2] == self.damping.shape[-2] == self.gravity_shares.shape[0] == n
         ):
             raise VanetError(
                 "targets, weights, damping and gravity shares need one row per subsystem"
@@ -101,11 +127,26 @@ class Subsystems:
         share = float(self.gravity_shares.sum())
         if abs(share - 1.0) > 1e-12:
             raise VanetError(f"gravity shares must sum to 1 (Σ G^i = G), got {share}")
+        _ = self.batch  # the batched gains agree on the batch size
 
     @property
     def n(self) -> int:
         """n, the number of subsystems."""
-        return self.targets.shape[0]
+        return self.targets.shape[-2]
+
+    @property
+    def batch(self) -> int | None:
+        """B if some gain is batched, else None."""
+        return batch_size(self.targets, self.weights, self.damping, ndim=(2, 2, 2))
+
+    def select(self, rows: torch.Tensor) -> Subsystems:
+        """The subsystems of the runs ``rows`` (k,) of a batch (shared gains stay shared)."""
+        return dataclasses.replace(
+            self,
+            targets=take(self.targets, rows, 2),
+            weights=take(self.weights, rows, 2),
+            damping=take(self.damping, rows, 2),
+        )
 
     def evaluate(
         self,
@@ -134,7 +175,7 @@ class Subsystems:
             - (mu[:, None] * grad_q)[:, None]
             - self.damping.to(x) * dtheta[:, None]
             + self.gravity_shares.to(x)[:, None] * gravity[:, None]
-        )
+        )  # (B, n, m)
         return SubsystemOutput(x, delta, energy, torque)
 
 
@@ -143,23 +184,33 @@ class Multiplier:
     """μ = γ(q) = γ_max / (1 + e^{−q}) (40)-(41) and the law (42) of its state q.
 
     Args:
-        gamma_max: γ_max > 0.
-        alpha: α >= 0 of (42).
+        gamma_max: γ_max > 0, or (B,) one per run of a batch.
+        alpha: α >= 0 of (42), or (B,).
         scaled: If True, the paper's setting of Sec. IV-D.2, α → α γ'(q), so q̇ = −α |δ| / Q;
             if False, (42) with a constant α (singular as μ → 0, see ``docs/control.md``).
     """
 
-    gamma_max: float = 50.0
-    alpha: float = 1e-7
+    gamma_max: float | torch.Tensor = 50.0
+    alpha: float | torch.Tensor = 1e-7
     scaled: bool = True
 
     def __post_init__(self) -> None:
-        if not self.gamma_max > 0:
+        if not bool(torch.as_tensor(self.gamma_max > 0).all()):
             reason = f"must be > 0, got {self.gamma_max}"
             raise ArgumentError(f"the multiplier's gamma_max {reason}", "gamma_max", reason)
-        if not self.alpha >= 0:
+        if not bool(torch.as_tensor(self.alpha >= 0).all()):
             reason = f"must be >= 0, got {self.alpha}"
             raise ArgumentError(f"the multiplier's alpha {reason}", "alpha", reason)
+        _ = self.batch  # the batched settings agree on the batch size
+
+    @property
+    def batch(self) -> int | None:
+        """B if γ_max or α is batched, else None."""
+        return batch_size(self.gamma_max, self.alpha, ndim=(0, 0))
+
+    def select(self, rows: torch.Tensor) -> Multiplier:
+        """The multiplier of the runs ``rows`` of a batch."""
+        return Multiplier(take(self.gamma_max, rows, 0), take(self.alpha, rows, 0), self.scaled)
 
     def mu(self, q: torch.Tensor) -> torch.Tensor:
         """γ(q) (41)."""
@@ -229,19 +280,25 @@ class ControlState(NamedTuple):
     dissipation: torch.Tensor
 
 
-class _Loop(NamedTuple):
-    """The closed loop's quantities at one state (see :class:`ControlState` for their meaning)."""
+class Plant(Protocol):
+    """The plant (27) as the controller uses it.
 
-    subsystems: SubsystemOutput
-    mu: torch.Tensor
-    potential: torch.Tensor
-    mass: torch.Tensor
-    tau: torch.Tensor
-    delta: torch.Tensor
-    net: torch.Tensor  # τ + τ_stops − h − G
-    dq: torch.Tensor
-    dissipation: torch.Tensor
-    stored: torch.Tensor | None  # the stops' energy, None while no joint is beyond its limit
+    :class:`vanet.dynamics.PlanarDynamics` or :class:`vanet.chain_dynamics.ChainDynamics`.
+    """
+
+    arm: Any
+    stops: JointStops | None
+
+    @property
+    def n_joints(self) -> int:
+        """The number of joints m."""
+        ...
+
+    def terms(
+        self, theta: torch.Tensor, dtheta: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """M (B, m, m), h (B, m) and G (B, m)."""
+        ...
 
 
 class Controller:
@@ -256,7 +313,7 @@ class Controller:
 
     def __init__(
         self,
-        dynamics: PlanarDynamics,
+        dynamics: Plant,
         subsystems: Subsystems,
         potential: Potential,
         multiplier: Multiplier,
@@ -265,52 +322,32 @@ class Controller:
         self.subsystems = subsystems
         self.potential = potential
         self.multiplier = multiplier
-        self.damping = subsystems.damping.sum(0)  # B = Σ B^i, (m,)
+        self.batch = batch_size(
+            subsystems.targets,
+            multiplier.gamma_max,
+            multiplier.alpha,
+            potential.theta0,
+            subsystems.damping,
+            ndim=(2, 0, 0, 1, 2),
+        )
+        self.damping = subsystems.damping.sum(-2)  # B = Σ B^i, (m,) or (B, m)
+        self._share = float(subsystems.gravity_shares.sum())  # Σ G^i / G = 1
+        self._repeated: dict[int, Controller] = {}
 
     @property
     def n(self) -> int:
         """n, the number of subsystems."""
         return self.subsystems.n
 
-    def _loop(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> _Loop:
-        """What both :meth:`evaluate` and :meth:`rhs` need."""
-        dyn = self.dynamics
-        mu = self.multiplier.mu(q)
-        pot = self.potential.value(theta)
-        mass, coriolis, gravity = dyn.terms(theta, dtheta)
-        subs = self.subsystems.evaluate(theta, dtheta, mu, self.potential.gradient(theta), gravity)
-        tau, delta = subs.torque.sum(1), subs.delta.sum(1)  # (31) and δ = Σ δ^i
-        dq, dmu = self.multiplier.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
-        # (39): Ḣ = −θ̇ᵀBθ̇ + n Q μ̇, and (42) makes n Q μ̇ = −n a |δ| <= 0
-        dissipation = (self.damping.to(theta) * dtheta * dtheta).sum(-1) - self.n * pot * dmu
-        net = tau - coriolis - gravity
-        stored = None
-        stops = None if dyn.stops is None else dyn.stops.evaluate(theta, dtheta)
-        if stops is not None:
-            net, stored, dissipation = net + stops[0], stops[1], dissipation + stops[2]
-        return _Loop(subs, mu, pot, mass, tau, delta, net, dq, dissipation, stored)
-
-    def evaluate(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> ControlState:
-        """Torques, plant response and energy at ``(θ, θ̇, q)``: ``(B, m), (B, m), (B,)``."""
-        lp = self._loop(theta, dtheta, q)
-        stored = torch.zeros_like(lp.potential) if lp.stored is None else lp.stored
-        kinetic = 0.5 * (dtheta[:, None, :] @ lp.mass @ dtheta[:, :, None])[:, 0, 0]
-        error = lp.subsystems.energy.sum(1)
-        return ControlState(
-            points=lp.subsystems.points,
-            delta_i=lp.subsystems.delta,
-            tau_i=lp.subsystems.torque,
-            tau=lp.tau,
-            delta=lp.delta,
-            mu=lp.mu,
-            potential=lp.potential,
-            kinetic=kinetic,
-            stops=stored,
-            error=error,
-            energy=kinetic + stored + error + self.n * lp.mu * lp.potential,
-            ddtheta=torch.linalg.solve(lp.mass, lp.net),
-            dq=lp.dq,
-            dissipation=lp.dissipation,
+    def select(self, rows: torch.Tensor) -> Controller:
+        """The closed loop of the runs ``rows`` (k,) of a batch (itself if nothing is batched)."""
+        if self.batch is None:
+            return self
+        return Controller(
+            self.dynamics,
+            self.subsystems.select(rows),
+            self.potential.select(rows),
+            self.multiplier.select(rows),
         )
 
     def split(self, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -318,9 +355,77 @@ class Controller:
         m = self.dynamics.n_joints
         return y[:, :m], y[:, m : 2 * m], y[:, 2 * m]
 
-    def rhs(self, t: float, y: torch.Tensor) -> torch.Tensor:
-        """ẏ = (θ̇, θ̈, q̇, Ḋ) for the integrators."""
+    def delta(self, theta: torch.Tensor) -> torch.Tensor:
+        """δ = Σ_i δ^i = Σ_i J_v^iᵀ W^i (X_v^{i*} − X_v^i) (33): ``(B, m) -> (B, m)`` [N m]."""
+        subs = self.subsystems
+        x, jac = subs.kinematics(theta)  # (B, n, l), (B, n, l, m): one call for all points
+        force = subs.weights * (subs.targets - x)
+        return (jac.mT @ force[..., None]).sum((1, 3))  # Σ_i J_v^iᵀ F^i
+
+    def rhs(self, t: Any, y: torch.Tensor) -> torch.Tensor:
+        """ẏ = (θ̇, θ̈, q̇, Ḋ) for the integrators: ``(B, 2m + 2) -> (B, 2m + 2)``.
+
+        The plant receives τ = Σ_i τ^i = Σ δ^i − n μ ∂Q/∂θ − Σ B^i θ̇ + Σ G^i (31)-(32), summed over
+        the subsystems in one pass (what :meth:`evaluate` reports row by row); ``t`` is unused.
+        """
         theta, dtheta, q = self.split(y)
-        lp = self._loop(theta, dtheta, q)
-        ddtheta = torch.linalg.solve(lp.mass, lp.net)
-        return torch.cat((dtheta, ddtheta, lp.dq[:, None], lp.dissipation[:, None]), dim=-1)
+        delta = self.delta(theta)
+        mass, coriolis, gravity = self.dynamics.terms(theta, dtheta)
+        mu = self.multiplier.mu(q)
+        pot = self.potential.value(theta)
+        tau = delta
+        if not self.potential.constant:
+            tau = tau - (self.n * mu)[:, None] * self.potential.gradient(theta)
+        tau = tau - self.damping * dtheta + self._share * gravity
+        net = tau - coriolis - gravity
+        dq, dmu = self.multiplier.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
+        # (39): Ḣ = −θ̇ᵀBθ̇ + n Q μ̇, and (42) makes n Q μ̇ = −n a |δ| <= 0
+        dissipation = (self.damping * dtheta * dtheta).sum(-1) - self.n * pot * dmu
+        stops = self.dynamics.stops
+        contact = None if stops is None else stops.evaluate(theta, dtheta)
+        if contact is not None:
+            net, dissipation = net + contact[0], dissipation + contact[2]
+        ddtheta = torch.linalg.solve_ex(mass, net)[0]  # M is positive definite
+        return torch.cat((dtheta, ddtheta, dq[:, None], dissipation[:, None]), dim=-1)
+
+    def jacobian(self, t: torch.Tensor, y: torch.Tensor, slope: torch.Tensor) -> torch.Tensor:
+        """∂ẏ/∂y (B, d, d) at ``y`` (B, d) by forward differences, in one call of :meth:`rhs`."""
+        d = y.shape[-1]
+        if d not in self._repeated:  # each run's gains on its d perturbed rows
+            rows = torch.arange(self.batch or 1).repeat_interleave(d)
+            self._repeated[d] = self.select(rows)
+        return jacobian_by_differences(self._repeated[d].rhs, t, y, slope)
+
+    def evaluate(self, theta: torch.Tensor, dtheta: torch.Tensor, q: torch.Tensor) -> ControlState:
+        """Torques, plant response and energy at ``(θ, θ̇, q)``: ``(B, m), (B, m), (B,)``."""
+        dyn = self.dynamics
+        mu = self.multiplier.mu(q)
+        pot = self.potential.value(theta)
+        mass, coriolis, gravity = dyn.terms(theta, dtheta)
+        subs = self.subsystems.evaluate(theta, dtheta, mu, self.potential.gradient(theta), gravity)
+        tau, delta = subs.torque.sum(1), subs.delta.sum(1)  # (31) and δ = Σ δ^i
+        dq, dmu = self.multiplier.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
+        dissipation = (self.damping * dtheta * dtheta).sum(-1) - self.n * pot * dmu
+        net = tau - coriolis - gravity
+        stored = torch.zeros_like(pot)
+        contact = None if dyn.stops is None else dyn.stops.evaluate(theta, dtheta)
+        if contact is not None:
+            net, stored, dissipation = net + contact[0], contact[1], dissipation + contact[2]
+        kinetic = 0.5 * (dtheta[:, None, :] @ mass @ dtheta[:, :, None])[:, 0, 0]
+        error = subs.energy.sum(1)
+        return ControlState(
+            points=subs.points,
+            delta_i=subs.delta,
+            tau_i=subs.torque,
+            tau=tau,
+            delta=delta,
+            mu=mu,
+            potential=pot,
+            kinetic=kinetic,
+            stops=stored,
+            error=error,
+            energy=kinetic + stored + error + self.n * mu * pot,
+            ddtheta=torch.linalg.solve(mass, net),
+            dq=dq,
+            dissipation=dissipation,
+        )

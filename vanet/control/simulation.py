@@ -3,76 +3,26 @@
 The state y = (θ, θ̇, q, D) is integrated by an ODE integrator of :mod:`vanet.integrators`; D is the
 energy dissipated so far (Ḋ = −Ḣ as derived), so that H + D = H(0) checks the derivation along
 every run. The result is sampled every ``record_dt``.
+
+A batch of B runs (different starts, goals, gains or μ settings: the controller's batched gains)
+is integrated side by side, each run with its own time, step size and error test: every iteration
+tries one step of every running run, and each run accepts or rejects its own (as the generation
+loop masks its elements), so run b of a batch takes exactly the steps it takes alone. A run ends
+on its own, at rest or at ``t_final``; the loop goes on with the others.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import torch
 
 from vanet.control.law import Controller, ControlState
+from vanet.control.results import SAMPLED, ControlBatch, ControlResult, Status
 from vanet.errors import VanetError
 from vanet.integrators import ODEIntegrator
 from vanet.potentials import joint_displacement, manipulability
 from vanet.progress import bar as progress_bar
-
-
-@dataclasses.dataclass(frozen=True)
-class ControlResult:
-    """A simulated run, sampled every ``record_dt`` (T samples).
-
-    Attributes:
-        t: (T,) time [s].
-        theta: (T, m) joint angles [rad].
-        dtheta: (T, m) joint velocities [rad/s].
-        q: (T,) multiplier state.
-        mu: (T,) μ = γ(q).
-        tau: (T, m) total torque τ [N m].
-        tau_i: (T, n, m) torque of each subsystem τ^i [N m].
-        delta: (T, m) δ = Σ δ^i [N m].
-        points: (T, n, l) virtual end-points [m].
-        joints: (T, m + 1, 2) base, joints and end-effector [m] (for stick figures).
-        targets: (n, l) desired virtual end-points [m].
-        H: (T,) energy (34) [J]; K, U, E, Q: its parts (35), the stops' energy, (36) and the
-            potential.
-        dissipated: (T,) D(t) = ∫ (θ̇ᵀBθ̇ − n Q γ' q̇) dt [J]; H + D = H(0) by (39).
-        displacement: (T,) ½ |θ(0) − θ|² (Fig. 13).
-        manipulability: (T,) √det(J Jᵀ) of the end-effector (Fig. 13).
-        status: ``rest`` (|θ̇|∞ and |δ| below the tolerances) or ``final_time``.
-        steps: Integrator steps taken.
-    """
-
-    t: torch.Tensor
-    theta: torch.Tensor
-    dtheta: torch.Tensor
-    q: torch.Tensor
-    mu: torch.Tensor
-    tau: torch.Tensor
-    tau_i: torch.Tensor
-    delta: torch.Tensor
-    points: torch.Tensor
-    joints: torch.Tensor
-    targets: torch.Tensor
-    H: torch.Tensor
-    K: torch.Tensor
-    U: torch.Tensor
-    E: torch.Tensor
-    Q: torch.Tensor
-    dissipated: torch.Tensor
-    displacement: torch.Tensor
-    manipulability: torch.Tensor
-    status: str
-    steps: int
-
-    def arrays(self) -> dict[str, torch.Tensor]:
-        """The sampled arrays by name (what ``trajectory.npz`` holds)."""
-        return {
-            f.name: getattr(self, f.name)
-            for f in dataclasses.fields(self)
-            if isinstance(getattr(self, f.name), torch.Tensor)
-        }
 
 
 def simulate(
@@ -86,11 +36,12 @@ def simulate(
     rest_delta: float = 1e-4,
     dtheta0: torch.Tensor | None = None,
     progress: bool = False,
+    goal_tolerance: float = 1e-3,
 ) -> ControlResult:
-    """Integrate the closed loop from rest at ``theta0`` until ``t_final`` or rest.
+    """Integrate the closed loop of one run from ``theta0`` until ``t_final`` or rest.
 
     Args:
-        controller: The closed loop.
+        controller: The closed loop (unbatched gains).
         theta0: (m,) initial posture θ(0) [rad].
         q0: Initial multiplier state q(0).
         integrator: The ODE integrator (its ``dt`` is the first step).
@@ -102,62 +53,224 @@ def simulate(
         rest_delta: ... and |δ| < this [N m].
         dtheta0: (m,) initial joint velocities [rad/s] (default zero).
         progress: Show a tqdm bar of simulated time on stderr.
+        goal_tolerance: At rest, the run is ``at_goal`` when the last subsystem's point is
+            within this distance of its target [task units, m], else ``at_rest_elsewhere``.
 
     Returns:
         The sampled run.
     """
-    dyn = controller.dynamics
-    theta0 = theta0.reshape(1, -1).to(torch.float64)
-    dtheta0 = torch.zeros_like(theta0) if dtheta0 is None else dtheta0.reshape(1, -1).to(theta0)
-    y = torch.cat((theta0, dtheta0, theta0.new_tensor([[q0, 0.0]])), dim=-1)
-    samples: list[tuple[float, torch.Tensor, ControlState]] = []
-    t, dt, steps, status = 0.0, integrator.dt, 0, "final_time"
+    batch = simulate_batch(
+        controller,
+        theta0.reshape(1, -1),
+        torch.tensor([q0], dtype=torch.float64),
+        integrator,
+        t_final,
+        record_dt,
+        rest_velocity,
+        rest_delta,
+        None if dtheta0 is None else dtheta0.reshape(1, -1),
+        progress,
+        goal_tolerance,
+    )
+    return batch.element(0)
+
+
+def simulate_batch(
+    controller: Controller,
+    theta0: torch.Tensor,
+    q0: torch.Tensor,
+    integrator: ODEIntegrator,
+    t_final: float,
+    record_dt: float = 0.01,
+    rest_velocity: float = 1e-4,
+    rest_delta: float = 1e-4,
+    dtheta0: torch.Tensor | None = None,
+    progress: bool = False,
+    goal_tolerance: float = 1e-3,
+) -> ControlBatch:
+    """Integrate B runs of the closed loop side by side, each until its own rest or ``t_final``.
+
+    Args:
+        controller: The closed loop; batched gains have one row per run.
+        theta0: (B, m) initial postures [rad].
+        q0: (B,) initial multiplier states.
+        integrator: The ODE integrator (its ``dt`` is every run's first step).
+        t_final, record_dt, rest_velocity, rest_delta, goal_tolerance: As in :func:`simulate`.
+        dtheta0: (B, m) initial joint velocities [rad/s] (default zero).
+        progress: Show a tqdm bar of the slowest running run's time on stderr.
+
+    Returns:
+        The B sampled runs.
+    """
+    theta0 = theta0.to(torch.float64)
+    b, m = theta0.shape
+    if controller.batch not in (None, b):
+        raise VanetError(f"the controller has gains for {controller.batch} runs, not {b}")
+    dtheta0 = torch.zeros_like(theta0) if dtheta0 is None else dtheta0.to(theta0)
+    y = torch.cat((theta0, dtheta0, q0.to(theta0)[:, None], torch.zeros_like(q0)[:, None]), -1)
+    loop = _Loop(controller, integrator, t_final, record_dt, y)
+    tests = (rest_velocity, rest_delta, goal_tolerance)
     bar = progress_bar(desc="control", total=t_final, unit="s", decimals=2, enabled=progress)
     with torch.inference_mode(), bar:
+        due = torch.ones(b, dtype=torch.bool)
         while True:
-            state = controller.evaluate(*controller.split(y))
-            samples.append((t, y, state))
-            if not bool(torch.isfinite(y).all()):
-                raise VanetError(f"the simulation diverged at t = {t:.6g} s (try a smaller dt)")
-            bar.update(t - bar.n)
-            at_rest = float(y[0, dyn.n_joints : 2 * dyn.n_joints].abs().max()) < rest_velocity
-            if at_rest and float(torch.linalg.vector_norm(state.delta)) < rest_delta:
-                status = "rest"
+            if bool(due.any()):
+                loop.sample(due.nonzero()[:, 0], *tests)
+            if not bool(loop.running.any()):
                 break
-            if t >= t_final * (1 - 1e-12):
-                break
-            t_sample = min(record_dt * (math.floor(t / record_dt + 1e-9) + 1), t_final)
-            while t < t_sample * (1 - 1e-12):
-                step = integrator.step(controller.rhs, t, y, min(dt, t_final - t))
-                y, t, steps, dt = step.y, t + step.dt, steps + 1, step.dt_next
-    return _result(controller, samples, theta0[0], status, steps)
+            bar.update(float(loop.t[loop.running].min()) - bar.n)
+            due = loop.advance()
+    return _result(controller, loop, theta0)
 
 
-def _result(controller, samples, theta0, status, steps) -> ControlResult:
-    arm = controller.dynamics.arm
-    ys = torch.cat([y for _, y, _ in samples])  # (T, 2m + 2)
+class _Loop:
+    """The masked state of a batch of runs (see :func:`simulate_batch`)."""
+
+    def __init__(self, controller, integrator, t_final, record_dt, y):
+        b = y.shape[0]
+        self.controller, self.integrator = controller, integrator
+        self.t_final, self.record_dt = t_final, record_dt
+        self.y, self.t = y, torch.zeros(b, dtype=y.dtype)
+        self.h = torch.full((b,), integrator.dt, dtype=y.dtype)
+        self.t_sample = torch.zeros(b, dtype=y.dtype)
+        self.slope, self.fresh = torch.zeros_like(y), torch.zeros(b, dtype=torch.bool)
+        self.steps = torch.zeros(b, dtype=torch.long)
+        self.running = torch.ones(b, dtype=torch.bool)
+        self.status: list[Status | None] = [None] * b
+        self.samples: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
+        self._active: tuple[int, torch.Tensor, Controller] | None = None
+
+    def _where(self, b: int) -> str:
+        return f" of run {b}" if self.y.shape[0] > 1 else ""
+
+    def running_controller(self) -> tuple[torch.Tensor, Controller]:
+        """The running runs' rows and their closed loop (selected anew when a run ends)."""
+        rows = self.running.nonzero()[:, 0]
+        if self._active is None or self._active[0] != len(rows):
+            self._active = (len(rows), rows, self.controller.select(rows))
+        return self._active[1], self._active[2]
+
+    def advance(self) -> torch.Tensor:
+        """Try one step of every running run; returns the runs (B,) that reached a sample."""
+        rows, ctl = self.running_controller()
+        integ = self.integrator
+        y, t, h = self.y[rows], self.t[rows], self.h[rows]
+        if not bool(self.fresh[rows].all()):
+            self.slope[rows] = ctl.rhs(t, y)
+            self.fresh[rows] = True
+        slope = self.slope[rows]
+        h = torch.minimum(h, self.t_final - t)  # only the last step is cut, to end at t_final
+        jac = ctl.jacobian(t, y, slope) if integ.needs_jacobian else None
+        attempt = integ.attempt(ctl.rhs, t, y, h, slope, jac)
+        error = attempt.error
+        if bool(error.isnan().any()):
+            k = int(error.isnan().nonzero()[0, 0])
+            where = self._where(int(rows[k]))
+            raise VanetError(f"integrator: non-finite state{where} at t = {float(t[k]):.6g} s")
+        ok = error <= 1.0
+        h_next = integ.resize(h, error)
+        small = ~ok & (h_next < integ.dt_min)
+        if bool(small.any()):
+            k = int(small.nonzero()[0, 0])
+            raise VanetError(
+                f"integrator: step below {integ.dt_min:g} s{self._where(int(rows[k]))} "
+                f"at t = {float(t[k]):.6g} s"
+            )
+        self.h[rows] = h_next
+        done = rows[ok]
+        self.y[done] = attempt.y[ok]
+        self.t[done] = t[ok] + h[ok]
+        self.steps[done] += 1
+        if attempt.slope is not None:
+            self.slope[done] = attempt.slope[ok]
+        else:
+            self.fresh[done] = False
+        due = torch.zeros_like(self.running)
+        due[done] = self.t[done] >= self.t_sample[done] * (1 - 1e-12)
+        return due
+
+    def sample(
+        self, rows: torch.Tensor, rest_velocity: float, rest_delta: float, goal_tolerance: float
+    ) -> None:
+        """Record the runs ``rows`` at their current state; end those at rest or at t_final."""
+        y, t = self.y[rows], self.t[rows]
+        self.samples.append((rows, t, y.clone()))
+        finite = torch.isfinite(y).all(-1)
+        if not bool(finite.all()):
+            k = int((~finite).nonzero()[0, 0])
+            raise VanetError(
+                f"the simulation{self._where(int(rows[k]))} diverged at t = {float(t[k]):.6g} s "
+                "(try a smaller dt)"
+            )
+        ctl = self.controller
+        theta, dtheta, _ = ctl.split(y)
+        still = dtheta.abs().amax(-1) < rest_velocity
+        rest = torch.zeros_like(still)
+        if bool(still.any()):
+            quiet = ctl.select(rows[still])
+            theta_s = theta[still]
+            rest[still] = torch.linalg.vector_norm(quiet.delta(theta_s), dim=-1) < rest_delta
+            x = quiet.subsystems.kinematics(theta_s)[0][:, -1]  # (k, l): the last point
+            near = torch.linalg.vector_norm(x - quiet.subsystems.targets[..., -1, :], dim=-1)
+            at_goal = torch.zeros_like(still)
+            at_goal[still] = near < goal_tolerance
+        capped = ~rest & (t >= self.t_final * (1 - 1e-12))
+        for k in (rest | capped).nonzero()[:, 0].tolist():
+            if rest[k]:
+                self.status[int(rows[k])] = (
+                    Status.AT_GOAL if bool(at_goal[k]) else Status.AT_REST_ELSEWHERE
+                )
+            else:
+                self.status[int(rows[k])] = Status.TIME_CAP
+        self.running[rows[rest | capped]] = False
+        go = ~(rest | capped)
+        ahead = self.record_dt * (torch.floor(t[go] / self.record_dt + 1e-9) + 1)
+        self.t_sample[rows[go]] = ahead.clamp_max(self.t_final)
+
+
+def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> ControlBatch:
+    """Evaluate every sample in one batched call and lay the runs side by side."""
+    b = theta0.shape[0]
+    rows = torch.cat([r for r, _, _ in loop.samples])
+    order = torch.sort(rows, stable=True).indices  # by run, in time within each run
+    rows = rows[order]
+    t = torch.cat([t for _, t, _ in loop.samples])[order]
+    ys = torch.cat([y for _, _, y in loop.samples])[order]
+    counts = torch.bincount(rows, minlength=b)
+    slot = torch.arange(len(rows)) - (torch.cumsum(counts, 0) - counts)[rows]  # index in its run
     theta, dtheta, q = controller.split(ys)
-    st = ControlState(*(torch.cat(parts) for parts in zip(*(s for _, _, s in samples))))
-    return ControlResult(
-        t=torch.tensor([t for t, _, _ in samples], dtype=torch.float64),
-        theta=theta,
-        dtheta=dtheta,
-        q=q,
-        mu=st.mu,
-        tau=st.tau,
-        tau_i=st.tau_i,
-        delta=st.delta,
-        points=st.points,
-        joints=arm.joint_positions(theta),
-        targets=controller.subsystems.targets,
-        H=st.energy,
-        K=st.kinetic,
-        U=st.stops,
-        E=st.error,
-        Q=st.potential,
-        dissipated=ys[:, -1],
-        displacement=joint_displacement(theta, theta0),
-        manipulability=manipulability(arm, theta),
-        status=status,
-        steps=steps,
-    )
+    st: ControlState = controller.select(rows).evaluate(theta, dtheta, q)
+    arm = controller.dynamics.arm
+    values = {
+        "t": t,
+        "theta": theta,
+        "dtheta": dtheta,
+        "q": q,
+        "mu": st.mu,
+        "tau": st.tau,
+        "tau_i": st.tau_i,
+        "delta": st.delta,
+        "points": st.points,
+        "joints": arm.joint_positions(theta),
+        "H": st.energy,
+        "K": st.kinetic,
+        "U": st.stops,
+        "E": st.error,
+        "Q": st.potential,
+        "dissipated": ys[:, -1],
+        "displacement": joint_displacement(theta, theta0[rows]),
+        "manipulability": manipulability(arm, theta),
+    }
+    span = int(counts.max())
+    fields = {}
+    for name in SAMPLED:
+        v = values[name]
+        out = torch.full((b, span, *v.shape[1:]), math.nan, dtype=v.dtype)
+        out[rows, slot] = v
+        fields[name] = out
+    targets = controller.subsystems.targets.expand(b, -1, -1)
+    status = tuple(s if s is not None else Status.TIME_CAP for s in loop.status)
+    return ControlBatch(fields, targets, counts, status, loop.steps)
+
+
+__all__ = ["simulate", "simulate_batch"]
