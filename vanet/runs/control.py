@@ -1,208 +1,64 @@
 """Control runs (``vanet control``): the config, its controller, the simulation and the run directory.
 
-A run writes ``trajectory.npz`` (+ JSON sidecar), ``config.yaml``, ``stick_figure.png`` and
-``curves.png`` (Fig. 13's quantities and H against t) into ``runs/<name>/``. The control law and the
-simulation are :mod:`vanet.control`.
+A run writes ``trajectory.npz`` (+ JSON sidecar), ``config.yaml``, ``stick_figure.png`` (a 3-D
+picture for a spatial arm) and ``curves.png`` (Fig. 13's quantities and H against t) into
+``runs/<name>/``. A batch (``control.goals`` or ``control.random_goals``, or several configs given
+to :func:`build_batch`) writes the same files with a batch axis first in every array of
+``trajectory.npz`` (runs padded with NaN after their last sample; ``samples`` says how many) and
+the pictures of run 0. The control law and the simulation are :mod:`vanet.control`.
+
+The plant is the closed-form :class:`~vanet.dynamics.PlanarDynamics` for an analytic planar arm
+and :class:`~vanet.chain_dynamics.ChainDynamics` (CRBA/RNEA of the URDF's inertials) for
+``arm.backend: urdf``; gravity is g along −y for planar arms and along the base's −z for spatial
+ones, or any vector in the base frame for a URDF arm.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal
+from typing import Any, NamedTuple
 
 import torch
 
 from vanet import viz
-from vanet.arms.planar import PlanarArm
-from vanet.config import SceneConfig, built, check_scene
 from vanet.control import (
+    ControlBatch,
     Controller,
     ControlResult,
     Multiplier,
+    Status,
     Subsystems,
     VirtualKinematics,
-    simulate,
+    simulate_batch,
 )
-from vanet.dynamics import JointStops, PlanarDynamics
-from vanet.integrators import ODE_INTEGRATORS, ODEIntegrator
+from vanet.errors import ConfigError
 from vanet.io import run_directory, save_npz
 from vanet.networks import ExactNetwork, KinematicsNetwork
 from vanet.potentials import POTENTIALS
 from vanet.runs.common import subsystem_network
+from vanet.runs.control_config import (
+    F64,
+    SCHEMA,
+    SECTION,
+    ControlConfig,
+    ControlSettings,
+    IntegratorConfig,
+    MultiplierConfig,
+    PotentialConfig,
+    StopsConfig,
+    SubsystemConfig,
+    batch_goals,
+    gravity_vector,
+    plant,
+)
 from vanet.virtual import VirtualPoint
-
-#: The config section this command reads (``vanet info`` picks the schema by it).
-SECTION = "control"
-
-
-@dataclasses.dataclass(frozen=True)
-class SubsystemConfig:
-    """One subsystem, in the order of the scene's ``points``.
-
-    Attributes:
-        target: X_v^{i*} [m]: coordinates, ``hold`` (the point's initial position) or ``base``
-            (the origin of the task coordinates).
-        weight: Diagonal of W^i [N/m], one per task coordinate.
-        damping: Diagonal of B^i [N m s/rad], one per joint.
-    """
-
-    target: Literal["hold", "base"] | tuple[float, ...]
-    weight: tuple[float, ...]
-    damping: tuple[float, ...]
-
-    def check(self) -> None:
-        """Positive weights, non-negative damping."""
-        if not all(w > 0 for w in self.weight):
-            raise ValueError(f"weight: every w_j must be > 0, got {list(self.weight)}")
-        if not all(b >= 0 for b in self.damping):
-            raise ValueError(f"damping: every B_jj must be >= 0, got {list(self.damping)}")
-
-
-@dataclasses.dataclass(frozen=True)
-class PotentialConfig:
-    """The potential Q: ``name`` in :data:`vanet.potentials.POTENTIALS` and its ε."""
-
-    name: str = "constant"
-    epsilon: float = 1.0
-
-    def check(self) -> None:
-        """A registered name and ε > 0."""
-        if self.name not in POTENTIALS:
-            raise ValueError(
-                f"name: unknown potential {self.name!r} (known: {', '.join(POTENTIALS)})"
-            )
-        if not self.epsilon > 0:
-            raise ValueError(f"epsilon: must be > 0 (Q > 0), got {self.epsilon}")
-
-
-@dataclasses.dataclass(frozen=True)
-class MultiplierConfig:
-    """μ = γ(q) (40)-(42): γ_max, q(0), α, and whether α is scaled by γ'(q) (Sec. IV-D.2)."""
-
-    gamma_max: float = 50.0
-    q0: float = 0.1
-    alpha: float = 1e-7
-    scaled: bool = True
-
-    def check(self) -> None:
-        """The :class:`~vanet.control.Multiplier` checks γ_max and α."""
-        built(self.build)
-
-    def build(self) -> Multiplier:
-        """The :class:`Multiplier`."""
-        return Multiplier(self.gamma_max, self.alpha, self.scaled)
-
-
-@dataclasses.dataclass(frozen=True)
-class StopsConfig:
-    """Stops at the joint limits (:class:`vanet.dynamics.JointStops`): k [N m/rad], c [N m s/rad²].
-
-    The stops check their parameters when :class:`ControlConfig` builds the plant.
-    """
-
-    stiffness: float = 2.0e3
-    damping: float = 200.0
-
-
-@dataclasses.dataclass(frozen=True)
-class IntegratorConfig:
-    """The integrator: ``name`` in :data:`vanet.integrators.ODE_INTEGRATORS`, its first step, tolerances."""
-
-    name: str = "dopri5"
-    dt: float = 0.001
-    rtol: float = 1e-6
-    atol: float = 1e-8
-
-    def check(self) -> None:
-        """A registered name; the integrator checks dt and the tolerances."""
-        if self.name not in ODE_INTEGRATORS:
-            raise ValueError(
-                f"name: unknown integrator {self.name!r} (known: {', '.join(ODE_INTEGRATORS)})"
-            )
-        built(self.build)
-
-    def build(self) -> ODEIntegrator:
-        """The integrator."""
-        return ODE_INTEGRATORS[self.name](self.dt, self.rtol, self.atol)
-
-
-@dataclasses.dataclass(frozen=True)
-class ControlSettings:
-    """The ``control:`` section.
-
-    Attributes:
-        subsystems: One per scene point, in the same order.
-        potential: Q of (32)/(34).
-        multiplier: μ = γ(q) (40)-(42).
-        gravity: g [m/s²] along −y (vertical plane); 0 for the horizontal plane.
-        stops: Mechanical stops at the joint limits; ``null`` lets the joints turn freely.
-        kinematics: Where each subsystem gets X_v^i and J_v^i: ``exact`` (the analytic kinematics),
-            ``exact-network`` (the exact kinematics as a network, J_v^i by autograd: the path a
-            trained network takes) or the path of a training checkpoint (``runs/<name>/checkpoint.pt``)
-            holding every point (its outputs, J_v^i = its input gradient by autograd).
-        integrator: The ODE integrator.
-        t_final: Final time [s].
-        record_dt: Sampling interval of the outputs [s].
-        rest_velocity: Stop when max |θ̇_j| [rad/s] ...
-        rest_delta: ... and |δ| [N m] are below these.
-    """
-
-    subsystems: tuple[SubsystemConfig, ...] = ()
-    potential: PotentialConfig = PotentialConfig()
-    multiplier: MultiplierConfig = MultiplierConfig()
-    gravity: float = 9.80665
-    stops: StopsConfig | None = StopsConfig()
-    kinematics: str = "exact"
-    integrator: IntegratorConfig = IntegratorConfig()
-    t_final: float = 30.0
-    record_dt: float = 0.01
-    rest_velocity: float = 1e-4
-    rest_delta: float = 1e-4
-
-    def check(self) -> None:
-        """Positive times and tolerances (the plant checks gravity and the stops)."""
-        for key in ("t_final", "record_dt", "rest_velocity", "rest_delta"):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
-
-
-@dataclasses.dataclass(frozen=True)
-class ControlConfig(SceneConfig):
-    """Top-level schema of ``vanet control`` (Sec. IV): the scene plus the ``control:`` section."""
-
-    control: ControlSettings = ControlSettings()
-
-    def check(self) -> None:
-        """The scene, and subsystem sizes matching the points, the joints and the task space."""
-        check_scene(self)
-        if self.arm.backend != "analytic":
-            raise ValueError("arm.backend: the dynamics need a planar (analytic) arm")
-        subs = self.control.subsystems
-        if len(subs) != len(self.points):
-            raise ValueError(
-                f"control.subsystems: {len(subs)} given for {len(self.points)} points (one each)"
-            )
-        m, l = self.arm.n_joints, 3 if self.arm.orientation else 2
-        for i, s in enumerate(subs):
-            key = f"control.subsystems[{i}]"
-            if not isinstance(s.target, str) and len(s.target) != l:
-                raise ValueError(f"{key}.target: expected {l} coordinates, got {len(s.target)}")
-            if len(s.weight) != l:
-                raise ValueError(f"{key}.weight: expected {l} values, got {len(s.weight)}")
-            if len(s.damping) != m:
-                raise ValueError(f"{key}.damping: expected {m} values, got {len(s.damping)}")
-        plant(self)  # the stops and the plant check their parameters
-
-
-#: The schema of this command's configs.
-SCHEMA = ControlConfig
 
 
 def subsystem_kinematics(
-    source: str, arm: PlanarArm, points: Sequence[VirtualPoint]
+    source: str, arm: Any, points: Sequence[VirtualPoint]
 ) -> VirtualKinematics:
     """The subsystems' own virtual arms from ``source`` (see :class:`ControlSettings`)."""
     if source == "exact-network":  # the path a trained network takes: J_v^i by autograd
@@ -210,25 +66,24 @@ def subsystem_kinematics(
     return subsystem_network(source, arm, points, "control.kinematics").points_and_jacobian
 
 
-def plant(cfg: ControlConfig) -> PlanarDynamics:
-    """The plant (27) of ``cfg``: the arm's dynamics, gravity and the joint stops."""
-    arm = cfg.arm.build()
-    ctl = cfg.control
-    stops = None
-    if ctl.stops is not None:
-        stops = built(
-            JointStops, arm.limits(), ctl.stops.stiffness, ctl.stops.damping, key="control.stops"
-        )
-    return built(PlanarDynamics, arm, ctl.gravity, stops, key="control")
+class _Run(NamedTuple):
+    """One run's targets, gains and start, ready to be stacked into a batch."""
+
+    targets: torch.Tensor  # (n, l)
+    weights: torch.Tensor  # (n, l)
+    damping: torch.Tensor  # (n, m)
+    theta0: torch.Tensor  # (m,)
+    gamma_max: float
+    alpha: float
+    q0: float
 
 
-def build_controller(cfg: ControlConfig) -> tuple[Controller, torch.Tensor]:
-    """The controller of a config and its initial posture θ(0) (m,)."""
+def _runs(cfg: ControlConfig) -> list[_Run]:
+    """The runs of ``cfg``: one, or one per batch goal."""
     arm = cfg.arm.build()
-    points = cfg.virtual_points()
     theta0 = cfg.initial_posture()
     ctl = cfg.control
-    start = arm.points(theta0[None], points)[0]  # (n, l)
+    start = arm.points(theta0[None], cfg.virtual_points())[0]  # (n, l)
     targets = []
     for i, s in enumerate(ctl.subsystems):
         if s.target == "hold":
@@ -236,70 +91,209 @@ def build_controller(cfg: ControlConfig) -> tuple[Controller, torch.Tensor]:
         elif s.target == "base":
             targets.append(torch.zeros_like(start[i]))
         else:
-            targets.append(torch.tensor(s.target, dtype=torch.float64))
-    n = len(points)
-    subsystems = Subsystems(
-        subsystem_kinematics(ctl.kinematics, arm, points),
-        torch.stack(targets),
-        torch.tensor([s.weight for s in ctl.subsystems], dtype=torch.float64),
-        torch.tensor([s.damping for s in ctl.subsystems], dtype=torch.float64),
-        torch.full((n,), 1.0 / n, dtype=torch.float64),
-    )
-    potential = POTENTIALS[ctl.potential.name](arm, theta0, ctl.potential.epsilon)
-    return Controller(plant(cfg), subsystems, potential, ctl.multiplier.build()), theta0
+            targets.append(torch.tensor(s.target, dtype=F64))
+    weights = torch.tensor([s.weight for s in ctl.subsystems], dtype=F64)
+    damping = torch.tensor([s.damping for s in ctl.subsystems], dtype=F64)
+    mult = ctl.multiplier
+    one = _Run(torch.stack(targets), weights, damping, theta0, mult.gamma_max, mult.alpha, mult.q0)
+    goals = batch_goals(cfg)
+    if goals is None:
+        return [one]
+    moved = torch.tensor([not isinstance(s.target, str) for s in ctl.subsystems])
+    return [one._replace(targets=torch.where(moved[:, None], g, one.targets)) for g in goals]
 
 
-def run_config(cfg: ControlConfig, progress: bool = False) -> ControlResult:
-    """Build the controller of ``cfg`` and simulate it (:func:`vanet.control.simulate`)."""
-    controller, theta0 = build_controller(cfg)
+#: What every config of a batch must share (the runs differ in starts, goals, gains and μ).
+SHARED = ("arm", "points", "potential", "kinematics", "stops", "gravity", "scaled", "integrator")
+
+
+def _shared(cfg: ControlConfig) -> tuple:
     ctl = cfg.control
-    return simulate(
+    return (
+        cfg.arm,
+        cfg.points,
+        ctl.potential,
+        ctl.kinematics,
+        ctl.stops,
+        ctl.gravity,
+        ctl.multiplier.scaled,
+        ctl.integrator,
+    )
+
+
+def build_batch(
+    cfgs: ControlConfig | Sequence[ControlConfig],
+) -> tuple[Controller, torch.Tensor, torch.Tensor]:
+    """The batched closed loop of one or several configs: every run of every config, in order.
+
+    The configs may differ in their starts θ(0), targets, weights, damping and multiplier
+    settings (γ_max, α, q(0)); a config with ``goals`` or ``random_goals`` gives one run per goal.
+
+    Returns:
+        The controller (batched gains), θ(0) (B, m) and q(0) (B,).
+
+    Raises:
+        ConfigError: The configs differ in what they must share (:data:`SHARED`).
+    """
+    cfgs = [cfgs] if isinstance(cfgs, ControlConfig) else list(cfgs)
+    first = cfgs[0]
+    for cfg in cfgs[1:]:
+        for key, a, b in zip(SHARED, _shared(first), _shared(cfg)):
+            if a != b:
+                raise ConfigError(
+                    f"{cfg.name}: {key} differs from {first.name}'s; a batch shares {', '.join(SHARED)}"
+                )
+    runs = [run for cfg in cfgs for run in _runs(cfg)]
+    arm = first.arm.build()
+    points = first.virtual_points()
+    n = len(points)
+    single = len(runs) == 1
+
+    def stack(name: str) -> torch.Tensor:
+        values = [torch.as_tensor(getattr(r, name), dtype=F64) for r in runs]
+        return values[0] if single else torch.stack(values)
+
+    subsystems = Subsystems(
+        subsystem_kinematics(first.control.kinematics, arm, points),
+        stack("targets"),
+        stack("weights"),
+        stack("damping"),
+        torch.full((n,), 1.0 / n, dtype=F64),
+    )
+    theta0 = stack("theta0")
+    ctl = first.control
+    potential = POTENTIALS[ctl.potential.name](arm, theta0, ctl.potential.epsilon)
+    gamma, alpha = stack("gamma_max"), stack("alpha")
+    multiplier = Multiplier(
+        float(gamma) if single else gamma,
+        float(alpha) if single else alpha,
+        ctl.multiplier.scaled,
+    )
+    controller = Controller(plant(first), subsystems, potential, multiplier)
+    return controller, theta0.reshape(len(runs), -1), stack("q0").reshape(len(runs))
+
+
+def build_controller(cfg: ControlConfig) -> tuple[Controller, torch.Tensor]:
+    """The controller of a single run's config and its initial posture θ(0) (m,)."""
+    if batch_goals(cfg) is not None:
+        raise ConfigError(f"{cfg.name}: control.goals/random_goals make a batch (build_batch)")
+    controller, theta0, _ = build_batch(cfg)
+    return controller, theta0[0]
+
+
+def run_batch(
+    cfgs: ControlConfig | Sequence[ControlConfig], progress: bool = False
+) -> ControlBatch:
+    """Build the batched controller of ``cfgs`` (:func:`build_batch`) and simulate every run."""
+    cfg = cfgs if isinstance(cfgs, ControlConfig) else cfgs[0]
+    controller, theta0, q0 = build_batch(cfgs)
+    ctl = cfg.control
+    return simulate_batch(
         controller,
         theta0,
-        ctl.multiplier.q0,
+        q0,
         ctl.integrator.build(),
         ctl.t_final,
         record_dt=ctl.record_dt,
         rest_velocity=ctl.rest_velocity,
         rest_delta=ctl.rest_delta,
         progress=progress,
+        goal_tolerance=ctl.goal_tolerance,
     )
 
 
-def write_outputs(out: Path, cfg: ControlConfig, result: ControlResult) -> None:
-    """``trajectory.npz`` (+ JSON sidecar), the stick figure and the Fig. 13-style curves."""
-    save_npz(
-        out / "trajectory.npz",
-        result.arrays(),
-        {"config": cfg, "status": result.status, "steps": result.steps},
-    )
-    viz.stick_figure(
-        result.joints,
-        points=result.points[..., :2],
-        goals=result.targets[:, :2],
-        title=f"{cfg.name}: {result.status} at t = {float(result.t[-1]):.2f} s",
-        path=out / "stick_figure.png",
-    )
-    viz.control_curves({cfg.name: result}, title=cfg.name, path=out / "curves.png")
+def run_config(cfg: ControlConfig, progress: bool = False) -> ControlResult:
+    """Build the controller of a single run's ``cfg`` and simulate it."""
+    if batch_goals(cfg) is not None:
+        raise ConfigError(f"{cfg.name}: control.goals/random_goals make a batch (run_batch)")
+    return run_batch(cfg, progress).element(0)
 
 
-def run(cfg: ControlConfig, out: Path, progress: bool = False) -> ControlResult:
-    """Simulate ``cfg`` (:func:`run_config`) and write the run directory ``out``.
+def _spatial(cfg: ControlConfig) -> bool:
+    return not cfg.arm.build().planar if cfg.arm.backend == "urdf" else False
+
+
+def write_outputs(out: Path, cfg: ControlConfig, batch: ControlBatch) -> None:
+    """``trajectory.npz`` (+ JSON sidecar), the stick figure and the Fig. 13-style curves.
+
+    A single run's arrays have no batch axis (as :meth:`ControlResult.arrays`); a batch's have
+    it first, with ``status`` per run. The pictures are run 0's.
+    """
+    first = batch.element(0)
+    if len(batch) == 1:
+        arrays = first.arrays()
+        meta = {"config": cfg, "status": first.status, "steps": first.steps}
+    else:
+        arrays = {**batch.arrays(), "status": [s.value for s in batch.status]}
+        meta = {"config": cfg, "status": [s.value for s in batch.status]}
+    save_npz(out / "trajectory.npz", arrays, meta)
+    title = f"{cfg.name}: {first.status} at t = {float(first.t[-1]):.2f} s"
+    if len(batch) > 1:
+        title += f" (run 0 of {len(batch)})"
+    if _spatial(cfg):
+        from vanet.viz3d import stick_figure_3d  # deferred: matplotlib's 3-D axes
+
+        stick_figure_3d(
+            first.joints, goals=first.targets, title=title, path=out / "stick_figure.png"
+        )
+    else:
+        viz.stick_figure(
+            first.joints,
+            points=first.points[..., :2],
+            goals=first.targets[:, :2],
+            title=title,
+            path=out / "stick_figure.png",
+        )
+    viz.control_curves({cfg.name: first}, title=cfg.name, path=out / "curves.png")
+
+
+def summary(batch: ControlBatch, lines: int = 16) -> list[str]:
+    """One line per run (a table for more than ``lines`` runs): status, steps, time, errors."""
+    ends = batch.samples - 1
+    rows = torch.arange(len(batch))
+    points = batch.points[rows, ends]  # (B, n, l)
+    error = torch.linalg.vector_norm(points[:, -1] - batch.targets[:, -1], dim=-1)  # (B,)
+    t_end = batch.t[rows, ends]
+    h0, h1 = batch.H[:, 0], batch.H[rows, ends]
+    if len(batch) <= lines:
+        return [
+            f"[{b}] {st.value} at t = {float(t_end[b]):.3f} s after {int(batch.steps[b])} steps; "
+            f"H {float(h0[b]):.4g} -> {float(h1[b]):.4g} J; "
+            f"end-effector error {1000 * float(error[b]):.3g} mm"
+            for b, st in enumerate(batch.status)
+        ]
+    counts = Counter(st.value for st in batch.status)
+    out = [f"{len(batch)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items())]
+    out.append(
+        f"end-effector error [mm]: median {1000 * float(error.median()):.3g}, max "
+        f"{1000 * float(error.max()):.3g}; time [s]: median {float(t_end.median()):.3g}, max "
+        f"{float(t_end.max()):.3g}; steps: median {int(batch.steps.median())}, max "
+        f"{int(batch.steps.max())}"
+    )
+    for st in Status:
+        if st.value in counts:
+            out.append(f"{st.value}: {st.describe()}")
+    return out
+
+
+def run(cfg: ControlConfig, out: Path, progress: bool = False) -> ControlBatch:
+    """Simulate ``cfg`` (one run or its batch) and write the run directory ``out``.
 
     Nothing is left in ``out`` when the simulation fails (e.g. diverges).
     """
     from vanet import tblog  # deferred: TensorBoard is slow to import
 
     with run_directory(out, cfg) as stage:
-        result = run_config(cfg, progress=progress)
-        write_outputs(stage, cfg, result)
-        tblog.control(stage / "tb", result, cfg.virtual_points(), cfg.arm.n_joints)
-    return result
+        batch = run_batch(cfg, progress=progress)
+        write_outputs(stage, cfg, batch)
+        tblog.control(stage / "tb", batch.element(0), cfg.virtual_points(), cfg.arm.n_joints)
+    return batch
 
 
 __all__ = [
     "SCHEMA",
     "SECTION",
+    "SHARED",
     "ControlConfig",
     "ControlSettings",
     "IntegratorConfig",
@@ -307,10 +301,15 @@ __all__ = [
     "PotentialConfig",
     "StopsConfig",
     "SubsystemConfig",
+    "batch_goals",
+    "build_batch",
     "build_controller",
+    "gravity_vector",
     "plant",
     "run",
+    "run_batch",
     "run_config",
     "subsystem_kinematics",
+    "summary",
     "write_outputs",
 ]
