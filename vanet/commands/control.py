@@ -10,7 +10,7 @@ import sys
 
 from vanet.config import load_config
 from vanet.io import out_directory
-from vanet.runs.control import SCHEMA, SECTION, ControlConfig
+from vanet.runs.control import SCHEMA, SECTION, ControlConfig, summary
 from vanet.runs.control import run as run_control
 
 HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14)"
@@ -18,6 +18,7 @@ HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14
 EXAMPLES = (
     "vanet control configs/fig12a.yaml",
     "vanet control configs/fig14a.yaml --set control.t_final=5 --out runs/fig14a-5s",
+    "vanet control configs/fig14a.yaml --set control.random_goals=8 --set control.t_final=2",
 )
 
 
@@ -36,14 +37,10 @@ def run(args: argparse.Namespace) -> int:
     path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)
     out = out_directory(args.out, cfg.name)
-    result = run_control(cfg, out, progress=not args.quiet)
-    err = (result.points[-1] - result.targets).norm(dim=-1)
-    print(
-        f"{cfg.name}: {result.status} at t = {float(result.t[-1]):.3f} s after {result.steps} steps; "
-        f"H {float(result.H[0]):.4g} -> {float(result.H[-1]):.4g} J; "
-        f"end-effector error {float(err[-1]):.3g} m -> {out}",
-        file=sys.stdout,
-    )
+    batch = run_control(cfg, out, progress=not args.quiet)
+    for line in summary(batch):
+        print(f"{cfg.name}: {line}", file=sys.stdout)
+    print(f"-> {out}", file=sys.stdout)
     return 0
 
 
