@@ -5,7 +5,9 @@ Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer
 factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
 and the rest test switched off so that every run covers its whole horizon; times are the
 process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
-Fig. 12(a).
+Fig. 12(a) (phase 1); #15's phase-2 targets: fig12a >= 100x real time single, 1,000 batched
+fig14a-type runs >= 10,000 simulated s per wall s, iiwa14 >= 50x real time single, measured in
+the last section against a pinocchio-based right-hand side of the same closed loop.
 
 The plant alone (M, h, G of (27) and θ̈): :class:`vanet.dynamics.PlanarDynamics` (closed form,
 planar arms), :class:`vanet.chain_dynamics.ChainDynamics` (any URDF chain, batched torch) and the
@@ -36,7 +38,7 @@ from vanet.control import Controller, Multiplier, Subsystems
 from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.networks import ExactNetwork
 from vanet.potentials import Constant
-from vanet.runs.control import ControlConfig, build_controller, run_config
+from vanet.runs.control import ControlConfig, build_controller, run_batch, run_config
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -302,6 +304,157 @@ def target_lines(density: dict[str, float], rhs_fig12a: float, quick: bool) -> l
     return lines
 
 
+def pinocchio_rhs(model: pin.Model, cfg: ControlConfig):
+    """θ̈(θ, θ̇) of ``cfg``'s closed loop (Q1 = ε, gravity compensated) on pinocchio, numpy in/out.
+
+    τ = Σ_i J_v^iᵀ W^i (X_v^{i*} − X_v^i) − Σ B^i θ̇ + G (31)-(33) with μ ∂Q/∂θ = 0 (Q1), and
+    θ̈ = ABA(θ, θ̇, τ). A point on joint k is the origin of pinocchio's joint k; the end-effector
+    is the URDF's ``end_effector`` frame.
+    """
+    controller, theta0 = build_controller(cfg)
+    subs = controller.subsystems
+    targets, weights = subs.targets.numpy(), subs.weights.numpy()
+    damping = controller.damping.numpy()
+    l = targets.shape[-1]
+    data = model.createData()
+    frame = model.getFrameId("end_effector")
+    points = []  # (pinocchio joint, None) for a point on a joint, (None, frame) for the tip
+    for p in cfg.virtual_points():
+        if p.at != 1.0:
+            raise ValueError("the reference takes points on joints and the end-effector only")
+        points.append((None, frame) if p.link == cfg.arm.n_joints else (p.link + 1, None))
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def rhs(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin.computeJointJacobians(model, data, q)  # also the forward kinematics
+        pin.updateFramePlacements(model, data)
+        tau = pin.computeGeneralizedGravity(model, data, q) - damping * v
+        for i, (joint, tip) in enumerate(points):
+            if tip is None:
+                x = data.oMi[joint].translation
+                jac = pin.getJointJacobian(model, data, joint, world)[:3]
+            else:
+                x = data.oMf[tip].translation
+                jac = pin.getFrameJacobian(model, data, tip, world)[:3]
+            tau = tau + jac[:l].T @ (weights[i] * (targets[i] - x[:l]))
+        return pin.aba(model, data, q, v, tau)
+
+    return controller, theta0, rhs
+
+
+def pinocchio_model(cfg: ControlConfig) -> pin.Model:
+    """pinocchio's model of ``cfg``'s arm (its URDF, or the planar arm's), gravity as the config's."""
+    arm = cfg.arm.build()
+    if cfg.arm.backend == "urdf":
+        model = pin.buildModelFromUrdf(str(ASSETS / Path(str(cfg.arm.urdf)).name))
+        model.gravity.linear = np.array([0.0, 0.0, -STANDARD_GRAVITY])
+    else:
+        model = pin.buildModelFromXML(planar_urdf(arm.links, arm.name))
+        model.gravity.linear = np.array([0.0, -STANDARD_GRAVITY, 0.0])
+    return model
+
+
+def reference_cost(name: str, repeats: int) -> tuple[float, float, float]:
+    """CPU time of one evaluation [µs] of vanet's right-hand side and of the pinocchio reference,
+    and the largest |θ̈| difference between them at a random state [rad/s²]."""
+    cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig)
+    controller, theta0, rhs = pinocchio_rhs(pinocchio_model(cfg), cfg)
+    m = theta0.shape[0]
+    gen = torch.Generator().manual_seed(15)
+    theta = theta0 + 0.3 * torch.randn(m, generator=gen, dtype=torch.float64)
+    dtheta = torch.randn(m, generator=gen, dtype=torch.float64)
+    y = torch.cat((theta, dtheta, torch.tensor([0.1, 0.0], dtype=torch.float64)))[None]
+    with torch.inference_mode():
+        ours = controller.rhs(0.0, y)[0, m : 2 * m].numpy()
+    q, v = theta.numpy(), dtheta.numpy()
+    diff = float(np.abs(rhs(q, v) - ours).max())
+    return per_evaluation(controller, theta0, repeats), best_of(lambda: rhs(q, v), repeats), diff
+
+
+def batched_runs(name: str, runs: int, horizon: float) -> tuple[float, float, dict[str, int]]:
+    """CPU time [s] of ``runs`` random-goal runs of ``name`` simulated as one batch, simulated
+    seconds per CPU second (every run's own end time summed), and the statuses' counts."""
+    overrides = (f"control.random_goals={runs}", f"control.t_final={horizon}")
+    cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig, overrides)
+    start = time.process_time()
+    batch = run_batch(cfg)
+    cpu_s = time.process_time() - start
+    ends = batch.t[torch.arange(len(batch)), batch.samples - 1]
+    counts: dict[str, int] = {}
+    for st in batch.status:
+        counts[st.value] = counts.get(st.value, 0) + 1
+    return cpu_s, float(ends.sum()) / cpu_s, counts
+
+
+def rhs_per_state(batch: int, repeats: int) -> float:
+    """CPU time per state [µs] of one batched closed-loop evaluation of Fig. 14(a)'s loop."""
+    cfg = load_config(ROOT / "configs" / "fig14a.yaml", ControlConfig)
+    controller, theta0 = build_controller(cfg)
+    m = theta0.shape[0]
+    f64 = torch.float64
+    y = torch.cat((theta0, torch.full((m,), 0.1, dtype=f64), torch.zeros(2, dtype=f64)))
+    y = y.expand(batch, -1).clone()
+    return best_of(lambda: controller.rhs(0.0, y), repeats, rounds=3) / batch
+
+
+def phase2_lines(quick: bool) -> list[str]:
+    """#15's phase-2 closed-loop targets, measured, with the pinocchio reference."""
+    horizon = 1.0 if quick else 3.0
+    lines = [
+        "",
+        "## #15 phase 2: the closed-loop targets, measured",
+        "",
+        "Real-time factor = simulated seconds per CPU second of the whole run (configs' own",
+        "integrators, rest test off for the single runs). The reference is the same closed loop's",
+        "right-hand side on pinocchio (kinematics, Jacobians, ABA, called from numpy), checked",
+        "against vanet's θ̈ at a random state (last column); its real-time factor is estimated as",
+        "ours × (our evaluation's cost / its cost): the same steps at its cost per evaluation,",
+        "integrator overhead not counted.",
+        "",
+        "| target | measured | met? | our rhs [µs] | pinocchio rhs [µs] | reference (est.) "
+        "| max θ̈ diff [rad/s²] |",
+        "|---|---:|---|---:|---:|---:|---:|",
+    ]
+    reps = 50 if quick else 300
+    for name, target, label in (
+        ("fig12a", 100.0, "fig12a single >= 100x"),
+        ("iiwa14_control", 50.0, "iiwa14 single >= 50x"),
+    ):
+        _, rtf, _ = figure(name, horizon)
+        ours, ref, diff = reference_cost(name, reps)
+        met = "yes" if rtf >= target else "**no**"
+        lines.append(
+            f"| {label} | {rtf:.2f}x | {met} | {ours:.0f} | {ref:.1f} | {rtf * ours / ref:.0f}x "
+            f"| {diff:.1e} |"
+        )
+        print(lines[-1], flush=True)
+    runs, span = (100, 0.2) if quick else (1000, 0.5)
+    cpu_s, rate, counts = batched_runs("fig14a", runs, span)
+    met = "yes" if rate >= 10_000 else "**no**"
+    lines.append(
+        f"| {runs:,} batched fig14a-type runs >= 10,000 sim s / s | {rate:,.0f} sim s / s "
+        f"| {met} | - | - | - | - |"
+    )
+    print(lines[-1], flush=True)
+    lines += [
+        "",
+        f"The batch: {runs:,} random goals of fig14a (`--set control.random_goals={runs}`), "
+        f"{span} s each, {cpu_s:.1f} s of CPU; statuses "
+        + ", ".join(f"{k} {v}" for k, v in counts.items())
+        + ".",
+        "",
+        "Closed-loop right-hand side of Fig. 14(a)'s loop per state against the batch B [µs]:",
+        "",
+        "| B | per state [µs] |",
+        "|---:|---:|",
+    ]
+    for batch in (1, 16, 256, 4096):
+        cost = rhs_per_state(batch, max(2, (reps * 4) // batch))
+        lines.append(f"| {batch} | {cost:.1f} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
@@ -353,6 +506,7 @@ def main() -> None:
     rhs_fig12a = per_evaluation(*fig12a_controller(), 300 if quick else 2000)
     lines += ["", *plant_tables(args.quick)]
     lines += target_lines(density, rhs_fig12a, args.quick)
+    lines += phase2_lines(quick)
     out = ROOT / "benchmarks" / "results" / "control.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
