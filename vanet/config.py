@@ -473,6 +473,8 @@ class SceneConfig:
 def check_scene(cfg: Any) -> None:
     """Validate the fields a scene shares (used by every top-level schema with arm/points/theta0)."""
     m = cfg.arm.n_joints
+    if not cfg.points:
+        raise ValueError("points: give at least one virtual end-point (one per subsystem)")
     for i, p in enumerate(cfg.points):
         try:
             vp = p.to_point(m)
