@@ -13,7 +13,7 @@ from conftest import CONFIGS
 from vanet.arms import Link, PlanarArm
 from vanet.cli import main
 from vanet.config import load_config
-from vanet.control import Controller, Multiplier, Subsystems
+from vanet.control import Controller, Multiplier, Status, Subsystems
 from vanet.dynamics import PlanarDynamics
 from vanet.errors import ConfigError
 from vanet.networks import ExactNetwork, KinematicsNetwork
@@ -249,7 +249,7 @@ def test_fig12_potentials_do_what_they_are_for():
 
 def test_fig14a_both_points_reach_the_goal_and_rest_with_delta_zero():
     r = run(*SHORT["fig14a"])
-    assert r.status == "rest"
+    assert r.status == Status.AT_GOAL
     errors = (r.points[-1] - r.targets).norm(dim=-1)
     assert float(errors.max()) < 1e-3
     assert float(r.delta[-1].norm()) < 1e-4  # the rest tolerance: δ = 0 (44)
