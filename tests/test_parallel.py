@@ -25,7 +25,7 @@ from vanet.cli import main
 from vanet.commands import generate as command
 from vanet.config import load_config, to_dict
 from vanet.errors import ExchangeError
-from vanet.generation import Trajectory
+from vanet.generation import FIELDS
 from vanet.networks.base import KinematicsNetwork
 from vanet.training import TrainConfig, build_network
 
@@ -37,7 +37,7 @@ TOL = 1e-10
 FAULT_AT = 30
 #: The group timeout T of the fault tests [s]: long enough for a loaded 2-core machine.
 TIMEOUT = 6.0
-TENSORS = [f.name for f in dataclasses.fields(Trajectory) if f.name != "status"]
+TENSORS = [*FIELDS, "steps"]
 
 
 def _children() -> set[int]:

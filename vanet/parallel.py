@@ -756,14 +756,7 @@ def _to_device(gen: Generator, device: torch.device) -> None:
 
 def _to_cpu(traj: Trajectory) -> Trajectory:
     """A copy with every tensor on the CPU (to send it to another process)."""
-    return dataclasses.replace(
-        traj,
-        **{
-            f.name: getattr(traj, f.name).cpu()
-            for f in dataclasses.fields(traj)
-            if isinstance(getattr(traj, f.name), torch.Tensor)
-        },
-    )
+    return traj.to("cpu")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -771,24 +764,5 @@ def _to_cpu(traj: Trajectory) -> Trajectory:
 
 
 def merge_batches(parts: Sequence[Trajectory]) -> Trajectory:
-    """The trajectories of consecutive shards of goals as one, padded to the longest shard.
-
-    Each element keeps its own rows ``[: steps + 1]``; rows past them repeat its last row, as
-    :class:`~vanet.generation.Trajectory` pads, so the result equals one in-process batch.
-    """
-    t = max(p.s.shape[1] for p in parts)
-    fields = {}
-    for f in dataclasses.fields(Trajectory):
-        if f.name in ("steps", "status"):
-            continue
-        fields[f.name] = torch.cat([_pad_rows(getattr(p, f.name), t) for p in parts])
-    return Trajectory(
-        **fields,
-        steps=torch.cat([p.steps for p in parts]),
-        status=tuple(st for p in parts for st in p.status),
-    )
-
-
-def _pad_rows(x: torch.Tensor, t: int) -> torch.Tensor:
-    """(B, T', ...) -> (B, t, ...) repeating the last row."""
-    return torch.cat((x, x[:, -1:].expand(-1, t - x.shape[1], *x.shape[2:])), 1)
+    """The trajectories of consecutive shards of goals as one, equal to one in-process batch."""
+    return Trajectory.cat(parts)

@@ -44,3 +44,32 @@ class KinematicsNetwork(nn.Module):
     def forward(self, theta: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         """``(B, m) -> (B, n, l)``."""
         raise NotImplementedError
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The held points and their Jacobians J_v = ∂X_v/∂θ, by back-propagation.
+
+        The generic path for any network: one backward pass, the network evaluated on n l copies
+        of θ, copy c carrying the unit cotangent of output coordinate c, so that the gradient of
+        copy c is row c of J_v. Networks with a closed form override it.
+
+        Args:
+            theta: (B, m) joint angles [rad].
+
+        Returns:
+            points (B, n, l) [m] and jacobian (B, n, l, m), in theta's dtype and device, not
+            requiring grad.
+        """
+        b, m = theta.shape
+        k = self.n_points * self.task_dim
+        copies = theta.detach().repeat(k, 1).requires_grad_(True)  # (k B, m)
+        with torch.enable_grad():
+            x = self(copies)  # (k B, n, l)
+            key = (b, x.dtype, x.device)
+            cache = self.__dict__.setdefault("_cotangents", {})
+            if key not in cache:  # the unit cotangents, (k B, n, l); one batch size kept
+                unit = torch.eye(k, dtype=x.dtype, device=x.device).reshape(k, 1, *x.shape[1:])
+                cache.clear()
+                cache[key] = unit.expand(k, b, *x.shape[1:]).flatten(0, 1)
+            (grad,) = torch.autograd.grad(x, copies, cache[key])
+        jac = grad.reshape(k, b, m).transpose(0, 1).reshape(b, *x.shape[1:], m)
+        return x[:b].detach(), jac

@@ -1,0 +1,368 @@
+"""The generator: steps a batch of motions of the flow (4)-(9) until each element stops.
+
+Each batch element has its own step size and stops on its own. The elements are stepped together
+as one working set; an element that has stopped stays in it (masked: it takes steps of size 0)
+until fewer than :data:`COMPACT` of the working set still run, when the set is compacted to the
+running ones. So the loop gathers and scatters the set O(log B) times, not every step.
+
+One iteration: plan (each subsystem's X^{k*}, W^k from its own point), the flow at the current
+state with that plan, a record of the state if it is new, the verdict, and one try of a step
+(accepted where V (9) does not increase and the local error is within the path tolerance).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import torch
+from tqdm.auto import tqdm
+
+from vanet.errors import ArmError, ConfigError
+from vanet.exchange import Exchange, InProcessExchange
+from vanet.generation.equilibrium import EquilibriumSteps
+from vanet.generation.flow import Flow, Motion, Problem
+from vanet.generation.solver import CODES, RUNNING, SolverConfig, Status
+from vanet.generation.subsystems import Kinematics, SubsystemGroup
+from vanet.generation.trajectory import Recorder, Trajectory
+from vanet.integrators import INTEGRATORS
+from vanet.networks.base import KinematicsNetwork
+from vanet.planning import Planner
+
+#: The default solver options.
+DEFAULT = SolverConfig()
+#: The working set is compacted to its running elements when fewer than this fraction still run.
+COMPACT = 0.5
+
+_CONVERGED, _STATIONARY, _TRAP, _LIMIT = (
+    CODES.index(st)
+    for st in (Status.CONVERGED, Status.STATIONARY, Status.LOCAL_MINIMUM, Status.MAX_STEPS)
+)
+
+
+@dataclasses.dataclass
+class _Batch:
+    """The working set: W of the B elements, stepped together.
+
+    Attributes:
+        ids: (W,) their indices in the batch.
+        y: (W, m + n_local) state (u, Λ).
+        kins: Each holder's kinematics at θ = ḡ(u).
+        s: (W,) time variable.
+        h: (W,) next step size (0 before the first step).
+        steps: (W,) accepted steps.
+        code: (W,) status code (:data:`RUNNING` while the element runs).
+        fresh: (W,) the state is new (not yet recorded).
+        theta0: (W, m) θ(0).
+        free: (W, m) 1 for the joints that move, 0 for the fixed ones (26).
+        fail: (W, m) s at which each joint fails (inf: never).
+        started: Every element has a step size (after the first iteration).
+    """
+
+    ids: torch.Tensor
+    y: torch.Tensor
+    kins: list[Kinematics]
+    s: torch.Tensor
+    h: torch.Tensor
+    steps: torch.Tensor
+    code: torch.Tensor
+    fresh: torch.Tensor
+    theta0: torch.Tensor
+    free: torch.Tensor
+    fail: torch.Tensor
+    started: bool = False
+
+    def select(self, keep: torch.Tensor) -> _Batch:
+        """The elements at positions ``keep`` (K,) of the set."""
+        fields: dict = {"started": self.started}
+        for f in dataclasses.fields(self):
+            if f.name == "started":
+                continue
+            v = getattr(self, f.name)
+            fields[f.name] = (
+                [Kinematics(*(t.index_select(0, keep) for t in k)) for k in v]
+                if f.name == "kins"
+                else v.index_select(0, keep)
+            )
+        return _Batch(**fields)
+
+
+class Generator:
+    """The trajectory-generation mode of a set of subsystems.
+
+    Args:
+        groups: The holders (frozen networks with their subsystems' planners), in subsystem order.
+        limits: (m, 2) joint limits [rad] of the output function (24).
+        solver: Integration and stopping options.
+        fixed: Joints whose input units are clamped (26): (m,) or (B, m) booleans, or None.
+        exchange: How holders' partial sums are added (default: in-process).
+        failures: (m,) or (B, m) time variable s at which each joint fails during the motion
+            (inf: never); from then on (26) clamps it. Steps are shortened to end exactly there.
+    """
+
+    def __init__(
+        self,
+        groups: Sequence[SubsystemGroup],
+        limits: torch.Tensor,
+        solver: SolverConfig = DEFAULT,
+        fixed: torch.Tensor | None = None,
+        exchange: Exchange | None = None,
+        failures: torch.Tensor | None = None,
+    ):
+        try:
+            solver.check()
+        except ValueError as exc:
+            raise ConfigError(f"solver.{exc}") from exc
+        self.groups = tuple(groups)
+        self.limits = limits
+        self.solver = solver
+        self.fixed = fixed
+        self.failures = failures
+        self.exchange = exchange or InProcessExchange()
+        self.motion = Motion(self.groups, limits, solver, self.exchange)
+        integrator = INTEGRATORS[solver.integrator](atol=solver.atol, rtol=solver.rtol)
+        self.integrator = (
+            EquilibriumSteps(integrator) if solver.mode == "equilibrium" else integrator
+        )
+        #: The whole system's number of subsystems and the index of the first one held here.
+        self.n, self.first = self.exchange.layout(self.motion.slices[-1].stop)
+
+    @classmethod
+    def from_network(
+        cls,
+        network: KinematicsNetwork,
+        planners: Sequence[Planner],
+        limits: torch.Tensor,
+        solver: SolverConfig = DEFAULT,
+        fixed: torch.Tensor | None = None,
+        split: bool = False,
+    ) -> Generator:
+        """One holder for all subsystems or, with ``split``, one per subsystem (``select``)."""
+        if not split:
+            groups = [SubsystemGroup(network, planners)]
+        else:
+            groups = [SubsystemGroup(network.select([k]), [pl]) for k, pl in enumerate(planners)]
+        return cls(groups, limits, solver, fixed)
+
+    def kinematics(self, u: torch.Tensor) -> list[Kinematics]:
+        """Every holder's points and Jacobians at θ = ḡ(u) (24)."""
+        return self.motion.kinematics(u)
+
+    def flow(self, y, kins, theta0, free, plans) -> Flow:
+        """Eqs. (4)-(9) at state y = (u, Λ) for the holders' plans (:meth:`Motion.flow`)."""
+        return self.motion.flow(y, kins, theta0, free, plans)
+
+    # -- the run -------------------------------------------------------------------------------
+
+    def run(self, theta0: torch.Tensor, lambda0=None, progress: bool = False) -> Trajectory:
+        """Drive the networks' inputs from θ(0) to an equilibrium.
+
+        Args:
+            theta0: (B, m) or (m,) initial postures [rad], within the limits; a joint exactly at a
+                limit has ḡ' = 0 and is refused unless fixed.
+            lambda0: λ^i(0) of the whole system as a scalar, (n,) or (B, n) (default:
+                ``solver.lambda0``); a holder of some subsystems keeps theirs.
+            progress: Show a progress bar on stderr.
+
+        Returns:
+            The :class:`Trajectory`, with a :class:`Status` per batch element. An exception raised
+            during the run (e.g. a lost rank) carries the trajectory so far as ``partial``
+            (elements still running have the status ``running``).
+        """
+        theta0 = theta0.reshape(-1, theta0.shape[-1])
+        lambda0 = self.solver.lambda0 if lambda0 is None else lambda0
+        batch = self._start(theta0, lambda0)
+        b = theta0.shape[0]
+        required = self.exchange.gather([g.required[None] for g in self.groups])[0]
+        optional = ~(required if required.any() else ~required).to(theta0.device)
+        planning = _Planning(self.groups, batch)
+        record = Recorder(self.solver.record, b)
+        codes, steps = batch.code.clone(), batch.steps.clone()
+        bar = tqdm(desc="generation", unit="it", disable=not progress, leave=False)
+        try:
+            while True:
+                running = self._iterate(batch, planning, optional, record)
+                bar.update(1)
+                if progress:
+                    bar.set_postfix(running=running)
+                if running == 0:
+                    break
+                if running < COMPACT * len(batch.ids):
+                    codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
+                    batch = batch.select((batch.code == RUNNING).nonzero()[:, 0])
+                    planning.compacted = True
+        except Exception as exc:  # the motion up to the failure, e.g. for a lost rank's file
+            codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
+            if record.shapes:
+                exc.partial = record.trajectory(steps, codes)  # type: ignore[attr-defined]
+            raise
+        finally:
+            bar.close()
+        codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
+        return record.trajectory(steps, codes)
+
+    def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
+        """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
+        b, m = theta0.shape
+        limits = self.limits.to(theta0)
+        fixed = torch.zeros(m, dtype=torch.bool) if self.fixed is None else self.fixed
+        fixed = fixed.to(theta0.device).expand(b, m)
+        lo, hi = limits[:, 0], limits[:, 1]
+        outside = (theta0 < lo) | (theta0 > hi)
+        at_limit = ((theta0 == lo) | (theta0 == hi)) & ~fixed
+        for bad, why in ((outside, "outside"), (at_limit, "exactly at")):
+            if bad.any():
+                i, j = (int(v) for v in bad.nonzero()[0])
+                hint = ": ḡ' = 0 there (24), the joint could never move" if why != "outside" else ""
+                raise ArmError(
+                    f"theta0[{i}][{j}] = {float(theta0[i, j]):g} rad is {why} joint {j + 1}'s "
+                    f"limits [{float(lo[j]):g}, {float(hi[j]):g}]{hint}"
+                )
+        lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
+        if lam.ndim == 1 and lam.numel() not in (1, self.n):
+            raise ArmError(f"lambda0: expected 1 or {self.n} values, got {lam.numel()}")
+        lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
+        local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
+        y = torch.cat((self.motion.output.inverse(theta0), local), -1)
+        kins = self.kinematics(y[:, :m])
+        for g, kin in zip(self.groups, kins):
+            g.reset(kin.points)
+        fail = torch.full_like(theta0, torch.inf)
+        if self.failures is not None:
+            fail = fail.minimum(self.failures.to(theta0))
+        s = torch.zeros(b, dtype=theta0.dtype, device=theta0.device)
+        steps = torch.zeros(b, dtype=torch.long, device=theta0.device)
+        return _Batch(
+            ids=torch.arange(b, device=theta0.device),
+            y=y,
+            kins=kins,
+            s=s,
+            h=torch.zeros_like(s),
+            steps=steps,
+            code=torch.full_like(steps, RUNNING),
+            fresh=torch.ones(b, dtype=torch.bool, device=theta0.device),
+            theta0=theta0,
+            free=(~fixed).to(theta0.dtype),
+            fail=fail,
+        )
+
+    def _iterate(self, batch: _Batch, planning: _Planning, optional, record: Recorder) -> int:
+        """One iteration on the working set, updated in place; returns how many still run."""
+        plans = planning.plans(batch)
+        if self.failures is None:
+            pending, free = None, batch.free
+        else:
+            pending = batch.fail > batch.s[:, None] * (1 + 1e-12)  # joints not failed yet
+            free = batch.free * pending
+        fl = self.motion.flow(batch.y, batch.kins, batch.theta0, free, plans)
+        self._record(record, batch, fl, plans)
+        running = batch.code == RUNNING
+        done = self._verdict(fl, optional, batch.steps, batch.h, batch.s)
+        batch.code = torch.where(running & (done >= 0), done, batch.code)
+        act = running & (done < 0)
+        count = int(act.sum())
+        if count:
+            self._step(batch, fl, Problem(self.motion, batch.theta0, free, plans), act, pending)
+        return count
+
+    def _step(self, batch: _Batch, fl: Flow, problem: Problem, act, pending) -> None:
+        """One try of a step for the elements ``act``; accepted where V and the error allow."""
+        opt = self.solver
+        m = problem.control
+        h = batch.h
+        if not batch.started:  # the first step moves u by first_step; later ones have h > 0
+            speed = fl.ydot[:, :m].abs().amax(-1)
+            h = torch.where(h > 0, h, opt.first_step / torch.where(speed > 0, speed, 1.0))
+            batch.started = True
+        if pending is not None:  # a step ends where a joint fails
+            h = h.minimum(torch.where(pending, batch.fail - batch.s[:, None], torch.inf).amin(-1))
+        prop = self.integrator.step(problem, batch.y, fl, torch.where(act, h, 0.0))
+        err = torch.nan_to_num(prop.error, nan=torch.inf)
+        change = prop.y - batch.y  # every λ^k changes by the same amount (6)
+        model = (fl.grad * change[:, :m]).sum(-1) + fl.sum_e * change[:, m]  # ~ΔV
+        ok = (
+            act
+            & (err <= 1.0)
+            & torch.isfinite(prop.y).all(-1)
+            & torch.isfinite(prop.at.V)
+            & (prop.at.V <= fl.V + self.integrator.decrease * model)
+        )
+        batch.y = torch.where(ok[:, None], prop.y, batch.y)
+        batch.kins = [
+            Kinematics(
+                torch.where(ok[:, None, None], new.points, old.points),
+                torch.where(ok[:, None, None, None], new.jacobian, old.jacobian),
+            )
+            for new, old in zip(prop.at.kins, batch.kins)
+        ]
+        batch.s = torch.where(ok, batch.s + h, batch.s)
+        batch.steps = batch.steps + ok
+        batch.h = torch.where(act, self.integrator.resize(h, err, ok), h)
+        batch.fresh = ok
+
+    def _record(self, record: Recorder, batch: _Batch, fl: Flow, plans) -> None:
+        """The row of every element whose state is new: its state with the plan of its next step."""
+        points, targets, weights, lam = self.exchange.gather_many(
+            [k.points for k in batch.kins],
+            [t for t, _ in plans],
+            [w for _, w in plans],
+            [batch.y[:, batch.theta0.shape[-1] :]],
+        )
+        row = {
+            "s": batch.s,
+            "theta": fl.theta,
+            "points": points,
+            "V": fl.V,
+            "E": fl.E,
+            "lam": lam,
+            "A": fl.A,
+            "delta": fl.delta,
+            "targets": targets,
+            "weights": weights,
+        }
+        record.add(batch.ids, batch.fresh, row)
+
+    def _verdict(self, fl: Flow, optional, steps, h, s) -> torch.Tensor:
+        """The status code each element would stop with now (-1: keep going).
+
+        ``optional`` (n,) marks the points that need not reach their targets for convergence.
+
+        Later tests win: converged over stationary over a trap over the step limit.
+        """
+        opt = self.solver
+        conv = ((fl.error <= opt.tol) | optional).all(-1)
+        zero = fl.delta <= opt.stationary_tol * fl.sum_e  # δ ≈ 0: A → 0
+        eta_h, eta_s = (h, s) if opt.eta == 1.0 else (opt.eta * h, opt.eta * s)
+        stuck = (h > 0) & (eta_h < opt.min_step * (1 + eta_s))
+        rest = fl.at_rest | stuck  # A → ∞ (or the step collapses): V cannot decrease
+        code = torch.where(steps >= opt.max_steps, _LIMIT, -1)
+        code = torch.where(rest & fl.blocked, _TRAP, code)
+        code = torch.where((rest & ~fl.blocked) | zero, _STATIONARY, code)
+        return torch.where(conv, _CONVERGED, code)
+
+
+class _Planning:
+    """Each holder's plan for the working set.
+
+    Planners keep per-element state for the whole batch (X(0), goals), so once the set is
+    compacted they are asked for the whole batch: the set's points are written into the whole
+    batch's (the others keep their last) and the set's plans read back.
+    """
+
+    def __init__(self, groups: Sequence[SubsystemGroup], batch: _Batch):
+        self.groups = groups
+        self.compacted = False
+        self.points = [k.points.clone() for k in batch.kins]
+        self.s = batch.s.clone()
+
+    def plans(self, batch: _Batch) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """(targets, weights) (W, n_h, l) of each holder."""
+        if not self.compacted:
+            return [g.plan(k.points, batch.s) for g, k in zip(self.groups, batch.kins)]
+        self.s.index_copy_(0, batch.ids, batch.s)
+        plans = []
+        for g, k, whole in zip(self.groups, batch.kins, self.points):
+            whole.index_copy_(0, batch.ids, k.points)
+            targets, weights = g.plan(whole, self.s)
+            plans.append((targets.index_select(0, batch.ids), weights.index_select(0, batch.ids)))
+        return plans

@@ -1,0 +1,122 @@
+"""How the generation flow is integrated and when it stops: the options and the statuses."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import Literal
+
+from vanet.integrators import INTEGRATORS
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverConfig:
+    """How the flow is integrated and when it stops.
+
+    Two tolerances of different kinds: the *path tolerance* (``atol``, ``rtol``: how closely the
+    discrete steps follow the flow (4)-(6), i.e. the generated joint path) and the *goal
+    tolerance* (``tol``: when a point counts as at its target). Loosening the first changes the
+    path between θ(0) and the end, not the test at the end.
+
+    Attributes:
+        eta: η > 0, the time constant of (4) and (6).
+        lambda0: λ^i(0) > 0 (6): one value for every subsystem or one per subsystem.
+        gain: ``quadratic`` (dV/ds = -η/2 |Δ^TΛ|², the default) or ``linear`` (dV/ds =
+            -η/2 |Δ^TΛ|, the rate (11) as printed); see :mod:`vanet.generation`.
+        integrator: A name of :data:`vanet.integrators.INTEGRATORS`.
+        atol: Path tolerance: absolute local-error tolerance of u [rad] (Λ is left to the V test).
+        rtol: Path tolerance: relative local-error tolerance of u.
+        tol: Goal tolerance: converged when every required point (:attr:`Planner.required`;
+            every point if none is required) is within ``tol`` [m] of its target in its weighted
+            coordinates.
+        stationary_tol: At rest with δ ≈ 0 when |δ| <= ``stationary_tol`` Σ_k E^k [1/rad]: no
+            joint motion lowers E to first order (a least-squares point, A → 0).
+        trap_gain: At rest with A → ∞ when the scale-free gain Â = A (r̄/2)² (|Δ^TΛ| + |θ(0) -
+            θ|)² / (numerator of A) exceeds this (r̄ is the largest joint range): the flow cannot
+            lower V any more (the paper's detection of a system trap through A).
+        max_steps: Accepted steps per batch element before stopping with ``max_steps``.
+        first_step: The first step moves the fastest input unit by this much [rad].
+        min_step: A step η h below ``min_step`` (1 + η s) also means the flow is at rest.
+        mode: ``path`` (the default: the flow's trajectory within the path tolerance) or
+            ``equilibrium`` (only the end matters: the path tolerance is not applied, every step
+            is as large as V (9) allows, growing by :data:`EQUILIBRIUM_GROWTH` after each accepted
+            one; with ``implicit-euler`` the step tends to its Newton limit Δu = -S⁻¹ u̇, a
+            Gauss-Newton step on V; the same verdicts end the motion).
+        record: ``full`` (every accepted step's state) or ``final`` (the initial and the final
+            state of each element only).
+        compile: Compile the step with ``torch.compile`` (in-process exchange only); the first
+            run of each batch size and dtype pays the compilation.
+    """
+
+    eta: float = 1.0
+    lambda0: float | tuple[float, ...] = 10.0
+    gain: Literal["quadratic", "linear"] = "quadratic"
+    integrator: str = "implicit-euler"
+    atol: float = 1e-3
+    rtol: float = 1e-3
+    tol: float = 1e-4
+    stationary_tol: float = 1e-6
+    trap_gain: float = 1e12
+    max_steps: int = 2000
+    first_step: float = 0.05
+    min_step: float = 1e-12
+    mode: Literal["path", "equilibrium"] = "path"
+    record: Literal["full", "final"] = "full"
+    compile: bool = False
+
+    def check(self) -> None:
+        """Positive constants, a known integrator, mode and record."""
+        for name in ("eta", "atol", "rtol", "tol", "stationary_tol", "trap_gain", "first_step"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+        lam = self.lambda0 if isinstance(self.lambda0, tuple) else (self.lambda0,)
+        if not lam or any(not v > 0 for v in lam):
+            raise ValueError(f"lambda0: every λ^i(0) must be > 0, got {self.lambda0!r}")
+        if self.integrator not in INTEGRATORS:
+            names = ", ".join(INTEGRATORS)
+            raise ValueError(f"integrator: must be one of {names}, got {self.integrator!r}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps: must be >= 1, got {self.max_steps}")
+        if not 0 < self.min_step < 1:
+            raise ValueError(f"min_step: must be in (0, 1), got {self.min_step}")
+        for name, allowed in (("mode", ("path", "equilibrium")), ("record", ("full", "final"))):
+            if getattr(self, name) not in allowed:
+                raise ValueError(
+                    f"{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
+                )
+
+
+#: Equilibrium mode: the factor by which a step grows after it was accepted (and by which a step
+#: rejected by V shrinks, squared).
+EQUILIBRIUM_GROWTH = 10.0
+
+
+class Status(str, enum.Enum):
+    """How a batch element's motion ended."""
+
+    CONVERGED = "converged"
+    STATIONARY = "stationary"
+    LOCAL_MINIMUM = "local_minimum"
+    MAX_STEPS = "max_steps"
+    RUNNING = "running"
+
+    def describe(self) -> str:
+        """One line in words."""
+        return _WORDS[self]
+
+
+_WORDS = {
+    Status.CONVERGED: "every required point reached its target",
+    Status.STATIONARY: (
+        "at rest short of the targets: the subsystems' pulls and the posture term balance "
+        "(least-squares point of an over-constrained, singular or out-of-reach set)"
+    ),
+    Status.LOCAL_MINIMUM: "system trap (A → ∞): joint limits hold the arm short of the targets",
+    Status.MAX_STEPS: "step limit reached before an equilibrium",
+    Status.RUNNING: "running",
+}
+
+#: The statuses in code order: a status is stored as its index here.
+CODES = tuple(Status)
+#: The code of :attr:`Status.RUNNING`.
+RUNNING = CODES.index(Status.RUNNING)

@@ -1,0 +1,213 @@
+"""The generated motion: each batch element's own rows (ragged), and the recorder that fills them.
+
+Elements stop on their own, after 0 to ``max_steps`` steps. The rows are stored element after
+element, each element's in time order, so that storage grows with the steps taken, not with B times
+the longest element. The padded (B, T, ...) views of earlier versions are computed on demand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Literal
+
+import torch
+
+from vanet.generation.solver import CODES, Status
+
+#: The recorded quantities, in the order of :class:`Trajectory`'s padded views.
+FIELDS = ("s", "theta", "points", "V", "E", "lam", "A", "delta", "targets", "weights")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A generated motion of B batch elements, each with its own number of rows.
+
+    Element b has ``counts[b]`` rows: its initial state and every accepted step's state
+    (``steps[b] + 1`` rows), or with ``record: final`` its initial and final state only (one row
+    if it took no step). With R = Σ counts rows in all, n subsystems, m joints, l task
+    coordinates, ``data`` holds for each name of :data:`FIELDS`:
+
+    - ``s`` (R,): time variable s;
+    - ``theta`` (R, m): joint angles [rad] (within the limits (25) by construction);
+    - ``points`` (R, n, l): virtual end-points X_v^k [m];
+    - ``V`` (R,): Lyapunov function (9) with the plan of the step that starts at the row;
+    - ``E`` (R, n): weighted squared errors E^k (7);
+    - ``lam`` (R, n): multipliers λ^k;
+    - ``A`` (R,): gain factor A; inf where ḡ'p = 0;
+    - ``delta`` (R,): |δ|, the norm of the summed steepest-descent vector;
+    - ``targets`` (R, n, l): desired points X_v^{k*} of the step that starts at the row [m];
+    - ``weights`` (R, n, l): diagonals of W^k of that step.
+
+    The same names as attributes (``traj.theta``, ...) are the padded views (B, T, ...) with T =
+    max counts, each element's rows followed by copies of its last row (computed on first use
+    and kept: they cost B T rows; :meth:`final` and :meth:`element` do not).
+
+    Attributes:
+        data: The rows by name, element after element.
+        counts: (B,) rows of each element.
+        steps: (B,) accepted steps of each element.
+        status: How each element ended.
+    """
+
+    data: Mapping[str, torch.Tensor]
+    counts: torch.Tensor
+    steps: torch.Tensor
+    status: tuple[Status, ...]
+
+    @property
+    def offsets(self) -> torch.Tensor:
+        """(B + 1,) element b's rows are ``data[name][offsets[b] : offsets[b + 1]]``."""
+        return torch.cat((self.counts.new_zeros(1), torch.cumsum(self.counts, 0)))
+
+    def final(self, name: str) -> torch.Tensor:
+        """(B, ...) each element's last row of ``name`` (one of :data:`FIELDS`)."""
+        return self.data[name][torch.cumsum(self.counts, 0) - 1]
+
+    def padded(self, name: str) -> torch.Tensor:
+        """(B, T, ...) rows of ``name``, each element's padded with its last row (kept)."""
+        cache = self.__dict__.setdefault("_padded", {})
+        if name not in cache:
+            count = self.counts
+            start = self.offsets[:-1]
+            j = torch.arange(int(count.max()), device=count.device)
+            cache[name] = self.data[name][start[:, None] + torch.minimum(j, count[:, None] - 1)]
+        return cache[name]
+
+    s = property(lambda self: self.padded("s"), doc="(B, T) time variable s.")
+    theta = property(lambda self: self.padded("theta"), doc="(B, T, m) joint angles [rad].")
+    points = property(lambda self: self.padded("points"), doc="(B, T, n, l) X_v^k [m].")
+    V = property(lambda self: self.padded("V"), doc="(B, T) Lyapunov function (9).")
+    E = property(lambda self: self.padded("E"), doc="(B, T, n) weighted errors E^k (7).")
+    lam = property(lambda self: self.padded("lam"), doc="(B, T, n) multipliers λ^k.")
+    A = property(lambda self: self.padded("A"), doc="(B, T) gain factor A.")
+    delta = property(lambda self: self.padded("delta"), doc="(B, T) |δ|.")
+    targets = property(lambda self: self.padded("targets"), doc="(B, T, n, l) X_v^{k*} [m].")
+    weights = property(lambda self: self.padded("weights"), doc="(B, T, n, l) diagonals of W^k.")
+
+    @property
+    def error(self) -> torch.Tensor:
+        """(B, n) final distance of each point from its target [m]."""
+        return (self.final("targets") - self.final("points")).norm(dim=-1)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the rows (not counting padded views computed on demand)."""
+        return sum(t.numel() * t.element_size() for t in self.data.values())
+
+    def element(self, b: int) -> Trajectory:
+        """Batch element ``b`` alone, with its own rows only (B = 1)."""
+        lo, hi = (int(v) for v in self.offsets[b : b + 2])
+        return Trajectory(
+            {k: v[lo:hi] for k, v in self.data.items()},
+            self.counts[b : b + 1],
+            self.steps[b : b + 1],
+            (self.status[b],),
+        )
+
+    def arrays(self, layout: Literal["padded", "ragged"] = "padded") -> dict[str, object]:
+        """The arrays of ``trajectory.npz``: every field, ``steps``, and ``status`` as strings.
+
+        ``padded``: the (B, T, ...) views. ``ragged``: the rows (R, ...) and ``counts`` (B,).
+        ``lam`` is written ``lambda``.
+        """
+        if layout == "padded":
+            out: dict[str, object] = {name: self.padded(name) for name in FIELDS}
+        else:
+            out = {**self.data, "counts": self.counts}
+        out["lambda"] = out.pop("lam")
+        out["steps"] = self.steps
+        out["status"] = [st.value for st in self.status]
+        return out
+
+    def to(self, device: torch.device | str) -> Trajectory:
+        """A copy with every tensor on ``device``."""
+        return Trajectory(
+            {k: v.to(device) for k, v in self.data.items()},
+            self.counts.to(device),
+            self.steps.to(device),
+            self.status,
+        )
+
+    @classmethod
+    def cat(cls, parts: Sequence[Trajectory]) -> Trajectory:
+        """The trajectories of consecutive blocks of a batch as one (their elements in order)."""
+        return cls(
+            {k: torch.cat([p.data[k] for p in parts]) for k in parts[0].data},
+            torch.cat([p.counts for p in parts]),
+            torch.cat([p.steps for p in parts]),
+            tuple(st for p in parts for st in p.status),
+        )
+
+
+class Recorder:
+    """Collects rows while the batch runs: every new state (``full``) or the first and last.
+
+    Rows arrive in iteration order for the elements that have a new state; they are packed into
+    one preallocated (capacity, F) buffer that doubles when full.
+
+    Args:
+        mode: ``full`` or ``final``.
+        size: B, the number of batch elements.
+    """
+
+    def __init__(self, mode: Literal["full", "final"], size: int):
+        self.mode = mode
+        self.size = size
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        self.rows = torch.empty(0)
+        self.ids = torch.empty(0, dtype=torch.long)
+        self.used = 0
+        self.width = 0
+        self.count = torch.zeros(size, dtype=torch.long)
+
+    def add(self, ids: torch.Tensor, new: torch.Tensor, row: Mapping[str, torch.Tensor]) -> None:
+        """Record ``row`` (each (W, ...)) of elements ``ids`` (W,) where ``new`` (W,) is set."""
+        if not self.shapes:
+            self._allocate(row, ids)
+        packed = torch.cat([row[k].reshape(len(ids), -1) for k in self.shapes], -1)  # (W, F)
+        packed, ids = packed[new], ids[new]
+        if self.mode == "full":
+            end = self.used + len(ids)
+            if end > len(self.rows):
+                more = max(end, 2 * len(self.rows)) - self.used
+                self.rows = torch.cat(
+                    (self.rows[: self.used], self.rows.new_empty(more, self.width))
+                )
+                self.ids = torch.cat((self.ids[: self.used], self.ids.new_empty(more)))
+            self.rows[self.used : end] = packed
+            self.ids[self.used : end] = ids
+            self.used = end
+        else:  # the first row of each element, then its last
+            slot = (self.count.index_select(0, ids) > 0).long()
+            self.rows.view(self.size, 2, -1)[ids, slot] = packed
+        self.count.index_add_(0, ids, torch.ones_like(ids))
+
+    def _allocate(self, row: Mapping[str, torch.Tensor], ids: torch.Tensor) -> None:
+        """Buffers in the rows' dtype and device; room for a few rows per element to begin."""
+        self.shapes = {k: tuple(v.shape[1:]) for k, v in row.items()}
+        like = next(iter(row.values()))
+        self.width = sum(math.prod(s) for s in self.shapes.values())
+        rows = 2 * self.size if self.mode == "final" else 8 * self.size
+        self.rows = like.new_empty(rows, self.width)
+        self.ids = torch.empty(rows, dtype=torch.long, device=ids.device)
+        self.count = self.count.to(ids.device)
+
+    def trajectory(self, steps: torch.Tensor, codes: torch.Tensor) -> Trajectory:
+        """The rows so far as a :class:`Trajectory`, elements ending with status codes ``codes``."""
+        status = tuple(CODES[int(c)] for c in codes)
+        if self.mode == "full":
+            order = torch.sort(self.ids[: self.used], stable=True).indices  # by element, in time
+            counts = self.count
+            take = lambda block: block[: self.used][order]  # noqa: E731
+        else:
+            counts = self.count.clamp_max(2)
+            keep = (torch.arange(2, device=counts.device) < counts[:, None]).flatten()
+            take = lambda block: block[keep]  # noqa: E731
+        data, at = {}, 0
+        for name, shape in self.shapes.items():
+            width = math.prod(shape)
+            data[name] = take(self.rows[:, at : at + width]).reshape(-1, *shape)
+            at += width
+        return Trajectory(data, counts, steps, status)
