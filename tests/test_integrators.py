@@ -37,7 +37,8 @@ def one_step_error(name: str, h: float) -> float:
 
 
 @pytest.mark.parametrize(
-    ("name", "order"), [("euler", 1), ("heun", 2), ("rkf45", 5), ("implicit-euler", 1)]
+    ("name", "order"),
+    [("euler", 1), ("heun", 2), ("rkf45", 5), ("implicit-euler", 1), ("ros34pw2", 3)],
 )
 def test_local_error_has_the_methods_order(name, order):
     # One step of a method of order q errs by C h^(q+1): halving h divides it by 2^(q+1).
@@ -45,7 +46,7 @@ def test_local_error_has_the_methods_order(name, order):
     assert math.log2(ratio) == pytest.approx(order + 1, abs=0.15)
 
 
-@pytest.mark.parametrize("name", ["heun", "rkf45", "implicit-euler"])
+@pytest.mark.parametrize("name", ["heun", "rkf45", "implicit-euler", "ros34pw2"])
 def test_error_estimate_tracks_the_true_error_of_the_controlled_block(name):
     problem = Linear(1.0, 2)
     y = torch.tensor([[1.0, -0.5, 2.0]], dtype=torch.float64)
@@ -62,14 +63,50 @@ def test_error_estimate_tracks_the_true_error_of_the_controlled_block(name):
     )
 
 
-def test_implicit_euler_is_stable_on_a_stiff_problem_where_explicit_steps_explode():
+@pytest.mark.parametrize("name", ["implicit-euler", "ros34pw2"])
+def test_linearly_implicit_steps_are_stable_on_a_stiff_problem_where_explicit_steps_explode(name):
     problem = Linear(1e6, 3)
     y = torch.ones(1, 3, dtype=torch.float64)
     h = torch.tensor([1.0], dtype=torch.float64)  # a million times the explicit stability limit
-    implicit = INTEGRATORS["implicit-euler"]().step(problem, y, problem.evaluate(y), h)
+    implicit = INTEGRATORS[name]().step(problem, y, problem.evaluate(y), h)
     explicit = INTEGRATORS["euler"]().step(problem, y, problem.evaluate(y), h)
-    assert float(implicit.y.abs().max()) < 1e-5  # (1 + h k)^-1 = 1e-6: damped, like the solution
+    # Both are L-stable: R(z) = O(1/z) as z = -h k → -∞ ((1 + h k)^-1 = 1e-6 for implicit Euler,
+    # 2.9e-6 for ROS34PW2): damped, like the solution e^-1e6.
+    assert float(implicit.y.abs().max()) < 1e-5
     assert float(explicit.y.abs().max()) > 1e5  # 1 - h k: blown up
+
+
+class Quadratic:
+    """dy0/ds = -y0² (y0 = 1/(1 + s) from y0(0) = 1), dy1/ds = y0 (y1 = log(1 + s)), with the
+    controlled block's stiffness -2 y0 scaled by ``wrong`` (1: exact)."""
+
+    control = 1
+
+    def __init__(self, wrong: float):
+        self.wrong = wrong
+
+    def evaluate(self, y: torch.Tensor) -> Slope:
+        ydot = torch.stack((-y[:, 0] ** 2, y[:, 0]), -1)
+        return Slope(ydot, (-2.0 * self.wrong * y[:, 0])[:, None, None])
+
+
+def global_error(wrong: float, n: int) -> float:
+    problem, method = Quadratic(wrong), INTEGRATORS["ros34pw2"]()
+    y = torch.tensor([[1.0, 0.0]], dtype=torch.float64)
+    h = torch.tensor([1.0 / n], dtype=torch.float64)
+    for _ in range(n):
+        y = method.step(problem, y, problem.evaluate(y), h).y
+    exact = torch.tensor([0.5, math.log(2.0)], dtype=torch.float64)
+    return float((y[0] - exact).abs().max())
+
+
+@pytest.mark.parametrize("wrong", [1.0, 0.0, 0.3, 3.0])
+def test_ros34pw2_is_a_w_method_of_order_3_on_a_nonlinear_problem(wrong):
+    """Global error at s = 1 with n and 2n steps: order 3 with the exact stiffness and with a
+    wrong one (a W-method: the generator's stiffness is only the Gauss-Newton approximation)."""
+    ratio = global_error(wrong, 32) / global_error(wrong, 64)
+    # Measured orders 2.93-3.01 at these step sizes; 0.2 leaves room for the pre-asymptotic regime.
+    assert math.log2(ratio) == pytest.approx(3.0, abs=0.2)
 
 
 def test_step_size_controller_grows_after_small_errors_and_shrinks_after_rejections():

@@ -183,3 +183,105 @@ INTEGRATORS: dict[str, type[Integrator]] = {
     "rkf45": Fehlberg45,
     "implicit-euler": ImplicitEuler,
 }
+
+
+def _rosenbrock_transform(
+    alpha: Sequence[Sequence[float]],
+    gamma: Sequence[Sequence[float]],
+    b: Sequence[float],
+    b_low: Sequence[float],
+) -> tuple[list[list[float]], list[list[float]], list[float], list[float]]:
+    """The coefficients of a Rosenbrock tableau in the variables u_i = Σ_j γ_ij k_j.
+
+    Hairer & Wanner, *Solving ODEs II*, IV.7 (7.25): a = α Γ⁻¹, c = diag(1/γ_ii) - Γ⁻¹, m = b Γ⁻¹
+    and the embedded m̂ = b̂ Γ⁻¹, with Γ = (γ_ij) lower triangular (the diagonal included).
+    """
+    s = len(b)
+    inv = [[0.0] * s for _ in range(s)]  # Γ⁻¹ by forward substitution, row by row
+    for i in range(s):
+        inv[i][i] = 1.0 / gamma[i][i]
+        for j in range(i):
+            inv[i][j] = -sum(gamma[i][k] * inv[k][j] for k in range(j, i)) / gamma[i][i]
+    a = [[sum(alpha[i][k] * inv[k][j] for k in range(j, i)) for j in range(i)] for i in range(s)]
+    c = [[-inv[i][j] for j in range(i)] for i in range(s)]
+    m = [sum(b[k] * inv[k][j] for k in range(j, s)) for j in range(s)]
+    m_low = [sum(b_low[k] * inv[k][j] for k in range(j, s)) for j in range(s)]
+    return a, c, m, m_low
+
+
+class RosenbrockW(Integrator):
+    r"""A linearly implicit Rosenbrock-W method on the controlled block, explicit on the rest.
+
+    With S ≈ ∂u̇/∂u the evaluation's ``stiff`` matrix on the controlled block (and 0 on the rest,
+    Λ), each stage solves one linear system with the same matrix (Hairer & Wanner IV.7):
+
+    .. math::
+        (I - γ h S) k_i = h f(y + Σ_{j<i} α_{ij} k_j) + h S Σ_{j<i} γ_{ij} k_j, \qquad
+        y_1 = y + Σ_i b_i k_i,
+
+    with the embedded solution ŷ_1 = y + Σ_i b̂_i k_i for the error. A W-method keeps its order
+    for any S, which matters here: ``stiff`` is the Gauss-Newton approximation of ∂u̇/∂u. The
+    stages are computed in the variables u_i = Σ_j γ_ij k_j, which need no product with S.
+
+    Class attributes: ``alpha`` (α_ij, one row per stage, strictly lower), ``gamma`` (γ_ij, lower
+    triangular with the diagonal γ), ``b``, ``b_low`` (b̂).
+    """
+
+    alpha: Sequence[Sequence[float]] = ()
+    gamma: Sequence[Sequence[float]] = ()
+    b: Sequence[float] = ()
+    b_low: Sequence[float] = ()
+
+    def __init__(self, atol: float = 1e-3, rtol: float = 1e-3):
+        super().__init__(atol, rtol)
+        self._a, self._c, self._m, self._m_low = _rosenbrock_transform(
+            self.alpha, self.gamma, self.b, self.b_low
+        )
+
+    def step(self, problem: Problem, y: torch.Tensor, at: Any, h: torch.Tensor) -> Proposal:
+        """One step: one LU factorisation, one solve and one evaluation per stage."""
+        c = problem.control
+        g = self.gamma[0][0]
+        hg = (g * h)[:, None]
+        eye = torch.eye(c, dtype=y.dtype, device=y.device)
+        lu = torch.linalg.lu_factor_ex(eye - hg[..., None] * at.stiff)[:2]
+        us: list[torch.Tensor] = []
+        for i, (a_row, c_row) in enumerate(zip(self._a, self._c)):
+            slope = at.ydot
+            if i:
+                arg = y + sum(a * u for a, u in zip(a_row, us) if a != 0.0)
+                slope = problem.evaluate(arg).ydot
+            rhs = hg * slope + g * sum(cc * u for cc, u in zip(c_row, us) if cc != 0.0)
+            du = torch.linalg.lu_solve(*lu, rhs[:, :c, None])[..., 0]
+            us.append(torch.cat((du, rhs[:, c:]), -1))
+        y_new = y + sum(m * u for m, u in zip(self._m, us) if m != 0.0)
+        diff = sum((m - ml) * u for m, ml, u in zip(self._m, self._m_low, us) if m != ml)
+        return Proposal(y_new, problem.evaluate(y_new), self._norm(diff[:, :c], y, y_new))
+
+
+class Ros34PW2(RosenbrockW):
+    """ROS34PW2 (Rang & Angermann, BIT 45, 2005): 4 stages, order 3 with an embedded order 2.
+
+    A W-method (order 3 for any S), L-stable and stiffly accurate (y_1 is the last stage's
+    argument plus its increment, so that the stiff components are damped to 0 as h S → -∞, like
+    the implicit Euler step).
+    """
+
+    order_low = 2
+    alpha = (
+        (),
+        (0.87173304301691801,),
+        (0.84457060015369423, -0.11299064236484185),
+        (0.0, 0.0, 1.0),
+    )
+    gamma = (
+        (0.435866521508459,),
+        (-0.87173304301691801, 0.435866521508459),
+        (-0.90338057013044082, 0.054180672388095326, 0.435866521508459),
+        (0.24212380706095346, -1.2232505839045147, 0.54526025533510214, 0.435866521508459),
+    )
+    b = (0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459)
+    b_low = (0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295)
+
+
+INTEGRATORS["ros34pw2"] = Ros34PW2
