@@ -14,8 +14,16 @@ from vanet.arms import Link, PlanarArm
 from vanet.cli import main
 from vanet.commands.generate import GenerateConfig, build
 from vanet.config import load_config
-from vanet.errors import ArmError
-from vanet.generation import Generator, SolverConfig, Status, output, output_inverse
+from vanet.errors import ArmError, ConfigError
+from vanet.generation import (
+    FIELDS,
+    Generator,
+    SolverConfig,
+    Status,
+    Trajectory,
+    output,
+    output_inverse,
+)
 from vanet.networks import ExactNetwork
 from vanet.planning import BasePlanner, GoalPlanner, HoldPlanner
 from vanet.virtual import VirtualPoint
@@ -218,7 +226,7 @@ def test_fig9_reaches_the_goal_within_the_restricted_ranges(fig8a):
     assert_v_monotone_and_limits(arm, points, traj)
 
 
-@pytest.mark.parametrize("integrator", ["heun", "rkf45", "euler"])
+@pytest.mark.parametrize("integrator", ["heun", "rkf45", "euler", "ros34pw2"])
 def test_every_integrator_reaches_the_goal_with_v_monotone(planar5, integrator):
     traj = generate(planar5, [EE], [goal_planner()], integrator=integrator)
     assert traj.status == (Status.CONVERGED,)
@@ -399,17 +407,87 @@ def test_out_of_reach_goal_ends_stationary_stretched_toward_it(planar5, lambda0)
     assert float(torch.dot(ee, goal) / (ee.norm() * goal.norm())) > 1 - short  # pointing at G
 
 
-def test_batched_equals_looped(planar5):
+@pytest.mark.parametrize(
+    "solver",
+    [{}, {"integrator": "ros34pw2"}, {"mode": "equilibrium"}, {"record": "final"}],
+    ids=["path", "ros34pw2", "equilibrium", "final"],
+)
+def test_batched_equals_looped(planar5, solver):
+    """Elements stop at different times (converged, trap, stationary): the working set is masked,
+    then compacted, and every element's motion is the one it has alone."""
     goals = torch.tensor([[-0.2, 0.6], [1.0, 0.5], [0.3, -1.2], [3.0, 4.0]], dtype=torch.float64)
     theta0 = THETA0 + 0.1 * torch.arange(4, dtype=torch.float64)[:, None]
-    batch = generate(planar5, [EE], [goal_planner(goals)], theta0)
+    batch = generate(planar5, [EE], [goal_planner(goals)], theta0, **solver)
     for b in range(4):
-        one = generate(planar5, [EE], [goal_planner(tuple(goals[b].tolist()))], theta0[b])
+        one = generate(planar5, [EE], [goal_planner(tuple(goals[b].tolist()))], theta0[b], **solver)
         mine = batch.element(b)
         assert mine.status == one.status and int(mine.steps[0]) == int(one.steps[0])
         # The same operations per element; only batched reductions may round differently.
         assert torch.allclose(mine.theta, one.theta, rtol=0, atol=1e-12)
         assert torch.allclose(mine.V, one.V, rtol=1e-12, atol=0)
+
+
+def test_final_record_keeps_the_first_and_last_rows_of_the_full_record(planar5):
+    goals = torch.tensor([[-0.2, 0.6], [1.0, 0.5], [3.0, 4.0]], dtype=torch.float64)
+    theta0 = THETA0.expand(3, -1)
+    full = generate(planar5, [EE], [goal_planner(goals)], theta0)
+    final = generate(planar5, [EE], [goal_planner(goals)], theta0, record="final")
+    assert final.status == full.status and torch.equal(final.steps, full.steps)
+    assert final.counts.tolist() == [2, 2, 2] and final.theta.shape[1] == 2
+    for name in FIELDS:  # the same motion: only the rows in between are not kept
+        assert torch.equal(final.padded(name)[:, 0], full.padded(name)[:, 0]), name
+        assert torch.equal(final.final(name), full.final(name)), name
+
+
+def test_storage_grows_with_the_steps_taken_not_with_the_longest_element(planar5):
+    """10,000 goals: 9,999 at their start (converged at s = 0), one that runs to max_steps. The
+    rows kept are each element's own (10,000 + 200 here), not 10,000 x 201 padded ones."""
+    b, limit = 10_000, 200
+    theta0 = THETA0.expand(b, -1)
+    goals = planar5.points(theta0[:1], [EE])[0].expand(b, -1).clone()
+    goals[0] = torch.tensor(GOAL, dtype=torch.float64)  # tol 1e-12: never met within 200 steps
+    runs = {}
+    for record in ("full", "final"):
+        runs[record] = generate(
+            planar5, [EE], [goal_planner(goals)], theta0, tol=1e-12, max_steps=limit, record=record
+        )
+    full, final = runs["full"], runs["final"]
+    assert full.status[0] is Status.MAX_STEPS and int(full.steps[0]) == limit
+    assert set(full.status[1:]) == {Status.CONVERGED} and int(full.steps[1:].max()) == 0
+    row = sum(v[0].numel() * v.element_size() for v in full.data.values())  # bytes of one row
+    assert int(full.counts.sum()) == b + limit and full.nbytes == (b + limit) * row
+    assert final.nbytes == (b + 1) * row  # the first and the last row of the one that moved
+    assert full.nbytes < 2e-2 * b * (limit + 1) * row  # the padded layout's size, for scale
+    assert torch.equal(final.final("theta"), full.final("theta"))
+
+
+def test_float32_runs_in_float32_and_reaches_the_goal(planar5):
+    net = ExactNetwork(planar5, [EE])
+    planner = GoalPlanner(GOAL, weight=1.0, schedule="inverse-distance")
+    gen = Generator.from_network(net, [planner], planar5.limits().float(), SolverConfig(tol=1e-3))
+    traj = gen.run(THETA0.float())
+    assert traj.status == (Status.CONVERGED,)
+    assert all(traj.data[name].dtype == torch.float32 for name in FIELDS)
+    # float32's ulp at 1 m is 1.2e-7: tol = 1 mm is met as in float64 (0.1 mm would be as well).
+    assert float(traj.error[0, 0]) < 1e-3
+
+
+def test_element_cat_and_the_ragged_arrays_give_back_each_elements_rows(planar5):
+    goals = torch.tensor([[-0.2, 0.6], [1.0, 0.5], [3.0, 4.0]], dtype=torch.float64)
+    traj = generate(planar5, [EE], [goal_planner(goals)], THETA0.expand(3, -1))
+    parts = [traj.element(b) for b in range(3)]
+    assert [int(p.counts[0]) for p in parts] == (traj.steps + 1).tolist()
+    joined = Trajectory.cat(parts)
+    ragged = traj.arrays("ragged")
+    offsets = traj.offsets.tolist()
+    for name in FIELDS:
+        assert torch.equal(joined.padded(name), traj.padded(name)), name
+        key = "lambda" if name == "lam" else name
+        for b, p in enumerate(parts):  # element b's own rows, then its last row repeated
+            rows = ragged[key][offsets[b] : offsets[b + 1]]
+            assert torch.equal(rows, p.data[name]), name
+            assert torch.equal(traj.padded(name)[b, : len(rows)], rows), name
+            assert (traj.padded(name)[b, len(rows) :] == rows[-1]).all(), name
 
 
 def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
@@ -424,6 +502,83 @@ def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
     assert trajs[0].status == trajs[1].status and torch.equal(trajs[0].steps, trajs[1].steps)
     # Sums of per-holder partial sums in another order: rounding only.
     assert torch.allclose(trajs[0].theta, trajs[1].theta, rtol=0, atol=1e-12)
+
+
+# -- equilibrium mode --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["fig8a", "fig8b", "fig8c", "fig8d", "fig9", "iiwa14_generate"])
+def test_equilibrium_mode_reaches_the_same_targets_in_fewer_steps(name):
+    """The postures that reach the targets form a set (every shipped config is redundant for its
+    required points): both modes end in it, each where its steps enter it."""
+    overrides = ["generation.solver.mode=equilibrium"]
+    cfg = load_config(CONFIGS / f"{name}.yaml", GenerateConfig)
+    path = build(cfg)[0].run(cfg.initial_posture())
+    gen, theta0 = build(load_config(CONFIGS / f"{name}.yaml", GenerateConfig, overrides))
+    eq = gen.run(theta0)
+    assert eq.status == path.status == (Status.CONVERGED,)
+    required = torch.tensor([pl.required for pl in gen.groups[0].planners])
+    assert (eq.error[0, required] <= cfg.generation.solver.tol).all()
+    assert int(eq.steps[0]) < int(path.steps[0])
+    arm = cfg.arm.build()
+    assert_v_monotone_and_limits(arm, cfg.virtual_points(), eq)
+
+
+def test_equilibrium_mode_ends_at_the_unique_equilibrium_of_the_path_mode():
+    """Fig. 8(a)'s config with its goal out of reach (5 m; the arm reaches 2 m): the equilibrium is
+    the least-squares posture (unique: stretched toward G), at λ = 1e3 within 1 µm of full reach."""
+    overrides = [
+        "generation.planners=[{kind: goal, goal: [3.0, 4.0], weight: 1.0, "
+        "schedule: inverse-distance}]",
+        "generation.solver.lambda0=1000.0",
+    ]
+    runs = {}
+    for mode in ("path", "equilibrium"):
+        cfg = load_config(
+            CONFIGS / "fig8a.yaml", GenerateConfig, [*overrides, f"generation.solver.mode={mode}"]
+        )
+        gen, theta0 = build(cfg)
+        runs[mode] = gen.run(theta0)
+    path, eq = runs["path"], runs["equilibrium"]
+    assert eq.status == path.status == (Status.STATIONARY,)
+    tol = cfg.generation.solver.tol
+    # Within the goal tolerance: the end-effector [m], and the posture [rad] at the 0.4 m links'
+    # scale (measured: 3e-8 m and 2e-7 rad; both stop at |δ| <= 1e-6 Σ E).
+    assert float((eq.final("points") - path.final("points")).norm()) <= tol
+    assert float((eq.final("theta") - path.final("theta")).norm()) <= tol / 0.4
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_equilibrium_mode_ends_at_the_least_squares_point_of_the_path_mode(planar5, name):
+    """Over-constrained and singular sets at λ = 1e6: a unique least-squares equilibrium."""
+    n = len(SETS[name])
+    rng = torch.Generator().manual_seed(5)
+    weights = (0.1 + 0.9 * torch.rand(n, 1, generator=rng, dtype=torch.float64)).expand(n, 2)
+    d_x = 0.1 * torch.randn(n, 2, generator=rng, dtype=torch.float64)  # 10 cm: not small
+    x0 = planar5.points(THETA0[None], SETS[name])[0]
+    runs = []
+    for mode in ("path", "equilibrium"):
+        planners = [
+            GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+            for k in range(n)
+        ]
+        runs.append(generate(planar5, SETS[name], planners, lambda0=1e6, tol=1e-10, mode=mode))
+    path, eq = runs
+    assert eq.status == path.status == (Status.STATIONARY,)
+    # The default goal tolerance, 0.1 mm, on the points and (at 0.4 m links) on the posture;
+    # measured 1e-9 m and 7e-7 rad.
+    assert float((eq.final("points") - path.final("points")).norm(dim=-1).max()) <= 1e-4
+    assert float((eq.final("theta") - path.final("theta")).norm()) <= 1e-4 / 0.4
+
+
+def test_equilibrium_mode_takes_the_implicit_euler_step(planar5):
+    with pytest.raises(ConfigError, match="solver.mode: equilibrium takes the Newton limit"):
+        Generator.from_network(
+            ExactNetwork(planar5, [EE]),
+            [goal_planner()],
+            planar5.limits(),
+            SolverConfig(mode="equilibrium", integrator="heun"),
+        )
 
 
 # -- trained networks --------------------------------------------------------------------------

@@ -86,7 +86,7 @@ class Quadratic:
         self.wrong = wrong
 
     def evaluate(self, y: torch.Tensor) -> Slope:
-        ydot = torch.stack((-y[:, 0] ** 2, y[:, 0]), -1)
+        ydot = torch.stack((-(y[:, 0] ** 2), y[:, 0]), -1)
         return Slope(ydot, (-2.0 * self.wrong * y[:, 0])[:, None, None])
 
 

@@ -219,7 +219,8 @@ class RosenbrockW(Integrator):
         (I - γ h S) k_i = h f(y + Σ_{j<i} α_{ij} k_j) + h S Σ_{j<i} γ_{ij} k_j, \qquad
         y_1 = y + Σ_i b_i k_i,
 
-    with the embedded solution ŷ_1 = y + Σ_i b̂_i k_i for the error. A W-method keeps its order
+    with the embedded solution ŷ_1 = y + Σ_i b̂_i k_i for the error (filtered by (I - γ h S)^{-1}).
+    A W-method keeps its order
     for any S, which matters here: ``stiff`` is the Gauss-Newton approximation of ∂u̇/∂u. The
     stages are computed in the variables u_i = Σ_j γ_ij k_j, which need no product with S.
 
@@ -256,7 +257,11 @@ class RosenbrockW(Integrator):
             us.append(torch.cat((du, rhs[:, c:]), -1))
         y_new = y + sum(m * u for m, u in zip(self._m, us) if m != 0.0)
         diff = sum((m - ml) * u for m, ml, u in zip(self._m, self._m_low, us) if m != ml)
-        return Proposal(y_new, problem.evaluate(y_new), self._norm(diff[:, :c], y, y_new))
+        # The embedded solution is not L-stable (R̂(∞) = -0.48 for ROS34PW2): filter the estimate
+        # by (I - γ h S)^{-1} (Shampine, as ImplicitEuler does) so that stiff components, which the
+        # method damps, do not limit the step.
+        diff = torch.linalg.lu_solve(*lu, diff[:, :c, None])[..., 0]
+        return Proposal(y_new, problem.evaluate(y_new), self._norm(diff, y, y_new))
 
 
 class Ros34PW2(RosenbrockW):

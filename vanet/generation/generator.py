@@ -120,10 +120,8 @@ class Generator:
         self.failures = failures
         self.exchange = exchange or InProcessExchange()
         self.motion = Motion(self.groups, limits, solver, self.exchange)
-        integrator = INTEGRATORS[solver.integrator](atol=solver.atol, rtol=solver.rtol)
-        self.integrator = (
-            EquilibriumSteps(integrator) if solver.mode == "equilibrium" else integrator
-        )
+        steps = EquilibriumSteps if solver.mode == "equilibrium" else INTEGRATORS[solver.integrator]
+        self.integrator = steps(atol=solver.atol, rtol=solver.rtol)
         #: The whole system's number of subsystems and the index of the first one held here.
         self.n, self.first = self.exchange.layout(self.motion.slices[-1].stop)
 
@@ -286,6 +284,9 @@ class Generator:
             & torch.isfinite(prop.y).all(-1)
             & torch.isfinite(prop.at.V)
             & (prop.at.V <= fl.V + self.integrator.decrease * model)
+            # dλ/ds >= 0 (6): a combination of stages with negative weights (rkf45, ros34pw2)
+            # can lower λ where a stage's slope is large; that is not a step of the flow.
+            & (change[:, m:] >= 0).all(-1)
         )
         batch.y = torch.where(ok[:, None], prop.y, batch.y)
         batch.kins = [

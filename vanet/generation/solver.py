@@ -39,9 +39,9 @@ class SolverConfig:
         min_step: A step η h below ``min_step`` (1 + η s) also means the flow is at rest.
         mode: ``path`` (the default: the flow's trajectory within the path tolerance) or
             ``equilibrium`` (only the end matters: the path tolerance is not applied, every step
-            is as large as V (9) allows, growing by :data:`EQUILIBRIUM_GROWTH` after each accepted
-            one; with ``implicit-euler`` the step tends to its Newton limit Δu = -S⁻¹ u̇, a
-            Gauss-Newton step on V; the same verdicts end the motion).
+            is as large as V (9) allows, up to the Newton limit of the ``implicit-euler`` step, a
+            Gauss-Newton step on V; the same verdicts end the motion:
+            :mod:`vanet.generation.equilibrium`).
         record: ``full`` (every accepted step's state) or ``final`` (the initial and the final
             state of each element only).
         compile: Compile the step with ``torch.compile`` (in-process exchange only); the first
@@ -79,16 +79,16 @@ class SolverConfig:
             raise ValueError(f"max_steps: must be >= 1, got {self.max_steps}")
         if not 0 < self.min_step < 1:
             raise ValueError(f"min_step: must be in (0, 1), got {self.min_step}")
+        if self.mode == "equilibrium" and self.integrator != "implicit-euler":
+            raise ValueError(
+                "mode: equilibrium takes the Newton limit of the implicit-euler step, got "
+                f"integrator {self.integrator!r}"
+            )
         for name, allowed in (("mode", ("path", "equilibrium")), ("record", ("full", "final"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(
                     f"{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
                 )
-
-
-#: Equilibrium mode: the factor by which a step grows after it was accepted (and by which a step
-#: rejected by V shrinks, squared).
-EQUILIBRIUM_GROWTH = 10.0
 
 
 class Status(str, enum.Enum):
