@@ -1,196 +1,502 @@
-"""Trajectory-generation timings (docs/generation.md).
+"""Trajectory-generation speed, steps and storage (issue #14), before and after, in one run.
 
-Run: ``python benchmarks/generation.py`` (a few minutes on 2 shared cores). Writes
+Run: ``python benchmarks/generation.py`` (about 15 minutes on 2 shared cores; ``--compile`` adds
+the torch.compile section, several minutes of compilation). Writes
 ``benchmarks/results/generation.md``.
 
-1. Steps and time to 1 mm for each figure config (configs/fig8a-d.yaml, fig9.yaml), per integrator.
-2. Batches of random reachable goals of the 5-link arm from the figures' θ(0): B = 1, 64, 1024.
-3. Time per step against the number of virtual arms (1-50) and of links (5-100).
-
-Targets (the issue's): Fig. 8(a) under 0.2 s; 1024 goals under 5 s with >= 99 % within 1 mm and
-every limit held. Times are wall clock (median of repeats) and process CPU time, one intra-op
-thread; the load average at the start is printed, since the 2 cores are shared.
+1. Headline: the planar 5-link arm (configs/fig8a.yaml, ``random_goals=1024``), the iiwa 14
+   (configs/iiwa14_random.yaml, ``random_goals=1024``) and one Fig. 8(a) solve, each from its
+   config's θ(0) and with its config's solver: the generator of revision ``--before`` (default:
+   this branch's base, loaded from git), the current one (default path mode, and equilibrium mode)
+   and pytorch-kinematics' ``PseudoInverseIK`` (defaults, position only, the config's tolerance,
+   the same start), interleaved, CPU time of one thread (median of 3).
+2. Per-iteration cost against a minimal eager implementation of the same flow (the floor below:
+   one goal planner, linearly implicit Euler, the same acceptance rule and stopping tests).
+3. Modes and tolerances: steps, time and the final posture's difference from the default path
+   and from a tight path (atol = rtol = 1e-6), on the figure configs and the planar batch.
+4. Storage of 10,000 goals: rows kept, bytes of the trajectory, peak memory of the process.
+5. (``--compile``) ``solver.compile: true`` with closed-form kinematics (the arm's analytic
+   Jacobian, as the structured networks provide): compile time and time per run.
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import math
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
+import types
 from pathlib import Path
 
 import torch
 
 from vanet.commands.generate import GenerateConfig, build
 from vanet.config import load_config
-from vanet.generation import Generator, SolverConfig, Status
+from vanet.generation import Generator, SubsystemGroup
 from vanet.networks import ExactNetwork
-from vanet.planning import GoalPlanner, HoldPlanner
-from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "generation.md"
-FIGURES = ("fig8a", "fig8b", "fig8c", "fig8d", "fig9")
-INTEGRATORS = ("implicit-euler", "heun", "rkf45", "euler")
+BASE = "d577f80"  # the commit this branch started from: vanet/generation.py as one module
+WORK = {
+    "planar 5-link, 1024 goals": ("fig8a", ["generation.random_goals=1024"]),
+    "iiwa14, 1024 goals": ("iiwa14_random", ["generation.random_goals=1024"]),
+    "one Fig. 8(a) solve": ("fig8a", []),
+}
+FIGURES = ("fig8a", "fig8b", "fig8c", "fig8d", "fig9", "iiwa14_generate")
 
 
-def timed(fn, repeats: int = 3):
-    """(result, median wall [s], median CPU [s]) of ``fn()``: one warm-up call, then ``repeats``
-    timed ones unless the warm-up took over 2 s (then it is the measurement)."""
-    w, c = time.perf_counter(), time.process_time()
+def cpu_time(fn, repeats: int = 3):
+    """(result, median CPU seconds) of ``repeats`` calls after one warm-up call."""
     result = fn()
-    walls, cpus = [time.perf_counter() - w], [time.process_time() - c]
-    if walls[0] > 2.0:
-        return result, walls[0], cpus[0]
-    walls, cpus = [], []
+    times = []
     for _ in range(repeats):
-        w, c = time.perf_counter(), time.process_time()
+        t = time.process_time()
         result = fn()
-        walls.append(time.perf_counter() - w)
-        cpus.append(time.process_time() - c)
-    return result, statistics.median(walls), statistics.median(cpus)
+        times.append(time.process_time() - t)
+    return result, statistics.median(times)
 
 
-def figures() -> list[str]:
+def config(name: str, overrides=()) -> tuple[GenerateConfig, Generator, torch.Tensor]:
+    cfg = load_config(ROOT / "configs" / f"{name}.yaml", GenerateConfig, list(overrides))
+    gen, theta0 = build(cfg)
+    return cfg, gen, theta0
+
+
+def variant(gen: Generator, **solver) -> Generator:
+    """The same subsystems with other solver options."""
+    opt = dataclasses.replace(gen.solver, **solver)
+    return Generator(gen.groups, gen.limits, opt, gen.fixed, None, gen.failures)
+
+
+def load_before(rev: str):
+    """``vanet/generation.py`` of revision ``rev`` as a module (None if it has no such file)."""
+    shown = subprocess.run(
+        ["git", "show", f"{rev}:vanet/generation.py"], cwd=ROOT, capture_output=True, text=True
+    )
+    if shown.returncode:
+        return None
+    module = types.ModuleType("vanet_generation_before")
+    sys.modules[module.__name__] = module
+    exec(compile(shown.stdout, f"{rev}:vanet/generation.py", "exec"), module.__dict__)
+    return module
+
+
+def before_generator(module, gen: Generator):
+    """The ``--before`` revision's generator of the same subsystems and options."""
+    names = {f.name for f in dataclasses.fields(module.SolverConfig)}
+    opt = module.SolverConfig(
+        **{k: v for k, v in dataclasses.asdict(gen.solver).items() if k in names}
+    )
+    groups = [module.SubsystemGroup(g.network, g.planners) for g in gen.groups]
+    return module.Generator(groups, gen.limits, opt, gen.fixed, None, gen.failures)
+
+
+def counting(gen) -> list[int]:
+    """Count the iterations of a generator's runs (the current or the old loop)."""
+    count = [0]
+    for name in ("_iterate", "_verdict"):  # current: _iterate; the old loop: one _verdict each
+        if hasattr(gen, name):
+            inner = getattr(gen, name)
+
+            def wrapped(*a, inner=inner, **k):
+                count[0] += 1
+                return inner(*a, **k)
+
+            setattr(gen, name, wrapped)
+            return count
+    raise AttributeError("no iteration to count")
+
+
+def success(cfg: GenerateConfig, theta: torch.Tensor) -> tuple[float, int]:
+    """Fraction of elements whose end-effector is within 1 mm of its goal (by the arm's own
+    kinematics), and postures outside the joint limits."""
+    from vanet.commands.generate import batch_goals
+
+    arm = cfg.arm.build()
+    goals = batch_goals(cfg, arm)
+    if goals is None:
+        goals = torch.tensor(cfg.generation.planners[-1].goal, dtype=torch.float64)[None]
+    end = cfg.virtual_points()[-1]
+    err = (arm.points(theta, [end])[:, 0] - goals).norm(dim=-1)
+    lim = arm.limits()
+    outside = int(((theta < lim[:, 0]) | (theta > lim[:, 1])).any(-1).sum())
+    return float((err <= 1e-3).double().mean()), outside
+
+
+def pk_solver(cfg: GenerateConfig):
+    """pytorch-kinematics' PseudoInverseIK on the config's goals, or None if not installed."""
+    try:
+        import pytorch_kinematics as pk
+    except ImportError:
+        return None
+    from vanet.arms.chain import ChainArm
+    from vanet.commands.generate import batch_goals
+
+    arm = cfg.arm.build()
+    links = [lk.to_link() for lk in cfg.arm.links]
+    chain = ChainArm.from_urdf(cfg.arm.urdf, links=links or None).chain
+    goals = batch_goals(cfg, arm)
+    if goals is None:
+        goals = torch.tensor(cfg.generation.planners[-1].goal, dtype=torch.float64)[None]
+    goals3 = goals if goals.shape[-1] == 3 else torch.nn.functional.pad(goals, (0, 1))
+    ik = pk.PseudoInverseIK(
+        chain,
+        pos_tolerance=cfg.generation.solver.tol,
+        rot_tolerance=math.inf,
+        retry_configs=cfg.initial_posture()[None],
+        joint_limits=arm.limits(),
+        orientation_weight=0.0,
+    )
+    target = pk.Transform3d(pos=goals3, dtype=torch.float64)
+    return lambda: ik.solve(target)
+
+
+def headline(before) -> list[str]:
     rows = [
-        "| config | integrator | status | steps | end-effector error [mm] | wall [s] | CPU [s] |",
-        "|---|---|---|---|---|---|---|",
+        "| work | solver | CPU time [s] | per goal [ms] | iterations | per iteration [ms] | "
+        "steps median / max | within 1 mm | outside limits |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for name in FIGURES:
-        for integrator in INTEGRATORS:
-            overrides = [
-                f"generation.solver.integrator={integrator}",
-                "generation.solver.tol=1.0e-3",
-                "generation.solver.max_steps=1000",
-            ]
-            cfg = load_config(ROOT / "configs" / f"{name}.yaml", GenerateConfig, overrides)
-            gen, theta0 = build(cfg)
-            traj, wall, cpu = timed(lambda gen=gen, theta0=theta0: gen.run(theta0))
-            err = 1000 * float(traj.error[0, -1])
+    ratios = []
+    for work, (name, overrides) in WORK.items():
+        cfg, gen, theta0 = config(name, overrides)
+        b = theta0.shape[0]
+        solvers = {
+            "this branch (path, default)": gen,
+            "equilibrium mode": variant(gen, mode="equilibrium"),
+        }
+        if before is not None:
+            solvers = {f"before ({BASE})": before_generator(before, gen), **solvers}
+        counts = {label: counting(g) for label, g in solvers.items()}
+        times: dict[str, list[float]] = {label: [] for label in solvers}
+        results = {}
+        peer = pk_solver(cfg)
+        if peer is not None:
+            times["PseudoInverseIK"] = []
+            peer()
+        for g in solvers.values():
+            g.run(theta0)  # warm-up
+        for _ in range(3):  # interleaved
+            for label, g in solvers.items():
+                counts[label][0] = 0
+                t = time.process_time()
+                results[label] = g.run(theta0)
+                times[label].append(time.process_time() - t)
+            if peer is not None:
+                t = time.process_time()
+                results["PseudoInverseIK"] = peer()
+                times["PseudoInverseIK"].append(time.process_time() - t)
+        med = {label: statistics.median(ts) for label, ts in times.items()}
+        for label, seconds in med.items():
+            res = results[label]
+            if label == "PseudoInverseIK":
+                theta, its, steps = res.solutions[:, 0], res.iterations, "-"
+            else:
+                theta = res.theta[:, -1]
+                its = counts[label][0]
+                steps = f"{int(res.steps.median())} / {int(res.steps.max())}"
+            ok, outside = success(cfg, theta)
             rows.append(
-                f"| {name} | {integrator} | {traj.status[0].value} | {int(traj.steps[0])} | "
-                f"{err:.3g} | {wall:.3f} | {cpu:.3f} |"
+                f"| {work} | {label} | {seconds:.3f} | {1e3 * seconds / b:.3f} | {its} | "
+                f"{1e3 * seconds / its:.2f} | {steps} | {ok:.1%} | {outside} |"
+            )
+            print(rows[-1], flush=True)
+        line = f"- {work}: this branch / PseudoInverseIK "
+        line += (
+            f"{med['this branch (path, default)'] / med['PseudoInverseIK']:.2f}x" if peer else "-"
+        )
+        if before is not None:
+            line += f"; this branch / before {med['this branch (path, default)'] / med[f'before ({BASE})']:.2f}x"
+        line += (
+            f"; equilibrium mode / PseudoInverseIK {med['equilibrium mode'] / med['PseudoInverseIK']:.2f}x"
+            if peer
+            else ""
+        )
+        ratios.append(line)
+    return rows + [""] + ratios
+
+
+# -- the floor: a minimal eager implementation of the same flow ----------------------------------
+
+
+def floor_run(net, goal, theta0, limits, solver) -> tuple[torch.Tensor, int]:
+    """One end-effector goal planner (W = w/|G - X|, w = 1), linearly implicit Euler with the
+    filtered error estimate, the V test, the convergence/stationary/trap/step-limit tests, and
+    the running set compacted below half; no records. Returns θ at the end and the iterations."""
+    b, m = theta0.shape
+    lo, hi = limits[:, 0], limits[:, 1]
+    half = 0.5 * (hi - lo)
+    top = half.max()
+    u = torch.asin((2.0 * (theta0 - lo) / (hi - lo) - 1.0).clamp(-1, 1))
+    lam = torch.full((b,), float(solver.lambda0), dtype=theta0.dtype)
+    h = torch.zeros(b, dtype=theta0.dtype)
+    steps = torch.zeros(b, dtype=torch.long)
+    idx = torch.arange(b)
+    eye = torch.eye(m, dtype=theta0.dtype)
+    final = torch.empty_like(theta0)
+    x, jac = net.points_and_jacobian(half * torch.sin(u) + half + lo)
+    g0, t0 = goal, theta0
+
+    def flow(u, lam, x, jac, w, full):
+        e = g0 - x[:, 0]
+        we = w * e
+        energy = 0.5 * (we * e).sum(-1)
+        j = jac[:, 0]  # (B, l, m)
+        delta = (j.transpose(1, 2) @ we[..., None])[..., 0]
+        pull = lam[:, None] * delta
+        d = t0 - (half * torch.sin(u) + half + lo)
+        p = pull + d
+        slope = half * torch.cos(u)
+        gp = slope * p
+        n_pull, n_delta, n_d = torch.linalg.vector_norm(torch.stack((pull, delta, d)), dim=-1)
+        gp2 = (gp * gp).sum(-1)
+        gain = (0.5 * n_pull**2 + n_delta * n_d) / gp2
+        udot, ldot = gain[:, None] * gp, n_delta * n_d / energy
+        v = lam * energy + 0.5 * (d * d).sum(-1)
+        if not full:
+            return udot, ldot, v
+        gn = lam[:, None, None] * (j.transpose(1, 2) @ (w[..., None] * j))
+        stiff = -gain[:, None, None] * (slope[:, :, None] * (gn + eye) * slope[:, None, :])
+        rest = gp2 * solver.trap_gain <= (top * (n_pull + n_d)) ** 2
+        return udot, ldot, v, stiff, -slope * p, energy, e.norm(dim=-1), n_delta, rest
+
+    its = 0
+    while True:
+        its += 1
+        w = 1.0 / (g0 - x[:, 0]).norm(dim=-1, keepdim=True).clamp_min(1e-5)
+        udot, ldot, v, stiff, grad, energy, err, n_delta, rest = flow(u, lam, x, jac, w, True)
+        done = (err <= solver.tol) | (n_delta <= solver.stationary_tol * energy) | rest
+        done |= steps >= solver.max_steps
+        final[idx] = half * torch.sin(u) + half + lo
+        keep = ~done
+        n = int(keep.sum())
+        if n == 0:
+            return final, its
+        if n < 0.5 * len(idx):
+            u, lam, x, jac, h, steps, idx = (t[keep] for t in (u, lam, x, jac, h, steps, idx))
+            g0, t0, w = goal[idx], theta0[idx], w[keep]
+            udot, ldot, v, stiff, grad, energy = (
+                t[keep] for t in (udot, ldot, v, stiff, grad, energy)
+            )
+            keep = keep[keep]
+        hh = torch.where(h > 0, h, solver.first_step / udot.abs().amax(-1))
+        hh = torch.where(keep, hh, 0.0)
+        lu = torch.linalg.lu_factor_ex(eye - hh[:, None, None] * stiff)[:2]
+        du = torch.linalg.lu_solve(*lu, (hh[:, None] * udot)[..., None])[..., 0]
+        un, ln = u + du, lam + hh * ldot
+        xn, jn = net.points_and_jacobian(half * torch.sin(un) + half + lo)
+        udn, _, vn = flow(un, ln, xn, jn, w, False)
+        local = torch.linalg.lu_solve(*lu, (0.5 * hh[:, None] * (udn - udot))[..., None])[..., 0]
+        scale = solver.atol + solver.rtol * torch.maximum(u.abs(), un.abs())
+        er = (local.abs() / scale).amax(-1)
+        ok = keep & (er <= 1) & (vn <= v)
+        u, lam = torch.where(ok[:, None], un, u), torch.where(ok, ln, lam)
+        x, jac = (
+            torch.where(ok[:, None, None], xn, x),
+            torch.where(ok[:, None, None, None], jn, jac),
+        )
+        steps = steps + ok
+        fac = (0.9 * er.clamp_min(1e-10) ** -0.5).clamp(0.2, 5.0)
+        fac = torch.where(~ok & (er <= 1), fac.clamp_max(0.5), fac)
+        h = torch.where(keep, hh * fac, h)
+
+
+def floor() -> list[str]:
+    rows = [
+        "| work | floor [ms] | floor iterations | floor per iteration [ms] | this branch [ms] | "
+        "iterations | per iteration [ms] | ratio per iteration | max \\|Δθ_end\\| [rad] |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for work, (name, overrides) in list(WORK.items())[::2]:  # planar 1024 and one Fig. 8(a)
+        cfg, gen, theta0 = config(name, overrides)
+        net = gen.groups[0].network
+        goal = torch.as_tensor(gen.groups[0].planners[0].goal, dtype=torch.float64)
+        goal = goal.expand(theta0.shape[0], -1)
+        count = counting(gen)
+        (theta, its), t_floor = cpu_time(
+            lambda net=net, goal=goal, theta0=theta0, gen=gen: floor_run(
+                net, goal, theta0, gen.limits, gen.solver
+            )
+        )
+        traj, t_gen = cpu_time(lambda gen=gen, theta0=theta0: gen.run(theta0))
+        count[0] = 0
+        gen.run(theta0)
+        mine = count[0]
+        diff = float((traj.final("theta") - theta).abs().max())
+        ratio = (t_gen / mine) / (t_floor / its)
+        rows.append(
+            f"| {work} | {1e3 * t_floor:.1f} | {its} | {1e3 * t_floor / its:.3f} | "
+            f"{1e3 * t_gen:.1f} | {mine} | {1e3 * t_gen / mine:.3f} | {ratio:.2f} | {diff:.1e} |"
+        )
+        print(rows[-1], flush=True)
+    return rows
+
+
+# -- modes and tolerances ------------------------------------------------------------------------
+
+MODES = {
+    "path (default: implicit-euler, atol = rtol = 1e-3)": {},
+    "path, atol = rtol = 1e-2": {"atol": 1e-2, "rtol": 1e-2},
+    "path, ros34pw2": {"integrator": "ros34pw2"},
+    "path, ros34pw2, atol = rtol = 1e-2": {"integrator": "ros34pw2", "atol": 1e-2, "rtol": 1e-2},
+    "equilibrium": {"mode": "equilibrium"},
+}
+
+
+def modes() -> list[str]:
+    rows = [
+        "| config | solver | CPU time [s] | steps median / max | converged | "
+        "\\|Δθ_end\\| from the default path, median / max [rad] | "
+        "\\|Δθ_end\\| from a tight path (1e-6), median [rad] |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    cases = [(n, []) for n in FIGURES] + [("fig8a", ["generation.random_goals=1024"])]
+    for name, overrides in cases:
+        cfg, gen, theta0 = config(name, overrides)
+        tight = variant(gen, atol=1e-6, rtol=1e-6).run(theta0).final("theta")
+        default = None
+        label = name + (" (1024 goals)" if overrides else "")
+        for solver_label, options in MODES.items():
+            g = variant(gen, **options) if options else gen
+            traj, seconds = cpu_time(lambda g=g, t=theta0: g.run(t), 1 if overrides else 3)
+            end = traj.final("theta")
+            default = end if default is None else default
+            d_default = (end - default).norm(dim=-1)
+            d_tight = (end - tight).norm(dim=-1)
+            conv = sum(st.value == "converged" for st in traj.status) / len(traj.status)
+            rows.append(
+                f"| {label} | {solver_label} | {seconds:.3f} | {int(traj.steps.median())} / "
+                f"{int(traj.steps.max())} | {conv:.1%} | {float(d_default.median()):.2e} / "
+                f"{float(d_default.max()):.2e} | {float(d_tight.median()):.2e} |"
             )
             print(rows[-1], flush=True)
     return rows
 
 
-def random_goals(b: int, seed: int = 0) -> torch.Tensor:
-    """End-effector positions of postures uniform within |θ| <= π: reachable goals (B, 2)."""
-    arm = load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig).arm.build()
-    rng = torch.Generator().manual_seed(seed)
-    theta = (2 * torch.rand(b, 5, generator=rng, dtype=torch.float64) - 1) * math.pi
-    return arm.points(theta, [VirtualPoint(5)])[:, 0]
+# -- storage -------------------------------------------------------------------------------------
+
+STORAGE = """
+import json, resource, sys, torch
+torch.set_num_threads(1)
+from vanet.commands.generate import GenerateConfig, build
+from vanet.config import load_config
+cfg = load_config(sys.argv[1], GenerateConfig, ["generation.random_goals=10000",
+                  "generation.solver.record=" + sys.argv[2]])
+gen, theta0 = build(cfg)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+traj = gen.run(theta0)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+row = sum(v[0].numel() * v.element_size() for v in traj.data.values())
+print(json.dumps({"rows": int(traj.counts.sum()), "longest": int(traj.counts.max()),
+                  "nbytes": traj.nbytes, "row": row, "rss_before": before * 1024,
+                  "rss_peak": peak * 1024, "steps_max": int(traj.steps.max())}))
+"""
 
 
-def batches() -> list[str]:
-    cfg = load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig)
-    arm = cfg.arm.build()
+def storage() -> list[str]:
+    import json
+
     rows = [
-        "| B | wall [s] | CPU [s] | converged | within 1 mm | limits held | steps median / max |",
-        "|---|---|---|---|---|---|---|",
+        "| record | rows kept | trajectory [MB] | padded (B, T) layout of before [MB] | "
+        "process peak [MB] | of which the run [MB] |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
-    for b in (1, 64, 1024):
-        goals = random_goals(b)
-        planner = GoalPlanner(goals, weight=1.0, schedule="inverse-distance")
-        gen = Generator.from_network(
-            ExactNetwork(arm, [VirtualPoint(5)]), [planner], arm.limits(), cfg.generation.solver
-        )
-        theta0 = cfg.initial_posture().expand(b, -1)
-        traj, wall, cpu = timed(
-            lambda gen=gen, theta0=theta0: gen.run(theta0), 3 if b < 1024 else 1
-        )
-        converged = sum(st is Status.CONVERGED for st in traj.status) / b
-        within = float((traj.error[:, 0] < 1e-3).double().mean())
-        lim = arm.limits()
-        held = bool(((traj.theta >= lim[:, 0]) & (traj.theta <= lim[:, 1])).all())
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
+    for record in ("full", "final"):
+        out = subprocess.run(
+            [sys.executable, "-c", STORAGE, str(ROOT / "configs" / "fig8a.yaml"), record],
+            capture_output=True, text=True, env=env, check=True,
+        ).stdout  # fmt: skip
+        r = json.loads(out.strip().splitlines()[-1])
+        padded = 10_000 * (r["steps_max"] + 1) * r["row"]
+        mb = 2.0**20
         rows.append(
-            f"| {b} | {wall:.3f} | {cpu:.3f} | {converged:.1%} | {within:.1%} | {held} | "
-            f"{int(traj.steps.median())} / {int(traj.steps.max())} |"
+            f"| {record} | {r['rows']} | {r['nbytes'] / mb:.1f} | {padded / mb:.0f} | "
+            f"{r['rss_peak'] / mb:.0f} | {(r['rss_peak'] - r['rss_before']) / mb:.0f} |"
         )
         print(rows[-1], flush=True)
     return rows
 
 
-def per_step(gen: Generator, theta0: torch.Tensor) -> str:
-    """Table cells: wall and CPU time per accepted step [ms] (rejected tries included), steps,
-    status."""
-    traj, wall, cpu = timed(lambda: gen.run(theta0), 1)
-    steps = int(traj.steps[0])
-    return (
-        f"{1000 * wall / steps:.2f} | {1000 * cpu / steps:.2f} | {steps} | {traj.status[0].value}"
-    )
+# -- compilation ---------------------------------------------------------------------------------
 
 
-def scaling() -> list[str]:
-    arm = load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig).arm.build()
-    theta0 = torch.full((5,), 0.3, dtype=torch.float64)
-    solver = SolverConfig(max_steps=200)
+class ClosedForm(ExactNetwork):
+    """The exact network with the arm's analytic Jacobian (what closed-form networks provide)."""
+
+    def points_and_jacobian(self, theta):
+        return self.arm.points(theta, self.points), self.arm.jacobian(theta, self.points)
+
+
+def compiled() -> list[str]:
     rows = [
-        "| virtual arms n | wall ms/step | CPU ms/step | steps | status |",
-        "|---|---|---|---|---|",
+        "| work | eager [ms] | compiled [ms] | first compiled run (compilation) [s] | "
+        "max \\|Δθ_end\\| [rad] |",
+        "|---|---:|---:|---:|---:|",
     ]
-    for n in (1, 2, 5, 10, 20, 50):
-        points = [VirtualPoint(1 + (k * 5) // n, at=((k * 5) % n + 1) / n) for k in range(n - 1)]
-        points.append(VirtualPoint(5))
-        planners = [HoldPlanner(weight=0.1) for _ in points[:-1]]
-        planners.append(GoalPlanner((-0.2, 0.6), weight=1.0, schedule="inverse-distance"))
-        gen = Generator.from_network(ExactNetwork(arm, points), planners, arm.limits(), solver)
-        rows.append(f"| {n} | {per_step(gen, theta0)} |")
-        print(rows[-1], flush=True)
-    rows += [
-        "",
-        "| links m (2 m in all) | wall ms/step | CPU ms/step | steps | status |",
-        "|---|---|---|---|---|",
-    ]
-    from vanet.arms import PlanarArm
-
-    for m in (5, 10, 20, 50, 100):
-        arm = PlanarArm.uniform(m, 2.0 / m)
-        gen = Generator.from_network(
-            ExactNetwork(arm, [VirtualPoint(m)]),
-            [GoalPlanner((-0.2, 0.6), weight=1.0, schedule="inverse-distance")],
-            arm.limits(),
-            solver,
+    for work, (name, overrides) in list(WORK.items())[::2]:
+        cfg, gen, theta0 = config(name, overrides)
+        groups = [
+            SubsystemGroup(ClosedForm(g.network.arm, g.network.points), g.planners)
+            for g in gen.groups
+        ]
+        eager = Generator(groups, gen.limits, gen.solver, gen.fixed, None, gen.failures)
+        comp = variant(eager, compile=True)
+        w = time.perf_counter()
+        comp.run(theta0)
+        first = time.perf_counter() - w
+        ref, t_eager = cpu_time(lambda eager=eager, t=theta0: eager.run(t))
+        traj, t_comp = cpu_time(lambda comp=comp, t=theta0: comp.run(t))
+        diff = float((traj.final("theta") - ref.final("theta")).abs().max())
+        rows.append(
+            f"| {work} | {1e3 * t_eager:.1f} | {1e3 * t_comp:.1f} | {first:.0f} | {diff:.1e} |"
         )
-        rows.append(f"| {m} | {per_step(gen, torch.full((m,), 1.5 / m, dtype=torch.float64))} |")
         print(rows[-1], flush=True)
     return rows
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", default=BASE, help="git revision of the 'before' generator")
+    parser.add_argument("--compile", action="store_true", help="add the torch.compile section")
+    args = parser.parse_args()
     torch.set_num_threads(1)
-    warm, _ = build(load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig))
-    warm.run(torch.full((1, 5), 0.3, dtype=torch.float64))  # first-call costs out of the tables
+    before = load_before(args.before) if args.before != "none" else None
     load = os.getloadavg()[0]
     head = [
         "# Generation benchmarks",
         "",
-        f"`python benchmarks/generation.py` on {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores (shared), torch {torch.__version__}, one intra-op thread, float64; "
-        f"load average {load:.1f} at the start (other work on the same cores inflates wall times: "
-        "CPU time is the steadier measure).",
+        f"`python benchmarks/generation.py{' --compile' if args.compile else ''}` on "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores shared with other "
+        f"work (load average {load:.1f} at the start), torch {torch.__version__}, one thread, "
+        "float64, CPU (no GPU was available: the code is device-agnostic, CUDA is untested). CPU "
+        "time of this process; ratios are of runs interleaved in this one run. The kinematics "
+        "here are the generic autograd path of `KinematicsNetwork.points_and_jacobian` (closed "
+        "forms land separately).",
         "",
-        "Targets: Fig. 8(a) under 0.2 s; 1024 random goals under 5 s with >= 99 % within 1 mm.",
+        "## Headline: time per goal, iterations, cost per iteration",
         "",
-        "## Figures: steps and time to 1 mm (tol = 1 mm, at most 1000 steps)",
-        "",
-    ]
-    body = figures()
-    body += [
-        "",
-        "## Random reachable goals from the figures' θ(0), default solver (tol 0.1 mm)",
-        "",
-    ]
-    body += batches()
-    body += [
-        "",
-        "## Time per accepted step (implicit-euler, one holder, B = 1, at most 200 steps)",
+        f"Before: `vanet/generation.py` of {args.before}. Equilibrium mode: `solver.mode: "
+        "equilibrium`. PseudoInverseIK: pytorch-kinematics' defaults, position only, the config's "
+        "tolerance, the same θ(0).",
         "",
     ]
-    body += scaling()
+    body = headline(before)
+    body += ["", "## Per-iteration cost against a minimal eager implementation (the floor)", ""]
+    body += floor()
+    body += ["", "## Modes and path tolerances", ""]
+    body += modes()
+    body += ["", "## Storage of 10,000 goals (fig8a, random goals)", ""]
+    body += storage()
+    if args.compile:
+        body += ["", "## torch.compile (closed-form kinematics)", ""]
+        body += compiled()
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text("\n".join(head + body) + "\n")
     print(f"written {RESULTS}")

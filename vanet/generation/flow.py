@@ -110,8 +110,8 @@ class Motion:
         n_ld, n_delta, n_d = torch.linalg.vector_norm(torch.stack((lam_delta, delta, d)), dim=-1)
         num = (0.5 * n_ld**2 if opt.gain == "quadratic" else 0.5 * n_ld) + n_delta * n_d
         gp2 = (gp * gp).sum(-1)
-        moving = gp2 > 0
-        gain = torch.where(moving, num / gp2, 0.0)  # A
+        ratio = num / gp2  # A where ḡ'p != 0; inf (num > 0) or nan (num = 0) where it is 0
+        gain = torch.where(gp2 > 0, ratio, 0.0)
         dlam = torch.where(sum_e > 0, n_delta * n_d / sum_e, 0.0)
         # (4), and (6) with one rate for every λ^i.
         ydot = torch.cat((gain[:, None] * gp, dlam[:, None].expand(-1, lam.shape[1])), -1)
@@ -135,7 +135,7 @@ class Motion:
             sum_e,
             stiff=stiff,
             grad=-slope * p,
-            A=torch.where(moving, gain, torch.where(num > 0, torch.inf, 0.0)),
+            A=torch.nan_to_num(ratio, nan=0.0, posinf=torch.inf),
             at_rest=(forces > 0) & (gp2 * opt.trap_gain <= (half_r * forces) ** 2),
             blocked=torch.linalg.vector_norm(free * p, dim=-1) > BLOCKED * forces,
             delta=n_delta,

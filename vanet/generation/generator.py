@@ -120,8 +120,15 @@ class Generator:
         self.failures = failures
         self.exchange = exchange or InProcessExchange()
         self.motion = Motion(self.groups, limits, solver, self.exchange)
+        self._failing = failures is not None and bool(torch.isfinite(failures).any())
         steps = EquilibriumSteps if solver.mode == "equilibrium" else INTEGRATORS[solver.integrator]
         self.integrator = steps(atol=solver.atol, rtol=solver.rtol)
+        self._assess, self._advance = self._assess_eager, self._advance_eager
+        if solver.compile:
+            if not isinstance(self.exchange, InProcessExchange):
+                raise ConfigError("solver.compile: only with the in-process exchange")
+            self._assess = torch.compile(self._assess_eager)
+            self._advance = torch.compile(self._advance_eager)
         #: The whole system's number of subsystems and the index of the first one held here.
         self.n, self.first = self.exchange.layout(self.motion.slices[-1].stop)
 
@@ -246,71 +253,44 @@ class Generator:
 
     def _iterate(self, batch: _Batch, planning: _Planning, optional, record: Recorder) -> int:
         """One iteration on the working set, updated in place; returns how many still run."""
+        opt = self.solver
         plans = planning.plans(batch)
-        if self.failures is None:
+        if not self._failing:
             pending, free = None, batch.free
         else:
             pending = batch.fail > batch.s[:, None] * (1 + 1e-12)  # joints not failed yet
             free = batch.free * pending
-        fl = self.motion.flow(batch.y, batch.kins, batch.theta0, free, plans)
-        self._record(record, batch, fl, plans)
-        running = batch.code == RUNNING
-        done = self._verdict(fl, optional, batch.steps, batch.h, batch.s)
-        batch.code = torch.where(running & (done >= 0), done, batch.code)
-        act = running & (done < 0)
+        fl, row, batch.code, act = self._assess(
+            batch.y, batch.kins, batch.theta0, free, plans, batch.s, batch.h, batch.steps,
+            batch.code, optional,
+        )  # fmt: skip
+        record.add(batch.ids, batch.fresh, row)
         count = int(act.sum())
-        if count:
-            self._step(batch, fl, Problem(self.motion, batch.theta0, free, plans), act, pending)
-        return count
-
-    def _step(self, batch: _Batch, fl: Flow, problem: Problem, act, pending) -> None:
-        """One try of a step for the elements ``act``; accepted where V and the error allow."""
-        opt = self.solver
-        m = problem.control
+        if not count:
+            return 0
         h = batch.h
         if not batch.started:  # the first step moves u by first_step; later ones have h > 0
-            speed = fl.ydot[:, :m].abs().amax(-1)
+            speed = fl.ydot[:, : batch.theta0.shape[-1]].abs().amax(-1)
             h = torch.where(h > 0, h, opt.first_step / torch.where(speed > 0, speed, 1.0))
             batch.started = True
         if pending is not None:  # a step ends where a joint fails
             h = h.minimum(torch.where(pending, batch.fail - batch.s[:, None], torch.inf).amin(-1))
-        prop = self.integrator.step(problem, batch.y, fl, torch.where(act, h, 0.0))
-        err = torch.nan_to_num(prop.error, nan=torch.inf)
-        change = prop.y - batch.y  # every λ^k changes by the same amount (6)
-        model = (fl.grad * change[:, :m]).sum(-1) + fl.sum_e * change[:, m]  # ~ΔV
-        ok = (
-            act
-            & (err <= 1.0)
-            & torch.isfinite(prop.y).all(-1)
-            & torch.isfinite(prop.at.V)
-            & (prop.at.V <= fl.V + self.integrator.decrease * model)
-            # dλ/ds >= 0 (6): a combination of stages with negative weights (rkf45, ros34pw2)
-            # can lower λ where a stage's slope is large; that is not a step of the flow.
-            & (change[:, m:] >= 0).all(-1)
+        batch.y, batch.kins, batch.s, batch.steps, batch.h, batch.fresh = self._advance(
+            batch.y, batch.kins, batch.s, batch.steps, h, act, batch.theta0, free, plans, fl
         )
-        batch.y = torch.where(ok[:, None], prop.y, batch.y)
-        batch.kins = [
-            Kinematics(
-                torch.where(ok[:, None, None], new.points, old.points),
-                torch.where(ok[:, None, None, None], new.jacobian, old.jacobian),
-            )
-            for new, old in zip(prop.at.kins, batch.kins)
-        ]
-        batch.s = torch.where(ok, batch.s + h, batch.s)
-        batch.steps = batch.steps + ok
-        batch.h = torch.where(act, self.integrator.resize(h, err, ok), h)
-        batch.fresh = ok
+        return count
 
-    def _record(self, record: Recorder, batch: _Batch, fl: Flow, plans) -> None:
-        """The row of every element whose state is new: its state with the plan of its next step."""
+    def _assess_eager(self, y, kins, theta0, free, plans, s, h, steps, code, optional):
+        """The flow at the state, its record row, the new status codes, the elements that step."""
+        fl = self.motion.flow(y, kins, theta0, free, plans)
         points, targets, weights, lam = self.exchange.gather_many(
-            [k.points for k in batch.kins],
+            [k.points for k in kins],
             [t for t, _ in plans],
             [w for _, w in plans],
-            [batch.y[:, batch.theta0.shape[-1] :]],
+            [y[:, theta0.shape[-1] :]],
         )
         row = {
-            "s": batch.s,
+            "s": s,
             "theta": fl.theta,
             "points": points,
             "V": fl.V,
@@ -321,7 +301,49 @@ class Generator:
             "targets": targets,
             "weights": weights,
         }
-        record.add(batch.ids, batch.fresh, row)
+        running = code == RUNNING
+        done = self._verdict(fl, optional, steps, h, s)
+        return fl, row, torch.where(running & (done >= 0), done, code), running & (done < 0)
+
+    def _advance_eager(self, y, kins, s, steps, h, act, theta0, free, plans, fl):
+        """One try of a step of size ``h`` for the elements ``act``.
+
+        Accepted where V and the error allow; returns the new (y, kins, s, steps, h, accepted).
+        """
+        m = theta0.shape[-1]
+        problem = Problem(self.motion, theta0, free, plans)
+        prop = self.integrator.step(problem, y, fl, torch.where(act, h, 0.0))
+        err = torch.nan_to_num(prop.error, nan=torch.inf)
+        change = prop.y - y  # every λ^k changes by the same amount (6)
+        bound = fl.V
+        if self.integrator.decrease:  # V must fall by that fraction of its predicted decrease
+            model = (fl.grad * change[:, :m]).sum(-1) + fl.sum_e * change[:, m]  # ~ΔV
+            bound = bound + self.integrator.decrease * model
+        ok = (
+            act
+            & (err <= 1.0)
+            & torch.isfinite(prop.y).all(-1)
+            & torch.isfinite(prop.at.V)
+            & (prop.at.V <= bound)
+            # dλ/ds >= 0 (6): a combination of stages with negative weights (rkf45, ros34pw2)
+            # can lower λ where a stage's slope is large; that is not a step of the flow.
+            & (change[:, m:] >= 0).all(-1)
+        )
+        kins = [
+            Kinematics(
+                torch.where(ok[:, None, None], new.points, old.points),
+                torch.where(ok[:, None, None, None], new.jacobian, old.jacobian),
+            )
+            for new, old in zip(prop.at.kins, kins)
+        ]
+        return (
+            torch.where(ok[:, None], prop.y, y),
+            kins,
+            torch.where(ok, s + h, s),
+            steps + ok,
+            torch.where(act, self.integrator.resize(h, err, ok), h),
+            ok,
+        )
 
     def _verdict(self, fl: Flow, optional, steps, h, s) -> torch.Tensor:
         """The status code each element would stop with now (-1: keep going).

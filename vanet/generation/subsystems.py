@@ -97,7 +97,7 @@ class SubsystemGroup:
         columns = [(lam_w * e).flatten(1)[..., None], we.flatten(1)[..., None]]
         if full:
             columns.append(lam_w.flatten(1)[..., None] * flat)
-        prod = flat.transpose(1, 2) @ torch.cat(columns, -1)
+        prod = torch.bmm(flat.transpose(1, 2), torch.cat(columns, -1))
         sums = [
             prod[..., 0],
             prod[..., 1],

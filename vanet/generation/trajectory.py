@@ -182,7 +182,7 @@ class Recorder:
         else:  # the first row of each element, then its last
             slot = (self.count.index_select(0, ids) > 0).long()
             self.rows.view(self.size, 2, -1)[ids, slot] = packed
-        self.count.index_add_(0, ids, torch.ones_like(ids))
+            self.count.index_add_(0, ids, torch.ones_like(ids))
 
     def _allocate(self, row: Mapping[str, torch.Tensor], ids: torch.Tensor) -> None:
         """Buffers in the rows' dtype and device; room for a few rows per element to begin."""
@@ -198,8 +198,9 @@ class Recorder:
         """The rows so far as a :class:`Trajectory`, elements ending with status codes ``codes``."""
         status = tuple(CODES[int(c)] for c in codes)
         if self.mode == "full":
-            order = torch.sort(self.ids[: self.used], stable=True).indices  # by element, in time
-            counts = self.count
+            ids = self.ids[: self.used]
+            order = torch.sort(ids, stable=True).indices  # by element, in time
+            counts = torch.bincount(ids, minlength=self.size)
             take = lambda block: block[: self.used][order]  # noqa: E731
         else:
             counts = self.count.clamp_max(2)
