@@ -20,7 +20,7 @@ generated joint path) against ``atol + rtol |u|``; the multipliers Λ are left t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, cast
 
 import torch
 
@@ -256,7 +256,9 @@ class RosenbrockW(Integrator):
             du = torch.linalg.lu_solve(*lu, rhs[:, :c, None])[..., 0]
             us.append(torch.cat((du, rhs[:, c:]), -1))
         y_new = y + sum(m * u for m, u in zip(self._m, us) if m != 0.0)
-        diff = sum((m - ml) * u for m, ml, u in zip(self._m, self._m_low, us) if m != ml)
+        diff = cast(
+            torch.Tensor, sum((m - ml) * u for m, ml, u in zip(self._m, self._m_low, us) if m != ml)
+        )
         # The embedded solution is not L-stable (R̂(∞) = -0.48 for ROS34PW2): filter the estimate
         # by (I - γ h S)^{-1} (Shampine, as ImplicitEuler does) so that stiff components, which the
         # method damps, do not limit the step.

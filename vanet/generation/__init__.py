@@ -33,7 +33,7 @@ equations), :mod:`~vanet.generation.generator` (the stepping), :mod:`~vanet.gene
 (the equilibrium mode), :mod:`~vanet.generation.trajectory` (the result and its recording).
 """
 
-from vanet.generation.flow import BLOCKED, Flow, Motion, Problem
+from vanet.generation.flow import BLOCKED, Flow, Motion, Problem, Slope
 from vanet.generation.generator import Generator
 from vanet.generation.output import OutputFunction, output, output_inverse
 from vanet.generation.solver import SolverConfig, Status
@@ -50,6 +50,7 @@ __all__ = [
     "Motion",
     "OutputFunction",
     "Problem",
+    "Slope",
     "SolverConfig",
     "Status",
     "SubsystemGroup",

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import cast
 
 import torch
 
@@ -24,26 +25,31 @@ BLOCKED = 1e-3
 
 
 @dataclasses.dataclass
-class Flow:
-    """The motion equations evaluated at one state for one plan (B elements).
-
-    A proposal's evaluation (``full=False``) has only ``kins``, ``theta``, ``ydot``, ``V`` and
-    ``sum_e``; the other fields are None there.
-    """
+class Slope:
+    """What a step's proposal needs of the motion equations at one state (B elements)."""
 
     kins: list[Kinematics]
     theta: torch.Tensor  # (B, m) θ = ḡ(u) (24)
     ydot: torch.Tensor  # (B, m + n) = (du/ds, dΛ/ds)
     V: torch.Tensor  # (B,)
     sum_e: torch.Tensor  # (B,)
-    stiff: torch.Tensor | None = None  # (B, m, m) Gauss-Newton ∂u̇/∂u
-    grad: torch.Tensor | None = None  # (B, m) ∂V/∂u = -ḡ'p (∂V/∂λ^k = E^k, every λ^k alike)
-    A: torch.Tensor | None = None  # (B,)
-    at_rest: torch.Tensor | None = None  # (B,) bool: Â above trap_gain
-    blocked: torch.Tensor | None = None  # (B,) bool: the free part of p is not small
-    delta: torch.Tensor | None = None  # (B,) |δ|
-    E: torch.Tensor | None = None  # (B, n)
-    error: torch.Tensor | None = None  # (B, n)
+
+
+@dataclasses.dataclass
+class Flow(Slope):
+    """The motion equations at one state for one plan.
+
+    What a step from the state, its verdict and its record need.
+    """
+
+    stiff: torch.Tensor  # (B, m, m) Gauss-Newton ∂u̇/∂u
+    grad: torch.Tensor  # (B, m) ∂V/∂u = -ḡ'p (∂V/∂λ^k = E^k, and every λ^k moves alike)
+    A: torch.Tensor  # (B,)
+    at_rest: torch.Tensor  # (B,) bool: Â above trap_gain
+    blocked: torch.Tensor  # (B,) bool: the free part of p is not small
+    delta: torch.Tensor  # (B,) |δ|
+    E: torch.Tensor  # (B, n)
+    error: torch.Tensor  # (B, n)
 
 
 class Motion:
@@ -78,7 +84,7 @@ class Motion:
         theta = self.output(u)
         return [g.kinematics(theta) for g in self.groups]
 
-    def flow(self, y, kins, theta0, free, plans, full: bool = True) -> Flow:
+    def flow(self, y, kins, theta0, free, plans) -> Flow:
         """Eqs. (4)-(9) at state y = (u, Λ) for the holders' plans.
 
         Args:
@@ -87,15 +93,21 @@ class Motion:
             theta0: (B, m) θ(0).
             free: (B, m) 1 for the joints that move, 0 for the fixed ones (26).
             plans: Each holder's (targets, weights), (B, n_h, l) each.
-            full: Everything the verdict, the record and a step from y need; otherwise only what
-                a proposal at y needs (the slope and V).
         """
+        return cast(Flow, self._equations(y, kins, theta0, free, plans, True))
+
+    def slope(self, y, kins, theta0, free, plans) -> Slope:
+        """The part of :meth:`flow` that a step's proposal needs: the slope and V."""
+        return self._equations(y, kins, theta0, free, plans, False)
+
+    def _equations(self, y, kins, theta0, free, plans, full: bool) -> Slope:
+        """:meth:`flow` (``full``: a :class:`Flow`) or :meth:`slope`."""
         opt = self.solver
         m = theta0.shape[-1]
         u, lam = y[:, :m], y[:, m:]
         parts = [
-            g.contribution(kin, lam[:, sl], *plan, full=full)
-            for g, kin, sl, plan in zip(self.groups, kins, self.slices, plans)
+            g.contribution(kin, lam[:, sl], targets, weights, full=full)
+            for g, kin, sl, (targets, weights) in zip(self.groups, kins, self.slices, plans)
         ]
         gathered = ([c.E for c in parts], [c.error for c in parts]) if full else ()
         sums, *per_point = self.exchange.sum_and_gather([c.sums for c in parts], *gathered)
@@ -119,7 +131,7 @@ class Motion:
             ydot = opt.eta * ydot
         V = lam_e + 0.5 * (d * d).sum(-1)  # (9) with identical copies θ^k
         if not full:
-            return Flow(kins, theta, ydot, V, sum_e)
+            return Slope(kins, theta, ydot, V, sum_e)
         energy, error = per_point
         gauss_newton = sums[:, 2 * m + 2 :].reshape(-1, m, m)
         stiff = (-gain if opt.eta == 1.0 else -opt.eta * gain)[:, None, None] * (
@@ -158,7 +170,7 @@ class Problem:
         self.motion, self.theta0, self.free, self.plans = motion, theta0, free, plans
         self.control = theta0.shape[-1]
 
-    def evaluate(self, y: torch.Tensor) -> Flow:
-        """The :class:`Flow` at state ``y`` (B, m + n_local), as a proposal needs it."""
+    def evaluate(self, y: torch.Tensor) -> Slope:
+        """The :class:`Slope` at state ``y`` (B, m + n_local)."""
         kins = self.motion.kinematics(y[:, : self.control])
-        return self.motion.flow(y, kins, self.theta0, self.free, self.plans, full=False)
+        return self.motion.slope(y, kins, self.theta0, self.free, self.plans)

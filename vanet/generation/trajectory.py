@@ -196,7 +196,7 @@ class Recorder:
 
     def trajectory(self, steps: torch.Tensor, codes: torch.Tensor) -> Trajectory:
         """The rows so far as a :class:`Trajectory`, elements ending with status codes ``codes``."""
-        status = tuple(CODES[int(c)] for c in codes)
+        status = tuple(CODES[c] for c in codes.tolist())
         if self.mode == "full":
             ids = self.ids[: self.used]
             order = torch.sort(ids, stable=True).indices  # by element, in time
