@@ -15,11 +15,13 @@ from vanet.cli import main
 from vanet.commands.generate import GenerateConfig, build
 from vanet.config import load_config
 from vanet.errors import ArmError, ConfigError
+from vanet.exchange import Exchange, InProcessExchange
 from vanet.generation import (
     FIELDS,
     Generator,
     SolverConfig,
     Status,
+    SubsystemGroup,
     Trajectory,
     output,
     output_inverse,
@@ -655,3 +657,36 @@ def test_random_goal_batch_prints_a_table_and_a_bad_config_leaves_nothing(tmp_pa
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "generation.fixed[0]: joint 7 is not one of 1..5" in err
     assert not bad.exists()
+
+
+def test_final_record_and_equilibrium_mode_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "final"
+    sets = [
+        "generation.random_goals=40",
+        "generation.solver.record=final",
+        "generation.solver.mode=equilibrium",
+    ]
+    args = ["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(out), "--quiet"]
+    assert main([*args, *(a for kv in sets for a in ("--set", kv))]) == 0
+    data = np.load(out / "trajectory.npz")
+    assert data["theta"].shape == (40, 2, 5)  # each goal's start and end only
+    assert "40 elements" in capsys.readouterr().out
+
+
+class Remote(Exchange):
+    """An exchange other than the in-process one (here adding in-process all the same)."""
+
+    def layout(self, local):
+        return local, 0
+
+    def sum(self, partials):
+        return InProcessExchange().sum(partials)
+
+    def gather(self, parts):
+        return InProcessExchange().gather(parts)
+
+
+def test_compile_needs_the_in_process_exchange(planar5):
+    group = SubsystemGroup(ExactNetwork(planar5, [EE]), [goal_planner()])
+    with pytest.raises(ConfigError, match="solver.compile: only with the in-process exchange"):
+        Generator([group], planar5.limits(), SolverConfig(compile=True), exchange=Remote())
