@@ -29,7 +29,7 @@ from vanet.checkpoint import save_checkpoint
 from vanet.cli import main
 from vanet.config import load_config
 from vanet.errors import ConfigError
-from vanet.generation import Trajectory
+from vanet.generation import FIELDS
 from vanet.networks.base import KinematicsNetwork
 from vanet.runs import generate as command
 from vanet.runs.train import TrainConfig, build_network, checkpoint_payload
@@ -42,7 +42,7 @@ TOL = 1e-10
 FAULT_AT = 30
 #: The group timeout T of the fault tests [s]: long enough for a loaded 2-core machine.
 TIMEOUT = 6.0
-TENSORS = [f.name for f in dataclasses.fields(Trajectory) if f.name != "status"]
+TENSORS = [*FIELDS, "steps"]
 
 
 def _children() -> set[int]:

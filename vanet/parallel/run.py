@@ -168,11 +168,4 @@ def _to_device(gen: Generator, device: torch.device) -> None:
 
 def _to_cpu(traj: Trajectory) -> Trajectory:
     """A copy with every tensor on the CPU (to send it to another process)."""
-    return dataclasses.replace(
-        traj,
-        **{
-            f.name: getattr(traj, f.name).cpu()
-            for f in dataclasses.fields(traj)
-            if isinstance(getattr(traj, f.name), torch.Tensor)
-        },
-    )
+    return traj.to("cpu")

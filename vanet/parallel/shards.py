@@ -7,14 +7,11 @@ in-process and exchanges nothing until the end; the shards are merged into one t
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import threading
 import time
 from collections.abc import Sequence
 from typing import Any
-
-import torch
 
 from vanet.errors import ExchangeError
 from vanet.generation import Trajectory
@@ -90,24 +87,5 @@ def wait_for_all(group: Group, name: str, blocks: Sequence[range], what: str = "
 
 
 def merge_batches(parts: Sequence[Trajectory]) -> Trajectory:
-    """The trajectories of consecutive shards of goals as one, padded to the longest shard.
-
-    Each element keeps its own rows ``[: steps + 1]``; rows past them repeat its last row, as
-    :class:`~vanet.generation.Trajectory` pads, so the result equals one in-process batch.
-    """
-    t = max(p.s.shape[1] for p in parts)
-    fields = {}
-    for f in dataclasses.fields(Trajectory):
-        if f.name in ("steps", "status"):
-            continue
-        fields[f.name] = torch.cat([_pad_rows(getattr(p, f.name), t) for p in parts])
-    return Trajectory(
-        **fields,
-        steps=torch.cat([p.steps for p in parts]),
-        status=tuple(st for p in parts for st in p.status),
-    )
-
-
-def _pad_rows(x: torch.Tensor, t: int) -> torch.Tensor:
-    """(B, T', ...) -> (B, t, ...) repeating the last row."""
-    return torch.cat((x, x[:, -1:].expand(-1, t - x.shape[1], *x.shape[2:])), 1)
+    """The trajectories of consecutive shards of goals as one, equal to one in-process batch."""
+    return Trajectory.cat(parts)
