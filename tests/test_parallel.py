@@ -139,12 +139,22 @@ class Faulty(KinematicsNetwork):
         super().__init__(inner.points, inner.n_joints, inner.task_dim)
         self.inner, self.how, self.at, self.note, self.calls = inner, how, at, note, 0
 
-    def forward(self, theta: torch.Tensor) -> torch.Tensor:
+    def _call(self) -> None:
         self.calls += 1
         if self.calls == self.at:
             self.note.write_text(str(time.time()))
             os.kill(os.getpid(), signal.SIGKILL if self.how == "die" else signal.SIGSTOP)
+
+    def forward(self, theta: torch.Tensor) -> torch.Tensor:
+        self._call()
         return self.inner(theta)
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        # The inner network's own (closed-form) call, as the other rank makes it: the generic
+        # autograd path's first use imports sympy (seconds on a loaded machine), which would skew
+        # this rank against the other by more than the T/2 of the first collective.
+        self._call()
+        return self.inner.points_and_jacobian(theta)
 
 
 def build_faulty(cfg, how: str, note: Path, subsystems=None, goals=None, exchange=None):
