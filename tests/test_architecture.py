@@ -27,7 +27,7 @@ MAX_LINES = 500
 #: Modules that other branches of the same change are splitting (reproduce into a package, the
 #: parallel runtime into a package, the generator's run into stepping and recording). They are
 #: exempt only until those land; the list must then be emptied.
-BEING_SPLIT = {"vanet.reproduce", "vanet.generation"}
+BEING_SPLIT = {"vanet.reproduce"}
 
 
 def _name(path) -> str:

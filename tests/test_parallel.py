@@ -29,7 +29,7 @@ from vanet.checkpoint import save_checkpoint
 from vanet.cli import main
 from vanet.config import load_config
 from vanet.errors import ConfigError
-from vanet.generation import Trajectory
+from vanet.generation import FIELDS
 from vanet.networks.base import KinematicsNetwork
 from vanet.runs import generate as command
 from vanet.runs.train import TrainConfig, build_network, checkpoint_payload
@@ -42,7 +42,7 @@ TOL = 1e-10
 FAULT_AT = 30
 #: The group timeout T of the fault tests [s]: long enough for a loaded 2-core machine.
 TIMEOUT = 6.0
-TENSORS = [f.name for f in dataclasses.fields(Trajectory) if f.name != "status"]
+TENSORS = [*FIELDS, "steps"]
 
 
 def _children() -> set[int]:
@@ -139,12 +139,22 @@ class Faulty(KinematicsNetwork):
         super().__init__(inner.points, inner.n_joints, inner.task_dim)
         self.inner, self.how, self.at, self.note, self.calls = inner, how, at, note, 0
 
-    def forward(self, theta: torch.Tensor) -> torch.Tensor:
+    def _call(self) -> None:
         self.calls += 1
         if self.calls == self.at:
             self.note.write_text(str(time.time()))
             os.kill(os.getpid(), signal.SIGKILL if self.how == "die" else signal.SIGSTOP)
+
+    def forward(self, theta: torch.Tensor) -> torch.Tensor:
+        self._call()
         return self.inner(theta)
+
+    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        # The inner network's own (closed-form) call, as the other rank makes it: the generic
+        # autograd path's first use imports sympy (seconds on a loaded machine), which would skew
+        # this rank against the other by more than the T/2 of the first collective.
+        self._call()
+        return self.inner.points_and_jacobian(theta)
 
 
 def build_faulty(cfg, how: str, note: Path, subsystems=None, goals=None, exchange=None):

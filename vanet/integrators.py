@@ -18,6 +18,8 @@ Two kinds of problem use it, with one set of tableaux and one step-size rule:
     Gauss-Newton stiffness ∂u̇/∂u ≈ -η A ḡ'(Σ λ^k J^kᵀ W^k J^k + I) ḡ', Λ explicit, with
     Shampine's filtered error estimate. Stable for the stiff problems that large weight ratios
     make (a point weighted 1/distance next to its goal, Fig. 8(b)-(d)).
+  - ``ros34pw2``: the Rosenbrock-W method ROS34PW2, order 3(2), L-stable, on u with the same
+    stiffness (a W-method keeps its order with an approximate one); Λ explicit.
 
 - **Ordinary differential equations in time** ẏ = f(t, y) (the closed loop of Sec. IV),
   :data:`ODE_INTEGRATORS`: ``step(f, t, y, dt) -> Step`` accepts its own step, retrying smaller
@@ -236,12 +238,88 @@ class ImplicitEuler(Integrator):
         return Proposal(y_new, at_new, self._norm(diff, y, y_new))
 
 
+class RosenbrockW(Integrator):
+    r"""A linearly implicit Rosenbrock-W method on the controlled block, explicit on the rest.
+
+    With S ≈ ∂u̇/∂u the evaluation's ``stiff`` matrix (0 on Λ), every stage solves a system with
+    the one matrix I - γ h S (Hairer & Wanner, *Solving ODEs II*, IV.7):
+    (I - γ h S) k_i = h f(y + Σ_{j<i} α_ij k_j) + h S Σ_{j<i} γ_ij k_j, y_1 = y + Σ_i b_i k_i,
+    and the embedded ŷ_1 = y + Σ_i b̂_i k_i gives the error, filtered by (I - γ h S)^{-1}. A
+    W-method keeps its order for any S, which matters here: ``stiff`` is the Gauss-Newton
+    approximation. The stages are computed in u_i = Σ_j γ_ij k_j, which need no product with S
+    (IV.7 (7.25): a = α Γ⁻¹, c = diag(1/γ) - Γ⁻¹, m = b Γ⁻¹, m̂ = b̂ Γ⁻¹).
+
+    Class attributes: ``alpha`` (s, s) strictly lower, ``gamma`` (s, s) lower triangular with the
+    diagonal γ, ``b`` and ``b_low`` (b̂), (s,).
+    """
+
+    alpha: Sequence[Sequence[float]] = ()
+    gamma: Sequence[Sequence[float]] = ()
+    b: Sequence[float] = ()
+    b_low: Sequence[float] = ()
+
+    def __init__(self, atol: float = 1e-3, rtol: float = 1e-3):
+        super().__init__(atol, rtol)
+        inv = torch.linalg.inv(torch.tensor(self.gamma, dtype=torch.float64))
+        self._a = (torch.tensor(self.alpha, dtype=torch.float64) @ inv).tolist()
+        self._c = (torch.diag(inv.diagonal()) - inv).tolist()
+        self._m = (torch.tensor(self.b, dtype=torch.float64) @ inv).tolist()
+        self._m_low = (torch.tensor(self.b_low, dtype=torch.float64) @ inv).tolist()
+
+    def step(self, problem: Problem, y: torch.Tensor, at: Any, h: torch.Tensor) -> Proposal:
+        """One step: one LU factorisation, one solve and one evaluation per stage."""
+        c, g = problem.control, self.gamma[0][0]
+        hg = (g * h)[:, None]
+        eye = torch.eye(c, dtype=y.dtype, device=y.device)
+        lu = torch.linalg.lu_factor_ex(eye - hg[..., None] * at.stiff)[:2]
+        us: list[torch.Tensor] = []
+        for i in range(len(self.b)):
+            slope = at.ydot
+            if i:
+                slope = problem.evaluate(y + sum(a * u for a, u in zip(self._a[i], us))).ydot
+            rhs = hg * slope + g * sum(cc * u for cc, u in zip(self._c[i][:i], us) if cc != 0.0)
+            du = torch.linalg.lu_solve(*lu, rhs[:, :c, None])[..., 0]
+            us.append(torch.cat((du, rhs[:, c:]), -1))
+        y_new = y + sum(m * u for m, u in zip(self._m, us) if m != 0.0)
+        diff = sum((m - ml) * u[:, :c] for m, ml, u in zip(self._m, self._m_low, us) if m != ml)
+        # The embedded solution is not L-stable (R̂(∞) = -0.48 for ROS34PW2): filter the estimate
+        # (Shampine, as ImplicitEuler does) so that the stiff components the method damps do not
+        # limit the step.
+        diff = torch.linalg.lu_solve(*lu, torch.as_tensor(diff)[..., None])[..., 0]
+        return Proposal(y_new, problem.evaluate(y_new), self._norm(diff, y, y_new))
+
+
+class Ros34PW2(RosenbrockW):
+    """ROS34PW2 (Rang & Angermann, BIT 45, 2005): 4 stages, order 3 with an embedded order 2.
+
+    A W-method (order 3 for any S), L-stable and stiffly accurate: stiff components are damped to
+    0 as h S → -∞, as by the implicit Euler step.
+    """
+
+    order_low = 2
+    alpha = (
+        (0.0, 0.0, 0.0, 0.0),
+        (0.87173304301691801, 0.0, 0.0, 0.0),
+        (0.84457060015369423, -0.11299064236484185, 0.0, 0.0),
+        (0.0, 0.0, 1.0, 0.0),
+    )
+    gamma = (
+        (0.435866521508459, 0.0, 0.0, 0.0),
+        (-0.87173304301691801, 0.435866521508459, 0.0, 0.0),
+        (-0.90338057013044082, 0.054180672388095326, 0.435866521508459, 0.0),
+        (0.24212380706095346, -1.2232505839045147, 0.54526025533510214, 0.435866521508459),
+    )
+    b = (0.24212380706095346, -1.2232505839045147, 1.5452602553351020, 0.435866521508459)
+    b_low = (0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295)
+
+
 #: The flow's integrators by name, as YAML writes them (``solver.integrator``).
 INTEGRATORS: dict[str, type[Integrator]] = {
     "euler": Euler,
     "heun": Heun,
     "rkf45": Fehlberg45,
     "implicit-euler": ImplicitEuler,
+    "ros34pw2": Ros34PW2,
 }
 
 # ----------------------------------------------------------------------------------------------
