@@ -1,0 +1,273 @@
+"""The runs of the figures as the checks read them: motions (generation, control), training, comparisons.
+
+Each kind of run has a function of its config that runs it through the library, one that lists its
+measured numbers and one that draws its picture.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import torch
+
+from vanet import viz
+from vanet.reproduce.results import Number
+from vanet.reproduce.thresholds import CONTROL_TOL, GENERATION_TOL
+
+
+@dataclasses.dataclass(frozen=True)
+class Motion:
+    """A generated (Sec. III) or controlled (Sec. IV) motion of one arm, T rows.
+
+    Attributes:
+        method: ``generation`` or ``control``.
+        time: (T,) the time variable s, or the time t [s].
+        theta: (T, m) joint angles [rad].
+        joints: (T, m + 1, 2) base, joint and end-effector positions [m].
+        points: (T, n, l) virtual end-points [m].
+        targets: (n, l) the desired virtual end-points at the end [m].
+        goal: (n,) which points have a goal of their own (not ``hold`` or ``base``).
+        labels: The points' names.
+        links: The link each point lies on.
+        limits: (m, 2) joint limits [rad].
+        fixed: The fixed joints (1-based), (26).
+        obstacles: The obstacles of the task space (:mod:`vanet.obstacles`).
+        status: How the motion ended.
+        steps: Accepted integration steps.
+        energy: (T,) V (9) or H (34).
+        raw: The library's result (:class:`~vanet.generation.Trajectory` of one element or
+            :class:`~vanet.control.ControlResult`).
+    """
+
+    method: str
+    time: torch.Tensor
+    theta: torch.Tensor
+    joints: torch.Tensor
+    points: torch.Tensor
+    targets: torch.Tensor
+    goal: torch.Tensor
+    labels: tuple[str, ...]
+    links: tuple[int, ...]
+    limits: torch.Tensor
+    fixed: tuple[int, ...]
+    obstacles: tuple
+    status: str
+    steps: int
+    energy: torch.Tensor
+    raw: Any
+
+    @property
+    def tol(self) -> float:
+        """The distance [m] within which a point counts as having reached its target."""
+        return GENERATION_TOL if self.method == "generation" else CONTROL_TOL
+
+    @property
+    def error(self) -> torch.Tensor:
+        """(n,) final distance of each point from its target [m]."""
+        return (self.points[-1] - self.targets).norm(dim=-1)
+
+    @property
+    def virtual(self) -> list[int]:
+        """Indices of the points without a goal of their own (``hold``/``base``)."""
+        return [k for k in range(len(self.labels)) if not bool(self.goal[k])]
+
+    @property
+    def clearance(self) -> torch.Tensor:
+        """(T,) smallest link-obstacle distance [m] at every row (+inf without obstacles)."""
+        from vanet.obstacles import clearance
+
+        return clearance(self.joints, self.obstacles)
+
+
+def run_generation(cfg) -> Motion:
+    """Run ``vanet generate``'s config and keep its (first) element."""
+    from vanet.commands.generate import build
+
+    arm = cfg.arm.build()
+    gen, theta0 = build(cfg)
+    traj = gen.run(theta0).element(0)
+    points = cfg.virtual_points()
+    planners = cfg.generation.planners
+    return Motion(
+        method="generation",
+        time=traj.s[0],
+        theta=traj.theta[0],
+        joints=arm.joint_positions(traj.theta[0])[..., :2],
+        points=traj.points[0],
+        targets=traj.targets[0, -1],
+        goal=torch.tensor([pc.goal is not None for pc in planners]),
+        labels=tuple(p.label(arm.n_joints) for p in points),
+        links=tuple(p.link for p in points),
+        limits=arm.limits().to(torch.float64),
+        fixed=tuple(cfg.generation.fixed),
+        obstacles=tuple(cfg.generation.obstacles),
+        status=traj.status[0].value,
+        steps=int(traj.steps[0]),
+        energy=traj.V[0],
+        raw=traj,
+    )
+
+
+def run_control(cfg) -> Motion:
+    """Run ``vanet control``'s config."""
+    from vanet.control import run_config
+
+    arm = cfg.arm.build()
+    result = run_config(cfg)
+    points = cfg.virtual_points()
+    return Motion(
+        method="control",
+        time=result.t,
+        theta=result.theta,
+        joints=result.joints,
+        points=result.points,
+        targets=result.targets,
+        goal=torch.tensor([not isinstance(s.target, str) for s in cfg.control.subsystems]),
+        labels=tuple(p.label(arm.n_joints) for p in points),
+        links=tuple(p.link for p in points),
+        limits=arm.limits().to(torch.float64),
+        fixed=(),
+        obstacles=(),
+        status=result.status,
+        steps=result.steps,
+        energy=result.H,
+        raw=result,
+    )
+
+
+def motion_numbers(mo: Motion) -> list[Number]:
+    """Status, steps, final errors, final posture, V or H, clearance, fixed joints."""
+    gen = mo.method == "generation"
+    rows = [
+        Number("status", mo.status),
+        Number("accepted steps", mo.steps),
+        Number("final s" if gen else "final t", float(mo.time[-1]), "" if gen else "s"),
+    ]
+    for k in range(len(mo.labels)):
+        if bool(mo.goal[k]):
+            rows.append(Number(f"final error, {mo.labels[k]}", 1000 * float(mo.error[k]), "mm"))
+    rows.append(Number("final posture θ", tuple(mo.theta[-1].tolist()), "rad"))
+    energy = "V (9)" if gen else "H (34)"
+    rows.append(Number(f"{energy} at the start", float(mo.energy[0]), "" if gen else "J"))
+    rows.append(Number(f"{energy} at the end", float(mo.energy[-1]), "" if gen else "J"))
+    if not gen:
+        rise = float(mo.energy.diff().max())  # < 0: H fell between every two samples
+        rows.append(Number("largest change of H between samples", rise, "J"))
+    if mo.obstacles:
+        rows.append(Number("smallest clearance", 1000 * float(mo.clearance.min()), "mm"))
+    if mo.fixed:
+        moved = mo.theta[:, [j - 1 for j in mo.fixed]] - mo.theta[0, [j - 1 for j in mo.fixed]]
+        rows.append(Number("largest motion of a fixed joint", float(moved.abs().max()), "rad"))
+    return rows
+
+
+def draw_motion(mo: Motion, title: str, path: Path) -> None:
+    """The motion's stick figure with its goals, virtual points and obstacles."""
+    goals = mo.targets[..., :2].clone()
+    goals[~mo.goal] = math.nan
+    fig = viz.stick_figure(
+        mo.joints,
+        points=mo.points[..., :2] if mo.virtual else None,
+        goals=goals,
+        obstacles=[(*o.center, o.radius) for o in mo.obstacles if o.type == "circle"],
+        title=f"{title}: {mo.status}",
+        path=path,
+    )
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------------------------
+# Fig. 6: training
+
+
+@dataclasses.dataclass(frozen=True)
+class Training:
+    """The runs of a ``compare:`` training config (Fig. 6).
+
+    Attributes:
+        runs: Network kind -> :class:`~vanet.training.TrainResult`.
+        lengths: The true link lengths [m].
+        patterns: The number of teaching postures N.
+    """
+
+    runs: dict
+    lengths: tuple[float, ...]
+    patterns: int
+
+
+def run_training(cfg) -> Training:
+    """Run a ``compare:`` training config (Fig. 6)."""
+    from vanet.data import make_data
+    from vanet.training import train_comparison
+
+    arm = cfg.arm.build()
+    data, _ = make_data(cfg.data, arm, cfg.virtual_points())
+    runs = train_comparison(cfg, None, progress=False)
+    return Training(runs, tuple(arm.lengths().tolist()), data.theta.shape[0])
+
+
+def training_numbers(tr: Training) -> list[Number]:
+    """E_v before and after, the largest weight error and the learned link lengths of each network."""
+    rows = []
+    for kind, r in tr.runs.items():
+        h, fig = r.history, r.network.figure
+        rows += [
+            Number(f"{fig} E_v before training", float(h.loss[0]), "m²"),
+            Number(f"{fig} E_v after {int(h.iteration[-1])} iterations", float(h.loss[-1]), "m²"),
+            Number(f"{fig} largest |w − l|", r.weight_error(), "m"),
+        ]
+        if kind == "recursive":
+            rows.append(Number(f"{fig} learned weights", tuple(h.weights[-1].tolist()), "m"))
+        else:  # one estimate per subsystem and link: the mean over subsystems of each link
+            table = r.network.learned_link_lengths()
+            mean = torch.nanmean(table, dim=0)
+            rows.append(
+                Number(
+                    f"{fig} learned link lengths (mean over subsystems)", tuple(mean.tolist()), "m"
+                )
+            )
+    rows.append(Number("true link lengths", tr.lengths, "m"))
+    return rows
+
+
+def draw_training(tr: Training, title: str, path: Path) -> None:
+    """The learning curves of the compared networks (Fig. 6)."""
+    curves = {
+        f"{r.network.figure} ({kind})": (r.history.iteration, r.history.loss)
+        for kind, r in tr.runs.items()
+    }
+    plt.close(viz.learning_curves(curves, title=title, path=path))
+
+
+# ----------------------------------------------------------------------------------------------
+# Fig. 13: the potentials of Fig. 12 compared
+
+
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """The runs of other figures, compared (Fig. 13): key -> :class:`Motion`."""
+
+    runs: dict
+
+
+def comparison_numbers(cmp: Comparison) -> list[Number]:
+    """Each compared run's final joint displacement and manipulability (Fig. 13)."""
+    rows = []
+    for key, mo in cmp.runs.items():
+        r = mo.raw
+        rows += [
+            Number(f"{key}: final ½|θ(0) − θ|²", float(r.displacement[-1]), "rad²"),
+            Number(f"{key}: final manipulability √det(J Jᵀ)", float(r.manipulability[-1]), "m²"),
+            Number(f"{key}: smallest manipulability", float(r.manipulability.min()), "m²"),
+        ]
+    return rows
+
+
+def draw_comparison(cmp: Comparison, title: str, path: Path) -> None:
+    """The compared runs' curves (Fig. 13)."""
+    runs = {key: mo.raw for key, mo in cmp.runs.items()}
+    plt.close(viz.control_curves(runs, title=title, path=path))
