@@ -1,10 +1,14 @@
 # Fig. 12(a) (Sec. IV-D.1): the Table I arm without virtual arms (n = 1), potential Q1 = ε1 (46),
 # i.e. the feedback control of Takegaki and Arimoto. W^1, B^1, X_s, X*, θ(0) and ε are the paper's.
-# Chosen here (the paper shows them only in the missing figure): the vertical plane with gravity
-# compensated (the closed loop (38) does not depend on it), mechanical stops at |θ_j| = π (the
-# joint range the paper uses throughout; joint 3 comes to rest against its stop, which is the
-# "overlap" of links 2 and 3 the paper reports, see docs/control.md), μ as in Fig. 14 (it does not
-# act through Q1) and a final time of 30 s.
+# Joint 3 turns through −π on the way (links 2 and 3 pass over each other: "the third joint rotated
+# largely. As a result, the second and third links were overlapped") and the end-effector comes to
+# rest at X*. μ does not act through Q1.
+# Chosen here by the one rule of docs/reproduction.md for every Sec. IV figure (the paper prints
+# these settings only for Fig. 14, or not at all): μ = γ(q) of Fig. 14 (γ_max = 50, q(0) = 0.1,
+# α = 1e-7 γ'(q)), the paper's plant with no joint stops (`stops: null`; stops are vanet's option,
+# docs/control.md), gravity compensated in the vertical plane (the closed loop (38) does not depend
+# on it), dopri5 at rtol 1e-6, and a run until the arm is at rest (max|θ̇_j| < 1e-4 rad/s and
+# |δ| < 1e-4 N m: the equilibrium θ̇ = 0, δ = 0 of (43)) or t = 30 s, whichever comes first.
 name: fig12a
 arm: arms/planar3_table1.yaml
 theta0: [2.967146, -2.792473, -1.091282]
@@ -15,7 +19,9 @@ control:
   potential: {name: constant, epsilon: 1.0}
   multiplier: {gamma_max: 50.0, q0: 0.1, alpha: 1.0e-7, scaled: true}
   gravity: 9.80665
-  stops: {stiffness: 2000.0, damping: 200.0}
+  stops: null
   integrator: {name: dopri5, dt: 0.001, rtol: 1.0e-6, atol: 1.0e-8}
   t_final: 30.0
+  rest_velocity: 1.0e-4
+  rest_delta: 1.0e-4
   record_dt: 0.01

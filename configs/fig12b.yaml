@@ -1,8 +1,11 @@
 # Fig. 12(b) (Sec. IV-D.1): as Fig. 12(a) with the joint-displacement potential Q2 (47), ε2 = 1.
-# W^1, B^1, X_s, X*, θ(0) and ε are the paper's. Chosen here (the paper shows them only in the
-# missing figure): μ = γ(q) with γ_max = 100, q(0) = 0.1 and α = 0.03 γ'(q), so that μ starts large
-# enough to hold joint 3 away from its stop and then decays (μ̇ = −0.03 γ'|δ|/Q) until the
-# end-effector reaches the goal; gravity, stops and the final time as in Fig. 12(a).
+# W^1, B^1, X_s, X*, θ(0) and ε are the paper's.
+# Chosen here by the one rule of docs/reproduction.md for every Sec. IV figure (the paper prints
+# these settings only for Fig. 14, or not at all): μ = γ(q) of Fig. 14 (γ_max = 50, q(0) = 0.1,
+# α = 1e-7 γ'(q)), the paper's plant with no joint stops (`stops: null`; stops are vanet's option,
+# docs/control.md), gravity compensated in the vertical plane (the closed loop (38) does not depend
+# on it), dopri5 at rtol 1e-6, and a run until the arm is at rest (max|θ̇_j| < 1e-4 rad/s and
+# |δ| < 1e-4 N m: the equilibrium θ̇ = 0, δ = 0 of (43)) or t = 30 s, whichever comes first.
 name: fig12b
 arm: arms/planar3_table1.yaml
 theta0: [2.967146, -2.792473, -1.091282]
@@ -11,9 +14,11 @@ control:
   subsystems:
     - {target: [0.0, 1.5], weight: [300.0, 100.0], damping: [120.0, 160.0, 7.0]}
   potential: {name: joint-displacement, epsilon: 1.0}
-  multiplier: {gamma_max: 100.0, q0: 0.1, alpha: 0.03, scaled: true}
+  multiplier: {gamma_max: 50.0, q0: 0.1, alpha: 1.0e-7, scaled: true}
   gravity: 9.80665
-  stops: {stiffness: 2000.0, damping: 200.0}
+  stops: null
   integrator: {name: dopri5, dt: 0.001, rtol: 1.0e-6, atol: 1.0e-8}
   t_final: 30.0
+  rest_velocity: 1.0e-4
+  rest_delta: 1.0e-4
   record_dt: 0.01

@@ -2,7 +2,8 @@
 # keep their initial positions, and the actual end-effector sent to G (n = 10: 20 task coordinates
 # for 5 joints, the over-constrained case). The end-effector's weight grows as 1/distance (Sec.
 # III-C.2) while the nine hold with a constant, smaller weight: the end-effector reaches G and pulls
-# the virtual points toward it. The hold points are preferences (not required for convergence).
+# the virtual points toward it. The hold points are preferences (not required for convergence); their
+# weight 0.1 is the one rule's for every point without a goal in Sec. III (docs/reproduction.md).
 # θ(0) and G as in fig8a.yaml.
 name: fig8c
 arm: arms/planar5.yaml

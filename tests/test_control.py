@@ -35,13 +35,14 @@ from vanet.potentials import (
     manipulability,
     manipulability_bound,
 )
+from vanet.reproduce.thresholds import H_RISE, REACH
 from vanet.virtual import VirtualArmSet, VirtualPoint
 
 F64 = torch.float64
 #: The figures' runs in the tests, over modest horizons where the behaviour is settled (the
-#: configs run 30 s and 20 s): Fig. 12(a) to its final time (its end-effector creeps to the goal
-#: while joint 3 rests on its stop), Fig. 12(b) 12 s and 12(c) 3 s (both within 1 cm of the goal
-#: by then), Fig. 14(a) to rest (9.5 s), Figs. 14(b)/(c) 3 s (postures set, |δ| < 0.1 % of δ(0)).
+#: configs run to rest or 30 s): Fig. 12(a) to rest (10.9 s), Fig. 12(b) 12 s (still to 5e-4 rad/s)
+#: and 12(c) 3 s (joint 3 past −π), Fig. 14(a) to rest (9.5 s), Figs. 14(b)/(c) 3 s (postures set,
+#: |δ| < 0.1 % of δ(0)).
 SHORT = {
     "fig12a": ("fig12a",),
     "fig12b": ("fig12b", "control.t_final=12.0"),
@@ -230,23 +231,40 @@ def test_h_never_increases_and_h_plus_dissipation_is_conserved(spec):
     assert float(r.H[-1]) < h0
 
 
-def overlap(theta3: torch.Tensor) -> torch.Tensor:
-    """Links 2 and 3 lie on each other when joint 3 is turned by π."""
-    return (theta3.abs() - math.pi).abs() < 0.05  # the stop's final penetration is ~1e-4 rad
-
-
-def test_fig12a_reaches_the_goal_with_links_2_and_3_overlapping():
+def test_fig12a_joint_3_passes_minus_pi_and_the_end_effector_rests_at_the_goal():
+    """Fig. 12(a) with the default config (the paper's plant, no stops): "the third joint rotated
+    largely. As a result, the second and third links were overlapped" is the motion: joint 3 turns
+    through −π (links 2 and 3 pass over each other) on the way, and the arm comes to rest at X*."""
     r = run(*SHORT["fig12a"])
-    assert ee_error(r) < 0.01
-    assert abs(float(r.theta[-1, 2] - r.theta[0, 2])) > 1.5  # joint 3 rotated largely ...
-    assert bool(overlap(r.theta[-1, 2]))  # ... until links 2 and 3 overlap
+    assert r.status == "rest"  # the config's rest criterion: max|θ̇_j| < 1e-4 rad/s, |δ| < 1e-4 N m
+    assert float(r.theta[:, 2].min()) < -math.pi  # joint 3 passes −π ...
+    assert ee_error(r) <= REACH.value  # ... and the end-effector rests within the report's 1 mm
+    h0 = float(r.H[0])
+    assert float(r.H.diff().max()) <= H_RISE.value * h0  # (43), up to the integrator's rtol
 
 
-@pytest.mark.parametrize("name", ["fig12b", "fig12c"])
-def test_fig12b_and_c_reach_the_goal_without_the_overlap(name):
-    r = run(*SHORT[name])
-    assert ee_error(r) < 0.01
+def test_fig12b_with_the_rules_mu_stops_where_the_potential_balances_the_error():
+    """With the report's one rule for μ (Fig. 14's γ_max = 50, q(0) = 0.1, α = 1e-7 γ'(q): μ stays
+    γ(0.1) = 26.2), Q2 keeps pulling: the arm comes to a stop where (38) at θ̇ = 0 balances the
+    error's pull against the potential's, δ = n μ ∂Q/∂θ (n = 1), short of X*; joint 3 never comes
+    near ±π. (Whether a μ law reaches X* without the overlap is the report's sweep.)"""
+    cfg = load_config(CONFIGS / "fig12b.yaml", ControlConfig, SHORT["fig12b"][1:])
+    ctl, _ = build_controller(cfg)
+    r = run(*SHORT["fig12b"])
+    assert float(r.dtheta[-1].abs().max()) < 1e-3  # nearly still ...
+    pull = r.mu[-1] * ctl.potential.gradient(r.theta[-1:])[0]
+    # ... so (38) leaves δ − μ ∂Q/∂θ = M θ̈ + h + B θ̇ ≈ B θ̇, at most 160 × 1e-3 = 0.16 N m: under
+    # 1 % of |δ| ≈ 22 N m
+    torch.testing.assert_close(r.delta[-1], pull, atol=0.01 * float(r.delta[-1].norm()), rtol=0)
+    assert ee_error(r) > 0.01  # held centimetres off the goal
     assert float(r.theta[:, 2].abs().max()) < math.pi - 0.3  # joint 3 never comes near ±π
+
+
+def test_fig12c_with_the_rules_mu_does_not_hold_joint_3_off_minus_pi():
+    """With the rule's μ = 26.2 the manipulability pull is too weak against δ_3 during the first
+    swing: joint 3 passes −π as in Fig. 12(a) (the report's verdict for 12(c) says so)."""
+    r = run(*SHORT["fig12c"])
+    assert float(r.theta[:, 2].min()) < -math.pi
 
 
 def test_fig12_potentials_do_what_they_are_for():

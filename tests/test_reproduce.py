@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import re
 from pathlib import Path
@@ -60,10 +61,20 @@ def test_the_quick_report_has_every_figure_each_with_numbers(quick):
 def test_every_verdict_that_differs_names_the_unmet_checks(quick):
     results, _ = rp.read_results(quick / rp.IMAGES / rp.RESULTS)
     for r in results:
-        failed = [c for c in r.checks if not c.passed]
+        failed = [c for c in r.checks if c.paper and not c.passed]
         assert r.verdict.startswith("differs") == bool(failed)
         for c in failed:
             assert c.claim in r.verdict and c.measured in r.verdict
+        for c in r.checks:  # a check beyond the paper never enters the verdict
+            assert c.paper or c.claim not in r.verdict
+
+
+def test_a_check_beyond_the_paper_is_reported_but_not_judged():
+    extra = rp.Check("something the paper does not say", False, "not met", paper=False)
+    r = rp.Result("x", "Fig. X", "", "", "", "", checks=(extra,))
+    assert r.verdict == "reproduced"
+    section = sections(rp.render([r], quick=False))["Fig. X"]
+    assert "| beyond the paper | measured | |" in section and "not met" in section
 
 
 def test_the_quick_report_is_the_rendering_of_its_results(quick):
@@ -87,29 +98,48 @@ def test_figures_that_run_alike_in_both_modes_equal_the_committed_report(quick):
     the committed report's to the report's precision (:data:`vanet.reproduce.DIGITS` digits)."""
     figures = {f.key: f for f in rp.FIGURES}
 
-    def alike(fig: rp.Figure) -> bool:  # no quick overrides, for it and what it compares
+    def alike(fig: rp.Figure) -> bool:  # no quick overrides, for it and what it needs
         ok = fig.config is None or (CONFIGS / fig.config).exists()
-        return ok and not rp.KINDS[fig.kind].quick and all(alike(figures[k]) for k in fig.uses)
+        return ok and not rp.KINDS[fig.kind].quick and all(alike(figures[k]) for k in fig.needs)
 
     same = [f.label for f in rp.FIGURES if alike(f)]
-    assert "Fig. 8(a)" in same and "Fig. 9" in same and "Fig. 13" not in same
+    assert "Fig. 8(a)" in same and "Fig. 8" in same and "Fig. 9" in same
+    assert "Fig. 13" not in same
     fresh = sections((quick / rp.REPORT).read_text())
     committed = sections((DOCS / rp.REPORT).read_text())
-    for label in same:
-        assert fresh[label] == committed[label], label
+    for label in same:  # up to the verdict: the tables below it have more scenes in full
+        assert rp.main_part(fresh[label]) == rp.main_part(committed[label]), label
 
 
-@pytest.mark.skipif(not PAPER.is_file(), reason="the paper's text is not beside the repository")
-def test_the_quotes_are_verbatim_from_the_paper():
-    paper = re.sub(r"\s+", " ", PAPER.read_text())
-    for fig in rp.FIGURES:
-        for quote in (fig.setting, fig.claim):
-            for fragment in quote.split(" … "):
-                assert re.sub(r"\s+", " ", fragment).strip() in paper, (fig.key, fragment)
+def _fragments() -> list[str]:
+    """Every quoted fragment of the registry, whitespace normalised."""
+    return [
+        re.sub(r"\s+", " ", fragment).strip()
+        for fig in rp.FIGURES
+        for quote in (fig.setting, fig.claim)
+        for fragment in quote.split(" … ")
+    ]
+
+
+#: SHA-256 of the quotes (one fragment a line) as last checked against the paper's text. A clone
+#: without the paper still detects an edited quote; with the paper beside the repository, the test
+#: also finds every fragment in it. After changing a quote, check it there and update this.
+QUOTES_SHA256 = "9b6793e4077fd5847147f9bc7d9ffb811d596d374e71d8acc9358ce5bd0f757b"
+
+
+def test_the_quotes_are_the_checked_ones_and_verbatim_from_the_paper():
+    digest = hashlib.sha256("\n".join(_fragments()).encode()).hexdigest()
+    assert digest == QUOTES_SHA256, "a quote changed: check it against the paper, update the sum"
+    if PAPER.is_file():  # beside the repository in the development checkout
+        paper = re.sub(r"\s+", " ", PAPER.read_text())
+        for fragment in _fragments():
+            assert fragment in paper, fragment
 
 
 def test_select_by_prefix_with_what_a_figure_uses():
-    assert [f.key for f in rp.select(["fig8"])] == ["fig8a", "fig8b", "fig8c", "fig8d"]
+    assert [f.key for f in rp.select(["fig8"])] == ["fig8a", "fig8b", "fig8c", "fig8d", "fig8"]
+    assert [f.key for f in rp.select(["fig8d"])] == ["fig8a", "fig8d"]  # its reference
+    assert [f.key for f in rp.select(["fig14c"])] == ["fig14b", "fig14c"]
     assert [f.key for f in rp.select(["fig13,fig6"])] == [
         "fig6",
         "fig12a",
@@ -162,7 +192,7 @@ def test_a_failed_run_leaves_the_previous_report(tmp_path):
 
 @pytest.fixture(scope="module")
 def fig8c():
-    """Fig. 8(c)'s motion (0.2 s)."""
+    """Fig. 8(c)'s motion."""
     cfg = load_config(CONFIGS / "fig8c.yaml", rp.KINDS["generate"].schema())
     return rp.KINDS["generate"].run(cfg)
 
@@ -189,6 +219,16 @@ def test_the_checks_pass_on_the_motion_and_fail_on_it_reversed(fig8c):
     assert rp.virtual_points_toward_base(fig8c).passed  # pulled by the end-effector, inward
     assert not rp.virtual_points_toward_base(back).passed
     assert rp.every_joint_turns(fig8c).passed
+    toward = rp.moves_toward_goal("end-effector")
+    assert toward(fig8c).passed and not toward(back).passed
+
+
+def test_postures_and_paths_differ_only_when_they_do(fig8c):
+    same = rp.Comparison({"a": fig8c, "b": fig8c})
+    assert not rp.postures_differ(same).passed and not rp.trajectories_differ(same).passed
+    back = reversed_motion(fig8c)  # same path, but it ends where fig8c started
+    other = rp.Comparison({"a": fig8c, "b": back})
+    assert rp.postures_differ(other).passed and not rp.trajectories_differ(other).passed
 
 
 def test_limit_fixed_joint_and_energy_checks_fail_when_violated(fig8c):
@@ -203,12 +243,155 @@ def test_limit_fixed_joint_and_energy_checks_fail_when_violated(fig8c):
     assert rp.h_never_rises(falling).passed
 
 
-def test_links_overlap_when_joint_3_ends_at_pi(fig8c):
+def test_joint_3_passing_minus_pi_is_an_overlap(fig8c):
     theta = fig8c.theta.clone()
-    theta[-1, 2] = -math.pi + 0.01
-    folded = dataclasses.replace(fig8c, theta=theta)
-    assert rp.links_overlap(folded).passed and not rp.links_never_overlap(folded).passed
-    assert not rp.links_overlap(fig8c).passed and rp.links_never_overlap(fig8c).passed
+    theta[len(theta) // 2, 2] = -math.pi - 0.01  # once, on the way
+    through = dataclasses.replace(fig8c, theta=theta)
+    assert rp.joint3_passes_minus_pi(through).passed and not rp.links_never_overlap(through).passed
+    assert not rp.joint3_passes_minus_pi(fig8c).passed and rp.links_never_overlap(fig8c).passed
+
+
+def test_nearer_the_base_compares_with_the_reference_scene(fig8c):
+    assert not rp.nearer_base_than_reference(dataclasses.replace(fig8c, reference=fig8c)).passed
+    start = dataclasses.replace(fig8c, theta=fig8c.theta[:1], joints=fig8c.joints[:1])
+    # against the start (the arm stretched out), the motion ends nearer the base
+    assert rp.nearer_base_than_reference(dataclasses.replace(fig8c, reference=start)).passed
+
+
+# ----------------------------------------------------------------------------------------------
+# Thresholds: declared constants, the same whatever the run
+
+
+def test_every_threshold_is_declared_with_its_reason():
+    for name, t in rp.THRESHOLDS.items():
+        assert t.name == name and t.value > 0 and len(t.why) > 40, name
+
+
+def _threshold_use(results) -> None:
+    for r in results:
+        for c in r.checks:
+            for name in c.thresholds:
+                assert name in rp.THRESHOLDS, (r.key, name)
+                assert rp.THRESHOLDS[name].text in c.claim, (r.key, c.claim)
+
+
+def test_every_check_states_the_declared_thresholds_it_uses(quick):
+    _threshold_use(rp.read_results(quick / rp.IMAGES / rp.RESULTS)[0])
+    _threshold_use(rp.read_results(DOCS / rp.IMAGES / rp.RESULTS)[0])
+
+
+def test_no_threshold_comes_from_the_run_it_checks(quick):
+    """A check's claim (which states its thresholds) is the same on different runs: the quick run
+    (shortened training and simulations) and the committed full run, and any two motions."""
+    fresh = {r.key: r for r in rp.read_results(quick / rp.IMAGES / rp.RESULTS)[0]}
+    committed = rp.read_results(DOCS / rp.IMAGES / rp.RESULTS)[0]
+    compared = 0
+    for r in committed:
+        if r.key in fresh and fresh[r.key].checks:
+            assert [c.claim for c in r.checks] == [c.claim for c in fresh[r.key].checks], r.key
+            compared += 1
+    assert compared == len(rp.FIGURES)
+
+
+def test_motion_checks_claim_the_same_on_any_motion(fig8c):
+    back = dataclasses.replace(reversed_motion(fig8c), reference=fig8c)
+    ahead = dataclasses.replace(fig8c, reference=back)
+    for fig in rp.FIGURES:
+        if fig.kind != "generate":
+            continue
+        for check in fig.checks:
+            assert check(ahead).claim == check(back).claim, (fig.key, check.__name__)
+
+
+# ----------------------------------------------------------------------------------------------
+# Scene families, sweeps, learned networks
+
+
+def test_the_scene_family_fractions_are_in_the_report_with_their_seeds():
+    text = sections((DOCS / rp.REPORT).read_text())
+    for fig in rp.FIGURES:
+        if fig.family is None:
+            continue
+        section = text[fig.label]
+        n = fig.family.size
+        assert f"on {n} random scenes of the same kind" in section, fig.key
+        assert f"seeds 0–{n - 1}" in section, fig.key
+        assert "| **all of the paper's claims** | " in section, fig.key
+        assert re.search(rf"\| \d+ of {n} \|", section), fig.key
+
+
+def test_a_scene_is_rebuilt_from_its_seed():
+    from vanet.reproduce import scenes
+
+    cfg = load_config(CONFIGS / "fig10a.yaml", rp.KINDS["generate"].schema())
+    a, b = scenes.scene("fig10", cfg, 7), scenes.scene("fig10", cfg, 7)
+    assert a == b and a != scenes.scene("fig10", cfg, 8)
+    arm = cfg.arm.build()
+    # the goal is the end-effector of a posture clear of the obstacles, and the start is clear too
+    from vanet.obstacles import link_distances
+
+    start = arm.joint_positions(cfg.initial_posture()[None])
+    assert float(link_distances(start, a.obstacles).min()) > scenes.MARGIN
+
+
+def test_a_batch_element_is_the_run_of_its_own_config():
+    """The batched families and sweeps (vanet.reproduce.batch) give each variant its own run."""
+    from vanet.reproduce import scenes
+    from vanet.reproduce.batch import run_control_batch, run_generation_batch
+
+    gen = load_config(CONFIGS / "fig8c.yaml", rp.KINDS["generate"].schema())
+    variants = [scenes.apply(gen, scenes.scene("fig8", gen, s)) for s in (0, 1)]
+    for alone, batched in zip(
+        map(rp.KINDS["generate"].run, variants), run_generation_batch(variants)
+    ):
+        # every element has its own steps (Generator.run); the batch changes rounding only
+        torch.testing.assert_close(batched.theta, alone.theta, atol=1e-9, rtol=0)
+    ctl = load_config(
+        CONFIGS / "fig14c.yaml", rp.KINDS["control"].schema(), ["control.t_final=0.3"]
+    )
+    variants = [
+        ctl,
+        scenes.apply(rp.figures.virtual_weight(ctl, 3.0), scenes.scene("fig14", ctl, 0)),
+    ]
+    for alone, batched in zip(map(rp.KINDS["control"].run, variants), run_control_batch(variants)):
+        # one shared adaptive step for both at rtol 1e-6/√2: the two runs differ by their
+        # integration errors, each within the tolerance of 1e-6 of the state
+        torch.testing.assert_close(batched.theta[-1], alone.theta[-1], atol=1e-6, rtol=0)
+        torch.testing.assert_close(batched.points[-1], alone.points[-1], atol=1e-6, rtol=0)
+
+
+def test_learned_kinematics_are_reported_by_their_true_error(tmp_path):
+    from vanet.reproduce import learned
+
+    trained = learned.train_networks(CONFIGS, tmp_path, ["training.iterations=3"])
+    cfg = load_config(CONFIGS / "fig8a.yaml", rp.KINDS["generate"].schema())
+    exact = rp.KINDS["generate"].run(cfg)
+    runs = learned.learned_motions("generate", cfg, trained)
+    table = learned.learned_table(exact, runs, trained)
+    assert [row[0] for row in table.rows] == ["exact", *learned.NETWORKS]
+    arm = cfg.arm.build()
+    goal = torch.tensor(cfg.generation.planners[-1].goal, dtype=torch.float64)
+    for row, mo in zip(table.rows[1:], runs.values()):
+        true = arm.points(mo.theta[-1:], [cfg.virtual_points()[-1]])[0, 0]  # not the network's
+        assert row[3] == rp.fmt(1000 * float((true - goal).norm()), "mm")
+    # three iterations leave the weights centimetres off: the learned runs end elsewhere
+    assert all(row[5] != "0 rad" for row in table.rows[1:])
+
+
+def test_the_batched_network_jacobian_is_the_autograd_one(planar5, gen):
+    from vanet.control import ExactKinematics, NetworkKinematics
+    from vanet.networks import ExactNetwork
+    from vanet.reproduce.learned import _Learned
+    from vanet.virtual import VirtualPoint
+
+    points = [VirtualPoint.midpoint(2), VirtualPoint.joint(4), VirtualPoint(5)]
+    net = ExactNetwork(planar5, points)
+    theta = (torch.rand(3, 5, generator=gen, dtype=torch.float64) * 2 - 1) * math.pi
+    x, j = _Learned(net)(theta)
+    x_ref, j_ref = NetworkKinematics([net.select([i]) for i in range(3)])(theta)
+    torch.testing.assert_close(x, x_ref, atol=1e-15, rtol=0)
+    torch.testing.assert_close(j, j_ref, atol=1e-14, rtol=0)  # both autograd: rounding
+    torch.testing.assert_close(j, ExactKinematics(planar5, points)(theta)[1], atol=1e-14, rtol=0)
 
 
 @pytest.mark.parametrize(

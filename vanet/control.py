@@ -676,7 +676,7 @@ class ControlSettings:
     potential: PotentialConfig = PotentialConfig()
     multiplier: MultiplierConfig = MultiplierConfig()
     gravity: float = 9.80665
-    stops: StopsConfig | None = StopsConfig()
+    stops: StopsConfig | None = None  # the paper's plant has no stops; they are vanet's option
     kinematics: str = "exact"
     integrator: IntegratorConfig = IntegratorConfig()
     t_final: float = 30.0

@@ -1,79 +1,107 @@
 """Reproduce the paper end to end: a registry of its figures, their runs, numbers and verdicts.
 
 Every figure vanet reproduces is one :class:`Figure` in :data:`FIGURES`
-(:mod:`~vanet.reproduce.figures`): the paper's setting and claim quoted verbatim (fragments of one
+(:mod:`~vanet.reproduce.registry`): the paper's setting and claim quoted verbatim (fragments of one
 passage are joined by " … "), the config that runs it and the overrides of the quick mode, and the
-checks (:mod:`~vanet.reproduce.checks`, thresholds in :mod:`~vanet.reproduce.thresholds`) that turn
-the claim into measured numbers and a verdict. :func:`reproduce` (:mod:`~vanet.reproduce.runner`)
-runs the figures through the library (training, generation, control; :mod:`~vanet.reproduce.runs`),
-draws each one's picture and returns a :class:`Result` per figure (:mod:`~vanet.reproduce.results`);
+checks (:mod:`~vanet.reproduce.checks`, thresholds declared in :mod:`~vanet.reproduce.thresholds`)
+that turn the claim into measured numbers and a verdict; where the paper does not print a scene, a
+family of random scenes of its kind (:mod:`~vanet.reproduce.scenes`, run in batches by
+:mod:`~vanet.reproduce.batch`); where it leaves a setting open, a sweep of it; and for the
+generation figures and Fig. 14 the same runs with learned networks
+(:mod:`~vanet.reproduce.learned`). :func:`reproduce` (:mod:`~vanet.reproduce.runner`) runs the
+figures through the library (training, generation, control; :mod:`~vanet.reproduce.runs`), draws
+each one's picture and returns a :class:`Result` per figure (:mod:`~vanet.reproduce.results`);
 :func:`render` (:mod:`~vanet.reproduce.report`) turns the results into the Markdown report
-(``docs/reproduction.md``). Every number in the report is rendered with :data:`DIGITS` significant
-digits, so that the report of a run is reproducible to that precision and a test can regenerate and
-diff it; the results are also written as JSON beside the images, and the report is a pure function
-of them (:func:`render`).
+(``docs/reproduction.md``), opened by the deviations from the printed text and the rule for the
+settings the paper leaves open (:mod:`~vanet.reproduce.deviations`). Every number in the report is
+rendered with :data:`DIGITS` significant digits, so that the report of a run is reproducible to that
+precision and a test can regenerate and diff it; the results are also written as JSON beside the
+images, and the report is a pure function of them (:func:`render`).
 
 A figure whose config does not exist yet is reported as "not run" with the missing file: no numbers
 are invented for it.
 """
 
 from vanet.reproduce.checks import (
+    beyond,
     both_learn,
     displacement_smallest_with_q2,
     every_joint_turns,
     fixed_joints_hold,
     h_never_rises,
+    joint3_passes_minus_pi,
     limits_hold,
     links_never_overlap,
-    links_overlap,
+    manipulability_dips_at_minus_pi,
     manipulability_largest_with_q3,
+    moves_toward_goal,
+    nearer_base_than_reference,
     no_collision,
+    postures_differ,
     reaches,
     recursive_learns_faster,
+    trajectories_differ,
     virtual_points_toward_base,
     virtual_points_toward_goal,
     weights_converge,
 )
-from vanet.reproduce.figures import FIGURES, KINDS, Figure, Kind, select
+from vanet.reproduce.deviations import DEVIATIONS, RULES
+from vanet.reproduce.figures import KINDS, Family, Figure, Kind, Sweep
+from vanet.reproduce.registry import FIGURES, select
 from vanet.reproduce.report import (
     IMAGES,
     REPORT,
     RESULTS,
+    main_part,
     read_results,
     render,
     staged_report,
     write_results,
 )
-from vanet.reproduce.results import DIGITS, Check, Number, Result, fmt
+from vanet.reproduce.results import DIGITS, Check, Number, Result, Table, fmt
 from vanet.reproduce.runner import reproduce
 from vanet.reproduce.runs import Comparison, Motion, Training
+from vanet.reproduce.thresholds import THRESHOLDS, Threshold
 
 __all__ = [
+    "DEVIATIONS",
     "DIGITS",
     "FIGURES",
     "IMAGES",
     "KINDS",
     "REPORT",
     "RESULTS",
+    "RULES",
+    "THRESHOLDS",
     "Check",
     "Comparison",
+    "Family",
     "Figure",
     "Kind",
     "Motion",
     "Number",
     "Result",
+    "Sweep",
+    "Table",
+    "Threshold",
     "Training",
+    "beyond",
     "both_learn",
     "displacement_smallest_with_q2",
     "every_joint_turns",
     "fixed_joints_hold",
     "fmt",
     "h_never_rises",
+    "joint3_passes_minus_pi",
     "limits_hold",
     "links_never_overlap",
-    "links_overlap",
+    "main_part",
+    "manipulability_dips_at_minus_pi",
     "manipulability_largest_with_q3",
+    "moves_toward_goal",
+    "nearer_base_than_reference",
     "no_collision",
+    "postures_differ",
     "reaches",
     "read_results",
     "recursive_learns_faster",
@@ -81,6 +109,7 @@ __all__ = [
     "reproduce",
     "select",
     "staged_report",
+    "trajectories_differ",
     "virtual_points_toward_base",
     "virtual_points_toward_goal",
     "weights_converge",

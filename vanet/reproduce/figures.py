@@ -1,38 +1,24 @@
-"""The registry: every figure of the paper with its setting and claim quoted, its config and checks."""
+"""What a figure is to the report: how its kind runs, its scene family, its sweeps, its checks."""
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from vanet.errors import ConfigError
-from vanet.reproduce.checks import (
-    both_learn,
-    displacement_smallest_with_q2,
-    every_joint_turns,
-    fixed_joints_hold,
-    h_never_rises,
-    limits_hold,
-    links_never_overlap,
-    links_overlap,
-    manipulability_largest_with_q3,
-    no_collision,
-    reaches,
-    recursive_learns_faster,
-    virtual_points_toward_base,
-    virtual_points_toward_goal,
-    weights_converge,
-)
-from vanet.reproduce.results import Check, Number
+from vanet.reproduce.batch import run_control_batch, run_generation_batch
+from vanet.reproduce.checks import CheckFn
+from vanet.reproduce.results import Number
 from vanet.reproduce.runs import (
     Comparison,
     comparison_numbers,
     draw_comparison,
     draw_motion,
+    draw_postures,
     draw_training,
     motion_numbers,
+    posture_numbers,
     run_control,
     run_generation,
     run_training,
@@ -49,13 +35,19 @@ QUICK_CONTROL = (
 )
 
 
-# ----------------------------------------------------------------------------------------------
-# The registry
-
-
 @dataclasses.dataclass(frozen=True)
 class Kind:
-    """How figures of one kind run: the command, the config schema, the run, its numbers, picture."""
+    """How figures of one kind run: the command, the config schema, the run, its numbers, picture.
+
+    Attributes:
+        command: The ``vanet`` command that runs its config ("" for a comparison).
+        schema: The config class (a function returning it, to defer imports), or None.
+        run: Config (or, for a comparison, the compared runs by key) -> the run.
+        numbers: The run's measured numbers.
+        draw: Draws the run's picture: ``draw(run, title, path)``.
+        quick: The quick mode's overrides.
+        batch: Runs many variants of a config at once (scene families, sweeps), or None.
+    """
 
     command: str
     schema: Callable[[], type] | None
@@ -63,6 +55,7 @@ class Kind:
     numbers: Callable[[Any], list[Number]]
     draw: Callable[[Any, str, Path], None]
     quick: tuple[str, ...] = ()
+    batch: Callable[[Sequence[Any]], list[Any]] | None = None
 
 
 def _train_schema():
@@ -87,12 +80,92 @@ KINDS = {
     "train": Kind(
         "train", _train_schema, run_training, training_numbers, draw_training, QUICK_TRAINING
     ),
-    "generate": Kind("generate", _generate_schema, run_generation, motion_numbers, draw_motion),
-    "control": Kind(
-        "control", _control_schema, run_control, motion_numbers, draw_motion, QUICK_CONTROL
+    "generate": Kind(
+        "generate",
+        _generate_schema,
+        run_generation,
+        motion_numbers,
+        draw_motion,
+        batch=run_generation_batch,
     ),
-    "compare": Kind("", None, Comparison, comparison_numbers, draw_comparison),
+    "control": Kind(
+        "control",
+        _control_schema,
+        run_control,
+        motion_numbers,
+        draw_motion,
+        QUICK_CONTROL,
+        run_control_batch,
+    ),
+    "postures": Kind("", None, Comparison, posture_numbers, draw_postures),
+    "potentials": Kind("", None, Comparison, comparison_numbers, draw_comparison),
 }
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """Random scenes of the kind a figure pictures (:mod:`vanet.reproduce.scenes`).
+
+    Attributes:
+        scene: The kind, a key of :data:`~vanet.reproduce.scenes.SCENES`.
+        size: Scenes in the full run (seeds 0 .. size − 1).
+        quick: Scenes in the quick run (the first ones; 0: none, no table).
+    """
+
+    scene: str
+    size: int = 100
+    quick: int = 4
+
+    def seeds(self, quick: bool) -> range:
+        """The seeds of the scenes of a run."""
+        return range(self.quick if quick else self.size)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """A setting the paper leaves open, varied over a range: the claim's outcome at each value.
+
+    Attributes:
+        setting: What is varied, in words (the table's first column).
+        values: The values of the full run.
+        apply: ``apply(cfg, value)`` -> the config with that value.
+        quick: The values of the quick run (none: no table).
+        rule: The value the report's rule gives (marked in the table).
+    """
+
+    setting: str
+    values: tuple
+    apply: Callable[[Any, Any], Any]
+    quick: tuple = ()
+    rule: Any = None
+
+    def run_values(self, quick: bool) -> tuple:
+        """The values of a run."""
+        return self.quick if quick else self.values
+
+
+def virtual_weight(cfg: Any, w: float) -> Any:
+    """``cfg`` with weight ``w`` for every subsystem without a goal of its own (hold/base)."""
+    if hasattr(cfg, "generation"):
+        gen = cfg.generation
+        planners = tuple(
+            dataclasses.replace(pc, weight=w) if pc.kind in ("hold", "base") else pc
+            for pc in gen.planners
+        )
+        return dataclasses.replace(cfg, generation=dataclasses.replace(gen, planners=planners))
+    ctl = cfg.control
+    subs = tuple(
+        dataclasses.replace(s, weight=(w,) * len(s.weight)) if isinstance(s.target, str) else s
+        for s in ctl.subsystems
+    )
+    return dataclasses.replace(cfg, control=dataclasses.replace(ctl, subsystems=subs))
+
+
+def multiplier(cfg: Any, value: tuple[float, float]) -> Any:
+    """``cfg`` with μ's law (40)-(42) at (γ_max, α/γ'(q)) = ``value``."""
+    ctl = cfg.control
+    mult = dataclasses.replace(ctl.multiplier, gamma_max=value[0], alpha=value[1])
+    return dataclasses.replace(cfg, control=dataclasses.replace(ctl, multiplier=mult))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,9 +178,16 @@ class Figure:
         kind: A key of :data:`KINDS`.
         setting: The paper's setting, verbatim (fragments joined by " … ").
         claim: The paper's claim, verbatim.
-        checks: The claim's requirements, each a function of the run returning a :class:`Check`.
+        checks: The claim's requirements (and those beyond the paper, marked ``beyond``), each a
+            function of the run returning a :class:`~vanet.reproduce.results.Check`.
         config: The config file (in the configs directory), for run kinds.
-        uses: The figures whose runs a ``compare`` figure compares.
+        uses: The figures whose runs a comparison compares.
+        reference: The figure whose run is this one's reference (:attr:`Motion.reference`).
+        family: Random scenes of its kind, where the paper does not print its scene.
+        sweeps: Settings the paper leaves open, varied.
+        learned: Whether the full run also runs it with the learned networks (Figs. 5(a), 5(b),
+            3); the quick run does not train them.
+        alternative: Another config of the same figure (another reading of the paper), or None.
     """
 
     key: str
@@ -115,9 +195,14 @@ class Figure:
     kind: str
     setting: str
     claim: str
-    checks: tuple[Callable[[Any], Check], ...]
+    checks: tuple[CheckFn, ...]
     config: str | None = None
     uses: tuple[str, ...] = ()
+    reference: str | None = None
+    family: Family | None = None
+    sweeps: tuple[Sweep, ...] = ()
+    learned: bool = False
+    alternative: str | None = None
 
     def commands(self) -> tuple[str, str]:
         """The full and the quick run as command lines."""
@@ -129,231 +214,7 @@ class Figure:
         quick = " ".join([full, *(f"--set {o}" for o in kind.quick)])
         return full, quick
 
-
-_FIG8_REACH = (
-    "Fig. 8 shows that all actual end-effectors can reach to the goal, while generated "
-    "trajectories and also final postures are quite different."
-)
-_FIG10_SETTING = (
-    "Fig. 10 shows examples of obstacle avoidance where three obstacles are placed in the task "
-    "space. … Fig. 10(a) shows a case where all joints work normally, while Fig. 10(b) and (c) "
-    "show the cases where a few joints are fixed."
-)
-_FIG10_CLAIM = "In all cases, the actual end-effectors can reach the goal without any collision."
-_FIG12_SETTING = (
-    "In Fig. 12, the initial and desired positions of the endeffector are set as "
-    "$X_{s}=[1.0,0.0]^{T} \\mathrm{~m}$ and $X_{v}^{*}=[0.0,1.5]^{T}$ m , respectively"
-)
-_FIG12BC_CLAIM = (
-    "On the other hand, in Fig. 12(b) and (c), the end-effector reached to the goal point without "
-    "such a overlapping"
-)
-_FIG14_VIRTUAL = (
-    "In Fig. 14(b), we use nine virtual arms $(n=10)$, the endpoints of which are on a middle "
-    "point of each link and on each joint except the first joint."
-)
-EE = "end-effector"
-
-#: The paper's figures, in the paper's order.
-FIGURES: tuple[Figure, ...] = (
-    Figure(
-        "fig6",
-        "Fig. 6",
-        "train",
-        "Initial values of the synaptic weights are randomly chosen from $[0.0,1.0]$ and the same "
-        "learning rate $1.0 \\times 10^{-5}$ is adopted for both networks.",
-        "From Fig. 6, both of the network models can learn arm kinematics and the learning speed "
-        "of the network of Fig. 5(b) is faster than the other because of its highly customized "
-        "structure. It should be noted that all synaptic weights modified through learning "
-        "converged to the corresponding link length li after 100 learning iterations.",
-        (both_learn, recursive_learns_faster, weights_converge),
-        config="fig6.yaml",
-    ),
-    Figure(
-        "fig8a",
-        "Fig. 8(a)",
-        "generate",
-        "In Fig. 8(a), the desired position for the actual end-point is shown as $G$ and no "
-        "virtual arm is used.",
-        f"{_FIG8_REACH} In Fig. 8(a), the actual end-effector moves … toward a goal by rotating "
-        "all joints.",
-        (reaches(EE), every_joint_turns),
-        config="fig8a.yaml",
-    ),
-    Figure(
-        "fig8b",
-        "Fig. 8(b)",
-        "generate",
-        "In Fig. 8(b), using a virtual arm which has its end-point on the third joint of the "
-        "manipulator $(n=2)$, both the desired positions of the actual and virtual end-points are "
-        "the same goal $G$.",
-        "In Fig. 8(b), not only the actual end-effector but also the third joint move toward the "
-        "same goal.",
-        (reaches("joint 3", EE),),
-        config="fig8b.yaml",
-    ),
-    Figure(
-        "fig8c",
-        "Fig. 8(c)",
-        "generate",
-        "Also, in Fig. 8(c), nine virtual arms $(n=10)$ are used, each end-point of which is on "
-        "the middle point of each link and on each joint except for the first joint. The desired "
-        "position for each virtual end-point is set to the corresponding initial position.",
-        f"{_FIG8_REACH} … although the virtual end-points try to keep their initial positions, "
-        "the virtual end-points move to the direction to the goal because they are pulled by the "
-        "actual end-effector as seen in Fig. 8(c).",
-        (reaches(EE), virtual_points_toward_goal),
-        config="fig8c.yaml",
-    ),
-    Figure(
-        "fig8d",
-        "Fig. 8(d)",
-        "generate",
-        "In Fig. 8(d), the same virtual arms as Fig. 8(c) are used and the base position of the "
-        "manipulator is specified as the desired position to each virtual end-points except for "
-        "the actual arm.",
-        "Also the actual endeffector arrives at the goal in Fig. 8(d) with the posture that seems "
-        "to be winding around the manipulator base since all virtual end-points move toward it.",
-        (reaches(EE), virtual_points_toward_base),
-        config="fig8d.yaml",
-    ),
-    Figure(
-        "fig9",
-        "Fig. 9",
-        "generate",
-        "Fig. 9 shows a simulation result under the same condition as Fig. 8(a) except for a "
-        "different restricted range of the fourth joint angle $\\left|\\theta_{4}\\right| \\leq "
-        "\\pi / 6 \\mathrm{rad}$ and the fifth joint angle $\\left|\\theta_{5}\\right| \\leq \\pi "
-        "/ 9 \\mathrm{rad}$.",
-        "It can be seen that, keeping the joint angles in the corresponding restricted ranges, "
-        "the actual end-effector can reach to the goal using redundant degrees of freedom.",
-        (reaches(EE), limits_hold),
-        config="fig9.yaml",
-    ),
-    Figure(
-        "fig10a",
-        "Fig. 10(a)",
-        "generate",
-        _FIG10_SETTING + " … (a) all joints can work normally",
-        _FIG10_CLAIM,
-        (reaches(EE), no_collision),
-        config="fig10a.yaml",
-    ),
-    Figure(
-        "fig10b",
-        "Fig. 10(b)",
-        "generate",
-        _FIG10_SETTING + " … (b) the first joint is fixed",
-        _FIG10_CLAIM,
-        (reaches(EE), no_collision, fixed_joints_hold),
-        config="fig10b.yaml",
-    ),
-    Figure(
-        "fig10c",
-        "Fig. 10(c)",
-        "generate",
-        _FIG10_SETTING + " … (c) the first and second joints are fixed",
-        _FIG10_CLAIM,
-        (reaches(EE), no_collision, fixed_joints_hold),
-        config="fig10c.yaml",
-    ),
-    Figure(
-        "fig12a",
-        "Fig. 12(a)",
-        "control",
-        _FIG12_SETTING + " … Since $\\partial Q_{1}(\\theta) / \\partial \\theta=0$, Fig. 12(a) "
-        "is equivalent to the feedback control method by Takegaki and Arimoto [13].",
-        "In Fig. 12(a), the third joint rotated largely. As s result, the second and third links "
-        "were overlapped.",
-        (reaches(EE), links_overlap, h_never_rises),
-        config="fig12a.yaml",
-    ),
-    Figure(
-        "fig12b",
-        "Fig. 12(b)",
-        "control",
-        _FIG12_SETTING + " … in Fig. 12(b), where $\\varepsilon_{1}=\\varepsilon_{2}=1.0$.",
-        _FIG12BC_CLAIM,
-        (reaches(EE), links_never_overlap, h_never_rises),
-        config="fig12b.yaml",
-    ),
-    Figure(
-        "fig12c",
-        "Fig. 12(c)",
-        "control",
-        _FIG12_SETTING + " … On the other hand, Fig. 12(c) shows a simulation result using the "
-        "manipulability measure [4] as the potential function",
-        _FIG12BC_CLAIM,
-        (reaches(EE), links_never_overlap, h_never_rises),
-        config="fig12c.yaml",
-    ),
-    Figure(
-        "fig13",
-        "Fig. 13",
-        "compare",
-        "Fig. 13 shows time changes of the squared sum of the joint displacement and the … "
-        "manipulability measure (the first term on the right side of (47) and (48), respectively).",
-        "since rotating largely some specific joints cause decreasing the squared sum of the joint "
-        "displacement of (47) and the manipulability measure of (48) is also decreasing near "
-        "$\\theta=-\\pi$ rad, that is, at the position overlapping of the second and third links.",
-        (displacement_smallest_with_q2, manipulability_largest_with_q3),
-        uses=("fig12a", "fig12b", "fig12c"),
-    ),
-    Figure(
-        "fig14a",
-        "Fig. 14(a)",
-        "control",
-        "Fig. 14(a) shows a simulation result using a virtual arm $(n=2)$, the end-effector of "
-        "which is on the third joint of the manipulator. Both the desired positions of the actual "
-        "and virtual end-effectors are given as the same goal as shown in the figure.",
-        "From Fig. 14(a), it can be seen that the virtual end-point as well as the actual "
-        "end-effector reaches at the goal point.",
-        (reaches("joint 3", EE), h_never_rises),
-        config="fig14a.yaml",
-    ),
-    Figure(
-        "fig14b",
-        "Fig. 14(b)",
-        "control",
-        _FIG14_VIRTUAL + " The desired position for the actual arm is given by the goal point "
-        "shown in the figure, and each desired position for virtual end-point is set to the "
-        "corresponding initial position.",
-        "Although the virtual end-points try to keep their initial positions, the virtual "
-        "end-points move to the directions of the goal, since they are pulled by the actual "
-        "end-effector as seen in the figure.",
-        (reaches(EE), virtual_points_toward_goal, h_never_rises),
-        config="fig14b.yaml",
-    ),
-    Figure(
-        "fig14c",
-        "Fig. 14(c)",
-        "control",
-        "On the other hand, in Fig. 14(c), the same virtual arms as Fig. 14(b) except for their "
-        "desired positions of the end-point are used. The desired position of each virtual "
-        "end-point is given as the base position of the manipulator.",
-        "While the actual endeffector reaches to the goal, the virtual end-points move in the "
-        "direction of the base of the manipulator.",
-        (reaches(EE), virtual_points_toward_base, h_never_rises),
-        config="fig14c.yaml",
-    ),
-)
-
-
-def select(only: Iterable[str] = ()) -> tuple[Figure, ...]:
-    """The figures whose keys start with any of ``only`` (all if empty), with those they use.
-
-    Raises:
-        ConfigError: A name that matches no figure.
-    """
-    names = [n.strip() for item in only for n in item.split(",") if n.strip()]
-    keys = {f.key for f in FIGURES}
-    for n in names:
-        if not any(k.startswith(n) for k in keys):
-            raise ConfigError(
-                f"--only: no figure {n!r} (figures: {', '.join(f.key for f in FIGURES)})"
-            )
-    chosen = {f.key for f in FIGURES if not names or any(f.key.startswith(n) for n in names)}
-    for f in FIGURES:
-        if f.key in chosen:
-            chosen.update(f.uses)
-    return tuple(f for f in FIGURES if f.key in chosen)
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """The figures whose runs this one needs."""
+        return (*self.uses, *(() if self.reference is None else (self.reference,)))

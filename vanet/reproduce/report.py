@@ -9,7 +9,9 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+from vanet.reproduce.deviations import DEVIATIONS, RULES
 from vanet.reproduce.results import DIGITS, Result, fmt
+from vanet.reproduce.thresholds import THRESHOLDS
 
 #: Where the images go, relative to the report.
 IMAGES = Path("images") / "reproduction"
@@ -23,7 +25,7 @@ def _anchor(label: str) -> str:
 
 
 def render(results: Sequence[Result], quick: bool) -> str:
-    """The Markdown report of ``results`` (a pure function of them)."""
+    """The Markdown report of ``results`` (a pure function of them and of the declared tables)."""
     mode = "quick" if quick else "full"
     counts = {
         word: sum(r.verdict.startswith(word) for r in results)
@@ -38,15 +40,20 @@ def render(results: Sequence[Result], quick: bool) -> str:
         "",
         "Each figure of Tsuji, Nakayama & Ito (1997) beside what vanet measures when it runs the "
         "figure's config: the paper's setting and claim (quoted), vanet's picture, the measured "
-        "numbers and a verdict. A claim is turned into checks with stated thresholds; the verdict "
-        "is *reproduced* when every check passes, else *differs* with the unmet checks and what was "
-        "measured. Settings the paper does not print are chosen in each config's header and in "
-        "`docs/training.md`, `docs/generation.md`, `docs/planning.md` and `docs/control.md`.",
+        "numbers and a verdict. A claim is turned into checks of what its paragraph says, with "
+        "thresholds declared beforehand from the paper's words or from physics (listed below); "
+        "the verdict is *reproduced* when every one of the paper's checks passes, else *differs* "
+        "with the unmet checks and what was measured. Checks the paragraph does not make are "
+        "reported as *beyond the paper* and do not enter the verdict. Where the paper does not "
+        "print a figure's scene, the claim is also tested on a family of random scenes of the "
+        "same kind; where it leaves a setting open, one rule chooses it for every figure and a "
+        "sweep shows how the claim depends on it.",
         "",
         f"This is the **{mode}** run (`vanet reproduce{' --quick' if quick else ''}`)"
         + (
             ": training and the dynamic simulations are shortened (the quick command of each "
-            "figure), so their verdicts judge the shortened runs."
+            "figure), and the scene families and sweeps are smaller, so their verdicts judge the "
+            "shortened runs."
             if quick
             else "."
         )
@@ -54,20 +61,50 @@ def render(results: Sequence[Result], quick: bool) -> str:
         "report from its results (`images/reproduction/results.json`), reruns the figures whose "
         "quick run is their full run and diffs their sections at this precision.",
         "",
+        "## Deviations from the printed text",
+        "",
+        "Every place where vanet does not do what the paper prints, why, and what changes "
+        "without it.",
+        "",
+        "| printed | vanet | why | without it |",
+        "|---|---|---|---|",
+        *(_row(d.printed, d.vanet, d.why, d.without) for d in DEVIATIONS),
+        "",
+        "## Verdicts",
+        "",
         f"**{counts['reproduced']} reproduced, {counts['differs']} differ, "
         f"{counts['not run']} not run** of {len(results)} figures.",
         "",
         "| figure | verdict |",
         "|---|---|",
+        *(_row(f"[{r.label}](#{_anchor(r.label)})", r.summary) for r in results),
+        "",
+        "## What the paper leaves open: one rule",
+        "",
+        "The settings the paper shows only in its missing figures, or not at all, each chosen "
+        "once for every figure that needs it (not tuned per figure); the configs' headers say "
+        "the same.",
+        "",
+        "| setting | value | figures | why |",
+        "|---|---|---|---|",
+        *(_row(r.setting, r.value, r.figures, r.why) for r in RULES),
+        "",
+        "## Thresholds",
+        "",
+        "Every check compares with one of these constants (`vanet/reproduce/thresholds.py`), "
+        "fixed before any run.",
+        "",
+        "| name | value | why |",
+        "|---|---|---|",
+        *(_row(t.name, t.text, t.why) for t in THRESHOLDS.values()),
     ]
-    lines += [_row(f"[{r.label}](#{_anchor(r.label)})", r.summary) for r in results]
     for r in results:
         lines += ["", *_section(r)]
     return "\n".join(lines) + "\n"
 
 
 def _section(r: Result) -> list[str]:
-    """One figure's section (the same in the quick and the full report when its runs are)."""
+    """One figure's section: its main part (up to the verdict), then its tables."""
     lines = [
         f"## {r.label}",
         "",
@@ -84,13 +121,30 @@ def _section(r: Result) -> list[str]:
         lines += ["| measured | value |", "|---|---|"]
         lines += [_row(n.name, fmt(n.value, n.unit)) for n in r.numbers]
         lines.append("")
-    if r.checks:
-        lines += ["| the claim requires | measured | |", "|---|---|---|"]
-        lines += [_row(c.claim, c.measured, "✓" if c.passed else "✗") for c in r.checks]
-        lines.append("")
+    for paper, head in ((True, "the claim requires"), (False, "beyond the paper")):
+        checks = [c for c in r.checks if c.paper == paper]
+        if checks:
+            lines += [f"| {head} | measured | |", "|---|---|---|"]
+            lines += [_row(c.claim, c.measured, "✓" if c.passed else "✗") for c in checks]
+            lines.append("")
     word, _, reason = r.verdict.partition(": ")
     lines.append(f"**Verdict: {word}**" + (f" — {reason}." if reason else "."))
+    for table in r.tables:
+        lines += ["", f"**{table.title}.**", ""]
+        lines += [_row(*table.columns), "|" + "---|" * len(table.columns)]
+        lines += [_row(*row) for row in table.rows]
+        if table.note:
+            lines += ["", table.note]
     return lines
+
+
+def main_part(section: str) -> str:
+    """A rendered section up to its verdict line (what a quick run of the same runs repeats)."""
+    at = section.find("\n**Verdict:")
+    if at < 0:
+        return section
+    end = section.find("\n", at + 1)
+    return section if end < 0 else section[:end]
 
 
 def _row(*cells: str) -> str:

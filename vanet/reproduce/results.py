@@ -45,14 +45,37 @@ class Check:
     """One requirement of the paper's claim, measured.
 
     Attributes:
-        claim: What the claim requires, in words (with the threshold).
+        claim: What the claim requires, in words, with its thresholds' values.
         passed: Whether the run meets it.
         measured: What was measured, rendered with :data:`DIGITS` digits.
+        thresholds: The names of the :data:`~vanet.reproduce.thresholds.THRESHOLDS` it compares
+            against (none for a comparison without a tolerance, e.g. "never inside an obstacle").
+        paper: Whether the paper claims it; False for a check "beyond the paper", which is reported
+            but does not enter the verdict.
     """
 
     claim: str
     passed: bool
     measured: str
+    thresholds: tuple[str, ...] = ()
+    paper: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    """A table of a figure's section beside its checks: a scene family, learned networks, a sweep.
+
+    Attributes:
+        title: What the table shows (a sentence).
+        columns: The column headers.
+        rows: The cells, already rendered.
+        note: A paragraph below it ("" for none).
+    """
+
+    title: str
+    columns: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    note: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +90,8 @@ class Result:
         full: The command of the full run.
         quick: The command of the quick run.
         numbers: The measured numbers.
-        checks: The claim's requirements, measured.
+        checks: The claim's requirements, measured (and those beyond the paper).
+        tables: The figure's other tables.
         image: The picture, relative to the report, or None.
         missing: Why the figure did not run (its config does not exist), or None.
     """
@@ -80,6 +104,7 @@ class Result:
     quick: str
     numbers: tuple[Number, ...] = ()
     checks: tuple[Check, ...] = ()
+    tables: tuple[Table, ...] = ()
     image: str | None = None
     missing: str | None = None
 
@@ -88,7 +113,7 @@ class Result:
         """``reproduced``, ``differs: <the unmet requirements, measured>`` or ``not run: <why>``."""
         if self.missing is not None:
             return f"not run: {self.missing}"
-        failed = [f"{c.claim} (measured: {c.measured})" for c in self.checks if not c.passed]
+        failed = [f"{c.claim} (measured: {c.measured})" for c in self.unmet]
         return "reproduced" if not failed else "differs: not met: " + "; ".join(failed)
 
     @property
@@ -96,8 +121,13 @@ class Result:
         """The verdict in short: the word and, when it differs, the unmet requirements."""
         if self.missing is not None:
             return self.verdict
-        failed = [c.claim for c in self.checks if not c.passed]
+        failed = [c.claim for c in self.unmet]
         return "reproduced" if not failed else "differs: not met: " + "; ".join(failed)
+
+    @property
+    def unmet(self) -> list[Check]:
+        """The paper's requirements the run does not meet (those beyond the paper do not count)."""
+        return [c for c in self.checks if c.paper and not c.passed]
 
     def to_dict(self) -> dict:
         """Plain JSON-able data (:meth:`from_dict` reads it back)."""
@@ -110,7 +140,18 @@ class Result:
         fields["numbers"] = tuple(
             Number(n["name"], _tuple(n["value"]), n["unit"]) for n in data["numbers"]
         )
-        fields["checks"] = tuple(Check(**c) for c in data["checks"])
+        fields["checks"] = tuple(
+            Check(**{**c, "thresholds": tuple(c["thresholds"])}) for c in data["checks"]
+        )
+        fields["tables"] = tuple(
+            Table(
+                t["title"],
+                tuple(t["columns"]),
+                tuple(tuple(row) for row in t["rows"]),
+                t["note"],
+            )
+            for t in data["tables"]
+        )
         return cls(**fields)
 
 

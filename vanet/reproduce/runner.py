@@ -1,7 +1,8 @@
-"""Running the figures: each through the library, its picture, its numbers and its checks."""
+"""Running the figures: each through the library, its picture, numbers, checks and tables."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,9 +12,13 @@ import torch
 from tqdm import tqdm
 
 from vanet.config import load_config
-from vanet.reproduce.figures import KINDS, Figure
+from vanet.reproduce import scenes
+from vanet.reproduce.figures import KINDS, Figure, Kind
+from vanet.reproduce.learned import TrainedNetworks, learned_motions, learned_table
 from vanet.reproduce.report import IMAGES
-from vanet.reproduce.results import Result
+from vanet.reproduce.results import Result, Table
+from vanet.reproduce.runs import Comparison
+from vanet.reproduce.tables import alternative_table, family_table, sweep_table
 
 
 def _result(fig: Figure, **fields) -> Result:
@@ -28,13 +33,15 @@ def reproduce(
     quick: bool = False,
     progress: bool = True,
 ) -> list[Result]:
-    r"""Run ``figures`` (in order; a ``compare`` figure after those it uses) and judge each claim.
+    r"""Run ``figures`` (in order; a figure after those it needs) and judge each claim.
 
     Args:
-        figures: The figures (:data:`FIGURES` or a :func:`select`\\ ion).
+        figures: The figures (:data:`~vanet.reproduce.registry.FIGURES` or a
+            :func:`~vanet.reproduce.registry.select`\\ ion).
         configs: The configs directory.
         images: Where to draw each figure's picture (``<key>.png``); None: draw nothing.
-        quick: Apply each kind's quick overrides (:data:`QUICK_TRAINING`, :data:`QUICK_CONTROL`).
+        quick: Apply each kind's quick overrides, run the quick scene families and sweeps only,
+            and no learned networks.
         progress: Show a progress bar of the figures on stderr.
 
     Returns:
@@ -43,39 +50,102 @@ def reproduce(
     configs = Path(configs)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small tensors: threads only contend, and one gives the same numbers
+    networks = TrainedNetworks(configs)
     try:
-        return _run(figures, configs, images, quick, progress)
+        return _Runner(configs, images, quick, networks).run(figures, progress)
     finally:
+        networks.close()
         torch.set_num_threads(threads)
 
 
-def _run(figures, configs: Path, images, quick: bool, progress: bool) -> list[Result]:
-    runs: dict[str, Any] = {}
-    results = []
-    bar = tqdm(figures, desc="reproduce", unit="fig", file=sys.stderr, disable=not progress)
-    for fig in bar:
-        bar.set_postfix_str(fig.label)
+@dataclasses.dataclass
+class _Runner:
+    configs: Path
+    images: str | Path | None
+    quick: bool
+    networks: TrainedNetworks
+    runs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    families: dict[str, list] = dataclasses.field(default_factory=dict)
+
+    def run(self, figures: Sequence[Figure], progress: bool) -> list[Result]:
+        results = []
+        bar = tqdm(figures, desc="reproduce", unit="fig", file=sys.stderr, disable=not progress)
+        for fig in bar:
+            bar.set_postfix_str(fig.label)
+            results.append(self.figure(fig))
+        return results
+
+    def _config(self, name: str, kind: Kind) -> Any:
+        assert kind.schema is not None  # figures with a config have a kind that runs one
+        return load_config(self.configs / name, kind.schema(), kind.quick if self.quick else ())
+
+    def figure(self, fig: Figure) -> Result:
         kind = KINDS[fig.kind]
+        cfg = None
         if fig.config is not None:
-            path = configs / fig.config
-            if not path.is_file():
-                results.append(_result(fig, missing=f"configs/{fig.config} does not exist yet"))
-                continue
-            assert kind.schema is not None  # figures with a config have a kind that runs one
-            cfg: Any = load_config(path, kind.schema(), kind.quick if quick else ())
+            if not (self.configs / fig.config).is_file():
+                return _result(fig, missing=f"configs/{fig.config} does not exist yet")
+            cfg = self._config(fig.config, kind)
             run = kind.run(cfg)
         else:
-            absent = [k for k in fig.uses if k not in runs]
+            absent = [k for k in fig.uses if k not in self.runs]
             if absent:
-                results.append(_result(fig, missing=f"{', '.join(absent)} did not run"))
-                continue
-            run = kind.run({k: runs[k] for k in fig.uses})
-        runs[fig.key] = run
+                return _result(fig, missing=f"{', '.join(absent)} did not run")
+            run = kind.run({k: self.runs[k] for k in fig.uses})
+        if fig.reference is not None:
+            if fig.reference not in self.runs:
+                return _result(fig, missing=f"{fig.reference} did not run")
+            run = dataclasses.replace(run, reference=self.runs[fig.reference])
+        tables: list[Table] = []
+        if fig.alternative is not None and (self.configs / fig.alternative).is_file():
+            other = kind.run(self._config(fig.alternative, kind))
+            tables.append(alternative_table(fig.alternative, [c(other) for c in fig.checks]))
+            run = dataclasses.replace(run, alternative=other)
+        self.runs[fig.key] = run
         image = None
-        if images is not None:
-            kind.draw(run, fig.label, Path(images) / f"{fig.key}.png")
+        if self.images is not None:
+            kind.draw(run, fig.label, Path(self.images) / f"{fig.key}.png")
             image = (IMAGES / f"{fig.key}.png").as_posix()
         numbers = tuple(kind.numbers(run))
         checks = tuple(check(run) for check in fig.checks)
-        results.append(_result(fig, numbers=numbers, checks=checks, image=image))
-    return results
+        if fig.family is not None and fig.family.seeds(self.quick):
+            family = self.family(fig, cfg, kind)
+            if family is not None:
+                tables.append(family)
+        for sweep in fig.sweeps:
+            values = sweep.run_values(self.quick)
+            if not values:
+                continue
+            variants = [sweep.apply(cfg, v) for v in values]
+            swept = kind.batch(variants) if fig.kind == "control" and kind.batch else None
+            swept = swept or [kind.run(v) for v in variants]
+            if fig.reference is not None:
+                ref = self.runs[fig.reference]
+                swept = [dataclasses.replace(r, reference=ref) for r in swept]
+            tables.append(sweep_table(sweep, values, swept, fig))
+        if fig.learned and not self.quick:
+            learned = learned_motions(fig.kind, cfg, self.networks.get())
+            exact = learned.pop("exact", run)
+            tables.append(learned_table(exact, learned, self.networks.get()))
+        return _result(fig, numbers=numbers, checks=checks, tables=tuple(tables), image=image)
+
+    def family(self, fig: Figure, cfg: Any, kind: Kind) -> Table | None:
+        """Run the figure's scene family; its table (None if a figure it needs has none)."""
+        assert fig.family is not None
+        seeds = list(fig.family.seeds(self.quick))
+        if any(k not in self.families for k in fig.needs):
+            return None
+        if cfg is None:  # a comparison: the compared figures' runs of the same scenes
+            runs = [
+                Comparison({k: self.families[k][i] for k in fig.uses}) for i in range(len(seeds))
+            ]
+        else:
+            assert kind.batch is not None
+            runs = kind.batch(
+                [scenes.apply(cfg, scenes.scene(fig.family.scene, cfg, s)) for s in seeds]
+            )
+        if fig.reference is not None:
+            refs = self.families[fig.reference]
+            runs = [dataclasses.replace(r, reference=ref) for r, ref in zip(runs, refs)]  # type: ignore[call-arg]
+        self.families[fig.key] = runs
+        return family_table(fig, seeds, [[c(r) for c in fig.checks] for r in runs])

@@ -15,8 +15,7 @@ import matplotlib.pyplot as plt
 import torch
 
 from vanet import viz
-from vanet.reproduce.results import Number
-from vanet.reproduce.thresholds import CONTROL_TOL, GENERATION_TOL
+from vanet.reproduce.results import Number, fmt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,8 +38,13 @@ class Motion:
         status: How the motion ended.
         steps: Accepted integration steps.
         energy: (T,) V (9) or H (34).
+        dtheta: (T, m) joint velocities [rad/s] of a controlled motion, else None.
         raw: The library's result (:class:`~vanet.generation.Trajectory` of one element or
-            :class:`~vanet.control.ControlResult`).
+            :class:`~vanet.control.ControlResult`), or None for an element of a scene family.
+        arm: The arm (:class:`~vanet.arms.PlanarArm`).
+        vpoints: The virtual points (:class:`~vanet.virtual.VirtualPoint`), in ``labels`` order.
+        reference: The motion of the same scene without what the figure adds (Fig. 8(d)'s without
+            the base pull is Fig. 8(a)'s), for the checks that compare with it; or None.
     """
 
     method: str
@@ -58,12 +62,11 @@ class Motion:
     status: str
     steps: int
     energy: torch.Tensor
-    raw: Any
-
-    @property
-    def tol(self) -> float:
-        """The distance [m] within which a point counts as having reached its target."""
-        return GENERATION_TOL if self.method == "generation" else CONTROL_TOL
+    dtheta: torch.Tensor | None = None
+    raw: Any = None
+    arm: Any = None
+    vpoints: tuple = ()
+    reference: Motion | None = None
 
     @property
     def error(self) -> torch.Tensor:
@@ -82,14 +85,26 @@ class Motion:
 
         return clearance(self.joints, self.obstacles)
 
+    def final_points(self, vpoints) -> torch.Tensor:
+        """(k, l) where ``vpoints`` end in this motion's final posture [m]."""
+        return self.arm.points(self.theta[-1:], list(vpoints))[0]
 
-def run_generation(cfg) -> Motion:
-    """Run ``vanet generate``'s config and keep its (first) element."""
-    from vanet.commands.generate import build
+    def where(self) -> str:
+        """When and how the motion ended: ``s = 0.366 (converged)``, ``t = 30 s (final_time)``."""
+        end = float(self.time[-1])
+        when = f"s = {fmt(end)}" if self.method == "generation" else f"t = {fmt(end, 's')}"
+        return f"{when} ({self.status})"
 
+
+def generation_motion(cfg, traj, obstacles: tuple | None = None) -> Motion:
+    """The :class:`Motion` of one element of a generated trajectory (B = 1) of ``cfg``.
+
+    Args:
+        cfg: The generation config.
+        traj: One element (:meth:`~vanet.generation.Trajectory.element`).
+        obstacles: The element's obstacles (default: the config's).
+    """
     arm = cfg.arm.build()
-    gen, theta0 = build(cfg)
-    traj = gen.run(theta0).element(0)
     points = cfg.virtual_points()
     planners = cfg.generation.planners
     return Motion(
@@ -104,20 +119,36 @@ def run_generation(cfg) -> Motion:
         links=tuple(p.link for p in points),
         limits=arm.limits().to(torch.float64),
         fixed=tuple(cfg.generation.fixed),
-        obstacles=tuple(cfg.generation.obstacles),
+        obstacles=tuple(cfg.generation.obstacles) if obstacles is None else obstacles,
         status=traj.status[0].value,
         steps=int(traj.steps[0]),
         energy=traj.V[0],
         raw=traj,
+        arm=arm,
+        vpoints=tuple(points),
     )
 
 
-def run_control(cfg) -> Motion:
-    """Run ``vanet control``'s config."""
-    from vanet.control import run_config
+def run_generation(cfg) -> Motion:
+    """Run ``vanet generate``'s config and keep its (first) element."""
+    from vanet.commands.generate import build
 
+    gen, theta0 = build(cfg)
+    return generation_motion(cfg, gen.run(theta0).element(0))
+
+
+def control_motion(cfg, result, targets=None, status=None, steps=None) -> Motion:
+    """The :class:`Motion` of a controlled run of ``cfg``.
+
+    Args:
+        cfg: The control config.
+        result: A :class:`~vanet.control.ControlResult` or anything with its sampled fields
+            ``t, theta, dtheta, points, joints, H``.
+        targets: (n, l) the desired points (default: ``result.targets``).
+        status: How it ended (default: ``result.status``).
+        steps: Integrator steps (default: ``result.steps``).
+    """
     arm = cfg.arm.build()
-    result = run_config(cfg)
     points = cfg.virtual_points()
     return Motion(
         method="control",
@@ -125,18 +156,28 @@ def run_control(cfg) -> Motion:
         theta=result.theta,
         joints=result.joints,
         points=result.points,
-        targets=result.targets,
+        targets=result.targets if targets is None else targets,
         goal=torch.tensor([not isinstance(s.target, str) for s in cfg.control.subsystems]),
         labels=tuple(p.label(arm.n_joints) for p in points),
         links=tuple(p.link for p in points),
         limits=arm.limits().to(torch.float64),
         fixed=(),
         obstacles=(),
-        status=result.status,
-        steps=result.steps,
+        status=result.status if status is None else status,
+        steps=result.steps if steps is None else steps,
         energy=result.H,
+        dtheta=result.dtheta,
         raw=result,
+        arm=arm,
+        vpoints=tuple(points),
     )
+
+
+def run_control(cfg) -> Motion:
+    """Run ``vanet control``'s config."""
+    from vanet.control import run_config
+
+    return control_motion(cfg, run_config(cfg))
 
 
 def motion_numbers(mo: Motion) -> list[Number]:
@@ -192,11 +233,15 @@ class Training:
         runs: Network kind -> :class:`~vanet.training.TrainResult`.
         lengths: The true link lengths [m].
         patterns: The number of teaching postures N.
+        name: The config's name.
+        alternative: The runs of another reading of the same figure (drawn beside), or None.
     """
 
     runs: dict
     lengths: tuple[float, ...]
     patterns: int
+    name: str = ""
+    alternative: Training | None = None
 
 
 def run_training(cfg) -> Training:
@@ -207,7 +252,7 @@ def run_training(cfg) -> Training:
     arm = cfg.arm.build()
     data, _ = make_data(cfg.data, arm, cfg.virtual_points())
     runs = train_comparison(cfg, None, progress=False)
-    return Training(runs, tuple(arm.lengths().tolist()), data.theta.shape[0])
+    return Training(runs, tuple(arm.lengths().tolist()), data.theta.shape[0], cfg.name)
 
 
 def training_numbers(tr: Training) -> list[Number]:
@@ -235,16 +280,20 @@ def training_numbers(tr: Training) -> list[Number]:
 
 
 def draw_training(tr: Training, title: str, path: Path) -> None:
-    """The learning curves of the compared networks (Fig. 6)."""
+    """The learning curves of the compared networks (Fig. 6), and of the other reading's dotted."""
     curves = {
         f"{r.network.figure} ({kind})": (r.history.iteration, r.history.loss)
         for kind, r in tr.runs.items()
     }
+    if tr.alternative is not None:
+        curves |= {
+            f"{r.network.figure} ({kind}, {tr.alternative.name})": (
+                r.history.iteration,
+                r.history.loss,
+            )
+            for kind, r in tr.alternative.runs.items()
+        }
     plt.close(viz.learning_curves(curves, title=title, path=path))
-
-
-# ----------------------------------------------------------------------------------------------
-# Fig. 13: the potentials of Fig. 12 compared
 
 
 @dataclasses.dataclass(frozen=True)
@@ -271,3 +320,29 @@ def draw_comparison(cmp: Comparison, title: str, path: Path) -> None:
     """The compared runs' curves (Fig. 13)."""
     runs = {key: mo.raw for key, mo in cmp.runs.items()}
     plt.close(viz.control_curves(runs, title=title, path=path))
+
+
+def posture_numbers(cmp: Comparison) -> list[Number]:
+    """Each compared motion's final posture (Fig. 8)."""
+    return [
+        Number(f"{key}: final posture θ", tuple(mo.theta[-1].tolist()), "rad")
+        for key, mo in cmp.runs.items()
+    ]
+
+
+def draw_postures(cmp: Comparison, title: str, path: Path) -> None:
+    """The compared motions' end-effector paths and final postures, on one picture (Fig. 8)."""
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    for key, mo in cmp.runs.items():
+        (line,) = ax.plot(*mo.joints[-1].T, "o-", lw=2, ms=3, label=f"{key} final posture")
+        ax.plot(*mo.joints[:, -1].T, ":", lw=1, color=line.get_color())
+    first = next(iter(cmp.runs.values()))
+    ax.plot(*first.joints[0].T, "o-", color="0.6", lw=1, ms=3, label="start")
+    ax.plot(*first.targets[-1, :2], "k*", ms=12, label="G")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="best")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
