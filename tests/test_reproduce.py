@@ -294,8 +294,8 @@ def test_no_threshold_comes_from_the_run_it_checks(quick):
 
 
 def test_motion_checks_claim_the_same_on_any_motion(fig8c):
-    back = dataclasses.replace(reversed_motion(fig8c), reference=fig8c)
-    ahead = dataclasses.replace(fig8c, reference=back)
+    back = dataclasses.replace(reversed_motion(fig8c), reference=fig8c, fixed=(1,))
+    ahead = dataclasses.replace(fig8c, reference=back, fixed=(1,))
     for fig in rp.FIGURES:
         if fig.kind != "generate":
             continue

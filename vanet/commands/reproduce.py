@@ -1,8 +1,9 @@
 """``vanet reproduce [--quick] [--only fig8] [--out DIR]``: every figure of the paper, and the report.
 
-Runs the figures of :data:`vanet.reproduce.FIGURES` (Fig. 6, 8(a)-(d), 9, 10(a)-(c), 12(a)-(c), 13,
-14(a)-(c)) through the library with a progress bar and writes ``DIR/reproduction.md`` with its
-images and results in ``DIR/images/reproduction/``. The default ``DIR`` is ``docs/`` for the full
+Runs the figures of :data:`vanet.reproduce.FIGURES` (Fig. 6, 8(a)-(d), 8, 9, 10(a)-(c), 12(a)-(c),
+13, 14(a)-(c)) through the library with a progress bar, with their scene families, sweeps and
+learned-network runs, and writes ``DIR/reproduction.md`` with its images and results in
+``DIR/images/reproduction/``. The default ``DIR`` is ``docs/`` for the full
 run of every figure (the committed report); a quick or partial run goes to
 ``runs/reproduce-quick/`` or ``runs/reproduce/`` instead, so that it never overwrites the committed
 report unless ``--out docs`` says so.
@@ -26,7 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="shortened training and dynamic simulations (under 2 minutes on 2 cores)",
+        help="shortened training and dynamic simulations, small scene families and sweeps, no "
+        "learned networks (about a minute of CPU)",
     )
     p.add_argument(
         "--only",

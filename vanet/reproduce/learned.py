@@ -203,6 +203,17 @@ def learned_table(exact: Motion, runs: dict[str, Motion], trained: Trained) -> T
             "inside the training range [0, 2] rad",
         ),
         tuple(rows),
+        "The networks learned the teaching postures θ_j ∈ {0, 0.5, …, 2} rad (Sec. III-C.1): their "
+        "training range ends at [0, 2] rad for every joint. A motion that leaves it asks them for "
+        "postures they never saw: the Fig. 5 networks have the kinematics' own form and stay exact "
+        "to their weights' error there, Fig. 3's multilayer network does not (its own end-effector "
+        "error, the network's output against the exact kinematics at the final posture). "
+        + (
+            f"The control runs end at t = {fmt(HORIZON, 's')} and are compared with the exact "
+            "kinematics run beside them in one batch."
+            if exact.method == "control"
+            else "The exact row is the figure's run above."
+        ),
     )
 
 

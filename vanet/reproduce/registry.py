@@ -40,7 +40,7 @@ from vanet.reproduce.figures import Family, Figure, Sweep, multiplier, virtual_w
 #: first scenes) and leaves out those of Figs. 10 and 14.
 FIG8 = Family("fig8", size=100, quick=4)
 FIG10 = Family("fig10", size=20, quick=0)
-FIG14 = Family("fig14", size=100, quick=0)
+FIG14 = Family("fig14", size=50, quick=0)
 
 #: μ's law (40)-(42) over (γ_max, α/γ'(q)), q(0) = 0.1: the rule's (50, 1e-7) among them.
 MU_SWEEP = Sweep(
@@ -51,16 +51,16 @@ MU_SWEEP = Sweep(
 )
 
 
-def _weight_sweep(target: str, values: tuple[float, ...], rule: float) -> Sweep:
-    """The weight of the virtual points that hold or go to the base (Figs. 8(c), 8(d), 14(c))."""
-    quick = values[2:4] if target == "hold" or rule < 1 else ()  # Sec. IV's sweep is not quick
-    return Sweep(f"weight w of every {target} point", values, virtual_weight, quick, rule)
+def _weight_sweep(target: str, section: int) -> Sweep:
+    """The weight of the virtual points that hold or go to the base (Figs. 8(c), 8(d), 14(c)).
 
-
-#: The rule's weights of the virtual points: Sec. III 0.1 (a tenth of the end-effector's w = 1),
-#: Sec. IV 10 N/m (a twentieth of the end-effector's 200 N/m).
-SEC3_WEIGHTS = (0.01, 0.03, 0.1, 0.3, 1.0)
-SEC4_WEIGHTS = (1.0, 3.0, 10.0, 30.0, 100.0)
+    The rule's weight is Sec. III's 0.1 (a tenth of the end-effector's w = 1) or Sec. IV's 10 N/m
+    (a twentieth of the end-effector's 200 N/m); the quick run sweeps only Sec. III's, cheaply.
+    """
+    setting = f"weight w of every {target} point"
+    if section == 3:
+        return Sweep(setting, (0.01, 0.03, 0.1, 0.3, 1.0), virtual_weight, (0.1, 0.3), 0.1)
+    return Sweep(f"{setting} [N/m]", (1.0, 3.0, 10.0, 30.0, 100.0), virtual_weight, (), 10.0)
 
 
 _FIG8_REACH = (
@@ -143,7 +143,7 @@ FIGURES: tuple[Figure, ...] = (
         (reaches(EE), virtual_points_toward_goal),
         config="fig8c.yaml",
         family=FIG8,
-        sweeps=(_weight_sweep("hold", SEC3_WEIGHTS, 0.1),),
+        sweeps=(_weight_sweep("hold", 3),),
         learned=True,
     ),
     Figure(
@@ -159,7 +159,7 @@ FIGURES: tuple[Figure, ...] = (
         config="fig8d.yaml",
         reference="fig8a",
         family=FIG8,
-        sweeps=(_weight_sweep("base", SEC3_WEIGHTS, 0.1),),
+        sweeps=(_weight_sweep("base", 3),),
         learned=True,
     ),
     Figure(
@@ -312,7 +312,7 @@ FIGURES: tuple[Figure, ...] = (
         config="fig14c.yaml",
         reference="fig14b",
         family=FIG14,
-        sweeps=(_weight_sweep("base", SEC4_WEIGHTS, 10.0),),
+        sweeps=(_weight_sweep("base", 4),),
         learned=True,
     ),
 )

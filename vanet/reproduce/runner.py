@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ def reproduce(
     images: str | Path | None = None,
     quick: bool = False,
     progress: bool = True,
+    done: Callable[[Result], None] | None = None,
 ) -> list[Result]:
     r"""Run ``figures`` (in order; a figure after those it needs) and judge each claim.
 
@@ -43,6 +44,7 @@ def reproduce(
         quick: Apply each kind's quick overrides, run the quick scene families and sweeps only,
             and no learned networks.
         progress: Show a progress bar of the figures on stderr.
+        done: Called with each figure's result as soon as it is judged (a benchmark times them).
 
     Returns:
         One :class:`Result` per figure.
@@ -52,7 +54,7 @@ def reproduce(
     torch.set_num_threads(1)  # small tensors: threads only contend, and one gives the same numbers
     networks = TrainedNetworks(configs)
     try:
-        return _Runner(configs, images, quick, networks).run(figures, progress)
+        return _Runner(configs, images, quick, networks).run(figures, progress, done)
     finally:
         networks.close()
         torch.set_num_threads(threads)
@@ -67,12 +69,14 @@ class _Runner:
     runs: dict[str, Any] = dataclasses.field(default_factory=dict)
     families: dict[str, list] = dataclasses.field(default_factory=dict)
 
-    def run(self, figures: Sequence[Figure], progress: bool) -> list[Result]:
+    def run(self, figures: Sequence[Figure], progress: bool, done) -> list[Result]:
         results = []
         bar = tqdm(figures, desc="reproduce", unit="fig", file=sys.stderr, disable=not progress)
         for fig in bar:
             bar.set_postfix_str(fig.label)
             results.append(self.figure(fig))
+            if done is not None:
+                done(results[-1])
         return results
 
     def _config(self, name: str, kind: Kind) -> Any:
