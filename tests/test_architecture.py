@@ -27,7 +27,7 @@ MAX_LINES = 500
 #: Modules that other branches of the same change are splitting (reproduce into a package, the
 #: parallel runtime into a package, the generator's run into stepping and recording). They are
 #: exempt only until those land; the list must then be emptied.
-BEING_SPLIT = {"vanet.reproduce", "vanet.generation"}
+BEING_SPLIT = {"vanet.generation"}
 
 
 def _name(path) -> str:
@@ -219,7 +219,8 @@ def test_planner_kinds_parse_in_a_fresh_interpreter_and_import_vanet_is_cheap():
 )
 def test_objects_check_their_arguments_and_the_config_names_the_key(override, message, build):
     with pytest.raises(ConfigError) as refused:
-        load_config(CONFIGS / "fig12a.yaml", ControlConfig, [override])
+        # fig12a has no stops (the paper's plant): switch vanet's option on for the stops' keys
+        load_config(CONFIGS / "fig12a.yaml", ControlConfig, ["control.stops={}", override])
     text = str(refused.value)
     assert text.startswith(f"{CONFIGS / 'fig12a.yaml'}: ") and text.endswith(message)
     with pytest.raises(ArgumentError) as direct:  # the same check, made by the object itself

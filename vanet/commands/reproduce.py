@@ -1,8 +1,9 @@
 """``vanet reproduce [--quick] [--only fig8] [--out DIR]``: every figure of the paper, and the report.
 
-Runs the figures of :data:`vanet.reproduce.FIGURES` (Fig. 6, 8(a)-(d), 9, 10(a)-(c), 12(a)-(c), 13,
-14(a)-(c)) through the library with a progress bar and writes ``DIR/reproduction.md`` with its
-images and results in ``DIR/images/reproduction/``. The default ``DIR`` is ``docs/`` for the full
+Runs the figures of :data:`vanet.reproduce.FIGURES` (Fig. 6, 8(a)-(d), 8, 9, 10(a)-(c), 12(a)-(c),
+13, 14(a)-(c)) through the library with a progress bar, with their scene families, sweeps and
+learned-network runs, and writes ``DIR/reproduction.md`` with its images and results in
+``DIR/images/reproduction/``. The default ``DIR`` is ``docs/`` for the full
 run of every figure (the committed report); a quick or partial run goes to
 ``runs/reproduce-quick/`` or ``runs/reproduce/`` instead, so that it never overwrites the committed
 report unless ``--out docs`` says so.
@@ -17,7 +18,6 @@ from pathlib import Path
 
 from vanet import reproduce as rp
 from vanet.errors import ConfigError
-from vanet.io import check_destination
 
 HELP = "run every figure of the paper and write the reproduction report (docs/reproduction.md)"
 
@@ -27,7 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="shortened training and dynamic simulations (under 2 minutes on 2 cores)",
+        help="shortened training and dynamic simulations, small scene families and sweeps, no "
+        "learned networks (about a minute of CPU)",
     )
     p.add_argument(
         "--only",
@@ -73,14 +74,14 @@ def run(args: argparse.Namespace) -> int:
     figures = rp.select(args.only)
     configs = configs_dir(args.configs)
     out = Path(args.out) if args.out else default_out(args.quick, bool(args.only))
-    check_destination(out, parents=args.out is None)
+    rp.check_out(out, parents=args.out is None)  # before any figure runs
     start = time.perf_counter()
     with rp.staged_report(out) as stage:
         results = rp.reproduce(
-            figures, configs, stage / rp.IMAGES, quick=args.quick, progress=not args.quiet
+            figures, configs, stage.images, quick=args.quick, progress=not args.quiet
         )
-        rp.write_results(stage / rp.IMAGES / rp.RESULTS, results, args.quick)
-        (stage / rp.REPORT).write_text(rp.render(results, args.quick))
+        rp.write_results(stage.images / rp.RESULTS, results, args.quick)
+        stage.report.write_text(rp.render(results, args.quick))
     for r in results:
         print(f"{r.label}: {r.verdict}")
     print(f"report: {out / rp.REPORT} ({time.perf_counter() - start:.0f} s)", file=sys.stderr)
