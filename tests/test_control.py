@@ -228,7 +228,10 @@ def test_fig12a_joint_3_passes_minus_pi_and_the_end_effector_rests_at_the_goal()
     largely. As a result, the second and third links were overlapped" is the motion: joint 3 turns
     through −π (links 2 and 3 pass over each other) on the way, and the arm comes to rest at X*."""
     r = run(*SHORT["fig12a"])
-    assert r.status == "rest"  # the config's rest criterion: max|θ̇_j| < 1e-4 rad/s, |δ| < 1e-4 N m
+    # at rest by the config's criterion (max|θ̇_j| < 1e-4 rad/s, |δ| < 1e-4 N m), measured rather
+    # than read from the status word
+    assert float(r.dtheta[-1].abs().max()) < 1e-4 and float(r.delta[-1].norm()) < 1e-4
+    assert float(r.t[-1]) < 30.0  # before the time cap
     assert float(r.theta[:, 2].min()) < -math.pi  # joint 3 passes −π ...
     assert ee_error(r) <= REACH.value  # ... and the end-effector rests within the report's 1 mm
     h0 = float(r.H[0])

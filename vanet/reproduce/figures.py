@@ -187,7 +187,8 @@ class Figure:
         sweeps: Settings the paper leaves open, varied.
         learned: Whether the full run also runs it with the learned networks (Figs. 5(a), 5(b),
             3); the quick run does not train them.
-        alternative: Another config of the same figure (another reading of the paper), or None.
+        alternative: Another config of the same figure (another reading of the paper), or None;
+            the full run only.
     """
 
     key: str

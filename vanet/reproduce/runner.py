@@ -100,9 +100,10 @@ class _Runner:
                 return _result(fig, missing=f"{fig.reference} did not run")
             run = dataclasses.replace(run, reference=self.runs[fig.reference])
         tables: list[Table] = []
-        if fig.alternative is not None and (self.configs / fig.alternative).is_file():
-            other = kind.run(self._config(fig.alternative, kind))
-            tables.append(alternative_table(fig.alternative, [c(other) for c in fig.checks]))
+        other_reading = fig.alternative if not self.quick else None  # the full run's only
+        if other_reading is not None and (self.configs / other_reading).is_file():
+            other = kind.run(self._config(other_reading, kind))
+            tables.append(alternative_table(other_reading, [c(other) for c in fig.checks]))
             run = dataclasses.replace(run, alternative=other)
         self.runs[fig.key] = run
         image = None
