@@ -24,10 +24,6 @@ PACKAGE = ROOT / "vanet"
 #: No module of the package is longer than this (the developers' guide: "no library file over
 #: ~500 lines").
 MAX_LINES = 500
-#: Modules that other branches of the same change are splitting (reproduce into a package, the
-#: parallel runtime into a package, the generator's run into stepping and recording). They are
-#: exempt only until those land; the list must then be emptied.
-BEING_SPLIT: set[str] = set()
 
 
 def _name(path) -> str:
@@ -138,7 +134,7 @@ def test_no_module_is_longer_than_the_limit():
     long = {
         m: n
         for m, p in MODULES.items()
-        if (n := len(p.read_text().splitlines())) > MAX_LINES and m not in BEING_SPLIT
+        if (n := len(p.read_text().splitlines())) > MAX_LINES
     }
     assert long == {}
 
