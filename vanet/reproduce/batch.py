@@ -24,7 +24,7 @@ from typing import Any
 
 import torch
 
-from vanet.control import Multiplier
+from vanet.control import Multiplier, Status
 from vanet.errors import VanetError
 from vanet.reproduce.runs import Motion, control_motion, generation_motion
 
@@ -98,16 +98,6 @@ class _Scenes:
 
 
 @dataclasses.dataclass(frozen=True)
-class _Multipliers(Multiplier):
-    """μ's law with one (γ_max, α) per batch element: (B,) tensors, each checked as the scalar."""
-
-    def __post_init__(self) -> None:
-        gammas, alphas = self.gamma_max.tolist(), self.alpha.tolist()  # type: ignore[attr-defined]
-        for g, a in zip(gammas, alphas):
-            Multiplier(g, a, self.scaled)  # raises the scalar's ArgumentError
-
-
-@dataclasses.dataclass(frozen=True)
 class _Element:
     """One element's sampled run, with the fields :func:`control_motion` reads."""
 
@@ -152,9 +142,9 @@ def run_control_batch(cfgs: Sequence[Any], kinematics=None) -> list[Motion]:
         kinematics or subs.kinematics, targets, subs.targets, ratio[..., 0].contiguous()
     )
     mult = [c.control.multiplier for c in cfgs]
-    multiplier = _Multipliers(
-        torch.tensor([m.gamma_max for m in mult], dtype=torch.float64),  # type: ignore[arg-type]
-        torch.tensor([m.alpha for m in mult], dtype=torch.float64),  # type: ignore[arg-type]
+    multiplier = Multiplier(  # (B,) γ_max and α, one per run
+        torch.tensor([m.gamma_max for m in mult], dtype=torch.float64),
+        torch.tensor([m.alpha for m in mult], dtype=torch.float64),
         mult[0].scaled,
     )
     controller = Controller(
@@ -185,11 +175,23 @@ def run_control_batch(cfgs: Sequence[Any], kinematics=None) -> list[Motion]:
             H=run.energy[:end, b],
             displacement=joint_displacement(theta, theta0[b]),
             manipulability=manipulability(arm, theta),
-            status="rest" if bool(run.rest[b]) else "final_time",
+            status=str(_status(bool(run.rest[b]), points[end - 1, b, -1], targets[b][-1], c)),
             steps=int(run.steps[b]),
         )
         out.append(control_motion(c, element))
     return out
+
+
+def _status(rest: bool, point: torch.Tensor, target: torch.Tensor, cfg: Any) -> Status:
+    """The run's :class:`~vanet.control.Status`, by the rule of :func:`vanet.control.simulate`.
+
+    At rest within ``control.goal_tolerance`` [m] of the last subsystem's target, at rest
+    elsewhere, or stopped by the time cap.
+    """
+    if not rest:
+        return Status.TIME_CAP
+    near = float(torch.linalg.vector_norm(point - target)) < cfg.control.goal_tolerance
+    return Status.AT_GOAL if near else Status.AT_REST_ELSEWHERE
 
 
 @dataclasses.dataclass(frozen=True)

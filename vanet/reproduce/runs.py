@@ -90,7 +90,7 @@ class Motion:
         return self.arm.points(self.theta[-1:], list(vpoints))[0]
 
     def where(self) -> str:
-        """When and how the motion ended: ``s = 0.366 (converged)``, ``t = 30 s (final_time)``."""
+        """When and how the motion ended: ``s = 0.366 (converged)``, ``t = 30 s (time_cap)``."""
         end = float(self.time[-1])
         when = f"s = {fmt(end)}" if self.method == "generation" else f"t = {fmt(end, 's')}"
         return f"{when} ({self.status})"
