@@ -131,11 +131,7 @@ def test_the_layers_exist_as_described():
 
 
 def test_no_module_is_longer_than_the_limit():
-    long = {
-        m: n
-        for m, p in MODULES.items()
-        if (n := len(p.read_text().splitlines())) > MAX_LINES
-    }
+    long = {m: n for m, p in MODULES.items() if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert long == {}
 
 
