@@ -213,7 +213,11 @@ def test_fig8d_virtual_points_end_nearer_the_base_than_in_fig8a(fig8a):
     assert float(traj.error[0, -1]) < 1e-3
     plain = arm.points(fig8a[2].theta[0, -1][None], NINE)[0].norm(dim=-1)
     wound = traj.points[0, -1, :9].norm(dim=-1)
-    assert (wound <= plain + 1e-9).all() and float(wound.sum()) < 0.8 * float(plain.sum())
+    # "all virtual end-points move toward it [the base]": the two points on link 1 keep their
+    # distance; every other one ends nearer the base than without the pull (Fig. 8(a)) by more
+    # than the 1 mm reach tolerance (the report's check, vanet.reproduce.thresholds.MOVE).
+    assert torch.allclose(wound[:2], plain[:2], atol=1e-9)
+    assert (wound[2:] < plain[2:] - 1e-3).all()
     assert_v_monotone_and_limits(arm, points, traj)
 
 
