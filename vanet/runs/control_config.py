@@ -128,7 +128,8 @@ class ControlSettings:
         gravity: g [m/s²] along −y for a planar arm (the vertical plane; 0 for the horizontal
             one), along the base's −z for a spatial URDF chain; or, for a URDF arm, the vector of
             gravity's acceleration in the base frame [m/s²].
-        stops: Mechanical stops at the joint limits; ``null`` lets the joints turn freely.
+        stops: Mechanical stops at the joint limits (vanet's option, not the paper's: ``{}`` for
+            the defaults); ``null``, the default, is the paper's plant (27): the joints turn freely.
         kinematics: Where each subsystem gets X_v^i and J_v^i: ``exact`` (the analytic kinematics),
             ``exact-network`` (the exact kinematics as a network, J_v^i by autograd: the path a
             trained network takes) or the path of a training checkpoint (``runs/<name>/checkpoint.pt``)
@@ -151,7 +152,7 @@ class ControlSettings:
     potential: PotentialConfig = PotentialConfig()
     multiplier: MultiplierConfig = MultiplierConfig()
     gravity: float | tuple[float, float, float] = STANDARD_GRAVITY
-    stops: StopsConfig | None = StopsConfig()
+    stops: StopsConfig | None = None
     kinematics: str = "exact"
     integrator: IntegratorConfig = IntegratorConfig()
     t_final: float = 30.0
