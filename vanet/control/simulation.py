@@ -118,7 +118,8 @@ def simulate_batch(
                 loop.sample(due.nonzero()[:, 0], *tests)
             if not bool(loop.running.any()):
                 break
-            bar.update(float(loop.t[loop.running].min()) - bar.n)
+            if progress:
+                bar.update(float(loop.t[loop.running].min()) - bar.n)
             due = loop.advance()
     return _result(controller, loop, theta0)
 
@@ -151,14 +152,18 @@ class _Loop:
         return self._active[1], self._active[2]
 
     def advance(self) -> torch.Tensor:
-        """Try one step of every running run; returns the runs (B,) that reached a sample."""
+        """Try one step of every running run; returns the runs (B,) that reached a sample.
+
+        The bookkeeping is a few whole-batch tensor operations: the running rows are gathered
+        (nothing to gather while every run runs), each run keeps its attempt where its error test
+        passes (``torch.where``) and the rows are written back in one indexed copy per field.
+        """
         rows, ctl = self.running_controller()
         integ = self.integrator
-        y, t, h = self.y[rows], self.t[rows], self.h[rows]
-        if not bool(self.fresh[rows].all()):
-            self.slope[rows] = ctl.rhs(t, y)
-            self.fresh[rows] = True
-        slope = self.slope[rows]
+        full = rows.shape[0] == self.y.shape[0]
+        pick = (lambda v: v) if full else (lambda v: v[rows])
+        y, t, h, fresh = pick(self.y), pick(self.t), pick(self.h), pick(self.fresh)
+        slope = pick(self.slope) if bool(fresh.all()) else ctl.rhs(t, y)
         h = torch.minimum(h, self.t_final - t)  # only the last step is cut, to end at t_final
         jac = ctl.jacobian(t, y, slope) if integ.needs_jacobian else None
         attempt = integ.attempt(ctl.rhs, t, y, h, slope, jac)
@@ -176,17 +181,22 @@ class _Loop:
                 f"integrator: step below {integ.dt_min:g} s{self._where(int(rows[k]))} "
                 f"at t = {float(t[k]):.6g} s"
             )
-        self.h[rows] = h_next
-        done = rows[ok]
-        self.y[done] = attempt.y[ok]
-        self.t[done] = t[ok] + h[ok]
-        self.steps[done] += 1
-        if attempt.slope is not None:
-            self.slope[done] = attempt.slope[ok]
+        y = torch.where(ok[:, None], attempt.y, y)
+        t = torch.where(ok, t + h, t)
+        if attempt.slope is not None:  # FSAL: an accepted step's last stage is the next slope
+            slope, fresh = torch.where(ok[:, None], attempt.slope, slope), torch.ones_like(ok)
         else:
-            self.fresh[done] = False
+            fresh = ~ok
+        reached = ok & (t >= pick(self.t_sample) * (1 - 1e-12))
+        if full:
+            self.y, self.t, self.h, self.slope, self.fresh = y, t, h_next, slope, fresh
+            self.steps += ok
+            return reached
+        self.y[rows], self.t[rows], self.h[rows] = y, t, h_next
+        self.slope[rows], self.fresh[rows] = slope, fresh
+        self.steps[rows] += ok
         due = torch.zeros_like(self.running)
-        due[done] = self.t[done] >= self.t_sample[done] * (1 - 1e-12)
+        due[rows] = reached
         return due
 
     def sample(
@@ -194,7 +204,7 @@ class _Loop:
     ) -> None:
         """Record the runs ``rows`` at their current state; end those at rest or at t_final."""
         y, t = self.y[rows], self.t[rows]
-        self.samples.append((rows, t, y.clone()))
+        self.samples.append((rows, t, y))  # y[rows] is a copy
         finite = torch.isfinite(y).all(-1)
         if not bool(finite.all()):
             k = int((~finite).nonzero()[0, 0])
