@@ -309,6 +309,14 @@ class ChainDynamics:
         mass, gravity = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)
         return mass, self._coriolis(kin, dtheta, c), gravity
 
+    def inertia_and_coriolis(
+        self, theta: torch.Tensor, dtheta: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(M, h) at once, sharing the poses, without G: ``(B, m, m), (B, m)``."""
+        kin, c = self._kinematics(theta)
+        mass = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[0]
+        return mass, self._coriolis(kin, dtheta, c)
+
     def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
         """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
         kin, c = self._kinematics(theta)

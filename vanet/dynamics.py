@@ -173,6 +173,13 @@ class PlanarDynamics:
         mass, a_sin = self._inertia(phi)
         return mass, self._coriolis(a_sin, dtheta), self._gravity(phi)
 
+    def inertia_and_coriolis(
+        self, theta: torch.Tensor, dtheta: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(M, h) at once, sharing φ, without G: ``(B, m, m), (B, m)``."""
+        mass, a_sin = self._inertia(torch.cumsum(theta, dim=-1))
+        return mass, self._coriolis(a_sin, dtheta)
+
     def kinetic_energy(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """K = ½ θ̇ᵀ M(θ) θ̇ (35): ``(B, m), (B, m) -> (B,)`` [J]."""
         return 0.5 * (dtheta[:, None, :] @ self.mass_matrix(theta) @ dtheta[:, :, None])[:, 0, 0]

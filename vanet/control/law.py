@@ -300,6 +300,12 @@ class Plant(Protocol):
         """M (B, m, m), h (B, m) and G (B, m)."""
         ...
 
+    def inertia_and_coriolis(
+        self, theta: torch.Tensor, dtheta: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """M (B, m, m) and h (B, m), without G (what the right-hand side needs)."""
+        ...
+
 
 class Controller:
     """The closed loop of Sec. IV: n subsystems' torques (31)-(33) on the plant (27).
@@ -331,7 +337,6 @@ class Controller:
             ndim=(2, 0, 0, 1, 2),
         )
         self.damping = subsystems.damping.sum(-2)  # B = Σ B^i, (m,) or (B, m)
-        self._share = float(subsystems.gravity_shares.sum())  # Σ G^i / G = 1
         self._repeated: dict[int, Controller] = {}
 
     @property
@@ -367,26 +372,29 @@ class Controller:
 
         The plant receives τ = Σ_i τ^i = Σ δ^i − n μ ∂Q/∂θ − Σ B^i θ̇ + Σ G^i (31)-(32), summed over
         the subsystems in one pass (what :meth:`evaluate` reports row by row); ``t`` is unused.
+        The shares of G sum to one (Σ G^i = G, checked to 1e-12), so the gravity compensation
+        cancels the plant's G and θ̈ = M⁻¹(Σ δ^i − n μ ∂Q/∂θ − B θ̇ − h + τ_stops) (27): G is
+        not evaluated here (it is in :meth:`evaluate`).
         """
         theta, dtheta, q = self.split(y)
         delta = self.delta(theta)
-        mass, coriolis, gravity = self.dynamics.terms(theta, dtheta)
-        mu = self.multiplier.mu(q)
+        mass, coriolis = self.dynamics.inertia_and_coriolis(theta, dtheta)
+        mult = self.multiplier
+        mu = mult.mu(q)
         pot = self.potential.value(theta)
-        tau = delta
+        friction = self.damping * dtheta  # B θ̇
+        net = delta - friction - coriolis
         if not self.potential.constant:
-            tau = tau - (self.n * mu)[:, None] * self.potential.gradient(theta)
-        tau = tau - self.damping * dtheta + self._share * gravity
-        net = tau - coriolis - gravity
-        dq, dmu = self.multiplier.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
+            net = net - (self.n * mu)[:, None] * self.potential.gradient(theta)
+        dq, dmu = mult.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
         # (39): Ḣ = −θ̇ᵀBθ̇ + n Q μ̇, and (42) makes n Q μ̇ = −n a |δ| <= 0
-        dissipation = (self.damping * dtheta * dtheta).sum(-1) - self.n * pot * dmu
+        dissipation = (friction * dtheta).sum(-1) - self.n * pot * dmu
         stops = self.dynamics.stops
         contact = None if stops is None else stops.evaluate(theta, dtheta)
         if contact is not None:
             net, dissipation = net + contact[0], dissipation + contact[2]
         ddtheta = torch.linalg.solve_ex(mass, net)[0]  # M is positive definite
-        return torch.cat((dtheta, ddtheta, dq[:, None], dissipation[:, None]), dim=-1)
+        return torch.cat((dtheta, ddtheta, torch.stack((dq, dissipation), -1)), dim=-1)
 
     def jacobian(self, t: torch.Tensor, y: torch.Tensor, slope: torch.Tensor) -> torch.Tensor:
         """∂ẏ/∂y (B, d, d) at ``y`` (B, d) by forward differences, in one call of :meth:`rhs`."""
