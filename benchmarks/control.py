@@ -18,9 +18,12 @@ per sample from Python on numpy arrays, the same states for all three.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -455,10 +458,62 @@ def phase2_lines(quick: bool) -> list[str]:
     return lines
 
 
+def speed_probe(quick: bool) -> dict[str, float]:
+    """The headline speeds of the checkout that ``vanet`` imports from (see :func:`before_after`)."""
+    horizon, reps = (1.0, 50) if quick else (3.0, 300)
+    runs, span = (100, 0.2) if quick else (1000, 0.5)
+    out = {}
+    for name in ("fig12a", "iiwa14_control"):
+        cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig)
+        out[f"{name} rhs"] = per_evaluation(*build_controller(cfg), reps)
+        out[f"{name} rtf"] = figure(name, horizon)[1]
+    out["batch"] = batched_runs("fig14a", runs, span)[1]
+    return out
+
+
+def before_after(before: Path, quick: bool) -> list[str]:
+    """The same probes on the checkout ``before`` (a subprocess) and on this one, in one run."""
+    code = (
+        "import json, sys; sys.path.insert(0, sys.argv[1]); import control; "
+        "print(json.dumps(control.speed_probe(sys.argv[2] == '1')))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(before)}
+    args = [sys.executable, "-c", code, str(ROOT / "benchmarks"), "1" if quick else "0"]
+    old = json.loads(subprocess.run(args, env=env, check=True, capture_output=True).stdout)
+    new = speed_probe(quick)
+    rows = (
+        ("fig12a right-hand side [µs]", "fig12a rhs", "{:.0f}"),
+        ("iiwa14 right-hand side [µs]", "iiwa14_control rhs", "{:.0f}"),
+        ("fig12a real-time factor", "fig12a rtf", "{:.2f}x"),
+        ("iiwa14 real-time factor", "iiwa14_control rtf", "{:.2f}x"),
+        ("batched fig14a runs [sim s / s]", "batch", "{:,.0f}"),
+    )
+    lines = [
+        "",
+        "## Before and after this branch's speed work (same run)",
+        "",
+        f"`before` is the checkout `{before.name}` (vanet imported from it in a subprocess), `after`",
+        "this one; the same probes, run one after the other.",
+        "",
+        "| quantity | before | after | speed-up |",
+        "|---|---:|---:|---:|",
+    ]
+    for label, key, fmt in rows:
+        ratio = new[key] / old[key] if "rhs" not in key else old[key] / new[key]
+        lines.append(
+            f"| {label} | {fmt.format(old[key])} | {fmt.format(new[key])} | {ratio:.2f}x |"
+        )
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
     parser.add_argument("--plant", action="store_true", help="only the plant's tables")
+    parser.add_argument(
+        "--before", type=Path, help="another checkout of vanet to measure the headline speeds of"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     horizon = 3.0 if args.quick or args.plant else 30.0
@@ -507,6 +562,8 @@ def main() -> None:
     lines += ["", *plant_tables(args.quick)]
     lines += target_lines(density, rhs_fig12a, args.quick)
     lines += phase2_lines(quick)
+    if args.before is not None:
+        lines += before_after(args.before, quick)
     out = ROOT / "benchmarks" / "results" / "control.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")

@@ -141,9 +141,13 @@ class PlanarDynamics:
 
     def _inertia(self, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """M = Tᵀ (A ∘ cos(φ_i − φ_j)) T and A ∘ sin(φ_i − φ_j), each (B, m, m)."""
-        a, t_t, t, _ = self._constants(phi)
+        a, _, t, _ = self._constants(phi)
+        b, m = phi.shape
         diff = phi[:, :, None] - phi[:, None, :]
-        return t_t @ (a * diff.cos()) @ t, a * diff.sin()
+        # Tᵀ X T as (X T)ᵀ T (X = A ∘ cos is symmetric): two (B m, m) x (m, m) products, which
+        # are one matrix product each, where Tᵀ X would be B small ones.
+        z = (a * diff.cos()).reshape(b * m, m) @ t
+        return (z.view(b, m, m).mT.reshape(b * m, m) @ t).view(b, m, m), a * diff.sin()
 
     def _coriolis(self, a_sin: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         dphi = torch.cumsum(dtheta, dim=-1)

@@ -365,7 +365,8 @@ class Controller:
         subs = self.subsystems
         x, jac = subs.kinematics(theta)  # (B, n, l), (B, n, l, m): one call for all points
         force = subs.weights * (subs.targets - x)
-        return (jac.mT @ force[..., None]).sum((1, 3))  # Σ_i J_v^iᵀ F^i
+        b, m = theta.shape  # Σ_i J_v^iᵀ F^i as one (1, n l) x (n l, m) product per row:
+        return (force.reshape(b, 1, -1) @ jac.reshape(b, -1, m))[:, 0]
 
     def rhs(self, t: Any, y: torch.Tensor) -> torch.Tensor:
         """ẏ = (θ̇, θ̈, q̇, Ḋ) for the integrators: ``(B, 2m + 2) -> (B, 2m + 2)``.
