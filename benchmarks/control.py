@@ -75,13 +75,6 @@ def chain(m: int, n: int) -> tuple[Controller, torch.Tensor]:
     return Controller(dyn, subs, Constant(arm, theta0, 1.0), Multiplier(50.0, 1e-7)), theta0
 
 
-def fig12a_controller() -> tuple[Controller, torch.Tensor]:
-    """The closed loop of Fig. 12(a)'s config and its start."""
-    cfg = load_config(ROOT / "configs" / "fig12a.yaml", ControlConfig)
-    controller, theta0 = build_controller(cfg)
-    return controller, theta0
-
-
 def per_evaluation(controller: Controller, theta0: torch.Tensor, repeats: int) -> float:
     """CPU time of one right-hand-side evaluation of the closed loop [µs]."""
     m = theta0.shape[0]
@@ -244,69 +237,6 @@ def plant_tables(quick: bool) -> list[str]:
     return lines
 
 
-def target_lines(density: dict[str, float], rhs_fig12a: float, quick: bool) -> list[str]:
-    """How far the plant and today's right-hand side are from #15's closed-loop targets.
-
-    Args:
-        density: Right-hand-side evaluations per simulated second of fig12a and fig14a (six per
-            accepted dopri5 step, from the figures' runs).
-        rhs_fig12a: CPU time of one closed-loop evaluation of the 3-link arm [µs].
-        quick: Fewer repeats.
-    """
-    reps = 20 if quick else 200
-    three, five, iiwa = planar_plant(3), planar_plant(5), iiwa_plant()
-    single = plant_costs(three, 1, reps)
-    batched = plant_costs(five, 1000, 2 if quick else 5)
-    arm = plant_costs(iiwa, 1, reps)
-    rows = [
-        (
-            "fig12a, single: >= 100x real time",
-            density["fig12a"],
-            1e6 / (100 * density["fig12a"]),
-            single["planar_fd"],
-            single["chain_fd"],
-            rhs_fig12a,
-        ),
-        (
-            "1,000 fig14a-type runs: >= 10,000 simulated s per s",
-            density["fig14a"],
-            1e6 * 1000 / (10_000 * density["fig14a"]),
-            batched["planar_fd"],
-            batched["chain_fd"],
-            None,
-        ),
-        (
-            "iiwa14, single: >= 50x real time (at fig12a's density)",
-            density["fig12a"],
-            1e6 / (50 * density["fig12a"]),
-            None,
-            arm["chain_fd"],
-            None,
-        ),
-    ]
-    fmt = lambda x: "-" if x is None else f"{x:,.0f}"  # noqa: E731
-    lines = [
-        "",
-        "## Distance to the closed-loop targets of #15 (phase 2)",
-        "",
-        "A target fixes the CPU budget of one right-hand-side evaluation: budget = 1 / (factor ×",
-        "evaluations per simulated second); the evaluations per simulated second are the figures'",
-        "own (six per accepted dopri5 step). The plant's cost (θ̈ from M, h, G) is a floor under the",
-        "right-hand side, which adds the subsystems' torques; for the batched target the costs are",
-        "those of one batched call for all 1,000 runs.",
-        "",
-        "| target | evaluations per simulated s | budget [µs] | planar plant [µs] | chain plant [µs] | "
-        "today's right-hand side [µs] |",
-        "|---|---:|---:|---:|---:|---:|",
-    ]
-    for name, dens, budget, fast, general, rhs in rows:
-        lines.append(
-            f"| {name} | {dens:,.0f} | {budget:,.1f} | {fmt(fast)} | {fmt(general)} | {fmt(rhs)} |"
-        )
-        print(lines[-1], flush=True)
-    return lines
-
-
 def pinocchio_rhs(model: pin.Model, cfg: ControlConfig):
     """θ̈(θ, θ̇) of ``cfg``'s closed loop (Q1 = ε, gravity compensated) on pinocchio, numpy in/out.
 
@@ -412,23 +342,26 @@ def phase2_lines(quick: bool) -> list[str]:
         "right-hand side on pinocchio (kinematics, Jacobians, ABA, called from numpy), checked",
         "against vanet's θ̈ at a random state (last column); its real-time factor is estimated as",
         "ours × (our evaluation's cost / its cost): the same steps at its cost per evaluation,",
-        "integrator overhead not counted.",
+        "integrator overhead not counted. The budget is what one evaluation may cost for the",
+        "target at the run's own evaluations per simulated second (six per dopri5 step):",
+        "budget = 1 / (factor × evaluations per simulated s).",
         "",
-        "| target | measured | met? | our rhs [µs] | pinocchio rhs [µs] | reference (est.) "
-        "| max θ̈ diff [rad/s²] |",
-        "|---|---:|---|---:|---:|---:|---:|",
+        "| target | measured | met? | budget [µs] | our rhs [µs] | pinocchio rhs [µs] "
+        "| reference (est.) | max θ̈ diff [rad/s²] |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     reps = 50 if quick else 300
     for name, target, label in (
         ("fig12a", 100.0, "fig12a single >= 100x"),
         ("iiwa14_control", 50.0, "iiwa14 single >= 50x"),
     ):
-        _, rtf, _ = figure(name, horizon)
+        _, rtf, steps = figure(name, horizon)
+        budget = 1e6 / (target * 6 * steps / horizon)
         ours, ref, diff = reference_cost(name, reps)
         met = "yes" if rtf >= target else "**no**"
         lines.append(
-            f"| {label} | {rtf:.2f}x | {met} | {ours:.0f} | {ref:.1f} | {rtf * ours / ref:.0f}x "
-            f"| {diff:.1e} |"
+            f"| {label} | {rtf:.2f}x | {met} | {budget:.1f} | {ours:.0f} | {ref:.1f} "
+            f"| {rtf * ours / ref:.0f}x | {diff:.1e} |"
         )
         print(lines[-1], flush=True)
     runs, span = (100, 0.2) if quick else (1000, 0.5)
@@ -436,7 +369,7 @@ def phase2_lines(quick: bool) -> list[str]:
     met = "yes" if rate >= 10_000 else "**no**"
     lines.append(
         f"| {runs:,} batched fig14a-type runs >= 10,000 sim s / s | {rate:,.0f} sim s / s "
-        f"| {met} | - | - | - | - |"
+        f"| {met} | - | - | - | - | - |"
     )
     print(lines[-1], flush=True)
     lines += [
@@ -474,12 +407,21 @@ def speed_probe(quick: bool) -> dict[str, float]:
 def before_after(before: Path, quick: bool) -> list[str]:
     """The same probes on the checkout ``before`` (a subprocess) and on this one, in one run."""
     code = (
-        "import json, sys; sys.path.insert(0, sys.argv[1]); import control; "
+        "import json, sys; import vanet; sys.path.insert(1, sys.argv[1]); import control; "
+        "assert vanet.__file__.startswith(sys.argv[3]), vanet.__file__; "
         "print(json.dumps(control.speed_probe(sys.argv[2] == '1')))"
     )
     env = {**os.environ, "PYTHONPATH": str(before)}
-    args = [sys.executable, "-c", code, str(ROOT / "benchmarks"), "1" if quick else "0"]
-    old = json.loads(subprocess.run(args, env=env, check=True, capture_output=True).stdout)
+    args = [
+        sys.executable,
+        "-c",
+        code,
+        str(ROOT / "benchmarks"),
+        "1" if quick else "0",
+        str(before),
+    ]
+    run = subprocess.run(args, env=env, cwd=before, check=True, capture_output=True)
+    old = json.loads(run.stdout)
     new = speed_probe(quick)
     rows = (
         ("fig12a right-hand side [µs]", "fig12a rhs", "{:.0f}"),
@@ -524,18 +466,16 @@ def main() -> None:
         f"`{command}` on {cpu()}, "
         f"torch {torch.__version__}, 1 thread, float64, exact kinematics; load average "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the start. One small tensor multiply "
-        f"costs {one_op():.1f} µs of CPU here: the loop is ~140 such operations an evaluation, so its",
-        "cost is the per-operation overhead of eager torch and scales with it.",
+        f"costs {one_op():.1f} µs of CPU here: fig12a's loop is ~60 such operations an evaluation, so",
+        "its cost is the per-operation overhead of eager torch and scales with it.",
         "",
         "## Real-time factor of the figures' configs",
         "",
         "| config | simulated [s] | CPU [s] | real-time factor | steps |",
         "|---|---:|---:|---:|---:|",
     ]
-    density = {}
     for name in ("fig12a", "fig14a") if args.plant else ("fig12a", "fig12c", "fig14a", "fig14c"):
         cpu_s, rtf, steps = figure(name, horizon)
-        density[name] = 6 * steps / horizon
         lines.append(f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
         print(lines[-1], flush=True)
     lines += [
@@ -558,9 +498,7 @@ def main() -> None:
         ]
         lines.append(f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
         print(lines[-1], flush=True)
-    rhs_fig12a = per_evaluation(*fig12a_controller(), 300 if quick else 2000)
     lines += ["", *plant_tables(args.quick)]
-    lines += target_lines(density, rhs_fig12a, args.quick)
     lines += phase2_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
