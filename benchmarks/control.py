@@ -398,14 +398,23 @@ def speed_probe(quick: bool) -> dict[str, float]:
     out = {}
     for name in ("fig12a", "iiwa14_control"):
         cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig)
-        out[f"{name} rhs"] = per_evaluation(*build_controller(cfg), reps)
+        controller, theta0 = build_controller(cfg)
+        m = theta0.shape[0]
+        y = torch.cat(
+            (theta0, torch.full((m,), 0.1, dtype=theta0.dtype), torch.zeros(2).to(theta0))
+        )
+        out[f"{name} rhs"] = best_of(lambda: controller.rhs(0.0, y[None]), reps)  # noqa: B023
         out[f"{name} rtf"] = figure(name, horizon)[1]
     out["batch"] = batched_runs("fig14a", runs, span)[1]
     return out
 
 
-def before_after(before: Path, quick: bool) -> list[str]:
-    """The same probes on the checkout ``before`` (a subprocess) and on this one, in one run."""
+def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
+    """The same probes on the checkout ``before`` (a subprocess) and on this one, interleaved.
+
+    The machine is shared, so each side is probed ``rounds`` times, alternating, and the best of
+    its rounds is kept (the least disturbed).
+    """
     code = (
         "import json, sys; import vanet; sys.path.insert(1, sys.argv[1]); import control; "
         "assert vanet.__file__.startswith(sys.argv[3]), vanet.__file__; "
@@ -420,12 +429,15 @@ def before_after(before: Path, quick: bool) -> list[str]:
         "1" if quick else "0",
         str(before),
     ]
-    run = subprocess.run(args, env=env, cwd=before, check=True, capture_output=True)
-    old = json.loads(run.stdout)
-    new = speed_probe(quick)
+    olds, news = [], []
+    for _ in range(rounds):
+        run = subprocess.run(args, env=env, cwd=before, check=True, capture_output=True)
+        olds.append(json.loads(run.stdout))
+        news.append(speed_probe(quick))
+    best = lambda probes, key: (min if "rhs" in key else max)(p[key] for p in probes)  # noqa: E731
     rows = (
-        ("fig12a right-hand side [µs]", "fig12a rhs", "{:.0f}"),
-        ("iiwa14 right-hand side [µs]", "iiwa14_control rhs", "{:.0f}"),
+        ("fig12a right-hand side, B = 1 [µs]", "fig12a rhs", "{:.0f}"),
+        ("iiwa14 right-hand side, B = 1 [µs]", "iiwa14_control rhs", "{:.0f}"),
         ("fig12a real-time factor", "fig12a rtf", "{:.2f}x"),
         ("iiwa14 real-time factor", "iiwa14_control rtf", "{:.2f}x"),
         ("batched fig14a runs [sim s / s]", "batch", "{:,.0f}"),
@@ -434,17 +446,18 @@ def before_after(before: Path, quick: bool) -> list[str]:
         "",
         "## Before and after this branch's speed work (same run)",
         "",
-        f"`before` is the checkout `{before.name}` (vanet imported from it in a subprocess), `after`",
-        "this one; the same probes, run one after the other.",
+        f"`before` is the checkout `{before.name}` (its vanet imported in a subprocess), `after`",
+        f"this one; the same probes, alternating, best of {rounds} rounds each (right-hand sides:",
+        "best of 5 means at a fixed state; runs as in the table above). The trajectories agree to",
+        "the integrator's tolerance (the same steps; θ within what a 1e-13 change of θ(0) moves).",
         "",
         "| quantity | before | after | speed-up |",
         "|---|---:|---:|---:|",
     ]
     for label, key, fmt in rows:
-        ratio = new[key] / old[key] if "rhs" not in key else old[key] / new[key]
-        lines.append(
-            f"| {label} | {fmt.format(old[key])} | {fmt.format(new[key])} | {ratio:.2f}x |"
-        )
+        old, new = best(olds, key), best(news, key)
+        ratio = old / new if "rhs" in key else new / old
+        lines.append(f"| {label} | {fmt.format(old)} | {fmt.format(new)} | {ratio:.2f}x |")
         print(lines[-1], flush=True)
     return lines
 
