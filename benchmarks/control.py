@@ -1,7 +1,8 @@
 """Speed of the distributed PTP control (Sec. IV): real-time factor and cost against the number of links.
 
 Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer repeats,
-``--plant`` for the plant's tables only); writes ``benchmarks/results/control.md``. The real-time
+``--plant`` for the plant's tables only, ``--before DIR`` to add the headline speeds of another
+checkout, measured in the same run); writes ``benchmarks/results/control.md``. The real-time
 factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
 and the rest test switched off so that every run covers its whole horizon; times are the
 process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
