@@ -421,20 +421,17 @@ def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
         "assert vanet.__file__.startswith(sys.argv[3]), vanet.__file__; "
         "print(json.dumps(control.speed_probe(sys.argv[2] == '1')))"
     )
-    env = {**os.environ, "PYTHONPATH": str(before)}
-    args = [
-        sys.executable,
-        "-c",
-        code,
-        str(ROOT / "benchmarks"),
-        "1" if quick else "0",
-        str(before),
-    ]
+
+    def probe(tree: Path) -> dict[str, float]:  # a fresh process for each side, alike
+        env = {**os.environ, "PYTHONPATH": str(tree)}
+        args = [sys.executable, "-c", code, str(ROOT / "benchmarks"), "1" if quick else "0"]
+        run = subprocess.run([*args, str(tree)], env=env, cwd=tree, check=True, capture_output=True)
+        return json.loads(run.stdout)
+
     olds, news = [], []
     for _ in range(rounds):
-        run = subprocess.run(args, env=env, cwd=before, check=True, capture_output=True)
-        olds.append(json.loads(run.stdout))
-        news.append(speed_probe(quick))
+        olds.append(probe(before))
+        news.append(probe(ROOT))
     best = lambda probes, key: (min if "rhs" in key else max)(p[key] for p in probes)  # noqa: E731
     rows = (
         ("fig12a right-hand side, B = 1 [µs]", "fig12a rhs", "{:.0f}"),
@@ -447,8 +444,8 @@ def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
         "",
         "## Before and after this branch's speed work (same run)",
         "",
-        f"`before` is the checkout `{before.name}` (its vanet imported in a subprocess), `after`",
-        f"this one; the same probes, alternating, best of {rounds} rounds each (right-hand sides:",
+        f"`before` is the checkout `{before.name}`, `after` this one, each probed in a fresh process",
+        f"(the same probes, alternating), best of {rounds} rounds each (right-hand sides:",
         "best of 5 means at a fixed state; runs as in the table above). The trajectories agree to",
         "the integrator's tolerance (the same steps; θ within what a 1e-13 change of θ(0) moves).",
         "",
