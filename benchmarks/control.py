@@ -1,7 +1,8 @@
 """Speed of the distributed PTP control (Sec. IV): real-time factor and cost against the number of links.
 
 Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer repeats,
-``--plant`` for the plant's tables only); writes ``benchmarks/results/control.md``. The real-time
+``--plant`` for the plant's tables only, ``--before DIR`` to add the headline speeds of another
+checkout, measured in the same run); writes ``benchmarks/results/control.md``. The real-time
 factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
 and the rest test switched off so that every run covers its whole horizon; times are the
 process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
@@ -18,9 +19,12 @@ per sample from Python on numpy arrays, the same states for all three.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -70,13 +74,6 @@ def chain(m: int, n: int) -> tuple[Controller, torch.Tensor]:
     theta0 = torch.full((m,), 0.3, dtype=f64)
     dyn = PlanarDynamics(arm, 9.80665, JointStops(arm.limits(), 2000.0, 200.0))
     return Controller(dyn, subs, Constant(arm, theta0, 1.0), Multiplier(50.0, 1e-7)), theta0
-
-
-def fig12a_controller() -> tuple[Controller, torch.Tensor]:
-    """The closed loop of Fig. 12(a)'s config and its start."""
-    cfg = load_config(ROOT / "configs" / "fig12a.yaml", ControlConfig)
-    controller, theta0 = build_controller(cfg)
-    return controller, theta0
 
 
 def per_evaluation(controller: Controller, theta0: torch.Tensor, repeats: int) -> float:
@@ -241,69 +238,6 @@ def plant_tables(quick: bool) -> list[str]:
     return lines
 
 
-def target_lines(density: dict[str, float], rhs_fig12a: float, quick: bool) -> list[str]:
-    """How far the plant and today's right-hand side are from #15's closed-loop targets.
-
-    Args:
-        density: Right-hand-side evaluations per simulated second of fig12a and fig14a (six per
-            accepted dopri5 step, from the figures' runs).
-        rhs_fig12a: CPU time of one closed-loop evaluation of the 3-link arm [µs].
-        quick: Fewer repeats.
-    """
-    reps = 20 if quick else 200
-    three, five, iiwa = planar_plant(3), planar_plant(5), iiwa_plant()
-    single = plant_costs(three, 1, reps)
-    batched = plant_costs(five, 1000, 2 if quick else 5)
-    arm = plant_costs(iiwa, 1, reps)
-    rows = [
-        (
-            "fig12a, single: >= 100x real time",
-            density["fig12a"],
-            1e6 / (100 * density["fig12a"]),
-            single["planar_fd"],
-            single["chain_fd"],
-            rhs_fig12a,
-        ),
-        (
-            "1,000 fig14a-type runs: >= 10,000 simulated s per s",
-            density["fig14a"],
-            1e6 * 1000 / (10_000 * density["fig14a"]),
-            batched["planar_fd"],
-            batched["chain_fd"],
-            None,
-        ),
-        (
-            "iiwa14, single: >= 50x real time (at fig12a's density)",
-            density["fig12a"],
-            1e6 / (50 * density["fig12a"]),
-            None,
-            arm["chain_fd"],
-            None,
-        ),
-    ]
-    fmt = lambda x: "-" if x is None else f"{x:,.0f}"  # noqa: E731
-    lines = [
-        "",
-        "## Distance to the closed-loop targets of #15 (phase 2)",
-        "",
-        "A target fixes the CPU budget of one right-hand-side evaluation: budget = 1 / (factor ×",
-        "evaluations per simulated second); the evaluations per simulated second are the figures'",
-        "own (six per accepted dopri5 step). The plant's cost (θ̈ from M, h, G) is a floor under the",
-        "right-hand side, which adds the subsystems' torques; for the batched target the costs are",
-        "those of one batched call for all 1,000 runs.",
-        "",
-        "| target | evaluations per simulated s | budget [µs] | planar plant [µs] | chain plant [µs] | "
-        "today's right-hand side [µs] |",
-        "|---|---:|---:|---:|---:|---:|",
-    ]
-    for name, dens, budget, fast, general, rhs in rows:
-        lines.append(
-            f"| {name} | {dens:,.0f} | {budget:,.1f} | {fmt(fast)} | {fmt(general)} | {fmt(rhs)} |"
-        )
-        print(lines[-1], flush=True)
-    return lines
-
-
 def pinocchio_rhs(model: pin.Model, cfg: ControlConfig):
     """θ̈(θ, θ̇) of ``cfg``'s closed loop (Q1 = ε, gravity compensated) on pinocchio, numpy in/out.
 
@@ -409,23 +343,26 @@ def phase2_lines(quick: bool) -> list[str]:
         "right-hand side on pinocchio (kinematics, Jacobians, ABA, called from numpy), checked",
         "against vanet's θ̈ at a random state (last column); its real-time factor is estimated as",
         "ours × (our evaluation's cost / its cost): the same steps at its cost per evaluation,",
-        "integrator overhead not counted.",
+        "integrator overhead not counted. The budget is what one evaluation may cost for the",
+        "target at the run's own evaluations per simulated second (six per dopri5 step):",
+        "budget = 1 / (factor × evaluations per simulated s).",
         "",
-        "| target | measured | met? | our rhs [µs] | pinocchio rhs [µs] | reference (est.) "
-        "| max θ̈ diff [rad/s²] |",
-        "|---|---:|---|---:|---:|---:|---:|",
+        "| target | measured | met? | budget [µs] | our rhs [µs] | pinocchio rhs [µs] "
+        "| reference (est.) | max θ̈ diff [rad/s²] |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     reps = 50 if quick else 300
     for name, target, label in (
         ("fig12a", 100.0, "fig12a single >= 100x"),
         ("iiwa14_control", 50.0, "iiwa14 single >= 50x"),
     ):
-        _, rtf, _ = figure(name, horizon)
+        _, rtf, steps = figure(name, horizon)
+        budget = 1e6 / (target * 6 * steps / horizon)
         ours, ref, diff = reference_cost(name, reps)
         met = "yes" if rtf >= target else "**no**"
         lines.append(
-            f"| {label} | {rtf:.2f}x | {met} | {ours:.0f} | {ref:.1f} | {rtf * ours / ref:.0f}x "
-            f"| {diff:.1e} |"
+            f"| {label} | {rtf:.2f}x | {met} | {budget:.1f} | {ours:.0f} | {ref:.1f} "
+            f"| {rtf * ours / ref:.0f}x | {diff:.1e} |"
         )
         print(lines[-1], flush=True)
     runs, span = (100, 0.2) if quick else (1000, 0.5)
@@ -433,7 +370,7 @@ def phase2_lines(quick: bool) -> list[str]:
     met = "yes" if rate >= 10_000 else "**no**"
     lines.append(
         f"| {runs:,} batched fig14a-type runs >= 10,000 sim s / s | {rate:,.0f} sim s / s "
-        f"| {met} | - | - | - | - |"
+        f"| {met} | - | - | - | - | - |"
     )
     print(lines[-1], flush=True)
     lines += [
@@ -455,10 +392,81 @@ def phase2_lines(quick: bool) -> list[str]:
     return lines
 
 
+def speed_probe(quick: bool) -> dict[str, float]:
+    """The headline speeds of the checkout that ``vanet`` imports from (see :func:`before_after`)."""
+    horizon, reps = (1.0, 50) if quick else (3.0, 300)
+    runs, span = (100, 0.2) if quick else (1000, 0.5)
+    out = {}
+    for name in ("fig12a", "iiwa14_control"):
+        cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig)
+        controller, theta0 = build_controller(cfg)
+        m = theta0.shape[0]
+        y = torch.cat(
+            (theta0, torch.full((m,), 0.1, dtype=theta0.dtype), torch.zeros(2).to(theta0))
+        )
+        out[f"{name} rhs"] = best_of(lambda: controller.rhs(0.0, y[None]), reps)  # noqa: B023
+        out[f"{name} rtf"] = figure(name, horizon)[1]
+    out["batch"] = batched_runs("fig14a", runs, span)[1]
+    return out
+
+
+def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
+    """The same probes on the checkout ``before`` (a subprocess) and on this one, interleaved.
+
+    The machine is shared, so each side is probed ``rounds`` times, alternating, and the best of
+    its rounds is kept (the least disturbed).
+    """
+    code = (
+        "import json, sys; import vanet; sys.path.insert(1, sys.argv[1]); import control; "
+        "assert vanet.__file__.startswith(sys.argv[3]), vanet.__file__; "
+        "print(json.dumps(control.speed_probe(sys.argv[2] == '1')))"
+    )
+
+    def probe(tree: Path) -> dict[str, float]:  # a fresh process for each side, alike
+        env = {**os.environ, "PYTHONPATH": str(tree)}
+        args = [sys.executable, "-c", code, str(ROOT / "benchmarks"), "1" if quick else "0"]
+        run = subprocess.run([*args, str(tree)], env=env, cwd=tree, check=True, capture_output=True)
+        return json.loads(run.stdout)
+
+    olds, news = [], []
+    for _ in range(rounds):
+        olds.append(probe(before))
+        news.append(probe(ROOT))
+    best = lambda probes, key: (min if "rhs" in key else max)(p[key] for p in probes)  # noqa: E731
+    rows = (
+        ("fig12a right-hand side, B = 1 [µs]", "fig12a rhs", "{:.0f}"),
+        ("iiwa14 right-hand side, B = 1 [µs]", "iiwa14_control rhs", "{:.0f}"),
+        ("fig12a real-time factor", "fig12a rtf", "{:.2f}x"),
+        ("iiwa14 real-time factor", "iiwa14_control rtf", "{:.2f}x"),
+        ("batched fig14a runs [sim s / s]", "batch", "{:,.0f}"),
+    )
+    lines = [
+        "",
+        "## Before and after this branch's speed work (same run)",
+        "",
+        f"`before` is the checkout `{before.name}`, `after` this one, each probed in a fresh process",
+        f"(the same probes, alternating), best of {rounds} rounds each (right-hand sides:",
+        "best of 5 means at a fixed state; runs as in the table above). The trajectories agree to",
+        "the integrator's tolerance (the same steps; θ within what a 1e-13 change of θ(0) moves).",
+        "",
+        "| quantity | before | after | speed-up |",
+        "|---|---:|---:|---:|",
+    ]
+    for label, key, fmt in rows:
+        old, new = best(olds, key), best(news, key)
+        ratio = old / new if "rhs" in key else new / old
+        lines.append(f"| {label} | {fmt.format(old)} | {fmt.format(new)} | {ratio:.2f}x |")
+        print(lines[-1], flush=True)
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
     parser.add_argument("--plant", action="store_true", help="only the plant's tables")
+    parser.add_argument(
+        "--before", type=Path, help="another checkout of vanet to measure the headline speeds of"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     horizon = 3.0 if args.quick or args.plant else 30.0
@@ -469,18 +477,16 @@ def main() -> None:
         f"`{command}` on {cpu()}, "
         f"torch {torch.__version__}, 1 thread, float64, exact kinematics; load average "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the start. One small tensor multiply "
-        f"costs {one_op():.1f} µs of CPU here: the loop is ~140 such operations an evaluation, so its",
-        "cost is the per-operation overhead of eager torch and scales with it.",
+        f"costs {one_op():.1f} µs of CPU here: fig12a's loop is ~60 such operations an evaluation, so",
+        "its cost is the per-operation overhead of eager torch and scales with it.",
         "",
         "## Real-time factor of the figures' configs",
         "",
         "| config | simulated [s] | CPU [s] | real-time factor | steps |",
         "|---|---:|---:|---:|---:|",
     ]
-    density = {}
     for name in ("fig12a", "fig14a") if args.plant else ("fig12a", "fig12c", "fig14a", "fig14c"):
         cpu_s, rtf, steps = figure(name, horizon)
-        density[name] = 6 * steps / horizon
         lines.append(f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
         print(lines[-1], flush=True)
     lines += [
@@ -503,10 +509,10 @@ def main() -> None:
         ]
         lines.append(f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
         print(lines[-1], flush=True)
-    rhs_fig12a = per_evaluation(*fig12a_controller(), 300 if quick else 2000)
     lines += ["", *plant_tables(args.quick)]
-    lines += target_lines(density, rhs_fig12a, args.quick)
     lines += phase2_lines(quick)
+    if args.before is not None:
+        lines += before_after(args.before, quick)
     out = ROOT / "benchmarks" / "results" / "control.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
