@@ -22,7 +22,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -32,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 import torch
+from _common import RESULTS, ROOT, machine
 
 from vanet.arms import Link, PlanarArm
 from vanet.arms.chain import ASSETS
@@ -45,7 +45,6 @@ from vanet.potentials import Constant
 from vanet.runs.control import ControlConfig, build_controller, run_batch, run_config
 from vanet.virtual import VirtualPoint
 
-ROOT = Path(__file__).resolve().parents[1]
 NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
 
 
@@ -88,17 +87,6 @@ def per_evaluation(controller: Controller, theta0: torch.Tensor, repeats: int) -
         for _ in range(repeats):
             controller.rhs(0.0, y)
     return (time.process_time() - start) / repeats * 1e6
-
-
-def cpu() -> str:
-    """The CPU model, from /proc/cpuinfo where there is one."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.machine()
 
 
 def one_op() -> float:
@@ -474,7 +462,7 @@ def main() -> None:
     lines = [
         "# Control benchmark (Sec. IV)",
         "",
-        f"`{command}` on {cpu()}, "
+        f"`{command}` on {machine()}, "
         f"torch {torch.__version__}, 1 thread, float64, exact kinematics; load average "
         f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at the start. One small tensor multiply "
         f"costs {one_op():.1f} µs of CPU here: fig12a's loop is ~60 such operations an evaluation, so",
@@ -513,7 +501,7 @@ def main() -> None:
     lines += phase2_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
-    out = ROOT / "benchmarks" / "results" / "control.md"
+    out = RESULTS / "control.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")
