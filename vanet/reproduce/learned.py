@@ -98,28 +98,12 @@ class TrainedNetworks:
             self._dir.cleanup()
 
 
-class _Mixture:
-    """Batch element b's virtual arms from its own kinematics ``parts[b]``."""
-
-    def __init__(self, parts):
-        self.parts = parts
-
-    def __call__(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(B, m) -> ((B, n, l), (B, n, l, m))``, element by element."""
-        out = [part(theta[b : b + 1]) for b, part in enumerate(self.parts)]
-        return torch.cat([x for x, _ in out]), torch.cat([j for _, j in out])
-
-
 def learned_motions(kind: str, cfg: Any, trained: Trained) -> dict[str, Motion]:
     """The figure's config run with each learned network (label -> motion).
 
-    A control figure runs its exact kinematics and the networks side by side in one batch, to
-    :data:`HORIZON`, so that they are compared at the same instants.
+    A control figure runs its exact kinematics and then each network, to :data:`HORIZON`.
     """
-    from vanet.reproduce.batch import run_control_batch
-    from vanet.reproduce.runs import run_generation
-    from vanet.runs.control import subsystem_kinematics
-    from vanet.runs.train import load_network
+    from vanet.reproduce.runs import run_control, run_generation
 
     if kind == "generate":
         return {
@@ -130,14 +114,14 @@ def learned_motions(kind: str, cfg: Any, trained: Trained) -> dict[str, Motion]:
             )
             for label, path in trained.paths.items()
         }
-    arm, points = cfg.arm.build(), cfg.virtual_points()
-    parts: list = [subsystem_kinematics("exact", arm, points)]
-    for path in trained.paths.values():
-        net = load_network(path, arm=arm)
-        parts.append(net.select([net.points.index(p) for p in points]).points_and_jacobian)
     short = dataclasses.replace(cfg, control=dataclasses.replace(cfg.control, t_final=HORIZON))
-    runs = run_control_batch([short] * len(parts), kinematics=_Mixture(parts))
-    return dict(zip(["exact", *trained.paths], runs))
+    sources = {"exact": "exact", **{label: str(path) for label, path in trained.paths.items()}}
+    return {
+        label: run_control(
+            dataclasses.replace(short, control=dataclasses.replace(short.control, kinematics=k))
+        )
+        for label, k in sources.items()
+    }
 
 
 def learned_table(exact: Motion, runs: dict[str, Motion], trained: Trained) -> Table:
