@@ -228,52 +228,67 @@ def reversed_motion(mo: rp.Motion) -> rp.Motion:
 
 def test_the_checks_pass_on_the_motion_and_fail_on_it_reversed(fig8c):
     back = reversed_motion(fig8c)
-    ee = rp.reaches("end-effector")
+    ee = rp.checks.reaches("end-effector")
     assert ee(fig8c).passed and not ee(back).passed
     # 7 of the 9 virtual points are dragged toward G (measured; the 2 on link 1 turn back with
     # joint 1): reversed, those 7 move away
-    assert "7 of 9 move toward G" in rp.virtual_points_toward_goal(fig8c).measured
-    assert not rp.virtual_points_toward_goal(back).passed
-    assert rp.virtual_points_toward_base(fig8c).passed  # pulled by the end-effector, inward
-    assert not rp.virtual_points_toward_base(back).passed
-    assert rp.every_joint_turns(fig8c).passed
-    toward = rp.moves_toward_goal("end-effector")
+    assert "7 of 9 move toward G" in rp.checks.virtual_points_toward_goal(fig8c).measured
+    assert not rp.checks.virtual_points_toward_goal(back).passed
+    assert rp.checks.virtual_points_toward_base(fig8c).passed  # pulled by the end-effector, inward
+    assert not rp.checks.virtual_points_toward_base(back).passed
+    assert rp.checks.every_joint_turns(fig8c).passed
+    toward = rp.checks.moves_toward_goal("end-effector")
     assert toward(fig8c).passed and not toward(back).passed
 
 
 def test_postures_and_paths_differ_only_when_they_do(fig8c):
     same = rp.Comparison({"a": fig8c, "b": fig8c})
-    assert not rp.postures_differ(same).passed and not rp.trajectories_differ(same).passed
+    assert (
+        not rp.checks.postures_differ(same).passed
+        and not rp.checks.trajectories_differ(same).passed
+    )
     back = reversed_motion(fig8c)  # same path, but it ends where fig8c started
     other = rp.Comparison({"a": fig8c, "b": back})
-    assert rp.postures_differ(other).passed and not rp.trajectories_differ(other).passed
+    assert (
+        rp.checks.postures_differ(other).passed and not rp.checks.trajectories_differ(other).passed
+    )
 
 
 def test_limit_fixed_joint_and_energy_checks_fail_when_violated(fig8c):
-    assert rp.limits_hold(fig8c).passed
+    assert rp.checks.limits_hold(fig8c).passed
     tight = fig8c.limits.clone()
     tight[3] = torch.tensor([-0.5, 0.5])  # θ4 ends near 1.07 rad
-    assert not rp.limits_hold(dataclasses.replace(fig8c, limits=tight)).passed
-    assert not rp.fixed_joints_hold(dataclasses.replace(fig8c, fixed=(2,))).passed  # it turns
+    assert not rp.checks.limits_hold(dataclasses.replace(fig8c, limits=tight)).passed
+    assert not rp.checks.fixed_joints_hold(
+        dataclasses.replace(fig8c, fixed=(2,))
+    ).passed  # it turns
     rising = dataclasses.replace(fig8c, energy=torch.linspace(1.0, 2.0, 5, dtype=torch.float64))
-    assert not rp.h_never_rises(rising).passed
+    assert not rp.checks.h_never_rises(rising).passed
     falling = dataclasses.replace(fig8c, energy=torch.linspace(2.0, 1.0, 5, dtype=torch.float64))
-    assert rp.h_never_rises(falling).passed
+    assert rp.checks.h_never_rises(falling).passed
 
 
 def test_joint_3_passing_minus_pi_is_an_overlap(fig8c):
     theta = fig8c.theta.clone()
     theta[len(theta) // 2, 2] = -math.pi - 0.01  # once, on the way
     through = dataclasses.replace(fig8c, theta=theta)
-    assert rp.joint3_passes_minus_pi(through).passed and not rp.links_never_overlap(through).passed
-    assert not rp.joint3_passes_minus_pi(fig8c).passed and rp.links_never_overlap(fig8c).passed
+    assert (
+        rp.checks.joint3_passes_minus_pi(through).passed
+        and not rp.checks.links_never_overlap(through).passed
+    )
+    assert (
+        not rp.checks.joint3_passes_minus_pi(fig8c).passed
+        and rp.checks.links_never_overlap(fig8c).passed
+    )
 
 
 def test_nearer_the_base_compares_with_the_reference_scene(fig8c):
-    assert not rp.nearer_base_than_reference(dataclasses.replace(fig8c, reference=fig8c)).passed
+    assert not rp.checks.nearer_base_than_reference(
+        dataclasses.replace(fig8c, reference=fig8c)
+    ).passed
     start = dataclasses.replace(fig8c, theta=fig8c.theta[:1], joints=fig8c.joints[:1])
     # against the start (the arm stretched out), the motion ends nearer the base
-    assert rp.nearer_base_than_reference(dataclasses.replace(fig8c, reference=start)).passed
+    assert rp.checks.nearer_base_than_reference(dataclasses.replace(fig8c, reference=start)).passed
 
 
 # ----------------------------------------------------------------------------------------------

@@ -3,7 +3,7 @@
 Every figure vanet reproduces is one :class:`Figure` in :data:`FIGURES`
 (:mod:`~vanet.reproduce.registry`): the paper's setting and claim quoted verbatim (fragments of one
 passage are joined by " … "), the config that runs it and the overrides of the quick mode, and the
-checks (:mod:`~vanet.reproduce.checks`, thresholds declared in :mod:`~vanet.reproduce.thresholds`)
+checks (:mod:`~vanet.reproduce.checks`, ``vanet.reproduce.checks.reaches`` etc., thresholds declared in :mod:`~vanet.reproduce.thresholds`)
 that turn the claim into measured numbers and a verdict; where the paper does not print a scene, a
 family of random scenes of its kind (:mod:`~vanet.reproduce.scenes`, run in batches by
 :mod:`~vanet.reproduce.batch`); where it leaves a setting open, a sweep of it; and for the
@@ -22,29 +22,7 @@ A figure whose config does not exist yet is reported as "not run" with the missi
 are invented for it.
 """
 
-from vanet.reproduce.checks import (
-    beyond,
-    both_learn,
-    displacement_smallest_with_q2,
-    every_joint_turns,
-    fixed_joints_hold,
-    h_never_rises,
-    joint3_passes_minus_pi,
-    limits_hold,
-    links_never_overlap,
-    manipulability_dips_at_minus_pi,
-    manipulability_largest_with_q3,
-    moves_toward_goal,
-    nearer_base_than_reference,
-    no_collision,
-    postures_differ,
-    reaches,
-    recursive_learns_faster,
-    trajectories_differ,
-    virtual_points_toward_base,
-    virtual_points_toward_goal,
-    weights_converge,
-)
+from vanet.reproduce import checks
 from vanet.reproduce.deviations import DEVIATIONS, RULES
 from vanet.reproduce.figures import KINDS, Family, Figure, Kind, Sweep
 from vanet.reproduce.registry import FIGURES, select
@@ -88,34 +66,14 @@ __all__ = [
     "Table",
     "Threshold",
     "Training",
-    "beyond",
-    "both_learn",
     "check_out",
-    "displacement_smallest_with_q2",
-    "every_joint_turns",
-    "fixed_joints_hold",
+    "checks",
     "fmt",
-    "h_never_rises",
-    "joint3_passes_minus_pi",
-    "limits_hold",
-    "links_never_overlap",
     "main_part",
-    "manipulability_dips_at_minus_pi",
-    "manipulability_largest_with_q3",
-    "moves_toward_goal",
-    "nearer_base_than_reference",
-    "no_collision",
-    "postures_differ",
-    "reaches",
     "read_results",
-    "recursive_learns_faster",
     "render",
     "reproduce",
     "select",
     "staged_report",
-    "trajectories_differ",
-    "virtual_points_toward_base",
-    "virtual_points_toward_goal",
-    "weights_converge",
     "write_results",
 ]
