@@ -14,10 +14,11 @@ from test_spatial import reference_frames, within_limits
 from vanet import rotations as so3
 from vanet.arms.chain import ChainArm
 from vanet.config import ArmConfig, load_config
-from vanet.errors import ArgumentError, ArmError
+from vanet.errors import ArgumentError, ArmError, ConfigError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.planning import PosePlanner
 from vanet.pose import PoseGroup, pose_distance, pose_error, pose_residual
+from vanet.pose_solve import PoseRetry, pose_goals, solve_poses
 from vanet.virtual import VirtualPoint
 
 F64 = torch.float64
@@ -209,3 +210,57 @@ def test_generation_reaches_a_pose_per_element_with_limits_held_and_v_decreasing
             lam_next = traj.lam[b, i + 1, 0]
             v_next = lam_next * 0.5 * (w * e[i + 1] ** 2).sum() + 0.5 * d[i + 1] @ d[i + 1]
             assert v_next <= v_now
+
+
+def benchmark_goals(iiwa, which: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flange poses (p, R) of ``benchmarks/poses.py``'s seeded postures number ``which``."""
+    lim = iiwa.limits()
+    draw = torch.rand(1024, 7, generator=torch.Generator().manual_seed(2026), dtype=F64)
+    p, r = iiwa.frames(lim[:, 0] + draw[which] * (lim[:, 1] - lim[:, 0]), [EE])
+    return p[:, 0], r[:, 0]
+
+
+def test_solve_poses_retries_from_theta0_and_keeps_the_better_answer(iiwa):
+    """The retry (vanet.pose_solve): same θ(0), stronger orientation, the better answer kept.
+
+    Goals 266, 545 and 791 of the benchmark: the first motion reaches 266; it leaves 545 at a
+    joint limit 33° from its orientation, and the retry reaches it; it leaves 791 1.5° short,
+    and the retry is worse (2.4 mm short), so the first answer must stay.
+    """
+    p, r = benchmark_goals(iiwa, [266, 545, 791])
+    retry = PoseRetry()
+    sol = solve_poses(iiwa, pose_goals(p, r), READY, retry=retry)
+    # every kept motion starts at the robot's posture θ(0) and holds the limits at every step
+    # (θ(0) goes through the output function (24) and back: float64 rounding of ~1 rad)
+    torch.testing.assert_close(sol.trajectory.theta[:, 0], READY.expand(3, -1), rtol=0, atol=1e-12)
+    lo, hi = iiwa.limits().unbind(-1)
+    assert ((sol.trajectory.theta >= lo) & (sol.trajectory.theta <= hi)).all()
+
+    def measure(theta, which=slice(None)):  # the success measure by the arm's own FK
+        fp, fr = iiwa.frames(theta, [EE])
+        return retry.measure(
+            (fp[:, 0] - p[which]).norm(dim=-1), so3.angle(fr[:, 0].mT @ r[which])
+        )
+
+    q_kept, q_first = measure(sol.theta), measure(sol.first.final("theta"))
+    assert bool(torch.equal(sol.retried, q_first > 1))  # exactly the misses are retried
+    assert sol.retry is not None and bool(sol.retried.any())
+    idx = sol.retried.nonzero()[:, 0]
+    q_retry = measure(sol.retry.final("theta"), idx)
+    # the better of the two by the measure (float64 FK of the same postures: 1e-9 of q ~ 1)
+    best = torch.minimum(q_first[idx], q_retry)
+    torch.testing.assert_close(q_kept[idx], best, rtol=0, atol=1e-9)
+    assert bool(torch.equal(sol.kept[idx], q_retry < q_first[idx]))
+    assert bool(torch.equal(sol.success, q_kept <= 1))
+    # both branches are exercised: one retry answer kept, one rejected (goals chosen for it)
+    assert bool(sol.kept.any()) and bool((sol.retried & ~sol.kept).any())
+    assert bool(sol.success[0]) and not bool(sol.retried[0])
+    assert int(sol.trajectory.steps[0]) == int(sol.first.steps[0])  # 266: the first answer
+
+
+def test_solve_poses_without_retry_and_bad_retry(iiwa):
+    p, r = benchmark_goals(iiwa, [266])
+    sol = solve_poses(iiwa, pose_goals(p, r), READY, retry=None)
+    assert sol.retry is None and not bool(sol.retried.any()) and bool(sol.success.all())
+    with pytest.raises(ConfigError, match="retry.factor"):
+        solve_poses(iiwa, pose_goals(p, r), READY, retry=PoseRetry(factor=0.5))
