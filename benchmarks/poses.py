@@ -4,17 +4,20 @@ The goals are the flange poses (position and orientation) of B postures drawn un
 joint limits (seeded), so every goal is reachable. Every solver starts from the same θ(0) and is
 judged by vanet's own forward kinematics: success is the flange within 1 mm and 1° of the goal.
 
-- vanet: the generation mode with one pose subsystem per goal, W = diag(1 N/m, w_R) with w_R = 0.1
-  and 0.3 N·m/rad, each part divided by its own distance (:class:`vanet.pose.PosePlanner`),
-  λ(0) = 100, the generator's
-  other defaults, tolerance 1e-3 on the 6-vector pose error (1 mm and 0.057°); the subsystems are
-  the library's :class:`vanet.pose.PoseGroup` (the flow sees the pose error e and J̃ in place of
-  X* − X and J_v), as ``vanet generate`` builds them on pose coordinates. A third row restarts the
-  elements the w_R = 0.1 run did not converge (its own status) once from θ(0) at w_R = 0.3.
+- vanet (headline): :func:`vanet.pose_solve.solve_poses` with its defaults: one pose subsystem per goal
+  (:class:`vanet.pose.PoseGroup`: the flow sees the pose error), W = diag(1 N/m, 0.1 N·m/rad),
+  each part divided by its own distance (:class:`vanet.planning.PosePlanner`) with the floor a
+  tenth of the goal tolerance, λ(0) = 100, tolerance 1e-3 on the 6-vector pose error (1 mm and
+  0.057°), and the goals the first motion misses (by the success measure) retried once from the
+  same θ(0) at 3× the orientation weight, the better of the two answers kept
+  (:class:`vanet.pose_solve.PoseRetry`). No motion starts anywhere but θ(0).
+- vanet without the retry, at w_R = 0.1 and 0.3, and with the earlier floor of 1e-5 (rows below).
+- A held-out check: the defaults on B/4 goals of another seed (the defaults were chosen on these).
 - pytorch-kinematics ``PseudoInverseIK``: position and orientation weights 1, tolerances 1 mm and
   1°, the one retry configuration θ(0), joint limits enforced (its default).
 - roboticstoolbox ``ik_LM`` (Levenberg-Marquardt, C++), its defaults (tol 1e-6 on the residual,
-  joint limits on, up to 100 searches from random starts after a failure), one goal at a time.
+  joint limits on, up to 100 searches from random starts after a failure: random restarts), one
+  goal at a time.
 
     python benchmarks/poses.py [B]       # B = 1024 by default; writes benchmarks/results/poses.md
 """
@@ -34,17 +37,18 @@ import torch
 
 from vanet import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
-from vanet.generation import Generator, SolverConfig, Status
-from vanet.planning import PosePlanner
-from vanet.pose import PoseGroup
+from vanet.generation.trajectory import Trajectory
+from vanet.pose_solve import pose_goals, solve_poses
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(os.environ.get("POSES_OUT", ROOT / "benchmarks" / "results" / "poses.md"))
-SEED = 2026
+SEED, HELD_OUT = 2026, 2027
 THETA0 = (0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0)
 POS_TOL, ROT_TOL = 1e-3, math.radians(1.0)
 EE = VirtualPoint(7)
+#: A joint this close to a limit [rad] counts as at the limit in the failure table.
+AT_LIMIT = 1e-2
 
 
 def judge(arm: ChainArm, theta: torch.Tensor, p: torch.Tensor, r: torch.Tensor):
@@ -57,13 +61,24 @@ def judge(arm: ChainArm, theta: torch.Tensor, p: torch.Tensor, r: torch.Tensor):
     return dist, ang, outside
 
 
-def vanet_solve(arm, p, r, theta0, w_r: float):
-    """One pose subsystem per goal, all goals in one batch; orientation weight ``w_r`` [N·m/rad]."""
-    goals = torch.cat((p, so3.log(r)), -1)  # (B, 6): the targets in pose coordinates
-    group = PoseGroup(arm, [EE], [PosePlanner(goals, weight=(1.0, w_r))])
-    gen = Generator([group], arm.limits(), SolverConfig(tol=1e-3, lambda0=100.0))
-    traj = gen.run(theta0.expand(p.shape[0], -1))
-    return traj.theta[:, -1], int(traj.steps.max()), traj
+def goals_of(arm: ChainArm, b: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flange poses (p (b, 3), R (b, 3, 3)) of b postures uniform within the limits."""
+    lim = arm.limits()
+    gen = torch.Generator().manual_seed(seed)
+    draw = lim[:, 0] + torch.rand(b, 7, generator=gen, dtype=torch.float64) * (
+        lim[:, 1] - lim[:, 0]
+    )
+    p, r = arm.frames(draw, [EE])
+    return p[:, 0], r[:, 0]
+
+
+def vanet_solve(arm, p, r, theta0, **options):
+    """:func:`vanet.pose_solve.solve_poses` on all goals in one batch."""
+    sol = solve_poses(arm, pose_goals(p, r), theta0, **options)
+    steps = int(sol.first.steps.max())
+    if sol.retry is not None:
+        steps = max(steps, int(sol.retry.steps.max()))
+    return sol.theta, steps, sol
 
 
 def pk_solve(arm, p, r, theta0):
@@ -103,65 +118,114 @@ def rtb_solve(robot, p, r, theta0):
     return torch.tensor(np.array(out), dtype=torch.float64), iters, None
 
 
+def statuses(traj: Trajectory) -> dict[str, int]:
+    """How many motions ended with each status."""
+    return {s.value: traj.status.count(s) for s in sorted(set(traj.status))}
+
+
+def failure_table(arm: ChainArm, sol, ok: torch.Tensor) -> list[str]:
+    """One row per failure of a solve_poses answer: status, errors, joints at limits, retry."""
+    lim = arm.limits()
+    rows = [
+        "| goal | status | position error [mm] | angle [°] | joints at a limit | retried "
+        "(kept) | steps |",
+        "|---:|---|---:|---:|---|---|---:|",
+    ]
+    for b in ok.logical_not().nonzero()[:, 0].tolist():
+        th = sol.theta[b]
+        near = ((th - lim[:, 0]) < AT_LIMIT) | ((lim[:, 1] - th) < AT_LIMIT)
+        joints = ", ".join(str(j + 1) for j in near.nonzero()[:, 0].tolist()) or "none"
+        again = f"yes ({'kept' if bool(sol.kept[b]) else 'first kept'})" if sol.retried[b] else "no"
+        rows.append(
+            f"| {b} | {sol.status[b].value} | {1000 * float(sol.distance[b]):.3g} | "
+            f"{math.degrees(float(sol.angle[b])):.3g} | {joints} | {again} | "
+            f"{int(sol.trajectory.steps[b])} |"
+        )
+    return rows
+
+
+def left_short(sol, ok: torch.Tensor) -> str:
+    """Which part the failures leave outside the tolerance: orientation, position or both."""
+    far_p, far_r = sol.distance > POS_TOL, sol.angle > ROT_TOL
+    bad = ~ok
+    return (
+        f"orientation only {int((bad & far_r & ~far_p).sum())}, position only "
+        f"{int((bad & far_p & ~far_r).sum())}, both {int((bad & far_p & far_r).sum())}"
+    )
+
+
 def main(b: int = 1024) -> int:
     """Measure every solver on the same B goals and write the results file."""
     torch.set_num_threads(1)
     arm = ChainArm.from_urdf("iiwa14.urdf", planar=False, orientation=True)
     lim = arm.limits()
-    gen = torch.Generator().manual_seed(SEED)
-    draw = lim[:, 0] + torch.rand(b, 7, generator=gen, dtype=torch.float64) * (
-        lim[:, 1] - lim[:, 0]
-    )
-    p, r = (t[:, 0] for t in arm.frames(draw, [EE]))
+    p, r = goals_of(arm, b, SEED)
     theta0 = torch.tensor(THETA0, dtype=torch.float64)
     robot = rtb_robot()
+    head = "vanet `solve_poses`, defaults (w_R = 0.1 N·m/rad, one retry from θ(0) at 3× w_R)"
     solvers = {
-        "vanet generation, pose error (w_R = 0.1 N·m/rad)": lambda: vanet_solve(
-            arm, p, r, theta0, 0.1
+        head: lambda: vanet_solve(arm, p, r, theta0),
+        "vanet, no retry (w_R = 0.1)": lambda: vanet_solve(arm, p, r, theta0, retry=None),
+        "vanet, no retry, w_R = 0.3": lambda: vanet_solve(
+            arm, p, r, theta0, retry=None, weight=(1.0, 0.3)
         ),
-        "vanet generation, pose error (w_R = 0.3 N·m/rad)": lambda: vanet_solve(
-            arm, p, r, theta0, 0.3
+        "vanet, no retry, w_R = 0.1, schedule floor 1e-5 (the earlier default)": lambda: (
+            vanet_solve(arm, p, r, theta0, retry=None, min_distance=1e-5)
         ),
         "pytorch-kinematics PseudoInverseIK (pose)": lambda: pk_solve(arm, p, r, theta0),
-        "roboticstoolbox ik_LM (pose)": lambda: rtb_solve(robot, p, r, theta0),
+        "roboticstoolbox ik_LM (pose; random restarts after a miss)": lambda: rtb_solve(
+            robot, p, r, theta0
+        ),
     }
-    loads, rows, extra = [os.getloadavg()[0]], [], ""
+    loads, rows, extra, tables = [os.getloadavg()[0]], [], "", ""
     for label, solve in solvers.items():
         print(label, file=sys.stderr)
         t, c = time.perf_counter(), time.process_time()
-        theta, iters, traj = solve()
+        theta, iters, sol = solve()
         wall, cpu = time.perf_counter() - t, time.process_time() - c
         loads.append(os.getloadavg()[0])
         dist, ang, outside = judge(arm, theta, p, r)
         ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
         rows.append((label, ok, dist, ang, outside, cpu, wall, iters))
-        if len(rows) == 1:
-            first_theta, first_traj = theta, traj
-        if traj is not None:
-            lo, hi = lim.unbind(-1)
-            held = bool(((traj.theta >= lo) & (traj.theta <= hi)).all())
-            statuses = {s.value: traj.status.count(s) for s in set(traj.status)}
+        if sol is None:
+            continue
+        lo, hi = lim.unbind(-1)
+        held = bool(((sol.trajectory.theta >= lo) & (sol.trajectory.theta <= hi)).all())
+        start = bool(torch.allclose(sol.trajectory.theta[:, 0], theta0, rtol=0, atol=1e-12))
+        extra += (
+            f"- {label}: every joint within its limits at every step of every path: {held}; "
+            f"every path starts at θ(0): {start}; statuses of the answers "
+            f"{statuses(sol.trajectory)}; the failures leave {left_short(sol, ok)}; "
+            f"failures {ok.logical_not().nonzero()[:, 0].tolist()}.\n"
+        )
+        if sol.retry is not None:
+            first = (sol.first.final("theta"), sol.first)
+            d1, a1, o1 = judge(arm, first[0], p, r)
+            ok1 = (d1 <= POS_TOL) & (a1 <= ROT_TOL) & ~o1
             extra += (
-                f"- {label}: every joint within its limits at every step of every path: {held}; "
-                f"statuses {statuses}; failures {ok.logical_not().nonzero()[:, 0].tolist()}.\n"
+                f"  - its first motions: {int(ok1.sum())} of {b} within 1 mm and 1°, statuses "
+                f"{statuses(sol.first)}; {int(sol.retried.sum())} retried, the retry's answer "
+                f"kept for {int(sol.kept.sum())} (better by max(mm / 1, ° / 1)); the retry's "
+                f"statuses {statuses(sol.retry)}.\n"
             )
-    # vanet with one restart: the elements the w_R = 0.1 run did not converge (its own status),
-    # again from θ(0) at w_R = 0.3; CPU and wall times are the first run's plus the restart's.
-    first = rows[0]
-    theta = first_theta.clone()
-    again = torch.tensor([st is not Status.CONVERGED for st in first_traj.status])
-    t, c = time.perf_counter(), time.process_time()
-    if again.any():
-        theta[again] = vanet_solve(arm, p[again], r[again], theta0, 0.3)[0]
-    wall, cpu = time.perf_counter() - t + first[6], time.process_time() - c + first[5]
-    dist, ang, outside = judge(arm, theta, p, r)
+        if label in (head, "vanet, no retry (w_R = 0.1)") and not bool(ok.all()):
+            tables += f"\n### Failures: {label}\n\n" + "\n".join(failure_table(arm, sol, ok))
+            tables += "\n"
+    # held out: the defaults on goals of another seed
+    hp, hr = goals_of(arm, max(b // 4, 1), HELD_OUT)
+    c = time.process_time()
+    theta, _, sol = vanet_solve(arm, hp, hr, theta0)
+    cpu = time.process_time() - c
+    dist, ang, outside = judge(arm, theta, hp, hr)
     ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
-    label = "vanet, w_R = 0.1, unconverged elements restarted once at w_R = 0.3"
-    rows.insert(2, (label, ok, dist, ang, outside, cpu, wall, first[7]))
-    extra += (
-        f"- {label}: {int(again.sum())} elements restarted; failures "
+    held_out = (
+        f"- Held out (the defaults were chosen on the goals above): {head} on {len(hp)} goals of "
+        f"seed {HELD_OUT}: {100 * float(ok.double().mean()):.1f}% within 1 mm and 1° "
+        f"({int(sol.retried.sum())} retried, {int(sol.kept.sum())} retry answers kept), "
+        f"{1000 * cpu / len(hp):.1f} ms CPU per goal; failures "
         f"{ok.logical_not().nonzero()[:, 0].tolist()}.\n"
     )
+    loads.append(os.getloadavg()[0])
     base = rows[0][5]
     lines = [
         "| solver | success (≤ 1 mm and ≤ 1°, in limits) | CPU per goal [ms] | CPU vs vanet | "
@@ -180,10 +244,12 @@ def main(b: int = 1024) -> int:
         f"{torch.__version__}, one thread, float64, load average {min(loads):.1f}-{max(loads):.1f} "
         f"on {os.cpu_count()} cores (shared with other work: compare the ratios, measured in one "
         f"run). {b} goals: flange poses of postures uniform within the limits (seed {SEED}); "
-        f"θ(0) = {list(THETA0)} rad for every solver; success by vanet's FK.\n\n"
+        f"θ(0) = {list(THETA0)} rad for every solver and every vanet motion (the retry "
+        "included); success by vanet's FK. vanet's iterations: accepted steps of the longest "
+        "motion.\n\n"
     )
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(note + "\n".join(lines) + "\n\n" + extra)
+    OUT.write_text(note + "\n".join(lines) + "\n\n" + extra + held_out + tables)
     print(OUT.read_text())
     return 0
 

@@ -203,3 +203,24 @@ def test_3d_obstacles_from_config_by_type():
             {"obstacles": [{"type": "box3d", "center": [0, 0, 0], "half_extents": [1, 0, 1]}]},
             Scene,
         )
+
+
+def test_a_motion_stopped_by_the_step_limit_is_not_called_a_trap():
+    """assess with the solver's status: max_steps short of the goal is its own outcome."""
+    from vanet.avoidance import Outcome, assess
+    from vanet.generation import Status
+
+    # a straight two-link arm along x, 1 m from a ball, its tip 0.5 m from the goal
+    joints = torch.tensor([[[[0.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]]] * 2], dtype=torch.float64)
+    ball = [Sphere((0.0, 1.0, 0.0), 0.1)]
+    s, goal = torch.tensor([[0.0, 1.0]]), [1.5, 0.0, 0.0]
+    outcome = {
+        st: assess(joints, s, ball, goal, status=(st,)).outcome[0]
+        for st in (Status.MAX_STEPS, Status.STATIONARY, Status.LOCAL_MINIMUM)
+    }
+    assert outcome[Status.MAX_STEPS] is Outcome.MAX_STEPS
+    assert outcome[Status.STATIONARY] is outcome[Status.LOCAL_MINIMUM] is Outcome.TRAPPED
+    assert assess(joints, s, ball, goal).outcome[0] is Outcome.TRAPPED  # no status: as before
+    # a reached goal stays reached whatever the status
+    near = assess(joints, s, ball, [1.0, 0.0, 0.0], status=(Status.MAX_STEPS,))
+    assert near.outcome[0] is Outcome.REACHED

@@ -191,6 +191,11 @@ class Outcome(Verdict):
         "trapped",
         "reachable without obstacles, but the motion stopped short: a local minimum of the field",
     )
+    MAX_STEPS = (
+        "max_steps",
+        "clear of the obstacles and short of the goal when the solver's step limit stopped the "
+        "motion: still moving, not shown to be a trap",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,6 +234,7 @@ def assess(
     between: torch.Tensor | None = None,
     angle: torch.Tensor | None = None,
     angle_tol: float = math.radians(1.0),
+    status: Sequence | None = None,
 ) -> Assessment:
     """Judge motions among obstacles: clearance at every row, and how each one ended.
 
@@ -248,6 +254,9 @@ def assess(
         angle: (B,) final angle [rad] between the end-effector's frame and its goal orientation
             (pose goals), or None: position goals.
         angle_tol: With ``angle``, reached also needs the angle within this [rad].
+        status: The solver's :class:`~vanet.generation.Status` of each motion, or None: a motion
+            short of its goal that the step limit stopped (``max_steps``) is then
+            :attr:`Outcome.MAX_STEPS`, not a trap (it had not come to rest).
 
     Returns:
         The :class:`Assessment`.
@@ -298,6 +307,13 @@ def assess(
             message.append(
                 f"goal {_xy(goal[i])} is out of reach of the working joints: without obstacles "
                 f"the end-effector stops {float(reference_error[i]):.3g} m from it"
+            )
+        elif status is not None and getattr(status[i], "value", status[i]) == "max_steps":
+            outcome.append(Outcome.MAX_STEPS)
+            turn = "" if angle is None else f" and {math.degrees(float(turned[i])):.3g}°"
+            message.append(
+                f"stopped by the step limit {float(err[i]):.3g} m{turn} from the goal, still "
+                "moving (not shown to be a trap)"
             )
         else:
             outcome.append(Outcome.TRAPPED)

@@ -72,7 +72,7 @@ class PoseRetry:
                 raise ValueError(f"{name}: must be finite and > 0, got {v}")
 
     def measure(self, distance: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
-        """q = max(distance / position_tol, angle / angle_tol): (B,), (B,) -> (B,); success q <= 1."""
+        """The success measure q = max(distance / position_tol, angle / angle_tol), (B,)."""
         return torch.maximum(distance / self.position_tol, angle / self.angle_tol)
 
 

@@ -324,8 +324,9 @@ def judge(cfg: GenerateConfig, traj: Trajectory) -> Assessment | None:
     if arm.task_dim == POSE_DIM and gen.planners[k].orientation is not None:
         angle = pose_errors(traj)[1][:, k]
     return assess(
-        joints, traj.s, gen.obstacles, goal, radii=radii(cfg), between=between, angle=angle
-    )
+        joints, traj.s, gen.obstacles, goal, radii=radii(cfg), between=between, angle=angle,
+        status=traj.status,
+    )  # fmt: skip
 
 
 def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
