@@ -21,7 +21,14 @@ The planners sense the spheres' surfaces from their points; the links' radius co
 verdict only. A scene is *reached* when the flange ends within 1 mm of the goal and no link capsule
 ever enters a sphere: exact capsule-sphere distances at every accepted step and the certified
 bound between steps (:func:`vanet.avoidance.chord_clearance`); *collision* when a capsule enters
-a sphere; *trapped* when the motion ends clear of the spheres but away from the goal.
+a sphere; *trapped* when the motion comes to rest (the solver's ``stationary`` or
+``local_minimum``) clear of the spheres but away from the goal; *max_steps* when the solver's step
+limit (``SOLVER.max_steps``) stopped it there while it was still moving (not shown to be a trap).
+
+Every reached path is timed (:func:`vanet.timing.time_parameterise`, TOPP-RA): from rest to rest
+under the URDF's joint velocity limits and ``ACCELERATION`` on every joint, sampled at the grid
+points (``SUBDIVIDE`` per interval of the path), every sample checked against the limits; the
+table gives the median and the largest duration.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ from vanet.generation import Generator, SolverConfig
 from vanet.networks.exact import ExactNetwork
 from vanet.obstacles import Sphere, link_distances
 from vanet.planning import PotentialFieldPlanner
+from vanet.timing import TimingError, time_parameterise
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +61,8 @@ FIELD = FieldConfig(influence=0.15, gain=3.0, step=0.05)
 SOLVER = SolverConfig(lambda0=100.0, max_steps=2000)
 LINK_RADIUS = 0.05  # [m] the links' capsules
 MARGIN = 0.05  # [m] clearances of the scene construction (beyond the links' radius)
+ACCELERATION = 2.0  # [rad/s²] every joint's acceleration limit of the timed paths (as the configs)
+SUBDIVIDE = 1  # TOPP-RA grid intervals per interval of the path (the samples: the path rows)
 
 
 def _balls(centers: torch.Tensor, radii: torch.Tensor) -> list[CircleBatch]:
@@ -99,8 +109,30 @@ def goals(arm: ChainArm, centers, radii, rng: torch.Generator) -> torch.Tensor:
     return torch.stack(out)
 
 
-def run(arm: ChainArm, method: str, centers, radii, goal) -> tuple[float, list, torch.Tensor]:
-    """Generate a batch of scenes at once; wall time [s], outcomes and minimum clearances [m]."""
+def durations(arm: ChainArm, traj, reached: list[bool]) -> list[float]:
+    """The timed duration [s] of every reached path (NaN where TOPP-RA finds no law)."""
+    out = []
+    for i, ok in enumerate(reached):
+        if not ok:
+            continue
+        path = traj.element(i).theta[0]
+        try:
+            timed = time_parameterise(
+                path, arm.velocity_limits(), ACCELERATION, arm.limits(), subdivide=SUBDIVIDE
+            )
+            out.append(float(timed.duration))
+        except TimingError:
+            out.append(math.nan)
+    return out
+
+
+def run(arm: ChainArm, method: str, centers, radii, goal):
+    """Generate a batch of scenes at once.
+
+    Returns:
+        Wall time of the generation [s], outcomes, minimum clearances [m], the reached paths'
+        timed durations [s] and the timing's wall time [s].
+    """
     obs = _balls(centers, radii)
     ee = PotentialFieldPlanner(obs, goal, FIELD)
     if method == "virtual arms":
@@ -121,11 +153,14 @@ def run(arm: ChainArm, method: str, centers, radii, goal) -> tuple[float, list, 
         joints = arm.joint_positions(theta.reshape(t, m)).reshape(1, t, m + 1, 3)
         between = chord_clearance(theta, arm.joint_positions, reach, spheres, LINK_RADIUS)
         verdict = assess(
-            joints, traj.s[i : i + 1], spheres, goal[i], radii=LINK_RADIUS, between=between
-        )
+            joints, traj.s[i : i + 1], spheres, goal[i], radii=LINK_RADIUS, between=between,
+            status=traj.status[i : i + 1],
+        )  # fmt: skip
         outcome += verdict.outcome
         low.append(verdict.min_clearance)
-    return wall, outcome, torch.cat(low)
+    start = time.perf_counter()
+    timed = durations(arm, traj, [o is Outcome.REACHED for o in outcome])
+    return wall, outcome, torch.cat(low), timed, time.perf_counter() - start
 
 
 def main(argv=None) -> int:
@@ -143,13 +178,15 @@ def main(argv=None) -> int:
     goal = goals(arm, centers, radii, rng)
     rows = []
     for method in ("virtual arms", "end-effector only"):
-        wall, outcome, low = 0.0, [], []
+        wall, outcome, low, timed, timing_wall = 0.0, [], [], [], 0.0
         for i in range(0, args.scenes, args.chunk):
             sl = slice(i, i + args.chunk)
-            w, out, lo = run(arm, method, centers[sl], radii[sl], goal[sl])
+            w, out, lo, dur, tw = run(arm, method, centers[sl], radii[sl], goal[sl])
             wall += w
             outcome += out
             low.append(lo)
+            timed += dur
+            timing_wall += tw
             print(
                 f"{method}: {len(outcome)}/{args.scenes} scenes, {wall:.0f} s",
                 file=sys.stderr,
@@ -159,12 +196,15 @@ def main(argv=None) -> int:
         n = len(outcome)
         rate = {o: sum(x is o for x in outcome) / n for o in Outcome}
         ok = torch.tensor([x is Outcome.REACHED for x in outcome])
+        dur = torch.tensor(timed, dtype=F64)
+        good = dur[torch.isfinite(dur)]
+        span = f"{float(good.median()):.2f} ({float(good.max()):.2f})" if len(good) else "-"
         rows.append(
             f"| {method} | {rate[Outcome.REACHED]:.1%} | {rate[Outcome.COLLISION]:.1%} | "
-            f"{rate[Outcome.TRAPPED]:.1%} | "
+            f"{rate[Outcome.TRAPPED]:.1%} | {rate[Outcome.MAX_STEPS]:.1%} | "
             f"{1000 * float(low[ok].min()) if ok.any() else math.nan:.1f} | "
             f"{1000 * float(low.median()):.1f} | {1000 * float(low.min()):.1f} | "
-            f"{wall / n:.2f} |"
+            f"{wall / n:.2f} | {len(good)} of {len(dur)} | {span} | {timing_wall / n:.2f} |"
         )
     lines = [
         "# Obstacle avoidance over random 3-D scenes (Fig. 10 in space, iiwa 14)",
@@ -177,11 +217,18 @@ def main(argv=None) -> int:
         "Reached: flange within 1 mm of the goal and no link capsule ever inside a sphere (exact "
         "distances at every step, certified between steps). Clearance: the smallest signed "
         "capsule-sphere distance of a scene over its whole motion: the minimum over reached "
-        "scenes, the median and the minimum over all scenes (negative: a collision).",
+        "scenes, the median and the minimum over all scenes (negative: a collision). Trapped: at "
+        "rest short of the goal (stationary or local minimum); max_steps: stopped by the step "
+        f"limit ({SOLVER.max_steps}) short of the goal while still moving. Timed: every reached "
+        "path, TOPP-RA from rest to rest under the URDF's velocity limits and "
+        f"{ACCELERATION} rad/s², {SUBDIVIDE} grid intervals per path interval, every sample "
+        "checked against the limits (a path counts only if all hold); time per scene: the "
+        "generation's wall time; timing per scene: TOPP-RA's (per scene of the method).",
         "",
-        "| method | reached | collision | trapped | min clearance, reached [mm] "
-        "| median clearance [mm] | min clearance [mm] | time per scene [s] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | reached | collision | trapped | max_steps | min clearance, reached [mm] "
+        "| median clearance [mm] | min clearance [mm] | time per scene [s] | reached paths timed "
+        "| duration, median (max) [s] | timing per scene [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
     ]
     Path(args.out).write_text("\n".join(lines) + "\n")

@@ -238,9 +238,7 @@ def test_solve_poses_retries_from_theta0_and_keeps_the_better_answer(iiwa):
 
     def measure(theta, which=slice(None)):  # the success measure by the arm's own FK
         fp, fr = iiwa.frames(theta, [EE])
-        return retry.measure(
-            (fp[:, 0] - p[which]).norm(dim=-1), so3.angle(fr[:, 0].mT @ r[which])
-        )
+        return retry.measure((fp[:, 0] - p[which]).norm(dim=-1), so3.angle(fr[:, 0].mT @ r[which]))
 
     q_kept, q_first = measure(sol.theta), measure(sol.first.final("theta"))
     assert bool(torch.equal(sol.retried, q_first > 1))  # exactly the misses are retried
