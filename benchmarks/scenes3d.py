@@ -62,7 +62,7 @@ SOLVER = SolverConfig(lambda0=100.0, max_steps=2000)
 LINK_RADIUS = 0.05  # [m] the links' capsules
 MARGIN = 0.05  # [m] clearances of the scene construction (beyond the links' radius)
 ACCELERATION = 2.0  # [rad/s²] every joint's acceleration limit of the timed paths (as the configs)
-SUBDIVIDE = 1  # TOPP-RA grid intervals per interval of the path (the samples: the path rows)
+SUBDIVIDE = 4  # TOPP-RA grid intervals per interval of the path (the configs' default)
 
 
 def _balls(centers: torch.Tensor, radii: torch.Tensor) -> list[CircleBatch]:
@@ -160,7 +160,10 @@ def run(arm: ChainArm, method: str, centers, radii, goal):
         low.append(verdict.min_clearance)
     start = time.perf_counter()
     timed = durations(arm, traj, [o is Outcome.REACHED for o in outcome])
-    return wall, outcome, torch.cat(low), timed, time.perf_counter() - start
+    missed = [
+        f"{o.value}/{st.value}" for o, st in zip(outcome, traj.status) if o is not Outcome.REACHED
+    ]
+    return wall, outcome, torch.cat(low), timed, time.perf_counter() - start, missed
 
 
 def main(argv=None) -> int:
@@ -176,12 +179,13 @@ def main(argv=None) -> int:
     rng = torch.Generator().manual_seed(args.seed)
     centers, radii = layouts(arm, args.scenes, rng)
     goal = goals(arm, centers, radii, rng)
-    rows = []
+    rows, notes = [], []
     for method in ("virtual arms", "end-effector only"):
-        wall, outcome, low, timed, timing_wall = 0.0, [], [], [], 0.0
+        wall, outcome, low, timed, timing_wall, missed = 0.0, [], [], [], 0.0, []
         for i in range(0, args.scenes, args.chunk):
             sl = slice(i, i + args.chunk)
-            w, out, lo, dur, tw = run(arm, method, centers[sl], radii[sl], goal[sl])
+            w, out, lo, dur, tw, miss = run(arm, method, centers[sl], radii[sl], goal[sl])
+            missed += miss
             wall += w
             outcome += out
             low.append(lo)
@@ -206,6 +210,8 @@ def main(argv=None) -> int:
             f"{1000 * float(low.median()):.1f} | {1000 * float(low.min()):.1f} | "
             f"{wall / n:.2f} | {len(good)} of {len(dur)} | {span} | {timing_wall / n:.2f} |"
         )
+        counts = {k: missed.count(k) for k in sorted(set(missed))}
+        notes.append(f"- {method}: the scenes not reached, as outcome/solver status: {counts}.")
     lines = [
         "# Obstacle avoidance over random 3-D scenes (Fig. 10 in space, iiwa 14)",
         "",
@@ -221,7 +227,7 @@ def main(argv=None) -> int:
         "rest short of the goal (stationary or local minimum); max_steps: stopped by the step "
         f"limit ({SOLVER.max_steps}) short of the goal while still moving. Timed: every reached "
         "path, TOPP-RA from rest to rest under the URDF's velocity limits and "
-        f"{ACCELERATION} rad/s², {SUBDIVIDE} grid intervals per path interval, every sample "
+        f"{ACCELERATION} rad/s², {SUBDIVIDE} TOPP-RA grid interval(s) per path interval, every sample "
         "checked against the limits (a path counts only if all hold); time per scene: the "
         "generation's wall time; timing per scene: TOPP-RA's (per scene of the method).",
         "",
@@ -230,6 +236,8 @@ def main(argv=None) -> int:
         "| duration, median (max) [s] | timing per scene [s] |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
+        "",
+        *notes,
     ]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
