@@ -48,7 +48,7 @@ from vanet.generation import Generator, SolverConfig
 from vanet.networks.exact import ExactNetwork
 from vanet.obstacles import Sphere, link_distances
 from vanet.planning import PotentialFieldPlanner
-from vanet.timing import TimingError, time_parameterise
+from vanet.timing import TOLERANCE, TimingError, time_parameterise
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,8 +109,11 @@ def goals(arm: ChainArm, centers, radii, rng: torch.Generator) -> torch.Tensor:
     return torch.stack(out)
 
 
-def durations(arm: ChainArm, traj, reached: list[bool]) -> list[float]:
-    """The timed duration [s] of every reached path (NaN where TOPP-RA finds no law)."""
+def durations(arm: ChainArm, traj, reached: list[bool], refused: list[str]) -> list[float]:
+    """The timed duration [s] of every reached path (NaN where the timing is refused).
+
+    The first words of each refusal (:class:`vanet.timing.TimingError`) go to ``refused``.
+    """
     out = []
     for i, ok in enumerate(reached):
         if not ok:
@@ -121,8 +124,9 @@ def durations(arm: ChainArm, traj, reached: list[bool]) -> list[float]:
                 path, arm.velocity_limits(), ACCELERATION, arm.limits(), subdivide=SUBDIVIDE
             )
             out.append(float(timed.duration))
-        except TimingError:
+        except TimingError as exc:
             out.append(math.nan)
+            refused.append(" ".join(str(exc).split()[:3]))
     return out
 
 
@@ -159,11 +163,12 @@ def run(arm: ChainArm, method: str, centers, radii, goal):
         outcome += verdict.outcome
         low.append(verdict.min_clearance)
     start = time.perf_counter()
-    timed = durations(arm, traj, [o is Outcome.REACHED for o in outcome])
+    refused: list[str] = []
+    timed = durations(arm, traj, [o is Outcome.REACHED for o in outcome], refused)
     missed = [
         f"{o.value}/{st.value}" for o, st in zip(outcome, traj.status) if o is not Outcome.REACHED
     ]
-    return wall, outcome, torch.cat(low), timed, time.perf_counter() - start, missed
+    return wall, outcome, torch.cat(low), timed, time.perf_counter() - start, missed, refused
 
 
 def main(argv=None) -> int:
@@ -181,11 +186,12 @@ def main(argv=None) -> int:
     goal = goals(arm, centers, radii, rng)
     rows, notes = [], []
     for method in ("virtual arms", "end-effector only"):
-        wall, outcome, low, timed, timing_wall, missed = 0.0, [], [], [], 0.0, []
+        wall, outcome, low, timed, timing_wall, missed, refused = 0.0, [], [], [], 0.0, [], []
         for i in range(0, args.scenes, args.chunk):
             sl = slice(i, i + args.chunk)
-            w, out, lo, dur, tw, miss = run(arm, method, centers[sl], radii[sl], goal[sl])
+            w, out, lo, dur, tw, miss, ref = run(arm, method, centers[sl], radii[sl], goal[sl])
             missed += miss
+            refused += ref
             wall += w
             outcome += out
             low.append(lo)
@@ -212,6 +218,11 @@ def main(argv=None) -> int:
         )
         counts = {k: missed.count(k) for k in sorted(set(missed))}
         notes.append(f"- {method}: the scenes not reached, as outcome/solver status: {counts}.")
+        why = {k: refused.count(k) for k in sorted(set(refused))}
+        notes.append(
+            f"- {method}: reached paths whose timing the library refused (TimingError: a sample "
+            f"beyond a limit by more than {TOLERANCE:g} relative), by its first words: {why}."
+        )
     lines = [
         "# Obstacle avoidance over random 3-D scenes (Fig. 10 in space, iiwa 14)",
         "",
