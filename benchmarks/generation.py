@@ -421,6 +421,73 @@ def storage() -> list[str]:
     return rows
 
 
+# -- cost growth ---------------------------------------------------------------------------------
+
+GROWTH_B = (1, 16, 256, 1024, 4096, 16384)
+GROWTH_LINKS = (5, 10, 20, 50)
+GROWTH_B_LINKS = 256
+
+
+def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, float]:
+    """(CPU seconds, iterations, accepted steps (b,), fraction within 1 mm) of b random goals of
+    a planar m-link arm of 2 m reach from θ(0) = 1.5/m rad at every joint (the 0.3-rad arc of
+    configs/fig8a.yaml for m = 5), with fig8a's solver (λ(0) = 10, the end-effector's subsystem,
+    W ∝ 1/distance)."""
+    from vanet.arms import PlanarArm
+    from vanet.generation import SolverConfig
+    from vanet.planning import GoalPlanner
+    from vanet.virtual import VirtualPoint
+
+    arm = PlanarArm.uniform(m, 2.0 / m)
+    end = VirtualPoint(m)
+    gen = torch.Generator().manual_seed(seed)
+    lim = arm.limits()
+    draw = lim[:, 0] + torch.rand(b, m, generator=gen, dtype=torch.float64) * (
+        lim[:, 1] - lim[:, 0]
+    )
+    goals = arm.points(draw, [end])[:, 0]
+    theta0 = torch.full((b, m), 1.5 / m, dtype=torch.float64)
+    solver = SolverConfig(lambda0=10.0, tol=1e-3)
+    network = ExactNetwork(arm, [end])
+    make = lambda x: Generator.from_network(  # noqa: E731
+        network, [GoalPlanner(x, schedule="inverse-distance")], lim, solver
+    )
+    make(goals[:1]).run(theta0[:1])  # warm-up
+    gen_ = make(goals)
+    count = counting(gen_)
+    repeats = 5 if b == 1 else 1
+    times = []
+    for _ in range(repeats):
+        count[0] = 0
+        t = time.process_time()
+        traj = gen_.run(theta0)
+        times.append(time.process_time() - t)
+    err = (arm.points(traj.final("theta"), [end])[:, 0] - goals).norm(dim=-1)
+    return statistics.median(times), count[0], traj.steps, float((err <= 1e-3).double().mean())
+
+
+def growth() -> list[str]:
+    """Time per goal against the batch size (5 links) and against the links (B = 256)."""
+    head = "per goal [ms] | iterations | per iteration [ms] | steps median / max | within 1 mm |"
+    rows = [f"| B (5 links) | CPU time [s] | {head}", "|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def row(label, m, b, seed):
+        t, its, steps, ok = growth_run(m, b, seed)
+        rows.append(
+            f"| {label} | {t:.3f} | {1e3 * t / b:.3f} | {its} | {1e3 * t / max(its, 1):.2f} | "
+            f"{int(steps.median())} / {int(steps.max())} | {ok:.1%} |"
+        )
+        print(rows[-1], flush=True)
+
+    for b in GROWTH_B:
+        row(b, 5, b, 2027)
+    rows += ["", f"| links m (B = {GROWTH_B_LINKS}) | CPU time [s] | {head}"]
+    rows.append("|---:|---:|---:|---:|---:|---:|---:|")
+    for m in GROWTH_LINKS:
+        row(m, m, GROWTH_B_LINKS, 2026 + m)
+    return rows
+
+
 # -- compilation ---------------------------------------------------------------------------------
 
 
@@ -462,8 +529,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BASE, help="git revision of the 'before' generator")
     parser.add_argument("--compile", action="store_true", help="add the torch.compile section")
+    parser.add_argument(
+        "--growth", action="store_true", help="only the cost-growth tables (a minute), to stdout"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.growth:
+        growth()
+        return
     before = load_before(args.before) if args.before != "none" else None
     load = os.getloadavg()[0]
     head = [
@@ -491,6 +564,15 @@ def main() -> None:
     body += modes()
     body += ["", "## Storage of 10,000 goals (fig8a, random goals)", ""]
     body += storage()
+    body += ["", "## Cost growth: time per goal against the batch and the links", ""]
+    body += [
+        "Random goals (end-effector positions of postures uniform within the limits), a planar "
+        "arm of 2 m reach with m equal links from θ(0) = 1.5/m rad at every joint (Fig. 8(a)'s "
+        "0.3-rad arc for m = 5), Fig. 8(a)'s solver (λ(0) = 10, tol 1 mm, the defaults "
+        "otherwise). One run each (B = 1: the median of 5), after a warm-up.",
+        "",
+    ]
+    body += growth()
     if args.compile:
         body += ["", "## torch.compile (closed-form kinematics)", ""]
         body += compiled()

@@ -135,6 +135,17 @@ def largest_jump(path: torch.Tensor) -> torch.Tensor:
     return path.diff(dim=1).abs().amax(dim=(1, 2))
 
 
+def ragged_jump(traj) -> torch.Tensor:
+    """(B,) largest joint change between consecutive rows of each element [rad], from the ragged
+    rows (no padded (B, T, m) view: it would cost B T m numbers for one element's long run)."""
+    theta, counts = traj.data["theta"], traj.counts
+    owner = torch.repeat_interleave(torch.arange(len(counts)), counts)
+    step = theta.diff(dim=0).abs().amax(-1)
+    step = torch.where(owner[1:] == owner[:-1], step, 0.0)  # not across two elements
+    out = torch.zeros(len(counts), dtype=theta.dtype)
+    return out.scatter_reduce(0, owner[1:], step, "amax")
+
+
 def vanet_solve(s: Setup, goals, starts, solver: SolverConfig) -> Outcome:
     """vanet's generation mode: the end-effector's subsystem on the exact network."""
     planner = GoalPlanner(goals, schedule="inverse-distance")
@@ -142,7 +153,8 @@ def vanet_solve(s: Setup, goals, starts, solver: SolverConfig) -> Outcome:
     traj, cpu, wall = clock(lambda: gen.run(starts))
     claimed = torch.tensor([st is Status.CONVERGED for st in traj.status])
     statuses = tuple(st.value for st in traj.status)
-    return Outcome(traj.theta[:, -1], claimed, largest_jump(traj.theta), cpu, wall, -1, statuses)
+    theta = traj.final("theta")
+    return Outcome(theta, claimed, ragged_jump(traj), cpu, wall, -1, statuses)
 
 
 def floor_run(s: Setup, goals, starts, solver: SolverConfig) -> Outcome:

@@ -158,8 +158,9 @@ class Motion:
     def eye(self, m: int, like: torch.Tensor) -> torch.Tensor:
         """The (m, m) identity in ``like``'s dtype and device (kept)."""
         key = (m, like.dtype, like.device)
-        if key not in self._eye:
-            self._eye[key] = torch.eye(m, dtype=like.dtype, device=like.device)
+        if key not in self._eye:  # an ordinary tensor, also when first asked in inference mode
+            with torch.inference_mode(False):
+                self._eye[key] = torch.eye(m, dtype=like.dtype, device=like.device)
         return self._eye[key]
 
 

@@ -174,6 +174,14 @@ class Generator:
             during the run (e.g. a lost rank) carries the trajectory so far as ``partial``
             (elements still running have the status ``running``).
         """
+        # The loop runs in inference mode (no autograd bookkeeping per op: a quarter of a small
+        # batch's time); the trajectory is built outside it, as ordinary tensors.
+        with torch.inference_mode():
+            record, steps, codes = self._loop(theta0, lambda0, progress)
+        return record.trajectory(steps, codes)
+
+    def _loop(self, theta0: torch.Tensor, lambda0, progress: bool):
+        """:meth:`run`'s loop: the recorder, the accepted steps and the status codes."""
         theta0 = theta0.reshape(-1, theta0.shape[-1])
         lambda0 = self.solver.lambda0 if lambda0 is None else lambda0
         batch = self._start(theta0, lambda0)
@@ -199,12 +207,14 @@ class Generator:
         except Exception as exc:  # the motion up to the failure, e.g. for a lost rank's file
             codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
             if record.shapes:
-                exc.partial = record.trajectory(steps, codes)  # type: ignore[attr-defined]
+                with torch.inference_mode(False):
+                    partial = record.trajectory(steps, codes)
+                exc.partial = partial  # type: ignore[attr-defined]
             raise
         finally:
             bar.close()
         codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
-        return record.trajectory(steps, codes)
+        return record, steps, codes
 
     def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
         """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""

@@ -22,10 +22,11 @@ class OutputFunction:
     def constants(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """θ_min (m,), r/2 (m,) and the largest r/2 (), in ``like``'s dtype and device."""
         key = (like.dtype, like.device)
-        if key not in self._constants:
-            limits = self.limits.to(like)
-            half = 0.5 * (limits[:, 1] - limits[:, 0])
-            self._constants[key] = (limits[:, 0], half, half.max())
+        if key not in self._constants:  # ordinary tensors, also when first asked in inference mode
+            with torch.inference_mode(False):
+                limits = self.limits.to(dtype=like.dtype, device=like.device)
+                half = 0.5 * (limits[:, 1] - limits[:, 0])
+                self._constants[key] = (limits[:, 0], half, half.max())
         return self._constants[key]
 
     def __call__(self, u: torch.Tensor) -> torch.Tensor:

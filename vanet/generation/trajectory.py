@@ -197,6 +197,7 @@ class Recorder:
     def trajectory(self, steps: torch.Tensor, codes: torch.Tensor) -> Trajectory:
         """The rows so far as a :class:`Trajectory`, elements ending with status codes ``codes``."""
         status = tuple(CODES[c] for c in codes.tolist())
+        steps = steps.clone()  # an ordinary tensor, also after a loop in inference mode
         if self.mode == "full":
             ids = self.ids[: self.used]
             order = torch.sort(ids, stable=True).indices  # by element, in time
