@@ -379,16 +379,20 @@ def modes() -> list[str]:
 # -- storage -------------------------------------------------------------------------------------
 
 STORAGE = """
-import json, resource, sys, torch
+import json, sys, torch
 torch.set_num_threads(1)
 from vanet.runs.generate import GenerateConfig, build
 from vanet.config import load_config
 cfg = load_config(sys.argv[1], GenerateConfig, ["generation.random_goals=10000",
                   "generation.solver.record=" + sys.argv[2]])
 gen, theta0 = build(cfg)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def kb(key):
+    with open("/proc/self/status") as status:
+        return int(next(ln for ln in status if ln.startswith(key)).split()[1])
+open("/proc/self/clear_refs", "w").write("5")  # the peak from here on (not the imports')
+before = kb("VmRSS")
 traj = gen.run(theta0)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+peak = kb("VmHWM")
 row = sum(v[0].numel() * v.element_size() for v in traj.data.values())
 print(json.dumps({"rows": int(traj.counts.sum()), "longest": int(traj.counts.max()),
                   "nbytes": traj.nbytes, "row": row, "rss_before": before * 1024,

@@ -21,8 +21,8 @@ goal (CPU time of this process and wall time, median of interleaved repeats), so
 the joint limits, mean |θ − θ(0)| over the goals every solver reached, the largest joint step
 max_j |Δθ_j| along the path to the solution, and on the unreachable goals how many each solver
 claims to have solved. Then the issue's targets as ratios from the same run, the cost of one
-Fig. 8(a) solve after warm-up, vanet's cost growth with the batch (1 … 16,384) and with the links
-(5 … 50), and the peak memory of 10,000 goals.
+Fig. 8(a) solve after warm-up and the peak memory of 10,000 goals (the cost growth with the
+batch and the links: ``benchmarks/generation.py``).
 
     python benchmarks/peers.py                 # writes benchmarks/results/peers.md
     python benchmarks/peers.py --quick --out /tmp/peers.md   # small batches, seconds
@@ -51,7 +51,6 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import solve as floor_solve  # noqa: E402
 
-from vanet.arms import PlanarArm  # noqa: E402
 from vanet.arms.chain import ChainArm  # noqa: E402
 from vanet.config import ArmConfig, load_config  # noqa: E402
 from vanet.generation import Generator, SolverConfig, Status  # noqa: E402
@@ -409,50 +408,6 @@ def one_solve(repeats: int) -> tuple[list[str], dict[str, float]]:
     return lines, med
 
 
-def growth(batches: tuple[int, ...], links: tuple[int, ...], b_links: int) -> list[str]:
-    """vanet's (and the floor's) time per goal against the batch and the number of links."""
-    s = setup("planar5")
-    lines = [
-        "| B | vanet CPU ms/goal | floor CPU ms/goal | vanet within 1 mm |",
-        "|---:|---:|---:|---:|",
-    ]
-    solver = SolverConfig(tol=TOL)
-    for b in batches:
-        goals = reachable_goals(s, b, SEED + 1)
-        starts = s.theta0.expand(b, -1)
-        print(f"  growth B={b}", file=sys.stderr, flush=True)
-        v = vanet_solve(s, goals, starts, solver)
-        f = floor_run(s, goals, starts, solver)
-        ok = (s.arm.points(v.theta, [s.end])[:, 0] - goals).norm(dim=-1) <= TOL
-        lines.append(
-            f"| {b} | {1000 * v.cpu / b:.3f} | {1000 * f.cpu / b:.3f} | "
-            f"{100 * float(ok.double().mean()):.1f}% |"
-        )
-    lines += [
-        "",
-        f"| links m (2 m in all), B = {b_links} | vanet CPU ms/goal | floor CPU ms/goal | vanet "
-        "within 1 mm |",
-        "|---:|---:|---:|---:|",
-    ]
-    for m in links:
-        arm = PlanarArm.uniform(m, 2.0 / m)
-        sm = s._replace(arm=arm, limits=arm.limits(), end=VirtualPoint(m))
-        theta0 = torch.full((m,), 1.5 / m, dtype=torch.float64)  # the 0.3-rad arc's curvature
-        gen = torch.Generator().manual_seed(SEED + m)
-        draw = (2 * torch.rand(b_links, m, generator=gen, dtype=torch.float64) - 1) * math.pi
-        goals = arm.points(draw, [sm.end])[:, 0]
-        starts = theta0.expand(b_links, -1)
-        print(f"  growth m={m}", file=sys.stderr, flush=True)
-        v = vanet_solve(sm, goals, starts, solver)
-        f = floor_run(sm, goals, starts, solver)
-        ok = (arm.points(v.theta, [sm.end])[:, 0] - goals).norm(dim=-1) <= TOL
-        lines.append(
-            f"| {m} | {1000 * v.cpu / b_links:.3f} | {1000 * f.cpu / b_links:.3f} | "
-            f"{100 * float(ok.double().mean()):.1f}% |"
-        )
-    return lines
-
-
 def memory_child(b: int) -> None:
     """In a fresh process: resident memory before vanet solves b planar goals and its peak [MB]."""
     torch.set_num_threads(1)
@@ -460,12 +415,25 @@ def memory_child(b: int) -> None:
     theta0 = load_config(ROOT / ARMS["planar5"][1], GenerateConfig).initial_posture()
     s = Setup("planar5", arm, None, None, theta0, arm.limits(), VirtualPoint(arm.n_joints))
     goals = reachable_goals(s, b)
-    with open("/proc/self/status") as status:
-        rss = next(line for line in status if line.startswith("VmRSS"))
-    before = float(rss.split()[1]) / 1024
+    # Reset the peak (VmHWM) to the resident memory now, so that the peak is the run's, not the
+    # imports' (Linux: writing 5 to clear_refs; where that fails, the lifetime peak is kept).
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        pass
+    before = _status_mb("VmRSS")
     vanet_solve(s, goals, theta0.expand(b, -1), SolverConfig(tol=TOL))
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = max(_status_mb("VmHWM"), before)
     print(f"{before:.0f} {peak:.0f}")
+
+
+def _status_mb(key: str) -> float:
+    """A memory figure of /proc/self/status [MB] (the lifetime peak where there is none)."""
+    try:
+        with open("/proc/self/status") as status:
+            return float(next(ln for ln in status if ln.startswith(key)).split()[1]) / 1024
+    except (OSError, StopIteration):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def memory(b: int) -> tuple[float, float]:
@@ -559,10 +527,6 @@ def main(argv: list[str] | None = None) -> int:
             loads.append(os.getloadavg()[0])
         sections += [f"### {name}: {u} goals beyond reach, from θ(0)", "", *unreachable(s, u), ""]
     one_lines, fig8a = one_solve(1 if quick else 20)
-    if quick:
-        grow = growth((1, 8), (5, 8), 8)
-    else:
-        grow = growth((1, 16, 256, 1024, 4096, 16384), (5, 10, 20, 50), 256)
     n_mem = 50 if quick else 10_000
     mem = memory(n_mem)
     loads.append(os.getloadavg()[0])
@@ -574,7 +538,7 @@ def main(argv: list[str] | None = None) -> int:
         f"work (load average {min(loads):.1f}-{max(loads):.1f}), torch {torch.__version__}, one "
         "thread, float64. Times are CPU time of this process per goal (the steadier measure on "
         f"a shared machine; wall time beside it), the median of {repeats} interleaved runs "
-        "(reachable goals; goals beyond reach and the growth tables: one run; one goal: the "
+        "(reachable goals; goals beyond reach: one run; one goal: the "
         f"median of {1 if quick else 20} after a warm-up). "
         f"Goals: end-effector positions of postures uniform within the limits (seed {SEED}); "
         "tolerance 1 mm for every solver; starts: the config's θ(0) "
@@ -598,9 +562,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         *one_lines,
         "",
-        "## Cost growth (planar, from θ(0) = 0.3 rad at every joint; links: 1.5/m rad each)",
-        "",
-        *grow,
+        "vanet's cost growth with the batch (1 … 16,384) and with the links (5 … 50): "
+        "`benchmarks/results/generation.md` (`python benchmarks/generation.py --growth`).",
         "",
     ]
     text = "\n".join(head + sections + tail)

@@ -467,6 +467,23 @@ def test_storage_grows_with_the_steps_taken_not_with_the_longest_element(planar5
     assert torch.equal(final.final("theta"), full.final("theta"))
 
 
+def test_the_trajectory_is_made_of_ordinary_tensors_a_caller_can_differentiate(planar5):
+    """The loop runs in inference mode; what it returns must not be inference tensors (those
+    refuse autograd and in-place updates outside the mode), and a run inside a caller's own
+    inference mode gives the same motion."""
+    goals = torch.tensor([[-0.2, 0.6], [1.0, 0.5]], dtype=torch.float64)
+    traj = generate(planar5, [EE], [goal_planner(goals)], THETA0.expand(2, -1))
+    tensors = [*traj.data.values(), traj.counts, traj.steps]
+    assert not any(t.is_inference() for t in tensors)
+    theta = traj.final("theta").requires_grad_(True)
+    planar5.points(theta, [EE]).sum().backward()  # autograd through the result works
+    assert theta.grad is not None and torch.isfinite(theta.grad).all()
+    traj.data["theta"].add_(0.0)  # and so do in-place updates
+    with torch.inference_mode():
+        again = generate(planar5, [EE], [goal_planner(goals)], THETA0.expand(2, -1))
+    assert torch.equal(again.final("theta"), traj.final("theta"))
+
+
 def test_float32_runs_in_float32_and_reaches_the_goal(planar5):
     net = ExactNetwork(planar5, [EE])
     planner = GoalPlanner(GOAL, weight=1.0, schedule="inverse-distance")
