@@ -15,7 +15,10 @@ the torch.compile section, several minutes of compilation). Writes
 3. Modes and tolerances: steps, time and the final posture's difference from the default path
    and from a tight path (atol = rtol = 1e-6), on the figure configs and the planar batch.
 4. Storage of 10,000 goals: rows kept, bytes of the trajectory, peak memory of the process.
-5. (``--compile``) ``solver.compile: true`` with closed-form kinematics (the arm's analytic
+5. Cost growth: time per goal against the batch size (1 … 16,384; 5 links) and against the
+   links (5 … 50; B = 256) on random planar goals (``--growth``: only these tables, to stdout,
+   about a minute).
+6. (``--compile``) ``solver.compile: true`` with closed-form kinematics (the arm's analytic
    Jacobian, as the structured networks provide): compile time and time per run.
 """
 
