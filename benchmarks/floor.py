@@ -152,6 +152,12 @@ def solve(
     Returns:
         The :class:`FloorResult`.
     """
+    with torch.inference_mode():  # as the generator's loop runs: no autograd bookkeeping
+        return _solve(network, goals, theta0, limits, solver, weight, min_distance, record)
+
+
+def _solve(network, goals, theta0, limits, solver, weight, min_distance, record) -> FloorResult:
+    """:func:`solve`'s loop."""
     solver = solver or SolverConfig()
     if solver.integrator != "implicit-euler" or solver.gain != "quadratic":
         raise ValueError("the floor implements the implicit-euler integrator and quadratic gain")

@@ -228,7 +228,14 @@ def headline(before) -> list[str]:
 def floor_run(net, goal, theta0, limits, solver) -> tuple[torch.Tensor, int]:
     """One end-effector goal planner (W = w/|G - X|, w = 1), linearly implicit Euler with the
     filtered error estimate, the V test, the convergence/stationary/trap/step-limit tests, and
-    the running set compacted below half; no records. Returns θ at the end and the iterations."""
+    the running set compacted below half; no records. Returns θ at the end and the iterations.
+    In inference mode, as the generator's loop runs."""
+    with torch.inference_mode():
+        return _floor_loop(net, goal, theta0, limits, solver)
+
+
+def _floor_loop(net, goal, theta0, limits, solver) -> tuple[torch.Tensor, int]:
+    """:func:`floor_run`'s loop."""
     b, m = theta0.shape
     lo, hi = limits[:, 0], limits[:, 1]
     half = 0.5 * (hi - lo)
