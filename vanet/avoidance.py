@@ -124,7 +124,7 @@ class Sensor:
             d.append(dist - radius)
             n.append(rel / dist.clamp_min(torch.finfo(x.dtype).tiny)[..., None])
         if self._others:
-            with torch.enable_grad():
+            with torch.inference_mode(False), torch.enable_grad():  # also from inference mode
                 xr = x.detach()[:, None, :].expand(b, len(self._others), l).clone()
                 xr.requires_grad_(True)
                 dj = torch.stack(
