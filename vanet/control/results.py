@@ -111,6 +111,8 @@ class ControlBatch:
         samples: (B,) samples of each run.
         status: How each run ended (:class:`Status`).
         steps: (B,) accepted integrator steps of each run.
+        compile_seconds: CPU time [s] of the compiled step's first call (its compilation), or
+            None when the step was not compiled (``mode`` of :func:`vanet.control.simulate_batch`).
     """
 
     fields: dict[str, torch.Tensor]
@@ -118,6 +120,7 @@ class ControlBatch:
     samples: torch.Tensor
     status: tuple[Status, ...]
     steps: torch.Tensor
+    compile_seconds: float | None = None
 
     def __len__(self) -> int:
         return len(self.status)

@@ -14,9 +14,11 @@ on its own, at rest or at ``t_final``; the loop goes on with the others.
 from __future__ import annotations
 
 import math
+import time
 
 import torch
 
+from vanet.control.compiled import StepFunction, compile_step, fused_step, hands_on_slope
 from vanet.control.law import Controller, ControlState
 from vanet.control.results import SAMPLED, ControlBatch, ControlResult, Status
 from vanet.errors import VanetError
@@ -37,6 +39,7 @@ def simulate(
     dtheta0: torch.Tensor | None = None,
     progress: bool = False,
     goal_tolerance: float = 1e-3,
+    mode: str = "eager",
 ) -> ControlResult:
     """Integrate the closed loop of one run from ``theta0`` until ``t_final`` or rest.
 
@@ -55,6 +58,8 @@ def simulate(
         progress: Show a tqdm bar of simulated time on stderr.
         goal_tolerance: At rest, the run is ``at_goal`` when the last subsystem's point is
             within this distance of its target [task units, m], else ``at_rest_elsewhere``.
+        mode: How a step is computed: ``eager`` (the reference loop), ``fused`` (the fused step
+            of :mod:`vanet.control.compiled`, eager) or ``compiled`` (the same, compiled).
 
     Returns:
         The sampled run.
@@ -71,6 +76,7 @@ def simulate(
         None if dtheta0 is None else dtheta0.reshape(1, -1),
         progress,
         goal_tolerance,
+        mode,
     )
     return batch.element(0)
 
@@ -87,6 +93,7 @@ def simulate_batch(
     dtheta0: torch.Tensor | None = None,
     progress: bool = False,
     goal_tolerance: float = 1e-3,
+    mode: str = "eager",
 ) -> ControlBatch:
     """Integrate B runs of the closed loop side by side, each until its own rest or ``t_final``.
 
@@ -98,6 +105,8 @@ def simulate_batch(
         t_final, record_dt, rest_velocity, rest_delta, goal_tolerance: As in :func:`simulate`.
         dtheta0: (B, m) initial joint velocities [rad/s] (default zero).
         progress: Show a tqdm bar of the slowest running run's time on stderr.
+        mode: As in :func:`simulate`; ``fused`` and ``compiled`` step every row of the batch
+            (ended runs masked), so their shapes stay fixed.
 
     Returns:
         The B sampled runs.
@@ -107,27 +116,34 @@ def simulate_batch(
     if controller.batch not in (None, b):
         raise VanetError(f"the controller has gains for {controller.batch} runs, not {b}")
     dtheta0 = torch.zeros_like(theta0) if dtheta0 is None else dtheta0.to(theta0)
-    y = torch.cat((theta0, dtheta0, q0.to(theta0)[:, None], torch.zeros_like(q0)[:, None]), -1)
-    loop = _Loop(controller, integrator, t_final, record_dt, y)
+    if mode not in MODES:
+        raise VanetError(f"simulation mode {mode!r} unknown (known: {', '.join(MODES)})")
     tests = (rest_velocity, rest_delta, goal_tolerance)
     bar = progress_bar(desc="control", total=t_final, unit="s", decimals=2, enabled=progress)
     with torch.inference_mode(), bar:
-        due = torch.ones(b, dtype=torch.bool)
+        q = q0.to(theta0)[:, None]
+        y = torch.cat((theta0, dtheta0, q, torch.zeros_like(q)), -1)
+        loop = _Loop(controller, integrator, t_final, record_dt, y, mode)
+        due: torch.Tensor | None = torch.ones(b, dtype=torch.bool)
         while True:
-            if bool(due.any()):
+            if due is not None and bool(due.any()):  # running changes only here
                 loop.sample(due.nonzero()[:, 0], *tests)
-            if not bool(loop.running.any()):
-                break
+                if not bool(loop.running.any()):
+                    break
             if progress:
                 bar.update(float(loop.t[loop.running].min()) - bar.n)
             due = loop.advance()
     return _result(controller, loop, theta0)
 
 
+#: The ways :func:`simulate_batch` computes a step.
+MODES = ("eager", "fused", "compiled")
+
+
 class _Loop:
     """The masked state of a batch of runs (see :func:`simulate_batch`)."""
 
-    def __init__(self, controller, integrator, t_final, record_dt, y):
+    def __init__(self, controller, integrator, t_final, record_dt, y, mode="eager"):
         b = y.shape[0]
         self.controller, self.integrator = controller, integrator
         self.t_final, self.record_dt = t_final, record_dt
@@ -140,6 +156,18 @@ class _Loop:
         self.status: list[Status | None] = [None] * b
         self.samples: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
         self._active: tuple[int, torch.Tensor, Controller] | None = None
+        self._step: StepFunction | None = None
+        self.compile_seconds: float | None = None  # CPU time of a compiled step's first call
+        if mode != "eager":
+            self._step = fused_step(controller, integrator)
+            if hands_on_slope(integrator):
+                self.slope = controller.rhs(self.t, y)
+            if integrator.needs_jacobian:  # the repeated rows' gains, selected outside a trace
+                controller.jacobian(self.t, y, controller.rhs(self.t, y))
+            if mode == "compiled":
+                self._step = compile_step(self._step)
+                self.compile_seconds = -1.0  # measured on the first step
+            self._t_final = torch.full_like(self.t, t_final)
 
     def _where(self, b: int) -> str:
         return f" of run {b}" if self.y.shape[0] > 1 else ""
@@ -151,13 +179,15 @@ class _Loop:
             self._active = (len(rows), rows, self.controller.select(rows))
         return self._active[1], self._active[2]
 
-    def advance(self) -> torch.Tensor:
+    def advance(self) -> torch.Tensor | None:
         """Try one step of every running run; returns the runs (B,) that reached a sample.
 
         The bookkeeping is a few whole-batch tensor operations: the running rows are gathered
         (nothing to gather while every run runs), each run keeps its attempt where its error test
         passes (``torch.where``) and the rows are written back in one indexed copy per field.
         """
+        if self._step is not None:
+            return self._advance_fused()
         rows, ctl = self.running_controller()
         integ = self.integrator
         full = rows.shape[0] == self.y.shape[0]
@@ -198,6 +228,34 @@ class _Loop:
         due = torch.zeros_like(self.running)
         due[rows] = reached
         return due
+
+    def _advance_fused(self) -> torch.Tensor | None:
+        """:meth:`advance` by the fused step on every row (ended runs masked): one host sync.
+
+        Returns None when no run reached a sample (the common case), else the runs that did.
+        """
+        start = time.process_time()
+        t, y, h, slope, ok, error, reached, flags = self._step(
+            self.t, self.y, self.h, self.slope, self.running, self.t_sample, self._t_final
+        )
+        failed, due = flags.tolist()
+        if self.compile_seconds is not None and self.compile_seconds < 0:
+            self.compile_seconds = time.process_time() - start
+        if failed:
+            nan = self.running & error.isnan()
+            if bool(nan.any()):
+                k = int(nan.nonzero()[0, 0])
+                raise VanetError(
+                    f"integrator: non-finite state{self._where(k)} at t = {float(t[k]):.6g} s"
+                )
+            k = int((self.running & (error > 1.0) & (h < self.integrator.dt_min)).nonzero()[0, 0])
+            raise VanetError(
+                f"integrator: step below {self.integrator.dt_min:g} s{self._where(k)} "
+                f"at t = {float(t[k]):.6g} s"
+            )
+        self.t, self.y, self.h, self.slope = t, y, h, slope
+        self.steps += ok
+        return reached if due else None
 
     def sample(
         self, rows: torch.Tensor, rest_velocity: float, rest_delta: float, goal_tolerance: float
@@ -280,7 +338,7 @@ def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> Contro
         fields[name] = out
     targets = controller.subsystems.targets.expand(b, -1, -1)
     status = tuple(s if s is not None else Status.TIME_CAP for s in loop.status)
-    return ControlBatch(fields, targets, counts, status, loop.steps)
+    return ControlBatch(fields, targets, counts, status, loop.steps, loop.compile_seconds)
 
 
 __all__ = ["simulate", "simulate_batch"]

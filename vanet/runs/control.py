@@ -199,6 +199,7 @@ def run_batch(
         rest_delta=ctl.rest_delta,
         progress=progress,
         goal_tolerance=ctl.goal_tolerance,
+        mode="compiled" if ctl.compile else "eager",
     )
 
 
@@ -262,7 +263,7 @@ def summary(batch: ControlBatch, lines: int = 16) -> list[str]:
             f"H {float(h0[b]):.4g} -> {float(h1[b]):.4g} J; "
             f"end-effector error {1000 * float(error[b]):.3g} mm"
             for b, st in enumerate(batch.status)
-        ]
+        ] + _compiled(batch)
     counts = Counter(st.value for st in batch.status)
     out = [f"{len(batch)} runs: " + ", ".join(f"{k} {v}" for k, v in counts.items())]
     out.append(
@@ -274,7 +275,14 @@ def summary(batch: ControlBatch, lines: int = 16) -> list[str]:
     for st in Status:
         if st.value in counts:
             out.append(f"{st.value}: {st.describe()}")
-    return out
+    return out + _compiled(batch)
+
+
+def _compiled(batch: ControlBatch) -> list[str]:
+    """The compile time of a compiled step (``control.compile``), reported on its own."""
+    if batch.compile_seconds is None:
+        return []
+    return [f"compiled step: {batch.compile_seconds:.1f} s of CPU to compile (the first step)"]
 
 
 def run(cfg: ControlConfig, out: Path, progress: bool = False) -> ControlBatch:

@@ -146,6 +146,11 @@ class ControlSettings:
         random_goals: A batch of this many goals, the last point's positions at postures drawn
             uniformly within the joint limits (so every goal is reachable).
         seed: Seed of ``random_goals``.
+        compile: Compile the simulation's step (integrator attempt, accept/reject, step size,
+            the closed loop's right-hand side) with ``torch.compile`` (inductor, C++ via gcc) for
+            the run's batch size (:mod:`vanet.control.compiled`): minutes of CPU to compile
+            (reported on its own), then a faster step; the trajectories equal the eager loop's to
+            rounding. Off by default.
     """
 
     subsystems: tuple[SubsystemConfig, ...] = ()
@@ -163,6 +168,7 @@ class ControlSettings:
     goals: tuple[tuple[float, ...], ...] = ()
     random_goals: int = 0
     seed: int = 0
+    compile: bool = False
 
     def check(self) -> None:
         """Positive times and tolerances, one batch source (the plant checks gravity, stops)."""
