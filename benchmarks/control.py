@@ -58,6 +58,77 @@ def figure(name: str, horizon: float) -> tuple[float, float, int]:
     return wall, float(result.t[-1]) / wall, result.steps
 
 
+def compiled_pair(name: str, horizon: float, overrides: tuple[str, ...] = NO_REST) -> dict:
+    """The eager loop and the compiled step (``control.compile``) on the same config, one process.
+
+    Returns the eager and compiled CPU times [s] of the runs (compile excluded), the compile time
+    [s], simulated seconds (summed over a batch's runs), steps (the largest of a batch) and the
+    largest |θ| difference between the two [rad].
+    """
+    base = (f"control.t_final={horizon}", *overrides)
+    out: dict = {}
+    for mode in ("eager", "compiled"):
+        flag = f"control.compile={'true' if mode == 'compiled' else 'false'}"
+        cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig, (*base, flag))
+        start = time.process_time()
+        batch = run_batch(cfg)
+        cpu_s = time.process_time() - start
+        compile_s = batch.compile_seconds or 0.0
+        ends = batch.t[torch.arange(len(batch)), batch.samples - 1]
+        out[mode] = batch
+        out[f"{mode} cpu"] = cpu_s - compile_s
+        out["compile"] = compile_s
+        out["simulated"] = float(ends.sum())
+        out[f"{mode} steps"] = int(batch.steps.max())
+    out["diff"] = float((out["eager"].theta - out["compiled"].theta).nan_to_num().abs().max())
+    return out
+
+
+def compiled_lines(quick: bool) -> list[str]:
+    """The compiled step beside the eager loop: the same configs, the same process."""
+    horizon = 1.0 if quick else 3.0
+    runs, span = (100, 0.2) if quick else (1000, 0.5)
+    lines = [
+        "",
+        "## `control.compile: true`: the compiled step beside the eager loop (same run)",
+        "",
+        "The same configs as the targets' table, each run eagerly and then with its step",
+        "compiled (`vanet.control.compiled`: attempt, accept/reject, step size and the closed",
+        "loop's right-hand side in one inductor C++ graph for the run's batch size; one host sync",
+        "a step). Real-time factors exclude the compile time, which is its own column (CPU",
+        "seconds of the first step; gcc's own processes are not counted, so wall time is longer).",
+        "Max |Δθ| is the largest difference of the sampled θ between the two runs.",
+        "",
+        "| run | eager | compiled | speed-up | compile [s CPU] | steps eager / compiled "
+        "| max abs dθ [rad] | target met? |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    cases = (
+        ("fig12a", horizon, NO_REST, "fig12a single", 100.0, "x"),
+        ("iiwa14_control", horizon, NO_REST, "iiwa14 single", 50.0, "x"),
+        (
+            "fig14a",
+            span,
+            (f"control.random_goals={runs}",),
+            f"{runs:,} batched fig14a runs",
+            10_000.0,
+            " sim s / s",
+        ),
+    )
+    for name, span_s, overrides, label, target, unit in cases:
+        r = compiled_pair(name, span_s, overrides)
+        eager, comp = r["simulated"] / r["eager cpu"], r["simulated"] / r["compiled cpu"]
+        fmt = "{:.2f}" if unit == "x" else "{:,.0f}"
+        met = "yes" if comp >= target else "**no**"
+        lines.append(
+            f"| {label} | {fmt.format(eager)}{unit} | {fmt.format(comp)}{unit} "
+            f"| {comp / eager:.1f}x | {r['compile']:.0f} | {r['eager steps']} / "
+            f"{r['compiled steps']} | {r['diff']:.1e} | {met} |"
+        )
+        print(lines[-1], flush=True)
+    return lines
+
+
 def chain(m: int, n: int) -> tuple[Controller, torch.Tensor]:
     """An m-link arm with Table II's links (0.4 m, 1 kg) and n subsystems on its last joints."""
     arm = PlanarArm([Link(0.4, 1.0, 0.2, 0.013333) for _ in range(m)])
@@ -499,6 +570,7 @@ def main() -> None:
         print(lines[-1], flush=True)
     lines += ["", *plant_tables(args.quick)]
     lines += phase2_lines(quick)
+    lines += compiled_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
     out = RESULTS / "control.md"

@@ -234,13 +234,22 @@ class _Loop:
 
         Returns None when no run reached a sample (the common case), else the runs that did.
         """
-        start = time.process_time()
-        t, y, h, slope, ok, error, reached, flags = self._step(
-            self.t, self.y, self.h, self.slope, self.running, self.t_sample, self._t_final
-        )
-        failed, due = flags.tolist()
-        if self.compile_seconds is not None and self.compile_seconds < 0:
+        step = self._step
+        assert step is not None
+        args = (self.t, self.y, self.h, self.slope, self.running, self.t_sample, self._t_final)
+        if self.compile_seconds is not None and self.compile_seconds < 0:  # the first call
+            start = time.process_time()
+            try:
+                t, y, h, slope, ok, error, reached, flags = step(*args)
+            except Exception as exc:  # a missing compiler, an unsupported operation
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise VanetError(
+                    f"control.compile: compiling the step failed ({type(exc).__name__}: {first})"
+                ) from exc
             self.compile_seconds = time.process_time() - start
+        else:
+            t, y, h, slope, ok, error, reached, flags = step(*args)
+        failed, due = flags.tolist()
         if failed:
             nan = self.running & error.isnan()
             if bool(nan.any()):
@@ -263,18 +272,26 @@ class _Loop:
         """Record the runs ``rows`` at their current state; end those at rest or at t_final."""
         y, t = self.y[rows], self.t[rows]
         self.samples.append((rows, t, y))  # y[rows] is a copy
+        ctl = self.controller
+        theta, dtheta, _ = ctl.split(y)
+        still = dtheta.abs().amax(-1) < rest_velocity
+        capped = t >= self.t_final * (1 - 1e-12)
         finite = torch.isfinite(y).all(-1)
-        if not bool(finite.all()):
+        # one host sync for the three questions (most samples: all finite, none still or capped)
+        diverged, any_still, any_capped = torch.stack(
+            (~finite.all(), still.any(), capped.any())
+        ).tolist()
+        if diverged:
             k = int((~finite).nonzero()[0, 0])
             raise VanetError(
                 f"the simulation{self._where(int(rows[k]))} diverged at t = {float(t[k]):.6g} s "
                 "(try a smaller dt)"
             )
-        ctl = self.controller
-        theta, dtheta, _ = ctl.split(y)
-        still = dtheta.abs().amax(-1) < rest_velocity
+        if not (any_still or any_capped):  # nothing ends: the next sample times only
+            self.t_sample[rows] = self._next_sample(t)
+            return
         rest = torch.zeros_like(still)
-        if bool(still.any()):
+        if any_still:
             quiet = ctl.select(rows[still])
             theta_s = theta[still]
             rest[still] = torch.linalg.vector_norm(quiet.delta(theta_s), dim=-1) < rest_delta
@@ -282,7 +299,7 @@ class _Loop:
             near = torch.linalg.vector_norm(x - quiet.subsystems.targets[..., -1, :], dim=-1)
             at_goal = torch.zeros_like(still)
             at_goal[still] = near < goal_tolerance
-        capped = ~rest & (t >= self.t_final * (1 - 1e-12))
+        capped = ~rest & capped
         for k in (rest | capped).nonzero()[:, 0].tolist():
             if rest[k]:
                 self.status[int(rows[k])] = (
@@ -292,8 +309,12 @@ class _Loop:
                 self.status[int(rows[k])] = Status.TIME_CAP
         self.running[rows[rest | capped]] = False
         go = ~(rest | capped)
-        ahead = self.record_dt * (torch.floor(t[go] / self.record_dt + 1e-9) + 1)
-        self.t_sample[rows[go]] = ahead.clamp_max(self.t_final)
+        self.t_sample[rows[go]] = self._next_sample(t[go])
+
+    def _next_sample(self, t: torch.Tensor) -> torch.Tensor:
+        """The next sample time after ``t``: the next multiple of record_dt, at most t_final."""
+        ahead = self.record_dt * (torch.floor(t / self.record_dt + 1e-9) + 1)
+        return ahead.clamp_max(self.t_final)
 
 
 def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> ControlBatch:
