@@ -38,11 +38,17 @@ from vanet.arms.chain import ASSETS
 from vanet.arms.urdf import planar_urdf
 from vanet.chain_dynamics import ChainDynamics
 from vanet.config import load_config
-from vanet.control import Controller, Multiplier, Subsystems
+from vanet.control import Controller, Multiplier, Subsystems, simulate_batch
 from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.networks import ExactNetwork
 from vanet.potentials import Constant
-from vanet.runs.control import ControlConfig, build_controller, run_batch, run_config
+from vanet.runs.control import (
+    ControlConfig,
+    build_batch,
+    build_controller,
+    run_batch,
+    run_config,
+)
 from vanet.virtual import VirtualPoint
 
 NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
@@ -61,23 +67,27 @@ def figure(name: str, horizon: float) -> tuple[float, float, int]:
 def compiled_pair(name: str, horizon: float, overrides: tuple[str, ...] = NO_REST) -> dict:
     """The eager loop and the compiled step (``control.compile``) on the same config, one process.
 
-    Returns the eager and compiled CPU times [s] of the runs (compile excluded), the compile time
-    [s], simulated seconds (summed over a batch's runs), steps (the largest of a batch) and the
+    The compiled step is compiled by a first, short run (its compile time is that run's first
+    step), then the measured run reuses it (the same controller and integrator: no recompile).
+    Returns the eager and compiled CPU times [s] of the measured runs, the compile time [s],
+    simulated seconds (summed over a batch's runs), steps (the largest of a batch) and the
     largest |θ| difference between the two [rad].
     """
-    base = (f"control.t_final={horizon}", *overrides)
-    out: dict = {}
+    cfg = load_config(
+        ROOT / "configs" / f"{name}.yaml", ControlConfig, (f"control.t_final={horizon}", *overrides)
+    )
+    controller, theta0, q0 = build_batch(cfg)
+    c = cfg.control
+    integrator = c.integrator.build()
+    tests = (c.record_dt, c.rest_velocity, c.rest_delta)
+    first = simulate_batch(controller, theta0, q0, integrator, 0.02, *tests, mode="compiled")
+    out: dict = {"compile": first.compile_seconds}
     for mode in ("eager", "compiled"):
-        flag = f"control.compile={'true' if mode == 'compiled' else 'false'}"
-        cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig, (*base, flag))
         start = time.process_time()
-        batch = run_batch(cfg)
-        cpu_s = time.process_time() - start
-        compile_s = batch.compile_seconds or 0.0
+        batch = simulate_batch(controller, theta0, q0, integrator, c.t_final, *tests, mode=mode)
+        out[f"{mode} cpu"] = time.process_time() - start
         ends = batch.t[torch.arange(len(batch)), batch.samples - 1]
         out[mode] = batch
-        out[f"{mode} cpu"] = cpu_s - compile_s
-        out["compile"] = compile_s
         out["simulated"] = float(ends.sum())
         out[f"{mode} steps"] = int(batch.steps.max())
     out["diff"] = float((out["eager"].theta - out["compiled"].theta).nan_to_num().abs().max())
@@ -95,8 +105,9 @@ def compiled_lines(quick: bool) -> list[str]:
         "The same configs as the targets' table, each run eagerly and then with its step",
         "compiled (`vanet.control.compiled`: attempt, accept/reject, step size and the closed",
         "loop's right-hand side in one inductor C++ graph for the run's batch size; one host sync",
-        "a step). Real-time factors exclude the compile time, which is its own column (CPU",
-        "seconds of the first step; gcc's own processes are not counted, so wall time is longer).",
+        "a step). The step is compiled by a first run of 0.02 s (compile time: the CPU seconds of",
+        "its first step, its own column; gcc's processes are not counted, so the wall time is",
+        "several times longer); the measured run reuses it.",
         "Max |Δθ| is the largest difference of the sampled θ between the two runs.",
         "",
         "| run | eager | compiled | speed-up | compile [s CPU] | steps eager / compiled "
