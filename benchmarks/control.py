@@ -38,11 +38,17 @@ from vanet.arms.chain import ASSETS
 from vanet.arms.urdf import planar_urdf
 from vanet.chain_dynamics import ChainDynamics
 from vanet.config import load_config
-from vanet.control import Controller, Multiplier, Subsystems
+from vanet.control import Controller, Multiplier, Subsystems, simulate_batch
 from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.networks import ExactNetwork
 from vanet.potentials import Constant
-from vanet.runs.control import ControlConfig, build_controller, run_batch, run_config
+from vanet.runs.control import (
+    ControlConfig,
+    build_batch,
+    build_controller,
+    run_batch,
+    run_config,
+)
 from vanet.virtual import VirtualPoint
 
 NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
@@ -56,6 +62,82 @@ def figure(name: str, horizon: float) -> tuple[float, float, int]:
     result = run_config(cfg)
     wall = time.process_time() - start
     return wall, float(result.t[-1]) / wall, result.steps
+
+
+def compiled_pair(name: str, horizon: float, overrides: tuple[str, ...] = NO_REST) -> dict:
+    """The eager loop and the compiled step (``control.compile``) on the same config, one process.
+
+    The compiled step is compiled by a first, short run (its compile time is that run's first
+    step), then the measured run reuses it (the same controller and integrator: no recompile).
+    Returns the eager and compiled CPU times [s] of the measured runs, the compile time [s],
+    simulated seconds (summed over a batch's runs), steps (the largest of a batch) and the
+    largest |θ| difference between the two [rad].
+    """
+    cfg = load_config(
+        ROOT / "configs" / f"{name}.yaml", ControlConfig, (f"control.t_final={horizon}", *overrides)
+    )
+    controller, theta0, q0 = build_batch(cfg)
+    c = cfg.control
+    integrator = c.integrator.build()
+    tests = (c.record_dt, c.rest_velocity, c.rest_delta)
+    first = simulate_batch(controller, theta0, q0, integrator, 0.02, *tests, mode="compiled")
+    out: dict = {"compile": first.compile_seconds}
+    for mode in ("eager", "compiled"):
+        start = time.process_time()
+        batch = simulate_batch(controller, theta0, q0, integrator, c.t_final, *tests, mode=mode)
+        out[f"{mode} cpu"] = time.process_time() - start
+        ends = batch.t[torch.arange(len(batch)), batch.samples - 1]
+        out[mode] = batch
+        out["simulated"] = float(ends.sum())
+        out[f"{mode} steps"] = int(batch.steps.max())
+    out["diff"] = float((out["eager"].theta - out["compiled"].theta).nan_to_num().abs().max())
+    return out
+
+
+def compiled_lines(quick: bool) -> list[str]:
+    """The compiled step beside the eager loop: the same configs, the same process."""
+    horizon = 1.0 if quick else 3.0
+    runs, span = (100, 0.2) if quick else (1000, 0.5)
+    lines = [
+        "",
+        "## `control.compile: true`: the compiled step beside the eager loop (same run)",
+        "",
+        "The same configs as the targets' table, each run eagerly and then with its step",
+        "compiled (`vanet.control.compiled`: attempt, accept/reject, step size and the closed",
+        "loop's right-hand side in one inductor C++ graph for the run's batch size; one host sync",
+        "a step). The step is compiled by a first run of 0.02 s (compile time: the CPU seconds of",
+        "its first step, its own column; gcc's processes are not counted, so the wall time is",
+        "several times longer); the measured run reuses it.",
+        "Max |Δθ| is the largest difference of the sampled θ between the two runs.",
+        "",
+        "| run | eager | compiled | speed-up | compile [s CPU] | steps eager / compiled "
+        "| max abs dθ [rad] | target met? |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    cases = (
+        ("fig12a", horizon, NO_REST, "fig12a single", 100.0, "x"),
+        ("iiwa14_control", horizon, NO_REST, "iiwa14 single", 50.0, "x"),
+        (
+            "fig14a",
+            span,
+            (f"control.random_goals={runs}",),
+            f"{runs:,} batched fig14a runs",
+            10_000.0,
+            " sim s / s",
+        ),
+    )
+    for name, span_s, overrides, label, target, unit in cases:
+        r = compiled_pair(name, span_s, overrides)
+        eager, comp = r["simulated"] / r["eager cpu"], r["simulated"] / r["compiled cpu"]
+        fmt = "{:.2f}" if unit == "x" else "{:,.0f}"
+        met = "yes" if comp >= target else "**no**"
+        lines.append(
+            f"| {label} | {fmt.format(eager)}{unit} | {fmt.format(comp)}{unit} "
+            f"| {comp / eager:.1f}x | {r['compile']:.0f} | {r['eager steps']} / "
+            f"{r['compiled steps']} | {r['diff']:.1e} | {met} |"
+        )
+        print(lines[-1], flush=True)
+    return lines
 
 
 def chain(m: int, n: int) -> tuple[Controller, torch.Tensor]:
@@ -499,6 +581,7 @@ def main() -> None:
         print(lines[-1], flush=True)
     lines += ["", *plant_tables(args.quick)]
     lines += phase2_lines(quick)
+    lines += compiled_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
     out = RESULTS / "control.md"

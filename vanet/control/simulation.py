@@ -14,9 +14,11 @@ on its own, at rest or at ``t_final``; the loop goes on with the others.
 from __future__ import annotations
 
 import math
+import time
 
 import torch
 
+from vanet.control.compiled import StepFunction, compile_step, fused_step, hands_on_slope
 from vanet.control.law import Controller, ControlState
 from vanet.control.results import SAMPLED, ControlBatch, ControlResult, Status
 from vanet.errors import VanetError
@@ -37,6 +39,7 @@ def simulate(
     dtheta0: torch.Tensor | None = None,
     progress: bool = False,
     goal_tolerance: float = 1e-3,
+    mode: str = "eager",
 ) -> ControlResult:
     """Integrate the closed loop of one run from ``theta0`` until ``t_final`` or rest.
 
@@ -55,6 +58,8 @@ def simulate(
         progress: Show a tqdm bar of simulated time on stderr.
         goal_tolerance: At rest, the run is ``at_goal`` when the last subsystem's point is
             within this distance of its target [task units, m], else ``at_rest_elsewhere``.
+        mode: How a step is computed: ``eager`` (the reference loop), ``fused`` (the fused step
+            of :mod:`vanet.control.compiled`, eager) or ``compiled`` (the same, compiled).
 
     Returns:
         The sampled run.
@@ -71,6 +76,7 @@ def simulate(
         None if dtheta0 is None else dtheta0.reshape(1, -1),
         progress,
         goal_tolerance,
+        mode,
     )
     return batch.element(0)
 
@@ -87,6 +93,7 @@ def simulate_batch(
     dtheta0: torch.Tensor | None = None,
     progress: bool = False,
     goal_tolerance: float = 1e-3,
+    mode: str = "eager",
 ) -> ControlBatch:
     """Integrate B runs of the closed loop side by side, each until its own rest or ``t_final``.
 
@@ -98,6 +105,8 @@ def simulate_batch(
         t_final, record_dt, rest_velocity, rest_delta, goal_tolerance: As in :func:`simulate`.
         dtheta0: (B, m) initial joint velocities [rad/s] (default zero).
         progress: Show a tqdm bar of the slowest running run's time on stderr.
+        mode: As in :func:`simulate`; ``fused`` and ``compiled`` step every row of the batch
+            (ended runs masked), so their shapes stay fixed.
 
     Returns:
         The B sampled runs.
@@ -107,27 +116,34 @@ def simulate_batch(
     if controller.batch not in (None, b):
         raise VanetError(f"the controller has gains for {controller.batch} runs, not {b}")
     dtheta0 = torch.zeros_like(theta0) if dtheta0 is None else dtheta0.to(theta0)
-    y = torch.cat((theta0, dtheta0, q0.to(theta0)[:, None], torch.zeros_like(q0)[:, None]), -1)
-    loop = _Loop(controller, integrator, t_final, record_dt, y)
+    if mode not in MODES:
+        raise VanetError(f"simulation mode {mode!r} unknown (known: {', '.join(MODES)})")
     tests = (rest_velocity, rest_delta, goal_tolerance)
     bar = progress_bar(desc="control", total=t_final, unit="s", decimals=2, enabled=progress)
     with torch.inference_mode(), bar:
-        due = torch.ones(b, dtype=torch.bool)
+        q = q0.to(theta0)[:, None]
+        y = torch.cat((theta0, dtheta0, q, torch.zeros_like(q)), -1)
+        loop = _Loop(controller, integrator, t_final, record_dt, y, mode)
+        due: torch.Tensor | None = torch.ones(b, dtype=torch.bool)
         while True:
-            if bool(due.any()):
+            if due is not None and bool(due.any()):  # running changes only here
                 loop.sample(due.nonzero()[:, 0], *tests)
-            if not bool(loop.running.any()):
-                break
+                if not bool(loop.running.any()):
+                    break
             if progress:
                 bar.update(float(loop.t[loop.running].min()) - bar.n)
             due = loop.advance()
     return _result(controller, loop, theta0)
 
 
+#: The ways :func:`simulate_batch` computes a step.
+MODES = ("eager", "fused", "compiled")
+
+
 class _Loop:
     """The masked state of a batch of runs (see :func:`simulate_batch`)."""
 
-    def __init__(self, controller, integrator, t_final, record_dt, y):
+    def __init__(self, controller, integrator, t_final, record_dt, y, mode="eager"):
         b = y.shape[0]
         self.controller, self.integrator = controller, integrator
         self.t_final, self.record_dt = t_final, record_dt
@@ -140,6 +156,18 @@ class _Loop:
         self.status: list[Status | None] = [None] * b
         self.samples: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
         self._active: tuple[int, torch.Tensor, Controller] | None = None
+        self._step: StepFunction | None = None
+        self.compile_seconds: float | None = None  # CPU time of a compiled step's first call
+        if mode != "eager":
+            self._step = fused_step(controller, integrator)
+            if hands_on_slope(integrator):
+                self.slope = controller.rhs(self.t, y)
+            if integrator.needs_jacobian:  # the repeated rows' gains, selected outside a trace
+                controller.jacobian(self.t, y, controller.rhs(self.t, y))
+            if mode == "compiled":
+                self._step = compile_step(self._step)
+                self.compile_seconds = -1.0  # measured on the first step
+            self._t_final = torch.full_like(self.t, t_final)
 
     def _where(self, b: int) -> str:
         return f" of run {b}" if self.y.shape[0] > 1 else ""
@@ -151,13 +179,15 @@ class _Loop:
             self._active = (len(rows), rows, self.controller.select(rows))
         return self._active[1], self._active[2]
 
-    def advance(self) -> torch.Tensor:
+    def advance(self) -> torch.Tensor | None:
         """Try one step of every running run; returns the runs (B,) that reached a sample.
 
         The bookkeeping is a few whole-batch tensor operations: the running rows are gathered
         (nothing to gather while every run runs), each run keeps its attempt where its error test
         passes (``torch.where``) and the rows are written back in one indexed copy per field.
         """
+        if self._step is not None:
+            return self._advance_fused()
         rows, ctl = self.running_controller()
         integ = self.integrator
         full = rows.shape[0] == self.y.shape[0]
@@ -199,24 +229,69 @@ class _Loop:
         due[rows] = reached
         return due
 
+    def _advance_fused(self) -> torch.Tensor | None:
+        """:meth:`advance` by the fused step on every row (ended runs masked): one host sync.
+
+        Returns None when no run reached a sample (the common case), else the runs that did.
+        """
+        step = self._step
+        assert step is not None
+        args = (self.t, self.y, self.h, self.slope, self.running, self.t_sample, self._t_final)
+        if self.compile_seconds is not None and self.compile_seconds < 0:  # the first call
+            start = time.process_time()
+            try:
+                t, y, h, slope, ok, error, reached, flags = step(*args)
+            except Exception as exc:  # a missing compiler, an unsupported operation
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise VanetError(
+                    f"control.compile: compiling the step failed ({type(exc).__name__}: {first})"
+                ) from exc
+            self.compile_seconds = time.process_time() - start
+        else:
+            t, y, h, slope, ok, error, reached, flags = step(*args)
+        failed, due = flags.tolist()
+        if failed:
+            nan = self.running & error.isnan()
+            if bool(nan.any()):
+                k = int(nan.nonzero()[0, 0])
+                raise VanetError(
+                    f"integrator: non-finite state{self._where(k)} at t = {float(t[k]):.6g} s"
+                )
+            k = int((self.running & (error > 1.0) & (h < self.integrator.dt_min)).nonzero()[0, 0])
+            raise VanetError(
+                f"integrator: step below {self.integrator.dt_min:g} s{self._where(k)} "
+                f"at t = {float(t[k]):.6g} s"
+            )
+        self.t, self.y, self.h, self.slope = t, y, h, slope
+        self.steps += ok
+        return reached if due else None
+
     def sample(
         self, rows: torch.Tensor, rest_velocity: float, rest_delta: float, goal_tolerance: float
     ) -> None:
         """Record the runs ``rows`` at their current state; end those at rest or at t_final."""
         y, t = self.y[rows], self.t[rows]
         self.samples.append((rows, t, y))  # y[rows] is a copy
+        ctl = self.controller
+        theta, dtheta, _ = ctl.split(y)
+        still = dtheta.abs().amax(-1) < rest_velocity
+        capped = t >= self.t_final * (1 - 1e-12)
         finite = torch.isfinite(y).all(-1)
-        if not bool(finite.all()):
+        # one host sync for the three questions (most samples: all finite, none still or capped)
+        diverged, any_still, any_capped = torch.stack(
+            (~finite.all(), still.any(), capped.any())
+        ).tolist()
+        if diverged:
             k = int((~finite).nonzero()[0, 0])
             raise VanetError(
                 f"the simulation{self._where(int(rows[k]))} diverged at t = {float(t[k]):.6g} s "
                 "(try a smaller dt)"
             )
-        ctl = self.controller
-        theta, dtheta, _ = ctl.split(y)
-        still = dtheta.abs().amax(-1) < rest_velocity
+        if not (any_still or any_capped):  # nothing ends: the next sample times only
+            self.t_sample[rows] = self._next_sample(t)
+            return
         rest = torch.zeros_like(still)
-        if bool(still.any()):
+        if any_still:
             quiet = ctl.select(rows[still])
             theta_s = theta[still]
             rest[still] = torch.linalg.vector_norm(quiet.delta(theta_s), dim=-1) < rest_delta
@@ -224,7 +299,7 @@ class _Loop:
             near = torch.linalg.vector_norm(x - quiet.subsystems.targets[..., -1, :], dim=-1)
             at_goal = torch.zeros_like(still)
             at_goal[still] = near < goal_tolerance
-        capped = ~rest & (t >= self.t_final * (1 - 1e-12))
+        capped = ~rest & capped
         for k in (rest | capped).nonzero()[:, 0].tolist():
             if rest[k]:
                 self.status[int(rows[k])] = (
@@ -234,8 +309,12 @@ class _Loop:
                 self.status[int(rows[k])] = Status.TIME_CAP
         self.running[rows[rest | capped]] = False
         go = ~(rest | capped)
-        ahead = self.record_dt * (torch.floor(t[go] / self.record_dt + 1e-9) + 1)
-        self.t_sample[rows[go]] = ahead.clamp_max(self.t_final)
+        self.t_sample[rows[go]] = self._next_sample(t[go])
+
+    def _next_sample(self, t: torch.Tensor) -> torch.Tensor:
+        """The next sample time after ``t``: the next multiple of record_dt, at most t_final."""
+        ahead = self.record_dt * (torch.floor(t / self.record_dt + 1e-9) + 1)
+        return ahead.clamp_max(self.t_final)
 
 
 def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> ControlBatch:
@@ -280,7 +359,7 @@ def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> Contro
         fields[name] = out
     targets = controller.subsystems.targets.expand(b, -1, -1)
     status = tuple(s if s is not None else Status.TIME_CAP for s in loop.status)
-    return ControlBatch(fields, targets, counts, status, loop.steps)
+    return ControlBatch(fields, targets, counts, status, loop.steps, loop.compile_seconds)
 
 
 __all__ = ["simulate", "simulate_batch"]
