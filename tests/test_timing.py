@@ -156,3 +156,19 @@ def test_joint_trajectory_json_and_csv_round_trip(iiwa, generated, tmp_path):
     (tmp_path / "bad.json").write_text('{"joint_names": ["a"]}')
     with pytest.raises(ExportError, match="bad.json: not a JointTrajectory JSON"):
         read_json(tmp_path / "bad.json")
+
+
+def test_an_excess_within_toppras_own_disagreement_slows_the_law_and_a_larger_one_does_not():
+    from vanet.timing import _dilation
+
+    lim = np.array([[-2.0, 2.0], [-1.0, 3.0]])  # (m, 2) acceleration limits [rad/s²]
+    inside = np.array([[1.5, -0.5], [-2.0, 3.0]])
+    assert _dilation(inside, lim, np.zeros_like(inside)) == 1.0
+    over = np.array([[2.0 + 4e-6, 0.1], [-1.0 - 1e-6, 2.9]])  # both sides of two joints
+    slack = np.full_like(over, 1e-5)  # what TOPP-RA's σ̇²/σ̈ disagreement explains
+    kappa = _dilation(over, lim, slack)
+    side = np.where(over >= 0, lim[:, 1], -lim[:, 0])
+    assert 1 < kappa < 1 + 2e-6  # the least slow-down: κ² = the largest ratio, 1 + 2e-6
+    assert (np.abs(over) / kappa**2 <= side * (1 + 1e-15)).all()
+    # an excess beyond what the disagreement (and TOPP-RA's tolerance) explains is not hidden
+    assert _dilation(over, lim, np.full_like(over, 1e-7)) == 1.0

@@ -13,6 +13,10 @@ acceleration limits (TOPP-RA: Pham & Pham, IEEE T-RO 2018, through the ``toppra`
    of every interval (σ̈ constant within an interval).
 3. The samples are the grid points, at t_{i+1} = t_i + 2 Δσ_i / (σ̇_i + σ̇_{i+1}): the limits hold at
    every sample up to the solver's tolerance, and the knots' samples are the generated rows.
+   TOPP-RA's σ̇² and σ̈ agree only to its tolerance on σ̇² (~1e-8); where Δσ is small (near the
+   final stop) the σ̈ = Δσ̇²/2Δσ that keeps times, velocities and accelerations consistent can then
+   exceed a limit by ~1e-5 relative. Exactly when every excess is within what that disagreement
+   explains, the whole law is slowed down uniformly (t → κ t, κ - 1 ~ 1e-6) to hold the limits.
    Between grid points TOPP-RA guarantees nothing; sampled on a uniform clock (``dt``) the
    acceleration can exceed the limit by several per cent mid-interval, so a uniform clock runs
    TOPP-RA with the limits lowered by ``margin`` and checks every sample against the true limits.
@@ -193,8 +197,19 @@ def time_parameterise(
         pos, vel_s = spline(grid), d1 * sd[:, None]
         acc_start = d2[:-1] * sd[:-1, None] ** 2 + d1[:-1] * u[:, None]
         acc_end = d2[1:] * sd[1:, None] ** 2 + d1[1:] * u[:, None]
-        acc_s = np.concatenate((acc_start, acc_end[-1:]))
         checked = np.concatenate((acc_start, acc_end))  # both ends of every interval
+        # TOPP-RA holds its own σ̈ (sdd_vec) within the limits, but its σ̇² and σ̈ agree only to its
+        # tolerance on σ̇² (~1e-8 absolute); where Δs is small (near the final stop) the σ̈ that
+        # makes times and velocities agree then exceeds a limit by ~1e-5 relative. That excess,
+        # and only that, is removed by slowing the whole law down by the factor it needs.
+        res = np.abs(np.diff(sd**2) - 2 * np.diff(grid) * algo.problem_data.sdd_vec)[:, None]
+        du = res / (2 * np.diff(grid))[:, None]  # |σ̈ − TOPP-RA's σ̈| per interval
+        slack_start = np.abs(d1[:-1]) * du
+        slack_end = np.abs(d2[1:]) * res + np.abs(d1[1:]) * du
+        kappa = _dilation(checked, acc, np.concatenate((slack_start, slack_end)))
+        t, vel_s = kappa * t, vel_s / kappa
+        acc_start, checked = acc_start / kappa**2, checked / kappa**2
+        acc_s = np.concatenate((acc_start, acc_end[-1:] / kappa**2))
         out = TimedTrajectory(names, t, pos, vel_s, acc_s, at_knots, rows)
     else:
         t = np.arange(0.0, timed.duration, dt)
@@ -204,6 +219,21 @@ def time_parameterise(
         out = TimedTrajectory(names, t, pos, vel_s, acc_s, np.zeros(0, int), np.zeros(0, int))
     _check(out, vel, checked, acc, position_limits)
     return out
+
+
+def _dilation(acc_values: np.ndarray, lim: np.ndarray, slack: np.ndarray) -> float:
+    """The time dilation κ >= 1 that brings the accelerations within their limits, or 1.
+
+    κ > 1 only where every excess over a limit is within ``slack`` (absolute, (N, m)): the part
+    that TOPP-RA's own tolerance explains. Dilating t -> κ t scales θ̇ by 1/κ and θ̈ by 1/κ², so
+    the law stays consistent along the same path. An excess beyond the slack is left for the
+    check to refuse.
+    """
+    side = np.where(acc_values >= 0, lim[None, :, 1], -lim[None, :, 0])
+    excess = np.abs(acc_values) - side
+    if excess.max() <= 0 or (excess > slack + TOLERANCE * side).any():
+        return 1.0
+    return float(np.sqrt((np.abs(acc_values) / side).max()))
 
 
 def _check(out: TimedTrajectory, vel, acc_values, acc, position_limits) -> None:
