@@ -67,7 +67,10 @@ def pose_error(points: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
 
 
 def pose_residual(
-    points: torch.Tensor, targets: torch.Tensor, jacobian: torch.Tensor
+    points: torch.Tensor,
+    targets: torch.Tensor,
+    jacobian: torch.Tensor,
+    target_rotation: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The error (7) of pose subsystems and the Jacobian J̃ = −∂e/∂θ that takes J_v's place in (12).
 
@@ -75,16 +78,20 @@ def pose_residual(
         points: (B, n, 6) pose coordinates X = (p, φ) [m, rad].
         targets: (B, n, 6) targets X* = (p*, φ*).
         jacobian: (B, n, 6, m) ∂X/∂θ.
+        target_rotation: Optionally R* = exp φ* (B, n, 3, 3); otherwise computed from φ*.
 
     Returns:
         e (B, n, 6) (:func:`pose_error`) and J̃ (B, n, 6, m) = (J_p, J_l(e_R)^{-1} J_r(φ) ∂φ/∂θ),
         so that δ = J̃ᵀ W e = −∂E/∂θ with E = ½ eᵀ W e.
     """
-    e = pose_error(points, targets)
-    phi = points[..., 3:]
-    body = rotations.right_jacobian(phi) @ jacobian[..., 3:, :]  # Rᵀ J_ω
-    turn = rotations.left_jacobian_inverse(e[..., 3:]) @ body
-    return e, torch.cat((jacobian[..., :3, :], turn), -2)
+    p, phi = _split(points)
+    p_t, phi_t = _split(targets)
+    rot, jr = rotations.exp_and_right_jacobian(phi)
+    body = jr @ jacobian[..., 3:, :]  # Rᵀ J_ω
+    goal = rotations.exp(phi_t) if target_rotation is None else target_rotation
+    e_r = rotations.log(rot.mT @ goal)
+    turn = rotations.left_jacobian_inverse(e_r) @ body
+    return torch.cat((p_t - p, e_r), -1), torch.cat((jacobian[..., :3, :], turn), -2)
 
 
 def pose_distance(points: torch.Tensor, targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -115,6 +122,8 @@ class PoseGroup(SubsystemGroup):
         super().__init__(ExactNetwork(arm, points), planners)
         self.arm = arm
         self.points = tuple(points)
+        self._goal: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._recent: tuple[tuple[tuple[torch.Tensor, ...], Answer], ...] = ()
 
     def kinematics(self, theta: torch.Tensor) -> Kinematics:
         """Pose coordinates (B, n_h, 6) and ∂X/∂θ (B, n_h, 6, m) in closed form, one pass."""
@@ -123,9 +132,68 @@ class PoseGroup(SubsystemGroup):
         turn = rotations.right_jacobian_inverse(phi) @ (rot.mT @ geo[:, :, 3:])  # ∂φ/∂θ
         return Kinematics(torch.cat((pos, phi), -1), torch.cat((geo[:, :, :3], turn), -2))
 
+    def residual(self, kin: Kinematics, targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`pose_residual` (e, J̃) at ``kin`` for ``targets`` (B, n_h, 6), computed once.
+
+        A step of the flow evaluates the residual twice at the same state: at a proposal
+        (:meth:`contribution` without ``full``), and once the step is decided, at the accepted
+        elements' proposal and the others' previous state with the next plan (the same targets for
+        a fixed goal). The last two answers are kept, and every element whose points, Jacobian and
+        targets equal one of theirs exactly takes that answer (the same arithmetic on the same
+        numbers); otherwise (a new state, a compacted batch, a moving target) it is computed,
+        with R* = exp φ* kept while the target orientations stay the same.
+        """
+        inputs = (kin.points, kin.jacobian, targets)
+        found = _recall(self._recent, inputs)
+        if found is not None:
+            answer = found
+        else:
+            phi_t = targets[..., 3:]
+            if self._goal is None or not torch.equal(self._goal[0], phi_t):
+                self._goal = (phi_t.clone(), rotations.exp(phi_t))
+            answer = pose_residual(kin.points, targets, kin.jacobian, self._goal[1])
+        self._recent = (*self._recent[-1:], (inputs, answer))
+        return answer
+
     def contribution(self, kin: Kinematics, lam, targets, weights, *args, **kwargs):
         """The flow's sums with e = pose error and J̃ = −∂e/∂θ (as targets − (targets − e))."""
-        e, jt = pose_residual(kin.points, targets, kin.jacobian)
+        e, jt = self.residual(kin, targets)
         return super().contribution(
             Kinematics(targets - e, jt), lam, targets, weights, *args, **kwargs
         )
+
+
+Answer = tuple[torch.Tensor, torch.Tensor]
+
+
+def _recall(
+    recent: tuple[tuple[tuple[torch.Tensor, ...], Answer], ...], inputs: tuple[torch.Tensor, ...]
+) -> Answer | None:
+    """The answer for ``inputs`` assembled per batch element from ``recent`` ones, or None.
+
+    An element takes the (e, J̃) rows of the first recent answer whose inputs (points, Jacobian,
+    targets) equal its own exactly; None when some element has no such answer.
+    """
+    picks, covered = [], None
+    for old, answer in recent:
+        if any(a.shape != b.shape or a.dtype != b.dtype for a, b in zip(old, inputs)):
+            continue
+        same = None
+        for a, b in zip(old, inputs):
+            eq = (a == b).flatten(1).all(1)
+            same = eq if same is None else same & eq
+        assert same is not None
+        if covered is not None:
+            same = same & ~covered
+        picks.append((same, answer))
+        covered = same if covered is None else covered | same
+    if covered is None or not bool(covered.all()):
+        return None
+    e, jt = picks[-1][1]
+    for same, (e_k, jt_k) in reversed(picks[:-1]):
+        if bool(same.all()):
+            e, jt = e_k, jt_k
+        elif bool(same.any()):
+            e = torch.where(same[:, None, None], e_k, e)
+            jt = torch.where(same[:, None, None, None], jt_k, jt)
+    return e, jt

@@ -37,16 +37,32 @@ SMALL = 1e-4
 NEAR_PI = 2.0
 
 
+def _constant(kind: str, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """The (3, 9) map v -> [v]× (flattened) or the (3, 3) identity, made once per dtype/device."""
+    key = (kind, dtype, device)
+    if key not in _CONSTANTS:  # an ordinary tensor, also when first asked in inference mode
+        with torch.inference_mode(False):
+            if kind == "eye":
+                value = torch.eye(3, dtype=dtype, device=device)
+            else:  # [v]× = (v @ G).view(3, 3): one ±1 per entry, so the product is exact
+                value = torch.zeros(3, 9, dtype=dtype, device=device)
+                for k, (i, j, sign) in enumerate(((1, 2, -1), (2, 0, -1), (0, 1, -1))):
+                    value[k, 3 * i + j] = sign
+                    value[k, 3 * j + i] = -sign
+            _CONSTANTS[key] = value
+    return _CONSTANTS[key]
+
+
+_CONSTANTS: dict = {}
+
+
+def _eye(like: torch.Tensor) -> torch.Tensor:
+    return _constant("eye", like.dtype, like.device)
+
+
 def hat(v: torch.Tensor) -> torch.Tensor:
     """The skew matrix [v]× with [v]× w = v × w: (..., 3) -> (..., 3, 3)."""
-    x, y, z = v.unbind(-1)
-    zero = torch.zeros_like(x)
-    rows = (
-        torch.stack((zero, -z, y), -1),
-        torch.stack((z, zero, -x), -1),
-        torch.stack((-y, x, zero), -1),
-    )
-    return torch.stack(rows, -2)
+    return (v @ _constant("hat", v.dtype, v.device)).unflatten(-1, (3, 3))
 
 
 def vee(m: torch.Tensor) -> torch.Tensor:
@@ -64,14 +80,24 @@ def _angle(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]
     return t2, t, small
 
 
+def _sinc(t2: torch.Tensor, t: torch.Tensor, small: torch.Tensor) -> torch.Tensor:
+    """The sinc sin θ/θ (..., 1, 1) from :func:`_angle`'s θ², θ and mask."""
+    return torch.where(small, 1 - t2 / 6 + t2 * t2 / 120, torch.sin(t) / t)
+
+
+def _cosc(t2: torch.Tensor, t: torch.Tensor, small: torch.Tensor) -> torch.Tensor:
+    """(1 - cos θ)/θ² (..., 1, 1) from :func:`_angle`'s θ², θ and mask."""
+    return torch.where(
+        small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / t2.where(~small, 1)
+    )
+
+
 def exp(phi: torch.Tensor) -> torch.Tensor:
     """Rodrigues' formula R = exp[φ]×: (..., 3) -> (..., 3, 3)."""
     t2, t, small = _angle(phi)
-    a = torch.where(small, 1 - t2 / 6 + t2 * t2 / 120, torch.sin(t) / t)
-    b = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / t2.where(~small, 1))
+    a, b = _sinc(t2, t, small), _cosc(t2, t, small)
     k = hat(phi)
-    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
-    return eye + a * k + b * (k @ k)
+    return _eye(phi) + a * k + b * (k @ k)
 
 
 def angle(r: torch.Tensor) -> torch.Tensor:
@@ -100,7 +126,7 @@ def log(r: torch.Tensor) -> torch.Tensor:
     if not bool(near_pi.any()):
         return regular
     # Near π: (R + Rᵀ)/2 = cos θ I + (1 - cos θ) k kᵀ; take k from its largest diagonal entry.
-    eye = torch.eye(3, dtype=r.dtype, device=r.device)
+    eye = _eye(r)
     scale = torch.where(near_pi, 1 - c, 1.0)[..., None, None]
     kk = (0.5 * (r + r.mT) - c[..., None, None] * eye) / scale
     i = kk.diagonal(dim1=-2, dim2=-1).argmax(-1)[..., None]  # k_i² >= 1/3 there
@@ -111,34 +137,45 @@ def log(r: torch.Tensor) -> torch.Tensor:
     return torch.where(near_pi[..., None], t[..., None] * k, regular)
 
 
-def _jacobian_coefficients(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(1 - cos θ)/θ², (θ - sin θ)/θ³ and 1/θ² - cot(θ/2)/(2θ), each (..., 1, 1)."""
+def _gamma(t2: torch.Tensor, t: torch.Tensor, small: torch.Tensor) -> torch.Tensor:
+    """(θ - sin θ)/θ³ (..., 1, 1) from :func:`_angle`'s θ², θ and mask."""
+    big = t2.where(~small, 1)
+    return torch.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (t - torch.sin(t)) / (big * t))
+
+
+def _beta(phi: torch.Tensor) -> torch.Tensor:
+    """1/θ² - cot(θ/2)/(2θ) (..., 1, 1), the coefficient of [φ]×² in J_r^{-1}(φ)."""
     t2, t, small = _angle(phi)
     big = t2.where(~small, 1)
-    alpha = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / big)
-    gamma = torch.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (t - torch.sin(t)) / (big * t))
-    beta = torch.where(
+    return torch.where(
         small,
         1 / 12 + t2 / 720 + t2 * t2 / 30240,
         1 / big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
     )
-    return alpha, gamma, beta
+
+
+def exp_and_right_jacobian(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`exp` and :func:`right_jacobian` of φ (..., 3) with one θ, [φ]× and [φ]×²."""
+    t2, t, small = _angle(phi)
+    a, b = _sinc(t2, t, small), _cosc(t2, t, small)
+    k = hat(phi)
+    k2 = k @ k
+    eye = _eye(phi)
+    return eye + a * k + b * k2, eye - b * k + _gamma(t2, t, small) * k2
 
 
 def right_jacobian(phi: torch.Tensor) -> torch.Tensor:
     """J_r(φ): exp(φ + dφ) = exp(φ) exp(J_r(φ) dφ) to first order. (..., 3) -> (..., 3, 3)."""
-    alpha, gamma, _ = _jacobian_coefficients(phi)
+    t2, t, small = _angle(phi)
+    alpha = _cosc(t2, t, small)
     k = hat(phi)
-    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
-    return eye - alpha * k + gamma * (k @ k)
+    return _eye(phi) - alpha * k + _gamma(t2, t, small) * (k @ k)
 
 
 def right_jacobian_inverse(phi: torch.Tensor) -> torch.Tensor:
     """J_r(φ)^{-1} in closed form, finite for |φ| < 2π. (..., 3) -> (..., 3, 3)."""
-    _, _, beta = _jacobian_coefficients(phi)
     k = hat(phi)
-    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
-    return eye + 0.5 * k + beta * (k @ k)
+    return _eye(phi) + 0.5 * k + _beta(phi) * (k @ k)
 
 
 def left_jacobian(phi: torch.Tensor) -> torch.Tensor:
@@ -223,6 +260,7 @@ __all__ = [
     "OrientationConfig",
     "angle",
     "exp",
+    "exp_and_right_jacobian",
     "from_quaternion",
     "from_rpy",
     "hat",
