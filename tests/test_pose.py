@@ -262,3 +262,79 @@ def test_solve_poses_without_retry_and_bad_retry(iiwa):
     assert sol.retry is None and not bool(sol.retried.any()) and bool(sol.success.all())
     with pytest.raises(ConfigError, match="retry.factor"):
         solve_poses(iiwa, pose_goals(p, r), READY, retry=PoseRetry(factor=0.5))
+
+
+def reference_residual(points, targets, jacobian):
+    """(e, J̃) by the formulas as they were before the rewrite for speed (no kept values)."""
+    phi, phi_t = points[..., 3:], targets[..., 3:]
+    e_r = so3.log(so3.exp(phi).mT @ so3.exp(phi_t))
+    body = so3.right_jacobian(phi) @ jacobian[..., 3:, :]
+    turn = so3.left_jacobian_inverse(e_r) @ body
+    e = torch.cat((targets[..., :3] - points[..., :3], e_r), -1)
+    return e, torch.cat((jacobian[..., :3, :], turn), -2)
+
+
+def test_residual_and_its_kept_answers_give_the_earlier_numbers(iiwa, gen):
+    """The group's residual, recalled or computed, equals the earlier formulas' (to 1e-12).
+
+    It follows the generator's pattern: the residual at a proposal, then at the accepted
+    elements' proposal and the others' previous state with a fresh copy of the same targets; then
+    a compacted batch, a new goal and a new state, which must be computed, not recalled.
+    """
+    theta, step = within_limits(gen, 6, margin=0.2), 0.05 * torch.randn(6, 7, generator=gen)
+    targets = iiwa.points(within_limits(gen, 6), [EE, WRIST])
+    group = PoseGroup(iiwa, [EE, WRIST], [PosePlanner(targets[:, k]) for k in range(2)])
+
+    def check(kin, tg):
+        ref = reference_residual(kin.points, tg, kin.jacobian)
+        for got, want in zip(group.residual(kin, tg), ref):
+            torch.testing.assert_close(got, want, rtol=0, atol=1e-12)  # the same arithmetic
+
+    old = group.kinematics(theta)
+    check(old, targets)
+    new = group.kinematics(theta + step.to(F64))
+    check(new, targets)
+    ok = torch.tensor([True, False, True, True, False, False])
+    merged = type(old)(
+        torch.where(ok[:, None, None], new.points, old.points),
+        torch.where(ok[:, None, None, None], new.jacobian, old.jacobian),
+    )
+    check(merged, targets.clone())
+    keep = torch.tensor([0, 2, 5])
+    check(type(old)(*(t.index_select(0, keep) for t in merged)), targets[keep])
+    moved = targets.clone()
+    moved[:, :, 3:] = iiwa.points(within_limits(gen, 6), [EE, WRIST])[..., 3:]
+    check(merged, moved)  # another goal orientation: R* computed again
+    check(group.kinematics(theta - step.to(F64)), moved)
+    e, jt = pose_residual(merged.points, moved, merged.jacobian)
+    ref = reference_residual(merged.points, moved, merged.jacobian)
+    torch.testing.assert_close(e, ref[0], rtol=0, atol=1e-12)
+    torch.testing.assert_close(jt, ref[1], rtol=0, atol=1e-12)
+
+
+class RecomputingPoseGroup(PoseGroup):
+    """A PoseGroup that computes every residual afresh (nothing kept)."""
+
+    def residual(self, kin, targets):
+        return pose_residual(kin.points, targets, kin.jacobian)
+
+
+def test_kept_residuals_leave_the_motion_unchanged(iiwa):
+    """The generator's motion with recalled residuals equals the one that recomputes them.
+
+    Every recalled answer is one computed from the same numbers, so the motions agree exactly
+    (compared to 1e-12 on θ, V and the points at every recorded step).
+    """
+    p, r = benchmark_goals(iiwa, [0, 1, 123])
+    goals = pose_goals(p, r)
+    solver = SolverConfig(tol=1e-3, lambda0=100.0, max_steps=60)
+    runs = []
+    for cls in (PoseGroup, RecomputingPoseGroup):
+        group = cls(iiwa, [EE], [PosePlanner(goals, weight=(1.0, 0.1), min_distance=1e-4)])
+        runs.append(Generator([group], iiwa.limits(), solver).run(READY.expand(3, -1)))
+    assert runs[0].status == runs[1].status
+    assert torch.equal(runs[0].steps, runs[1].steps)
+    for name in ("theta", "V", "points"):
+        torch.testing.assert_close(
+            getattr(runs[0], name), getattr(runs[1], name), rtol=0, atol=1e-12, equal_nan=True
+        )

@@ -137,3 +137,86 @@ def test_hat_and_vee(gen):
         (so3.hat(v) @ w[..., None])[..., 0], torch.linalg.cross(v, w), rtol=0, atol=1e-15
     )
     torch.testing.assert_close(so3.vee(so3.hat(v)), v, rtol=0, atol=0)
+
+
+# The formulas as they were before the rewrite for speed (one stack per row of [v]×, the three
+# Jacobian coefficients together): the new code must give the same numbers.
+def reference_hat(v: torch.Tensor) -> torch.Tensor:
+    x, y, z = v.unbind(-1)
+    zero = torch.zeros_like(x)
+    rows = (
+        torch.stack((zero, -z, y), -1),
+        torch.stack((z, zero, -x), -1),
+        torch.stack((-y, x, zero), -1),
+    )
+    return torch.stack(rows, -2)
+
+
+def reference_coefficients(phi: torch.Tensor):
+    t2 = (phi * phi).sum(-1)[..., None, None]
+    small = t2 < so3.SMALL**2
+    t = torch.where(small, torch.ones_like(t2), t2).sqrt()
+    big = t2.where(~small, 1)
+    a = torch.where(small, 1 - t2 / 6 + t2 * t2 / 120, torch.sin(t) / t)
+    alpha = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / big)
+    gamma = torch.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (t - torch.sin(t)) / (big * t))
+    beta = torch.where(
+        small,
+        1 / 12 + t2 / 720 + t2 * t2 / 30240,
+        1 / big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
+    )
+    return a, alpha, gamma, beta
+
+
+def reference_maps(phi: torch.Tensor) -> dict[str, torch.Tensor]:
+    """exp, J_r, J_r^{-1}, J_l, J_l^{-1} by the earlier formulas."""
+    out = {}
+    for sign, side in ((1, "right"), (-1, "left")):
+        a, alpha, gamma, beta = reference_coefficients(sign * phi)
+        k = reference_hat(sign * phi)
+        eye = torch.eye(3, dtype=phi.dtype)
+        if sign == 1:
+            out["exp"] = eye + a * k + alpha * (k @ k)
+        out[side] = eye - alpha * k + gamma * (k @ k)
+        out[side + "_inverse"] = eye + 0.5 * k + beta * (k @ k)
+    return out
+
+
+@pytest.mark.parametrize(
+    "theta", [0.0, 1e-9, 0.99e-4, 1.01e-4, 1e-3, 0.5, 1.999, 2.001, 3.0, math.pi]
+)
+def test_maps_give_the_numbers_of_the_earlier_formulas(theta, gen):
+    """The rewrite for speed changed the cost, not the arithmetic: equal to 1e-12 (in fact equal).
+
+    On every branch of the coefficients (series below SMALL, closed form above, the near-π log),
+    with leading batch dimensions and a single vector.
+    """
+    phi = theta * axes(gen, 24).reshape(4, 6, 3)
+    ref = reference_maps(phi)
+    new = {
+        "exp": so3.exp(phi),
+        "right": so3.right_jacobian(phi),
+        "right_inverse": so3.right_jacobian_inverse(phi),
+        "left": so3.left_jacobian(phi),
+        "left_inverse": so3.left_jacobian_inverse(phi),
+    }
+    for name, value in new.items():
+        torch.testing.assert_close(value, ref[name], rtol=0, atol=1e-12, msg=name)
+    both = so3.exp_and_right_jacobian(phi)
+    torch.testing.assert_close(both[0], ref["exp"], rtol=0, atol=1e-12)
+    torch.testing.assert_close(both[1], ref["right"], rtol=0, atol=1e-12)
+    torch.testing.assert_close(so3.hat(phi), reference_hat(phi), rtol=0, atol=0)  # ±1 products
+    one = phi[0, 0]
+    torch.testing.assert_close(so3.exp(one), ref["exp"][0, 0], rtol=0, atol=1e-12)
+    assert so3.hat(one).shape == (3, 3)
+
+
+def test_hat_keeps_dtype_device_and_gradients(gen):
+    v = torch.randn(5, 3, generator=gen, dtype=F64).requires_grad_(True)
+    (so3.hat(v) * torch.arange(9, dtype=F64).reshape(3, 3)).sum().backward()
+    # d/dv of Σ c_ij [v]×_ij: x from (2,1) - (1,2), y from (0,2) - (2,0), z from (1,0) - (0,1)
+    expected = torch.tensor([7.0 - 5.0, 2.0 - 6.0, 3.0 - 1.0], dtype=F64).expand(5, 3)
+    torch.testing.assert_close(v.grad, expected, rtol=0, atol=0)
+    assert so3.hat(v.detach().float()).dtype == torch.float32
+    with torch.inference_mode():  # the kept constant is made outside inference mode
+        assert so3.hat(torch.ones(3, dtype=torch.float16)).dtype == torch.float16
