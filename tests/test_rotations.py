@@ -206,6 +206,14 @@ def test_maps_give_the_numbers_of_the_earlier_formulas(theta, gen):
     torch.testing.assert_close(both[0], ref["exp"], rtol=0, atol=1e-12)
     torch.testing.assert_close(both[1], ref["right"], rtol=0, atol=1e-12)
     torch.testing.assert_close(so3.hat(phi), reference_hat(phi), rtol=0, atol=0)  # ±1 products
+    m = ref["exp"] + 0.1 * phi[..., None]  # not a rotation: vee of a general matrix
+    earlier_vee = 0.5 * torch.stack(
+        (m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1
+    )
+    torch.testing.assert_close(so3.vee(m), earlier_vee, rtol=0, atol=0)  # ±½ products, exact
+    other = axes(gen, 24).reshape(4, 6, 3)
+    earlier_angle = so3.angle(ref["exp"].mT @ reference_maps(other)["exp"])
+    torch.testing.assert_close(so3.angle_between(phi, other), earlier_angle, rtol=0, atol=1e-12)
     one = phi[0, 0]
     torch.testing.assert_close(so3.exp(one), ref["exp"][0, 0], rtol=0, atol=1e-12)
     assert so3.hat(one).shape == (3, 3)

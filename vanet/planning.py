@@ -234,7 +234,7 @@ def scale(target: torch.Tensor, x: torch.Tensor, pose: bool = False) -> torch.Te
     if not pose:
         return (target - x).norm(dim=-1, keepdim=True)
     dist = (target[..., :3] - x[..., :3]).norm(dim=-1)
-    ang = rotations.angle(rotations.exp(x[..., 3:]).mT @ rotations.exp(target[..., 3:]))
+    ang = rotations.angle_between(x[..., 3:], target[..., 3:])
     return torch.stack((dist, ang), -1).repeat_interleave(3, -1)
 
 

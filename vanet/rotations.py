@@ -38,17 +38,21 @@ NEAR_PI = 2.0
 
 
 def _constant(kind: str, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """The (3, 9) map v -> [v]× (flattened) or the (3, 3) identity, made once per dtype/device."""
+    """The (3, 9) map v -> [v]× (flattened), its (9, 3) ``vee`` (halved) or the (3, 3) identity.
+
+    Made once per dtype and device; the maps have one ±1 (±½) per output, so that a product with
+    them is exact: the same numbers as indexing the entries.
+    """
     key = (kind, dtype, device)
     if key not in _CONSTANTS:  # an ordinary tensor, also when first asked in inference mode
         with torch.inference_mode(False):
             if kind == "eye":
                 value = torch.eye(3, dtype=dtype, device=device)
-            else:  # [v]× = (v @ G).view(3, 3): one ±1 per entry, so the product is exact
+            else:  # [v]× = (v @ G).view(3, 3) and vee(m) = m.flatten() @ Gᵀ / 2
                 value = torch.zeros(3, 9, dtype=dtype, device=device)
-                for k, (i, j, sign) in enumerate(((1, 2, -1), (2, 0, -1), (0, 1, -1))):
-                    value[k, 3 * i + j] = sign
-                    value[k, 3 * j + i] = -sign
+                for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+                    value[k, 3 * i + j], value[k, 3 * j + i] = -1.0, 1.0
+                value = value if kind == "hat" else 0.5 * value.mT.contiguous()
             _CONSTANTS[key] = value
     return _CONSTANTS[key]
 
@@ -67,9 +71,7 @@ def hat(v: torch.Tensor) -> torch.Tensor:
 
 def vee(m: torch.Tensor) -> torch.Tensor:
     """The vector v of the antisymmetric part of ``m`` (vee of [v]× is v): (..., 3, 3) -> (..., 3)."""
-    return 0.5 * torch.stack(
-        (m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1
-    )
+    return m.flatten(-2) @ _constant("vee", m.dtype, m.device)  # ½ (m_21 - m_12, ...), exact
 
 
 def _angle(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -105,6 +107,12 @@ def angle(r: torch.Tensor) -> torch.Tensor:
     c = 0.5 * (r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1)
     s = vee(r).norm(dim=-1)
     return torch.atan2(s, c)
+
+
+def angle_between(phi: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
+    """The angle [rad] of exp(φ)ᵀ exp(φ'), both exponentials in one: (..., 3), (..., 3) -> (...)."""
+    both = exp(torch.stack(torch.broadcast_tensors(phi, other)))
+    return angle(both[0].mT @ both[1])
 
 
 def log(r: torch.Tensor) -> torch.Tensor:
@@ -259,6 +267,7 @@ class OrientationConfig:
 __all__ = [
     "OrientationConfig",
     "angle",
+    "angle_between",
     "exp",
     "exp_and_right_jacobian",
     "from_quaternion",
