@@ -228,3 +228,18 @@ def test_hat_keeps_dtype_device_and_gradients(gen):
     assert so3.hat(v.detach().float()).dtype == torch.float32
     with torch.inference_mode():  # the kept constant is made outside inference mode
         assert so3.hat(torch.ones(3, dtype=torch.float16)).dtype == torch.float16
+
+
+def test_a_batch_with_every_branch_gives_the_earlier_numbers(gen):
+    """Small, regular and near-π angles in one batch (each coefficient takes both branches)."""
+    theta = torch.tensor([0.0, 1e-9, 0.99e-4, 1.01e-4, 0.5, 2.5, math.pi], dtype=F64)
+    phi = theta[:, None] * axes(gen, 7)
+    ref = reference_maps(phi)
+    torch.testing.assert_close(so3.exp(phi), ref["exp"], rtol=0, atol=1e-12)
+    torch.testing.assert_close(so3.right_jacobian(phi), ref["right"], rtol=0, atol=1e-12)
+    torch.testing.assert_close(
+        so3.left_jacobian_inverse(phi), ref["left_inverse"], rtol=0, atol=1e-12
+    )
+    back = so3.log(so3.exp(phi))
+    torch.testing.assert_close(back[:-1], phi[:-1], rtol=0, atol=1e-12)  # rounding (as above)
+    assert abs(float(back[-1].norm()) - math.pi) < 1e-12  # ±πk at π

@@ -123,6 +123,7 @@ class PoseGroup(SubsystemGroup):
         self.arm = arm
         self.points = tuple(points)
         self._goal: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._fresh: torch.Tensor | None = None  # the points of the last kinematics
         self._recent: tuple[tuple[tuple[torch.Tensor, ...], Answer], ...] = ()
 
     def kinematics(self, theta: torch.Tensor) -> Kinematics:
@@ -130,7 +131,9 @@ class PoseGroup(SubsystemGroup):
         pos, rot, geo = self.arm.frames_and_jacobian(theta.detach(), self.points)
         phi = rotations.log(rot)
         turn = rotations.right_jacobian_inverse(phi) @ (rot.mT @ geo[:, :, 3:])  # ∂φ/∂θ
-        return Kinematics(torch.cat((pos, phi), -1), torch.cat((geo[:, :, :3], turn), -2))
+        points = torch.cat((pos, phi), -1)
+        self._fresh = points
+        return Kinematics(points, torch.cat((geo[:, :, :3], turn), -2))
 
     def residual(self, kin: Kinematics, targets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """:func:`pose_residual` (e, J̃) at ``kin`` for ``targets`` (B, n_h, 6), computed once.
@@ -140,11 +143,13 @@ class PoseGroup(SubsystemGroup):
         elements' proposal and the others' previous state with the next plan (the same targets for
         a fixed goal). The last two answers are kept, and every element whose points, Jacobian and
         targets equal one of theirs exactly takes that answer (the same arithmetic on the same
-        numbers); otherwise (a new state, a compacted batch, a moving target) it is computed,
+        numbers); the points of the last :meth:`kinematics` are a new state and not looked up;
+        otherwise (a new state, a compacted batch, a moving target) it is computed,
         with R* = exp φ* kept while the target orientations stay the same.
         """
         inputs = (kin.points, kin.jacobian, targets)
-        found = _recall(self._recent, inputs)
+        fresh = self._fresh is not None and self._fresh is kin.points  # a new state: no recall
+        found = None if fresh else _recall(self._recent, inputs)
         if found is not None:
             answer = found
         else:

@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import torch
 
@@ -74,30 +75,57 @@ def vee(m: torch.Tensor) -> torch.Tensor:
     return m.flatten(-2) @ _constant("vee", m.dtype, m.device)  # ½ (m_21 - m_12, ...), exact
 
 
-def _angle(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """θ² and θ (..., 1, 1) of rotation vectors, with θ safe (1) where θ is small, and the mask."""
+class _Angle(NamedTuple):
+    """θ and the terms of the coefficients of rotation vectors, each (..., 1, 1).
+
+    θ² (``t2``), θ (``t``, 1 where θ is small), the mask of small θ, θ² safe (``big``, 1 where
+    small), and which branches the batch needs: ``series``, ``closed`` or ``both``.
+    """
+
+    t2: torch.Tensor
+    t: torch.Tensor
+    small: torch.Tensor
+    big: torch.Tensor
+    needs: str
+
+
+def _angle(phi: torch.Tensor) -> _Angle:
+    """:class:`_Angle` of φ (..., 3); one host sync decides which branches are evaluated."""
     t2 = (phi * phi).sum(-1)[..., None, None]
     small = t2 < SMALL**2
-    t = torch.where(small, torch.ones_like(t2), t2).sqrt()
-    return t2, t, small
-
-
-def _sinc(t2: torch.Tensor, t: torch.Tensor, small: torch.Tensor) -> torch.Tensor:
-    """The sinc sin θ/θ (..., 1, 1) from :func:`_angle`'s θ², θ and mask."""
-    return torch.where(small, 1 - t2 / 6 + t2 * t2 / 120, torch.sin(t) / t)
-
-
-def _cosc(t2: torch.Tensor, t: torch.Tensor, small: torch.Tensor) -> torch.Tensor:
-    """(1 - cos θ)/θ² (..., 1, 1) from :func:`_angle`'s θ², θ and mask."""
-    return torch.where(
-        small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / t2.where(~small, 1)
+    if not bool(small.any()):  # the safe values equal t2 where no θ is small
+        return _Angle(t2, t2.sqrt(), small, t2, "closed")
+    needs = "series" if bool(small.all()) else "both"
+    return _Angle(
+        t2, torch.where(small, torch.ones_like(t2), t2).sqrt(), small, t2.where(~small, 1), needs
     )
+
+
+def _pick(ang: _Angle, series: Callable[[], torch.Tensor], closed: Callable[[], torch.Tensor]):
+    """torch.where(small, series, closed), evaluating only the branches some element takes."""
+    if ang.needs == "closed":
+        return closed()
+    if ang.needs == "series":
+        return series()
+    return torch.where(ang.small, series(), closed())
+
+
+def _sinc(ang: _Angle) -> torch.Tensor:
+    """The sinc sin θ/θ (..., 1, 1)."""
+    t2, t = ang.t2, ang.t
+    return _pick(ang, lambda: 1 - t2 / 6 + t2 * t2 / 120, lambda: torch.sin(t) / t)
+
+
+def _cosc(ang: _Angle) -> torch.Tensor:
+    """(1 - cos θ)/θ² (..., 1, 1)."""
+    t2, t = ang.t2, ang.t
+    return _pick(ang, lambda: 0.5 - t2 / 24 + t2 * t2 / 720, lambda: (1 - torch.cos(t)) / ang.big)
 
 
 def exp(phi: torch.Tensor) -> torch.Tensor:
     """Rodrigues' formula R = exp[φ]×: (..., 3) -> (..., 3, 3)."""
-    t2, t, small = _angle(phi)
-    a, b = _sinc(t2, t, small), _cosc(t2, t, small)
+    ang = _angle(phi)
+    a, b = _sinc(ang), _cosc(ang)
     k = hat(phi)
     return _eye(phi) + a * k + b * (k @ k)
 
@@ -129,7 +157,10 @@ def log(r: torch.Tensor) -> torch.Tensor:
     small = s2 < SMALL**2  # sin θ below SMALL: θ small (or near π, the next branch)
     near_pi = t > NEAR_PI
     # θ / sin θ, by its series where sin θ is small.
-    ratio = torch.where(small, 1 + s2 / 6 + 7 * s2 * s2 / 360, t / torch.where(small, 1.0, s))
+    if not bool(small.any()):  # the same numbers as the where below, without the series
+        ratio = t / s
+    else:
+        ratio = torch.where(small, 1 + s2 / 6 + 7 * s2 * s2 / 360, t / torch.where(small, 1.0, s))
     regular = ratio[..., None] * v
     if not bool(near_pi.any()):
         return regular
@@ -145,39 +176,41 @@ def log(r: torch.Tensor) -> torch.Tensor:
     return torch.where(near_pi[..., None], t[..., None] * k, regular)
 
 
-def _gamma(t2: torch.Tensor, t: torch.Tensor, small: torch.Tensor) -> torch.Tensor:
-    """(θ - sin θ)/θ³ (..., 1, 1) from :func:`_angle`'s θ², θ and mask."""
-    big = t2.where(~small, 1)
-    return torch.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (t - torch.sin(t)) / (big * t))
+def _gamma(ang: _Angle) -> torch.Tensor:
+    """(θ - sin θ)/θ³ (..., 1, 1)."""
+    t2, t = ang.t2, ang.t
+    return _pick(
+        ang, lambda: 1 / 6 - t2 / 120 + t2 * t2 / 5040, lambda: (t - torch.sin(t)) / (ang.big * t)
+    )
 
 
 def _beta(phi: torch.Tensor) -> torch.Tensor:
     """1/θ² - cot(θ/2)/(2θ) (..., 1, 1), the coefficient of [φ]×² in J_r^{-1}(φ)."""
-    t2, t, small = _angle(phi)
-    big = t2.where(~small, 1)
-    return torch.where(
-        small,
-        1 / 12 + t2 / 720 + t2 * t2 / 30240,
-        1 / big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
+    ang = _angle(phi)
+    t2, t = ang.t2, ang.t
+    return _pick(
+        ang,
+        lambda: 1 / 12 + t2 / 720 + t2 * t2 / 30240,
+        lambda: 1 / ang.big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
     )
 
 
 def exp_and_right_jacobian(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`exp` and :func:`right_jacobian` of φ (..., 3) with one θ, [φ]× and [φ]×²."""
-    t2, t, small = _angle(phi)
-    a, b = _sinc(t2, t, small), _cosc(t2, t, small)
+    ang = _angle(phi)
+    a, b = _sinc(ang), _cosc(ang)
     k = hat(phi)
     k2 = k @ k
     eye = _eye(phi)
-    return eye + a * k + b * k2, eye - b * k + _gamma(t2, t, small) * k2
+    return eye + a * k + b * k2, eye - b * k + _gamma(ang) * k2
 
 
 def right_jacobian(phi: torch.Tensor) -> torch.Tensor:
     """J_r(φ): exp(φ + dφ) = exp(φ) exp(J_r(φ) dφ) to first order. (..., 3) -> (..., 3, 3)."""
-    t2, t, small = _angle(phi)
-    alpha = _cosc(t2, t, small)
+    ang = _angle(phi)
+    alpha = _cosc(ang)
     k = hat(phi)
-    return _eye(phi) - alpha * k + _gamma(t2, t, small) * (k @ k)
+    return _eye(phi) - alpha * k + _gamma(ang) * (k @ k)
 
 
 def right_jacobian_inverse(phi: torch.Tensor) -> torch.Tensor:
