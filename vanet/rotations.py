@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import torch
 
@@ -37,41 +38,96 @@ SMALL = 1e-4
 NEAR_PI = 2.0
 
 
+def _constant(kind: str, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """The (3, 9) map v -> [v]× (flattened), its (9, 3) ``vee`` (halved) or the (3, 3) identity.
+
+    Made once per dtype and device; the maps have one ±1 (±½) per output, so that a product with
+    them is exact: the same numbers as indexing the entries.
+    """
+    key = (kind, dtype, device)
+    if key not in _CONSTANTS:  # an ordinary tensor, also when first asked in inference mode
+        with torch.inference_mode(False):
+            if kind == "eye":
+                value = torch.eye(3, dtype=dtype, device=device)
+            else:  # [v]× = (v @ G).view(3, 3) and vee(m) = m.flatten() @ Gᵀ / 2
+                value = torch.zeros(3, 9, dtype=dtype, device=device)
+                for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+                    value[k, 3 * i + j], value[k, 3 * j + i] = -1.0, 1.0
+                value = value if kind == "hat" else 0.5 * value.mT.contiguous()
+            _CONSTANTS[key] = value
+    return _CONSTANTS[key]
+
+
+_CONSTANTS: dict = {}
+
+
+def _eye(like: torch.Tensor) -> torch.Tensor:
+    return _constant("eye", like.dtype, like.device)
+
+
 def hat(v: torch.Tensor) -> torch.Tensor:
     """The skew matrix [v]× with [v]× w = v × w: (..., 3) -> (..., 3, 3)."""
-    x, y, z = v.unbind(-1)
-    zero = torch.zeros_like(x)
-    rows = (
-        torch.stack((zero, -z, y), -1),
-        torch.stack((z, zero, -x), -1),
-        torch.stack((-y, x, zero), -1),
-    )
-    return torch.stack(rows, -2)
+    return (v @ _constant("hat", v.dtype, v.device)).unflatten(-1, (3, 3))
 
 
 def vee(m: torch.Tensor) -> torch.Tensor:
     """The vector v of the antisymmetric part of ``m`` (vee of [v]× is v): (..., 3, 3) -> (..., 3)."""
-    return 0.5 * torch.stack(
-        (m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1
+    return m.flatten(-2) @ _constant("vee", m.dtype, m.device)  # ½ (m_21 - m_12, ...), exact
+
+
+class _Angle(NamedTuple):
+    """θ and the terms of the coefficients of rotation vectors, each (..., 1, 1).
+
+    θ² (``t2``), θ (``t``, 1 where θ is small), the mask of small θ, θ² safe (``big``, 1 where
+    small), and which branches the batch needs: ``series``, ``closed`` or ``both``.
+    """
+
+    t2: torch.Tensor
+    t: torch.Tensor
+    small: torch.Tensor
+    big: torch.Tensor
+    needs: str
+
+
+def _angle(phi: torch.Tensor) -> _Angle:
+    """:class:`_Angle` of φ (..., 3); one host sync decides which branches are evaluated."""
+    t2 = (phi * phi).sum(-1)[..., None, None]
+    small = t2 < SMALL**2
+    if not bool(small.any()):  # the safe values equal t2 where no θ is small
+        return _Angle(t2, t2.sqrt(), small, t2, "closed")
+    needs = "series" if bool(small.all()) else "both"
+    return _Angle(
+        t2, torch.where(small, torch.ones_like(t2), t2).sqrt(), small, t2.where(~small, 1), needs
     )
 
 
-def _angle(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """θ² and θ (..., 1, 1) of rotation vectors, with θ safe (1) where θ is small, and the mask."""
-    t2 = (phi * phi).sum(-1)[..., None, None]
-    small = t2 < SMALL**2
-    t = torch.where(small, torch.ones_like(t2), t2).sqrt()
-    return t2, t, small
+def _pick(ang: _Angle, series: Callable[[], torch.Tensor], closed: Callable[[], torch.Tensor]):
+    """torch.where(small, series, closed), evaluating only the branches some element takes."""
+    if ang.needs == "closed":
+        return closed()
+    if ang.needs == "series":
+        return series()
+    return torch.where(ang.small, series(), closed())
+
+
+def _sinc(ang: _Angle) -> torch.Tensor:
+    """The sinc sin θ/θ (..., 1, 1)."""
+    t2, t = ang.t2, ang.t
+    return _pick(ang, lambda: 1 - t2 / 6 + t2 * t2 / 120, lambda: torch.sin(t) / t)
+
+
+def _cosc(ang: _Angle) -> torch.Tensor:
+    """(1 - cos θ)/θ² (..., 1, 1)."""
+    t2, t = ang.t2, ang.t
+    return _pick(ang, lambda: 0.5 - t2 / 24 + t2 * t2 / 720, lambda: (1 - torch.cos(t)) / ang.big)
 
 
 def exp(phi: torch.Tensor) -> torch.Tensor:
     """Rodrigues' formula R = exp[φ]×: (..., 3) -> (..., 3, 3)."""
-    t2, t, small = _angle(phi)
-    a = torch.where(small, 1 - t2 / 6 + t2 * t2 / 120, torch.sin(t) / t)
-    b = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / t2.where(~small, 1))
+    ang = _angle(phi)
+    a, b = _sinc(ang), _cosc(ang)
     k = hat(phi)
-    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
-    return eye + a * k + b * (k @ k)
+    return _eye(phi) + a * k + b * (k @ k)
 
 
 def angle(r: torch.Tensor) -> torch.Tensor:
@@ -79,6 +135,12 @@ def angle(r: torch.Tensor) -> torch.Tensor:
     c = 0.5 * (r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1)
     s = vee(r).norm(dim=-1)
     return torch.atan2(s, c)
+
+
+def angle_between(phi: torch.Tensor, other: torch.Tensor) -> torch.Tensor:
+    """The angle [rad] of exp(φ)ᵀ exp(φ'), both exponentials in one: (..., 3), (..., 3) -> (...)."""
+    both = exp(torch.stack(torch.broadcast_tensors(phi, other)))
+    return angle(both[0].mT @ both[1])
 
 
 def log(r: torch.Tensor) -> torch.Tensor:
@@ -95,12 +157,15 @@ def log(r: torch.Tensor) -> torch.Tensor:
     small = s2 < SMALL**2  # sin θ below SMALL: θ small (or near π, the next branch)
     near_pi = t > NEAR_PI
     # θ / sin θ, by its series where sin θ is small.
-    ratio = torch.where(small, 1 + s2 / 6 + 7 * s2 * s2 / 360, t / torch.where(small, 1.0, s))
+    if not bool(small.any()):  # the same numbers as the where below, without the series
+        ratio = t / s
+    else:
+        ratio = torch.where(small, 1 + s2 / 6 + 7 * s2 * s2 / 360, t / torch.where(small, 1.0, s))
     regular = ratio[..., None] * v
     if not bool(near_pi.any()):
         return regular
     # Near π: (R + Rᵀ)/2 = cos θ I + (1 - cos θ) k kᵀ; take k from its largest diagonal entry.
-    eye = torch.eye(3, dtype=r.dtype, device=r.device)
+    eye = _eye(r)
     scale = torch.where(near_pi, 1 - c, 1.0)[..., None, None]
     kk = (0.5 * (r + r.mT) - c[..., None, None] * eye) / scale
     i = kk.diagonal(dim1=-2, dim2=-1).argmax(-1)[..., None]  # k_i² >= 1/3 there
@@ -111,34 +176,47 @@ def log(r: torch.Tensor) -> torch.Tensor:
     return torch.where(near_pi[..., None], t[..., None] * k, regular)
 
 
-def _jacobian_coefficients(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(1 - cos θ)/θ², (θ - sin θ)/θ³ and 1/θ² - cot(θ/2)/(2θ), each (..., 1, 1)."""
-    t2, t, small = _angle(phi)
-    big = t2.where(~small, 1)
-    alpha = torch.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - torch.cos(t)) / big)
-    gamma = torch.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (t - torch.sin(t)) / (big * t))
-    beta = torch.where(
-        small,
-        1 / 12 + t2 / 720 + t2 * t2 / 30240,
-        1 / big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
+def _gamma(ang: _Angle) -> torch.Tensor:
+    """(θ - sin θ)/θ³ (..., 1, 1)."""
+    t2, t = ang.t2, ang.t
+    return _pick(
+        ang, lambda: 1 / 6 - t2 / 120 + t2 * t2 / 5040, lambda: (t - torch.sin(t)) / (ang.big * t)
     )
-    return alpha, gamma, beta
+
+
+def _beta(phi: torch.Tensor) -> torch.Tensor:
+    """1/θ² - cot(θ/2)/(2θ) (..., 1, 1), the coefficient of [φ]×² in J_r^{-1}(φ)."""
+    ang = _angle(phi)
+    t2, t = ang.t2, ang.t
+    return _pick(
+        ang,
+        lambda: 1 / 12 + t2 / 720 + t2 * t2 / 30240,
+        lambda: 1 / ang.big - torch.cos(t / 2) / (2 * t * torch.sin(t / 2)),
+    )
+
+
+def exp_and_right_jacobian(phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`exp` and :func:`right_jacobian` of φ (..., 3) with one θ, [φ]× and [φ]×²."""
+    ang = _angle(phi)
+    a, b = _sinc(ang), _cosc(ang)
+    k = hat(phi)
+    k2 = k @ k
+    eye = _eye(phi)
+    return eye + a * k + b * k2, eye - b * k + _gamma(ang) * k2
 
 
 def right_jacobian(phi: torch.Tensor) -> torch.Tensor:
     """J_r(φ): exp(φ + dφ) = exp(φ) exp(J_r(φ) dφ) to first order. (..., 3) -> (..., 3, 3)."""
-    alpha, gamma, _ = _jacobian_coefficients(phi)
+    ang = _angle(phi)
+    alpha = _cosc(ang)
     k = hat(phi)
-    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
-    return eye - alpha * k + gamma * (k @ k)
+    return _eye(phi) - alpha * k + _gamma(ang) * (k @ k)
 
 
 def right_jacobian_inverse(phi: torch.Tensor) -> torch.Tensor:
     """J_r(φ)^{-1} in closed form, finite for |φ| < 2π. (..., 3) -> (..., 3, 3)."""
-    _, _, beta = _jacobian_coefficients(phi)
     k = hat(phi)
-    eye = torch.eye(3, dtype=phi.dtype, device=phi.device)
-    return eye + 0.5 * k + beta * (k @ k)
+    return _eye(phi) + 0.5 * k + _beta(phi) * (k @ k)
 
 
 def left_jacobian(phi: torch.Tensor) -> torch.Tensor:
@@ -222,7 +300,9 @@ class OrientationConfig:
 __all__ = [
     "OrientationConfig",
     "angle",
+    "angle_between",
     "exp",
+    "exp_and_right_jacobian",
     "from_quaternion",
     "from_rpy",
     "hat",
