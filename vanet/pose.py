@@ -157,7 +157,8 @@ class PoseGroup(SubsystemGroup):
             if self._goal is None or not torch.equal(self._goal[0], phi_t):
                 self._goal = (phi_t.clone(), rotations.exp(phi_t))
             answer = pose_residual(kin.points, targets, kin.jacobian, self._goal[1])
-        self._recent = (*self._recent[-1:], (inputs, answer))
+        kept = tuple(x.clone() for x in inputs)  # copies: a caller's later in-place change
+        self._recent = (*self._recent[-1:], (kept, answer))  # cannot make a stale match
         return answer
 
     def contribution(self, kin: Kinematics, lam, targets, weights, *args, **kwargs):
