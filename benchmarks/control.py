@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 import torch
-from _common import RESULTS, ROOT, machine
+from _common import RESULTS, ROOT, emit, machine
 
 from vanet.arms import Link, PlanarArm
 from vanet.arms.chain import ASSETS
@@ -131,12 +131,12 @@ def compiled_lines(quick: bool) -> list[str]:
         eager, comp = r["simulated"] / r["eager cpu"], r["simulated"] / r["compiled cpu"]
         fmt = "{:.2f}" if unit == "x" else "{:,.0f}"
         met = "yes" if comp >= target else "**no**"
-        lines.append(
+        emit(
+            lines,
             f"| {label} | {fmt.format(eager)}{unit} | {fmt.format(comp)}{unit} "
             f"| {comp / eager:.1f}x | {r['compile']:.0f} | {r['eager steps']} / "
-            f"{r['compiled steps']} | {r['diff']:.1e} | {met} |"
+            f"{r['compiled steps']} | {r['diff']:.1e} | {met} |",
         )
-        print(lines[-1], flush=True)
     return lines
 
 
@@ -276,8 +276,7 @@ def plant_tables(quick: bool) -> list[str]:
             c["chain_fd"],
             c["pin_fd"],
         ]
-        lines.append(f"| {plant.name} | " + " | ".join(fmt(x) for x in row) + " |")
-        print(lines[-1], flush=True)
+        emit(lines, f"| {plant.name} | " + " | ".join(fmt(x) for x in row) + " |")
     lines += [
         "",
         "Growth with the number of links (Table II links, vertical plane, B = 1) [µs]:",
@@ -287,8 +286,7 @@ def plant_tables(quick: bool) -> list[str]:
     ]
     for m in (3, 5, 10, 20, 50):
         c = plant_costs(planar_plant(m), 1, reps // 2)
-        growth.append(f"| {m} | {fmt(c['planar'])} | {fmt(c['chain'])} | {fmt(c['pin'])} |")
-        print(growth[-1], flush=True)
+        emit(growth, f"| {m} | {fmt(c['planar'])} | {fmt(c['chain'])} | {fmt(c['pin'])} |")
     lines += growth
     lines += [
         "",
@@ -303,8 +301,7 @@ def plant_tables(quick: bool) -> list[str]:
         reps_b = max(2, (reps * 4) // batch)
         a, b = plant_costs(five, batch, reps_b), plant_costs(iiwa, batch, reps_b)
         row = [a["planar"], a["chain"], a["pin"], b["chain"], b["pin"]]
-        lines.append(f"| {batch} | " + " | ".join(fmt(x / batch) for x in row) + " |")
-        print(lines[-1], flush=True)
+        emit(lines, f"| {batch} | " + " | ".join(fmt(x / batch) for x in row) + " |")
     return lines
 
 
@@ -430,19 +427,19 @@ def phase2_lines(quick: bool) -> list[str]:
         budget = 1e6 / (target * 6 * steps / horizon)
         ours, ref, diff = reference_cost(name, reps)
         met = "yes" if rtf >= target else "**no**"
-        lines.append(
+        emit(
+            lines,
             f"| {label} | {rtf:.2f}x | {met} | {budget:.1f} | {ours:.0f} | {ref:.1f} "
-            f"| {rtf * ours / ref:.0f}x | {diff:.1e} |"
+            f"| {rtf * ours / ref:.0f}x | {diff:.1e} |",
         )
-        print(lines[-1], flush=True)
     runs, span = (100, 0.2) if quick else (1000, 0.5)
     cpu_s, rate, counts = batched_runs("fig14a", runs, span)
     met = "yes" if rate >= 10_000 else "**no**"
-    lines.append(
+    emit(
+        lines,
         f"| {runs:,} batched fig14a-type runs >= 10,000 sim s / s | {rate:,.0f} sim s / s "
-        f"| {met} | - | - | - | - | - |"
+        f"| {met} | - | - | - | - | - |",
     )
-    print(lines[-1], flush=True)
     lines += [
         "",
         f"The batch: {runs:,} random goals of fig14a (`--set control.random_goals={runs}`), "
@@ -457,8 +454,7 @@ def phase2_lines(quick: bool) -> list[str]:
     ]
     for batch in (1, 16, 256, 4096):
         cost = rhs_per_state(batch, max(2, (reps * 4) // batch))
-        lines.append(f"| {batch} | {cost:.1f} |")
-        print(lines[-1], flush=True)
+        emit(lines, f"| {batch} | {cost:.1f} |")
     return lines
 
 
@@ -525,8 +521,7 @@ def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
     for label, key, fmt in rows:
         old, new = best(olds, key), best(news, key)
         ratio = old / new if "rhs" in key else new / old
-        lines.append(f"| {label} | {fmt.format(old)} | {fmt.format(new)} | {ratio:.2f}x |")
-        print(lines[-1], flush=True)
+        emit(lines, f"| {label} | {fmt.format(old)} | {fmt.format(new)} | {ratio:.2f}x |")
     return lines
 
 
@@ -557,8 +552,7 @@ def main() -> None:
     ]
     for name in ("fig12a", "fig14a") if args.plant else ("fig12a", "fig12c", "fig14a", "fig14c"):
         cpu_s, rtf, steps = figure(name, horizon)
-        lines.append(f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
-        print(lines[-1], flush=True)
+        emit(lines, f"| {name} | {horizon:g} | {cpu_s:.2f} | {rtf:.2f}x | {steps} |")
     lines += [
         "",
         "## Cost of one evaluation of the closed loop against the number of links",
@@ -577,8 +571,7 @@ def main() -> None:
             per_evaluation(*chain(m, n), 300 if quick else 2000) if n <= m else float("nan")
             for n in (1, 10)
         ]
-        lines.append(f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
-        print(lines[-1], flush=True)
+        emit(lines, f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
     lines += ["", *plant_tables(args.quick)]
     lines += phase2_lines(quick)
     lines += compiled_lines(quick)

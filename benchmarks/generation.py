@@ -35,7 +35,7 @@ import time
 import types
 
 import torch
-from _common import ROOT, machine, write_results
+from _common import ROOT, emit, machine, write_results
 
 from vanet.config import load_config
 from vanet.generation import Generator, SubsystemGroup
@@ -202,11 +202,11 @@ def headline(before) -> list[str]:
                 its = counts[label][0]
                 steps = f"{int(res.steps.median())} / {int(res.steps.max())}"
             ok, outside = success(cfg, theta)
-            rows.append(
+            emit(
+                rows,
                 f"| {work} | {label} | {seconds:.3f} | {1e3 * seconds / b:.3f} | {its} | "
-                f"{1e3 * seconds / its:.2f} | {steps} | {ok:.1%} | {outside} |"
+                f"{1e3 * seconds / its:.2f} | {steps} | {ok:.1%} | {outside} |",
             )
-            print(rows[-1], flush=True)
         line = f"- {work}: this branch / PseudoInverseIK "
         line += (
             f"{med['this branch (path, default)'] / med['PseudoInverseIK']:.2f}x" if peer else "-"
@@ -337,11 +337,11 @@ def floor() -> list[str]:
         mine = count[0]
         diff = float((traj.final("theta") - theta).abs().max())
         ratio = (t_gen / mine) / (t_floor / its)
-        rows.append(
+        emit(
+            rows,
             f"| {work} | {1e3 * t_floor:.1f} | {its} | {1e3 * t_floor / its:.3f} | "
-            f"{1e3 * t_gen:.1f} | {mine} | {1e3 * t_gen / mine:.3f} | {ratio:.2f} | {diff:.1e} |"
+            f"{1e3 * t_gen:.1f} | {mine} | {1e3 * t_gen / mine:.3f} | {ratio:.2f} | {diff:.1e} |",
         )
-        print(rows[-1], flush=True)
     return rows
 
 
@@ -377,12 +377,12 @@ def modes() -> list[str]:
             d_default = (end - default).norm(dim=-1)
             d_tight = (end - tight).norm(dim=-1)
             conv = sum(st.value == "converged" for st in traj.status) / len(traj.status)
-            rows.append(
+            emit(
+                rows,
                 f"| {label} | {solver_label} | {seconds:.3f} | {int(traj.steps.median())} / "
                 f"{int(traj.steps.max())} | {conv:.1%} | {float(d_default.median()):.2e} / "
-                f"{float(d_default.max()):.2e} | {float(d_tight.median()):.2e} |"
+                f"{float(d_default.max()):.2e} | {float(d_tight.median()):.2e} |",
             )
-            print(rows[-1], flush=True)
     return rows
 
 
@@ -427,11 +427,11 @@ def storage() -> list[str]:
         r = json.loads(out.strip().splitlines()[-1])
         padded = 10_000 * (r["steps_max"] + 1) * r["row"]
         mb = 2.0**20
-        rows.append(
+        emit(
+            rows,
             f"| {record} | {r['rows']} | {r['nbytes'] / mb:.1f} | {padded / mb:.0f} | "
-            f"{r['rss_peak'] / mb:.0f} | {(r['rss_peak'] - r['rss_before']) / mb:.0f} |"
+            f"{r['rss_peak'] / mb:.0f} | {(r['rss_peak'] - r['rss_before']) / mb:.0f} |",
         )
-        print(rows[-1], flush=True)
     return rows
 
 
@@ -487,11 +487,11 @@ def growth() -> list[str]:
 
     def row(label, m, b, seed):
         t, its, steps, ok = growth_run(m, b, seed)
-        rows.append(
+        emit(
+            rows,
             f"| {label} | {t:.3f} | {1e3 * t / b:.3f} | {its} | {1e3 * t / max(its, 1):.2f} | "
-            f"{int(steps.median())} / {int(steps.max())} | {ok:.1%} |"
+            f"{int(steps.median())} / {int(steps.max())} | {ok:.1%} |",
         )
-        print(rows[-1], flush=True)
 
     for b in GROWTH_B:
         row(b, 5, b, 2027)
@@ -532,10 +532,10 @@ def compiled() -> list[str]:
         ref, t_eager = cpu_time(lambda eager=eager, t=theta0: eager.run(t))
         traj, t_comp = cpu_time(lambda comp=comp, t=theta0: comp.run(t))
         diff = float((traj.final("theta") - ref.final("theta")).abs().max())
-        rows.append(
-            f"| {work} | {1e3 * t_eager:.1f} | {1e3 * t_comp:.1f} | {first:.0f} | {diff:.1e} |"
+        emit(
+            rows,
+            f"| {work} | {1e3 * t_eager:.1f} | {1e3 * t_comp:.1f} | {first:.0f} | {diff:.1e} |",
         )
-        print(rows[-1], flush=True)
     return rows
 
 
