@@ -191,19 +191,17 @@ def time_parameterise(
         raise TimingError(f"toppra found no parameterisation ({algo.problem_data.return_code})")
     if dt is None:
         sd = np.clip(algo.problem_data.sd_vec, 0.0, None)  # σ̇ at the grid points
-        t = np.concatenate(([0.0], np.cumsum(2 * np.diff(grid) / (sd[:-1] + sd[1:]))))
-        u = np.diff(sd**2) / (2 * np.diff(grid))  # σ̈ of each interval
+        ds = np.diff(grid)
+        t = np.concatenate(([0.0], np.cumsum(2 * ds / (sd[:-1] + sd[1:]))))
+        u = np.diff(sd**2) / (2 * ds)  # σ̈ of each interval
         d1, d2 = spline(grid, 1), spline(grid, 2)
         pos, vel_s = spline(grid), d1 * sd[:, None]
         acc_start = d2[:-1] * sd[:-1, None] ** 2 + d1[:-1] * u[:, None]
         acc_end = d2[1:] * sd[1:, None] ** 2 + d1[1:] * u[:, None]
         checked = np.concatenate((acc_start, acc_end))  # both ends of every interval
-        # TOPP-RA holds its own σ̈ (sdd_vec) within the limits, but its σ̇² and σ̈ agree only to its
-        # tolerance on σ̇² (~1e-8 absolute); where Δs is small (near the final stop) the σ̈ that
-        # makes times and velocities agree then exceeds a limit by ~1e-5 relative. That excess,
-        # and only that, is removed by slowing the whole law down by the factor it needs.
-        res = np.abs(np.diff(sd**2) - 2 * np.diff(grid) * algo.problem_data.sdd_vec)[:, None]
-        du = res / (2 * np.diff(grid))[:, None]  # |σ̈ − TOPP-RA's σ̈| per interval
+        # what TOPP-RA's σ̇²/σ̈ disagreement explains of an excess (module docstring, point 3)
+        res = np.abs(np.diff(sd**2) - 2 * ds * algo.problem_data.sdd_vec)[:, None]
+        du = res / (2 * ds)[:, None]  # |σ̈ − TOPP-RA's σ̈| per interval
         slack_start = np.abs(d1[:-1]) * du
         slack_end = np.abs(d2[1:]) * res + np.abs(d1[1:]) * du
         kappa = _dilation(checked, acc, np.concatenate((slack_start, slack_end)))
