@@ -9,10 +9,13 @@ judged by vanet's own forward kinematics: success is the flange within 1 mm and 
   each part divided by its own distance (:class:`vanet.planning.PosePlanner`) with the floor a
   tenth of the goal tolerance, λ(0) = 100, tolerance 1e-3 on the 6-vector pose error (1 mm and
   0.057°), and the goals the first motion misses (by the success measure) retried once from the
-  same θ(0) at 3× the orientation weight, the better of the two answers kept
+  same θ(0) at 3× the orientation weight and 3× λ(0), the better of the two answers kept
   (:class:`vanet.pose_solve.PoseRetry`). No motion starts anywhere but θ(0).
-- vanet without the retry, at w_R = 0.1 and 0.3, and with the earlier floor of 1e-5 (rows below).
-- A held-out check: the defaults on B/4 goals of another seed (the defaults were chosen on these).
+- vanet with the earlier retry (3× w_R only), without the retry at w_R = 0.1 and 0.3, and with the
+  earlier floor of 1e-5 (rows below).
+- A held-out check: the defaults on B goals of each of four other seeds. The retry's rule was
+  chosen on the goals of seeds 2026 (these), 2027, 7 and 11 and checked once on the four held-out
+  seeds (``docs/spatial.md``).
 - pytorch-kinematics ``PseudoInverseIK``: position and orientation weights 1, tolerances 1 mm and
   1°, the one retry configuration θ(0), joint limits enforced (its default).
 - roboticstoolbox ``ik_LM`` (Levenberg-Marquardt, C++), its defaults (tol 1e-6 on the residual,
@@ -38,12 +41,12 @@ import torch
 from vanet import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
 from vanet.generation.trajectory import Trajectory
-from vanet.pose_solve import pose_goals, solve_poses
+from vanet.pose_solve import PoseRetry, pose_goals, solve_poses
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(os.environ.get("POSES_OUT", ROOT / "benchmarks" / "results" / "poses.md"))
-SEED, HELD_OUT = 2026, 2027
+SEED, HELD_OUT = 2026, (13, 99, 4242, 31337)
 THETA0 = (0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0)
 POS_TOL, ROT_TOL = 1e-3, math.radians(1.0)
 EE = VirtualPoint(7)
@@ -79,6 +82,22 @@ def vanet_solve(arm, p, r, theta0, **options):
     if sol.retry is not None:
         steps = max(steps, int(sol.retry.steps.max()))
     return sol.theta, steps, sol
+
+
+def earlier_retry(arm, p, r, theta0):
+    """The retry before 2026-12-22: the misses again from θ(0) at 3× w_R only, the better kept."""
+    first = solve_poses(arm, pose_goals(p, r), theta0, retry=None)
+    retry = PoseRetry()
+    q = retry.measure(first.distance, first.angle)
+    idx = (q > 1).nonzero()[:, 0]
+    theta, steps = first.theta.clone(), int(first.first.steps.max())
+    if len(idx):
+        weight = (1.0, 0.1 * retry.factor)
+        second = solve_poses(arm, pose_goals(p[idx], r[idx]), theta0, weight=weight, retry=None)
+        better = retry.measure(second.distance, second.angle) < q[idx]
+        theta[idx[better]] = second.theta[better]
+        steps = max(steps, int(second.first.steps.max()))
+    return theta, steps, None
 
 
 def pk_solve(arm, p, r, theta0):
@@ -162,9 +181,13 @@ def main(b: int = 1024) -> int:
     p, r = goals_of(arm, b, SEED)
     theta0 = torch.tensor(THETA0, dtype=torch.float64)
     robot = rtb_robot()
-    head = "vanet `solve_poses`, defaults (w_R = 0.1 N·m/rad, one retry from θ(0) at 3× w_R)"
+    head = (
+        "vanet `solve_poses`, defaults (w_R = 0.1 N·m/rad, one retry from θ(0) at 3× w_R and "
+        "3× λ(0))"
+    )
     solvers = {
         head: lambda: vanet_solve(arm, p, r, theta0),
+        "vanet, the earlier retry (3× w_R only)": lambda: earlier_retry(arm, p, r, theta0),
         "vanet, no retry (w_R = 0.1)": lambda: vanet_solve(arm, p, r, theta0, retry=None),
         "vanet, no retry, w_R = 0.3": lambda: vanet_solve(
             arm, p, r, theta0, retry=None, weight=(1.0, 0.3)
@@ -211,20 +234,22 @@ def main(b: int = 1024) -> int:
         if label in (head, "vanet, no retry (w_R = 0.1)") and not bool(ok.all()):
             tables += f"\n### Failures: {label}\n\n" + "\n".join(failure_table(arm, sol, ok))
             tables += "\n"
-    # held out: the defaults on goals of another seed
-    hp, hr = goals_of(arm, max(b // 4, 1), HELD_OUT)
-    c = time.process_time()
-    theta, _, sol = vanet_solve(arm, hp, hr, theta0)
-    cpu = time.process_time() - c
-    dist, ang, outside = judge(arm, theta, hp, hr)
-    ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
-    held_out = (
-        f"- Held out (the defaults were chosen on the goals above): {head} on {len(hp)} goals of "
-        f"seed {HELD_OUT}: {100 * float(ok.double().mean()):.1f}% within 1 mm and 1° "
-        f"({int(sol.retried.sum())} retried, {int(sol.kept.sum())} retry answers kept), "
-        f"{1000 * cpu / len(hp):.1f} ms CPU per goal; failures "
-        f"{ok.logical_not().nonzero()[:, 0].tolist()}.\n"
-    )
+    held_out = ""
+    for seed in HELD_OUT:  # held out: the defaults on goals of other seeds
+        print(f"held out: seed {seed}", file=sys.stderr)
+        hp, hr = goals_of(arm, b, seed)
+        c = time.process_time()
+        theta, _, sol = vanet_solve(arm, hp, hr, theta0)
+        cpu = time.process_time() - c
+        dist, ang, outside = judge(arm, theta, hp, hr)
+        ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
+        held_out += (
+            f"- Held out (the retry's rule was chosen on seeds 2026, 2027, 7 and 11): {head} on "
+            f"{len(hp)} goals of seed {seed}: {100 * float(ok.double().mean()):.1f}% within 1 mm "
+            f"and 1° ({int(sol.retried.sum())} retried, {int(sol.kept.sum())} retry answers "
+            f"kept), {int(outside.sum())} outside the limits, {1000 * cpu / len(hp):.1f} ms CPU "
+            f"per goal; failures {ok.logical_not().nonzero()[:, 0].tolist()}.\n"
+        )
     loads.append(os.getloadavg()[0])
     base = rows[0][5]
     lines = [

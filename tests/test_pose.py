@@ -221,13 +221,13 @@ def benchmark_goals(iiwa, which: list[int]) -> tuple[torch.Tensor, torch.Tensor]
 
 
 def test_solve_poses_retries_from_theta0_and_keeps_the_better_answer(iiwa):
-    """The retry (vanet.pose_solve): same θ(0), stronger orientation, the better answer kept.
+    """The retry (vanet.pose_solve): same θ(0), stronger pull, the better answer kept.
 
-    Goals 266, 545 and 791 of the benchmark: the first motion reaches 266; it leaves 545 at a
-    joint limit 33° from its orientation, and the retry reaches it; it leaves 791 1.5° short,
-    and the retry is worse (2.4 mm short), so the first answer must stay.
+    Goals 266, 545 and 754 of the benchmark: the first motion reaches 266; it leaves 545 at a
+    joint limit 33° from its orientation, and the retry reaches it; it leaves 754 2.1° short,
+    and the retry is worse (a trap at a joint limit, q = 6.5), so the first answer must stay.
     """
-    p, r = benchmark_goals(iiwa, [266, 545, 791])
+    p, r = benchmark_goals(iiwa, [266, 545, 754])
     retry = PoseRetry()
     sol = solve_poses(iiwa, pose_goals(p, r), READY, retry=retry)
     # every kept motion starts at the robot's posture θ(0) and holds the limits at every step

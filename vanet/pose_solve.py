@@ -1,4 +1,4 @@
-r"""Pose goals of one point, with one retry from the same θ(0) at a stronger orientation weight.
+r"""Pose goals of one point, with one retry from the same θ(0) at a stronger pull.
 
 :func:`solve_poses` drives one point (the flange by default) of a spatial
 :class:`~vanet.arms.chain.ChainArm` with pose coordinates to a batch of pose goals with the
@@ -7,18 +7,21 @@ generation flow (a :class:`~vanet.pose.PoseGroup`, the pose error (7)), and then
 
 - from the **same θ(0)** (every answer's motion starts at the robot's posture; nothing is
   restarted from another posture),
-- with the orientation weights multiplied by :attr:`PoseRetry.factor` (the one rule: the retry
-  weighs the orientation ``factor`` times more, default 3, i.e. the lever w_R / w_p from 0.1 m to
-  0.3 m),
+- with the orientation weights **and** λ(0) multiplied by :attr:`PoseRetry.factor` (default 3:
+  the lever w_R / w_p from 0.1 m to 0.3 m, λ(0) from 100 to 300),
 - keeping, per goal, **the better of the two answers** by the success measure
   q = max(|p* − p| / position_tol, angle(R, R*) / angle_tol) (success: q <= 1); the first answer
   is kept on a tie.
 
-Why the orientation: on the iiwa14 at w_R / w_p = 0.1 m, 19 of the 21 goals of 1024 that a first
-motion misses end with the flange within 0.01 mm of its position and 1–88° from its orientation
+Why these two: on the iiwa14 at w_R / w_p = 0.1 m, 21 of the 23 goals of 1024 that a first
+motion misses end with the flange within 0.1 mm of its position and 1–88° from its orientation
 (``docs/spatial.md``): a system trap at a joint limit (``local_minimum``) or a penalty equilibrium
-of V (9) (``stationary``) in which the orientation pull is too weak to win; a stronger
-orientation weight takes another path from the same θ(0) (``benchmarks/results/poses.md``).
+of V (9) (``stationary``), where the goal's pull λ w |Jᵀê| balances the posture term |θ(0) − θ|
+(the Tikhonov point of ``docs/generation.md`` §3, whose bias falls as 1/λ). The retry strengthens
+both what the failures lack: the orientation's share of the pull (w_R) and the pull against the
+posture term (λ(0)); the stronger orientation weight also takes another path from the same θ(0),
+past the limits that trapped the first. The rule was chosen on 4 seeds of 1024 goals and then
+checked on 4 fresh ones (``docs/spatial.md``).
 
 The floor of the inverse-distance schedule (:class:`~vanet.planning.PosePlanner`'s
 ``min_distance``) is by default a tenth of the goal tolerance (``solver.tol`` / 10): within it W
@@ -53,7 +56,8 @@ class PoseRetry:
     """The retry of :func:`solve_poses` and the success measure that decides it.
 
     Attributes:
-        factor: The retry's orientation weights are the first run's times ``factor`` (> 1).
+        factor: The retry's orientation weights and λ(0) are the first run's times ``factor``
+            (> 1).
         position_tol: Success: the point within this distance [m] of its goal position.
         angle_tol: Success: and within this angle [rad] of its goal orientation.
     """
@@ -118,6 +122,13 @@ def _motion(arm, point, goals, theta0, weight, solver, min_distance) -> Trajecto
     return gen.run(theta0.expand(goals.shape[0], -1))
 
 
+def _times(lambda0: float | tuple[float, ...], factor: float) -> float | tuple[float, ...]:
+    """λ(0) (one value or one per subsystem) times ``factor``."""
+    if isinstance(lambda0, tuple):
+        return tuple(v * factor for v in lambda0)
+    return lambda0 * factor
+
+
 def _errors(traj: Trajectory, goals: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return pose_distance(traj.final("points")[:, 0], goals)
 
@@ -171,7 +182,8 @@ def solve_poses(
     if retry is not None and bool(retried.any()):
         idx = retried.nonzero()[:, 0]
         stronger = (weight[0], weight[1] * retry.factor)
-        second = _motion(arm, point, goals[idx], theta0[idx], stronger, solver, min_distance)
+        pull = dataclasses.replace(solver, lambda0=_times(solver.lambda0, retry.factor))
+        second = _motion(arm, point, goals[idx], theta0[idx], stronger, pull, min_distance)
         d2, a2 = _errors(second, goals[idx])
         better = measure.measure(d2, a2) < q[idx]
         kept[idx[better]] = True
