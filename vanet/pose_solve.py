@@ -14,6 +14,10 @@ generation flow (a :class:`~vanet.pose.PoseGroup`, the pose error (7)), and then
   q = max(|p* − p| / position_tol, angle(R, R*) / angle_tol) (success: q <= 1); the first answer
   is kept on a tie.
 
+The rule is :func:`retry_misses`, for any batch of motions on pose coordinates (q: the largest
+over the run's required points); ``vanet generate`` uses it with ``generation.retry``
+(:mod:`vanet.runs.generate`), :func:`solve_poses` for its one point.
+
 Why the orientation: on the iiwa14 at w_R / w_p = 0.1 m, 19 of the 21 goals of 1024 that a first
 motion misses end with the flange within 0.01 mm of its position and 1–88° from its orientation
 (``docs/spatial.md``): a system trap at a joint limit (``local_minimum``) or a penalty equilibrium
@@ -32,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
 
 import torch
 
@@ -80,6 +85,134 @@ class PoseRetry:
 RETRY = PoseRetry()
 
 
+def stronger(weight: Sequence[float], factor: float) -> tuple[float, ...]:
+    """The six pose weights (w_x, w_y, w_z, w_rx, w_ry, w_rz) with the orientation's times ``factor``.
+
+    Args:
+        weight: (w_p [N/m], w_R [N·m/rad]) or the six weights of a planner on pose coordinates.
+        factor: The retry's :attr:`PoseRetry.factor` (1: the weights as given).
+    """
+    w = tuple(float(v) for v in weight)
+    w = (w[0],) * 3 + (w[1],) * 3 if len(w) == 2 else w
+    return w[:3] + tuple(v * factor for v in w[3:])
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Retried:
+    """A batch's first motion, the retry of its misses, and the answer kept per element.
+
+    Attributes:
+        trajectory: The kept answers' motions (each from θ(0)), one element per batch element.
+        first: The first motion of every element.
+        retry: The retry's motions of the elements in ``retried`` (in that order), or None.
+        retried: (B,) the elements that were retried (first answer outside the tolerance).
+        kept: (B,) the elements whose retry answer was kept (better by the measure).
+        q_first: (B,) the success measure q of the first answers (success: q <= 1).
+        q_retry: (B,) and of the retry's answers; NaN where not retried.
+    """
+
+    trajectory: Trajectory
+    first: Trajectory
+    retry: Trajectory | None
+    retried: torch.Tensor
+    kept: torch.Tensor
+    q_first: torch.Tensor
+    q_retry: torch.Tensor
+
+    @classmethod
+    def alone(cls, traj: Trajectory) -> Retried:
+        """A run without a retry: nothing retried, q not measured (NaN)."""
+        none, nan = (
+            torch.zeros(len(traj.status), dtype=torch.bool),
+            torch.full((len(traj.status),), math.nan, dtype=torch.float64),
+        )
+        return cls(traj, traj, None, none, none, nan, nan)
+
+    @property
+    def q(self) -> torch.Tensor:
+        """(B,) the success measure of the kept answers."""
+        return torch.where(self.kept, self.q_retry, self.q_first)
+
+    def arrays(self) -> dict[str, torch.Tensor]:
+        """What ``trajectory.npz`` records of the retry: ``retried``, ``retry_kept``, the q's."""
+        return {
+            "retried": self.retried,
+            "retry_kept": self.kept,
+            "q_first": self.q_first,
+            "q_retry": self.q_retry,
+        }
+
+    def lines(self, factor: float, limit: int = 16) -> list[str]:
+        """One line per retried element (the first ``limit``) and a count: which answer was kept."""
+        out = []
+        for b in self.retried.nonzero()[:, 0].tolist()[:limit]:
+            which = "the retry's" if bool(self.kept[b]) else "the first"
+            out.append(
+                f"[{b}] retried at {factor:g}x the orientation weights: q = "
+                f"{float(self.q_first[b]):.3g} first, {float(self.q_retry[b]):.3g} retry; "
+                f"{which} answer kept"
+            )
+        out.append(
+            f"retry: {int(self.retried.sum())} of {self.retried.numel()} retried, the retry's "
+            f"answer kept for {int(self.kept.sum())} (the smaller q = max(distance / "
+            "position_tol, angle / angle_tol))"
+        )
+        return out
+
+
+def retry_misses(
+    motion: Callable[[float, torch.Tensor | None], Trajectory],
+    retry: PoseRetry | None,
+    required: Sequence[bool] = (True,),
+) -> Retried:
+    """The first motion, and the retry of the elements it misses; per element the better kept.
+
+    The rule of the module docstring, for any run on pose coordinates: an element's success
+    measure q is the largest over the ``required`` points of max(|p* − p| / position_tol,
+    angle(R, R*) / angle_tol) at the motion's final row (against the final targets); an element
+    with q > 1 is run again by ``motion`` from the same θ(0) with the orientation weights times
+    ``retry.factor``, and the retry's answer is kept where its q is smaller (the first on a tie).
+
+    Args:
+        motion: ``motion(factor, elements)``: the motions of the batch elements ``elements``
+            ((b,) indices; None: all B) from their θ(0), with every pose planner's orientation
+            weights times ``factor`` (:func:`stronger`; 1: as given).
+        retry: The retry and its measure; None: no retry (the measure of :class:`PoseRetry`).
+        required: (n,) which subsystems' points q measures (at least one).
+
+    Raises:
+        ConfigError: A bad ``retry`` (one line naming the field).
+    """
+    measure = retry or PoseRetry()
+    try:
+        measure.check()
+    except ValueError as exc:
+        raise ConfigError(f"retry.{exc}") from exc
+    mask = torch.tensor(required, dtype=torch.bool)
+
+    def q_of(traj: Trajectory) -> torch.Tensor:
+        dist, ang = pose_distance(traj.final("points"), traj.final("targets"))  # (b, n)
+        return measure.measure(dist, ang)[:, mask].amax(-1)
+
+    first = motion(1.0, None)
+    q_first = q_of(first)
+    retried = (q_first > 1) & (retry is not None)
+    kept = torch.zeros_like(retried)
+    q_retry = torch.full_like(q_first, math.nan)
+    second = None
+    if retry is not None and bool(retried.any()):
+        idx = retried.nonzero()[:, 0]
+        second = motion(retry.factor, idx)
+        q_retry[idx] = q_of(second)
+        kept[idx] = q_retry[idx] < q_first[idx]
+    slot = torch.cumsum(retried.long(), 0) - 1
+    parts = [
+        second.element(int(slot[b])) if second is not None and kept[b] else first.element(b)
+        for b in range(q_first.numel())
+    ]
+    return Retried(Trajectory.cat(parts), first, second, retried, kept, q_first, q_retry)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class PoseSolution:
     """The answers of :func:`solve_poses` for B goals.
@@ -112,16 +245,6 @@ class PoseSolution:
         return self.trajectory.status
 
 
-def _motion(arm, point, goals, theta0, weight, solver, min_distance) -> Trajectory:
-    planner = PosePlanner(goals, weight=weight, min_distance=min_distance)
-    gen = Generator([PoseGroup(arm, [point], [planner])], arm.limits(), solver)
-    return gen.run(theta0.expand(goals.shape[0], -1))
-
-
-def _errors(traj: Trajectory, goals: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    return pose_distance(traj.final("points")[:, 0], goals)
-
-
 def solve_poses(
     arm,
     goals: torch.Tensor,
@@ -132,7 +255,7 @@ def solve_poses(
     retry: PoseRetry | None = RETRY,
     min_distance: float | None = None,
 ) -> PoseSolution:
-    """Drive ``point`` to each pose goal from θ(0); retry the misses once (module docstring).
+    """Drive ``point`` to each pose goal from θ(0); retry the misses once (:func:`retry_misses`).
 
     Args:
         arm: A spatial ChainArm with pose coordinates (``orientation=True``, l = 6).
@@ -153,45 +276,29 @@ def solve_poses(
         ConfigError: A bad ``retry`` (one line naming the field).
         ArmError: An arm without pose coordinates, or θ(0) outside the limits.
     """
-    measure = retry or PoseRetry()
-    try:
-        measure.check()
-    except ValueError as exc:
-        raise ConfigError(f"retry.{exc}") from exc
     point = VirtualPoint(arm.n_joints) if point is None else point
-    min_distance = solver.tol / 10 if min_distance is None else min_distance
+    floor = solver.tol / 10 if min_distance is None else min_distance
     goals = goals.reshape(-1, 6)
     theta0 = theta0.to(goals).expand(goals.shape[0], -1)
-    first = _motion(arm, point, goals, theta0, weight, solver, min_distance)
-    dist, ang = _errors(first, goals)
-    q = measure.measure(dist, ang)
-    retried = q > 1
-    kept = torch.zeros_like(retried)
-    second = None
-    if retry is not None and bool(retried.any()):
-        idx = retried.nonzero()[:, 0]
-        stronger = (weight[0], weight[1] * retry.factor)
-        second = _motion(arm, point, goals[idx], theta0[idx], stronger, solver, min_distance)
-        d2, a2 = _errors(second, goals[idx])
-        better = measure.measure(d2, a2) < q[idx]
-        kept[idx[better]] = True
-        dist[idx[better]], ang[idx[better]] = d2[better], a2[better]
-    else:
-        retried = torch.zeros_like(retried)
-    parts, slot = [], torch.cumsum(retried.long(), 0) - 1
-    for b in range(goals.shape[0]):
-        parts.append(second.element(int(slot[b])) if kept[b] and second else first.element(b))
-    traj = Trajectory.cat(parts)
+
+    def motion(factor: float, idx: torch.Tensor | None) -> Trajectory:
+        which = slice(None) if idx is None else idx
+        planner = PosePlanner(goals[which], weight=stronger(weight, factor), min_distance=floor)
+        gen = Generator([PoseGroup(arm, [point], [planner])], arm.limits(), solver)
+        return gen.run(theta0[which])
+
+    run = retry_misses(motion, retry)
+    dist, ang = pose_distance(run.trajectory.final("points")[:, 0], goals)
     return PoseSolution(
-        theta=traj.final("theta"),
-        trajectory=traj,
-        first=first,
-        retry=second,
-        retried=retried,
-        kept=kept,
+        theta=run.trajectory.final("theta"),
+        trajectory=run.trajectory,
+        first=run.first,
+        retry=run.retry,
+        retried=run.retried,
+        kept=run.kept,
         distance=dist,
         angle=ang,
-        success=measure.measure(dist, ang) <= 1,
+        success=(retry or RETRY).measure(dist, ang) <= 1,
     )
 
 
@@ -200,4 +307,13 @@ def pose_goals(position: torch.Tensor, rotation: torch.Tensor) -> torch.Tensor:
     return torch.cat((position, rotations.log(rotation)), -1)
 
 
-__all__ = ["POSE_SOLVER", "PoseRetry", "PoseSolution", "pose_goals", "solve_poses"]
+__all__ = [
+    "POSE_SOLVER",
+    "PoseRetry",
+    "PoseSolution",
+    "Retried",
+    "pose_goals",
+    "retry_misses",
+    "solve_poses",
+    "stronger",
+]

@@ -125,9 +125,10 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(path, GenerateConfig, args.overrides)
     check_processes(cfg, args, path)
     out = out_directory(args.out, default_name(cfg))
-    traj = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
-    if traj is None:  # a torchrun rank that does not write
+    answers = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
+    if answers is None:  # a torchrun rank that does not write
         return 0
+    traj = answers.trajectory
     for line in summary(traj, labels(cfg), position_errors(cfg, traj)):
         print(line)
     if any(st is not Status.CONVERGED for st in traj.status):
@@ -137,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         for b, (o, msg) in enumerate(zip(verdict.outcome, verdict.message)):
             if b < LINES:
                 print(f"[{b}] {o.value}: {msg}")
-    for line in notes(cfg, traj, LINES):
+    for line in notes(cfg, answers, LINES):
         print(line)
     print(f"run in {out}/")
     return 0

@@ -22,15 +22,16 @@ import torch
 from vanet import viz
 from vanet.avoidance import Assessment, FieldConfig, assess, chord_clearance
 from vanet.config import SceneConfig, check_scene
-from vanet.errors import ArgumentError
+from vanet.errors import UsageError
 from vanet.exchange import Exchange
 from vanet.generation import Generator, SolverConfig, SubsystemGroup, Trajectory
 from vanet.io import run_directory, save_npz
 from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork
-from vanet.obstacles import Box3D, Capsule3D, Obstacle, Obstacle3D, Sphere
-from vanet.planning import POSE_DIM, Planner, PlannerConfig, build_planner
+from vanet.obstacles import Obstacle, Obstacle3D
+from vanet.planning import POSE_DIM, Planner, PlannerConfig, build_planner, pose_weights
 from vanet.pose import PoseGroup, pose_distance
+from vanet.pose_solve import PoseRetry, Retried, retry_misses, stronger
 from vanet.runs import spatial
 from vanet.runs.common import subsystem_network
 from vanet.runs.spatial import TimingConfig
@@ -63,6 +64,9 @@ class GenerationConfig:
             of that radius around the segment between its joints.
         field: Influence distance, repulsion gain and step length of the potential field.
         solver: Integration and stopping options.
+        retry: On pose coordinates: run the elements whose first motion misses (1 mm, 1°) again
+            from the same θ(0) with every orientation weight times ``factor``, and keep the better
+            answer (:func:`vanet.pose_solve.retry_misses`); None (the default): no retry.
     """
 
     network: str = "exact"
@@ -76,6 +80,7 @@ class GenerationConfig:
     link_radius: float | tuple[float, ...] = 0.0
     field: FieldConfig = FieldConfig()
     solver: SolverConfig = SolverConfig()
+    retry: PoseRetry | None = None
 
     def check(self) -> None:
         """Goals and random goals are exclusive; at most one batch source."""
@@ -139,53 +144,14 @@ class GenerateConfig(SceneConfig):
         for i, g in enumerate(gen.goals):
             if len(g) != dim:
                 raise ValueError(f"generation.goals[{i}]: expected {dim} values{what}")
-        for i, pc in enumerate(gen.planners):  # pose planners: checked by check_spatial
+        for i, pc in enumerate(gen.planners):  # pose planners: checked by spatial.check
             if dim == POSE_DIM:
                 break
             if pc.goal is not None and len(pc.goal) != dim:
                 raise ValueError(f"generation.planners[{i}].goal: expected {dim} coordinates")
             if isinstance(pc.weight, tuple) and len(pc.weight) not in (1, dim):
                 raise ValueError(f"generation.planners[{i}].weight: expected 1 or {dim} values")
-        check_spatial(self, arm)
-
-
-def check_spatial(cfg: GenerateConfig, arm: Any) -> None:
-    """Obstacles of the arm's space, link radii, buildable planners, pose network, timing."""
-    gen = cfg.generation
-    dim, spatial = arm.task_dim, arm.frame_dim == 6
-    for i, ob in enumerate(gen.obstacles):
-        if isinstance(ob, Sphere | Capsule3D | Box3D) != spatial:
-            space, use = (
-                ("spatial", "sphere, capsule3d, box3d")
-                if spatial
-                else ("planar", "circle, capsule, box")
-            )
-            raise ValueError(
-                f"generation.obstacles[{i}]: a {ob.type!r} obstacle does not fit this {space} "
-                f"arm (use {use})"
-            )
-    if isinstance(gen.link_radius, tuple) and len(gen.link_radius) not in (1, arm.n_joints):
-        raise ValueError(
-            f"generation.link_radius: expected 1 or {arm.n_joints} values (one per link), got "
-            f"{len(gen.link_radius)}"
-        )
-    for i, pc in enumerate(gen.planners):
-        try:
-            build_planner(pc, dim, gen.obstacles, gen.field)
-        except (ValueError, ArgumentError) as exc:
-            raise ValueError(f"generation.planners[{i}].{exc}") from exc
-    if dim == POSE_DIM and gen.network != "exact":
-        raise ValueError(
-            "generation.network: pose coordinates use the exact kinematics (a structured network "
-            "holds the links' orientations fixed: nothing to learn, docs/spatial.md)"
-        )
-    if cfg.timing is not None:
-        if gen.goals or gen.random_goals:
-            raise ValueError("timing: a timed trajectory is of one motion, not of a batch of goals")
-        try:
-            cfg.timing.limits(arm)
-        except ValueError as exc:
-            raise ValueError(f"timing.{exc}") from exc
+        spatial.check(self, arm)
 
 
 #: The schema of this command's configs.
@@ -329,10 +295,10 @@ def judge(cfg: GenerateConfig, traj: Trajectory) -> Assessment | None:
     )  # fmt: skip
 
 
-def write_outputs(out: Path, cfg: GenerateConfig, traj: Trajectory) -> None:
-    """trajectory.npz (+ sidecar), the pictures of element 0, and the timed trajectory's files."""
-    arm = cfg.arm.build()
-    arrays = traj.arrays()
+def write_outputs(out: Path, cfg: GenerateConfig, answers: Retried) -> None:
+    """trajectory.npz (+ sidecar; with ``retry`` also its record), element 0's pictures, timing."""
+    arm, traj = cfg.arm.build(), answers.trajectory
+    arrays = {**traj.arrays(), **(answers.arrays() if cfg.generation.retry else {})}
     verdict = judge(cfg, traj)
     if verdict is not None:
         arrays["clearance"] = verdict.clearance
@@ -385,9 +351,9 @@ def position_errors(cfg: GenerateConfig, traj: Trajectory) -> torch.Tensor:
     return traj.error
 
 
-def notes(cfg: GenerateConfig, traj: Trajectory, lines: int = 16) -> list[str]:
-    """What a run reports beyond the summary: pose errors (pose coordinates) and the timing."""
-    arm = cfg.arm.build()
+def notes(cfg: GenerateConfig, answers: Retried, lines: int = 16) -> list[str]:
+    """Beyond the summary: pose errors (pose coordinates), the retry's record and the timing."""
+    arm, traj, retry = cfg.arm.build(), answers.trajectory, cfg.generation.retry
     out = []
     if arm.task_dim == POSE_DIM and judge(cfg, traj) is None:  # a verdict gives the angle too
         dist, angle = pose_errors(traj)
@@ -400,12 +366,40 @@ def notes(cfg: GenerateConfig, traj: Trajectory, lines: int = 16) -> list[str]:
             ]
             if parts:
                 out.append(f"[{b}] from the pose goal: " + "; ".join(parts))
+    out += answers.lines(retry.factor, lines) if retry else []
     if cfg.timing is not None:
         first = traj.element(0)
         out.append(
             spatial.timing_line(spatial.timed(cfg.timing, arm, first.theta[0]), cfg.timing, arm)
         )
     return out
+
+
+def motions(cfg: GenerateConfig, progress: bool = True) -> Retried:
+    """The in-process motion of ``cfg``, and with ``generation.retry`` the retry of its misses.
+
+    The retry (:func:`vanet.pose_solve.retry_misses`) runs the missed elements again from the
+    same θ(0) with every planner's orientation weights times ``retry.factor``; its measure q is
+    the largest over the required points (goal planners; hold and base are preferences).
+    """
+    gen = cfg.generation
+    if gen.retry is None:
+        solver, theta0 = build(cfg)
+        return Retried.alone(solver.run(theta0, progress=progress))
+
+    def motion(factor: float, elements: torch.Tensor | None) -> Trajectory:
+        planners = tuple(
+            dataclasses.replace(pc, weight=stronger(pose_weights(pc), factor))
+            for pc in gen.planners
+        )
+        turned = dataclasses.replace(cfg, generation=dataclasses.replace(gen, planners=planners))
+        solver, theta0 = build(turned, goals=None if elements is None else elements.tolist())
+        return solver.run(theta0, progress=progress)
+
+    required = [
+        build_planner(pc, POSE_DIM, gen.obstacles, gen.field).required for pc in gen.planners
+    ]
+    return retry_misses(motion, gen.retry, required)
 
 
 def generate(
@@ -415,8 +409,8 @@ def generate(
     split: str = "subsystems",
     timeout: float = 30.0,
     progress: bool = True,
-) -> Trajectory | None:
-    """The motion of ``cfg``: in-process, or over ``nproc`` processes (or torchrun's ranks).
+) -> Retried | None:
+    """The motion of ``cfg``: in-process (:func:`motions`), or over ``nproc`` processes (or ranks).
 
     Args:
         cfg: The resolved config.
@@ -427,12 +421,18 @@ def generate(
         progress: Show a progress bar on stderr.
 
     Returns:
-        The trajectory, or None on a torchrun rank that holds no result.
+        The answers (``.trajectory``; the retry's record with ``generation.retry``), or None on
+        a torchrun rank that holds no result.
+
+    Raises:
+        UsageError: ``generation.retry`` with more than one process (it runs in-process).
     """
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if nproc <= 1 and world <= 1:
-        gen, theta0 = build(cfg)
-        return gen.run(theta0, progress=progress)
+        return motions(cfg, progress)
+    if cfg.generation.retry is not None:
+        flag = f"WORLD_SIZE {world}" if world > 1 else f"--nproc {nproc}"
+        raise UsageError(f"{flag}: generation.retry runs in one process (drop one of them)")
     from vanet import parallel
 
     goals = batch_goals(cfg, cfg.arm.build())
@@ -440,8 +440,10 @@ def generate(
     partial = out.with_name(f"{out.name}.partial")  # where a lost process's run is saved
     task = (build, (cfg,), labels(cfg), batch, split, timeout, partial, progress)
     if world > 1:  # started by torchrun: this process is one rank
-        return parallel.generate(*task).trajectory
-    return parallel.spawn(parallel.generate, nproc, task, timeout=timeout)[0].trajectory
+        traj = parallel.generate(*task).trajectory
+    else:
+        traj = parallel.spawn(parallel.generate, nproc, task, timeout=timeout)[0].trajectory
+    return None if traj is None else Retried.alone(traj)
 
 
 def run(
@@ -451,21 +453,22 @@ def run(
     split: str = "subsystems",
     timeout: float = 30.0,
     progress: bool = True,
-) -> Trajectory | None:
+) -> Retried | None:
     """:func:`generate` and write the run directory ``out`` (one writer under torchrun).
 
     Returns:
-        The trajectory, or None on a torchrun rank other than the writer.
+        The answers (``.trajectory``), or None on a torchrun rank other than the writer.
     """
-    traj = generate(cfg, out, nproc, split, timeout, progress)
-    if traj is None or int(os.environ.get("RANK", "0")) != 0:
+    answers = generate(cfg, out, nproc, split, timeout, progress)
+    if answers is None or int(os.environ.get("RANK", "0")) != 0:
         return None
     from vanet import tblog  # deferred: TensorBoard is slow to import
 
+    traj = answers.trajectory
     with run_directory(out, cfg) as stage:
-        write_outputs(stage, cfg, traj)
+        write_outputs(stage, cfg, answers)
         tblog.generation(stage / "tb", traj, cfg.virtual_points(), cfg.arm.n_joints)
-    return traj
+    return answers
 
 
 __all__ = [
@@ -479,6 +482,7 @@ __all__ = [
     "judge",
     "labels",
     "load_networks",
+    "motions",
     "notes",
     "planner_weights",
     "position_errors",

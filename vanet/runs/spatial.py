@@ -1,6 +1,7 @@
 """What a generation run adds for spatial arms: pose errors, 3-D pictures and the timed trajectory.
 
-Used by :mod:`vanet.runs.generate` (docs/spatial.md): the ``timing`` section's schema
+Used by :mod:`vanet.runs.generate` (docs/spatial.md): the checks of a config on a spatial arm
+(:func:`check`: obstacles, planners, ``timing``, ``retry``), the ``timing`` section's schema
 (:class:`TimingConfig`), the time law of a generated path (:func:`timed`, TOPP-RA through
 :mod:`vanet.timing`) and its files (``joint_trajectory.json`` shaped as a ROS ``JointTrajectory``,
 ``joint_trajectory.csv`` and the arrays ``t``, ``theta_t``, ``dtheta_t``, ``ddtheta_t`` of
@@ -20,7 +21,10 @@ import numpy as np
 import torch
 
 from vanet import rotations
+from vanet.errors import ArgumentError
 from vanet.export import write_csv, write_json
+from vanet.obstacles import Box3D, Capsule3D, Sphere
+from vanet.planning import POSE_DIM, build_planner
 from vanet.timing import TimedTrajectory, time_parameterise
 
 #: The largest number of grid intervals per path interval a config may ask for.
@@ -101,6 +105,60 @@ class TimingConfig:
                 raise ValueError(f"{name}: expected 1 or {m} values, got {len(_values(values))}")
             out.append(torch.tensor(_values(values), dtype=torch.float64).expand(m))
         return out[0], out[1]
+
+
+def check(cfg: Any, arm: Any) -> None:
+    """A generation config's obstacles of the arm's space, link radii, planners, pose network, timing.
+
+    And ``generation.retry``: on pose coordinates, without obstacles, with a required point.
+    """
+    gen = cfg.generation
+    dim, spatial = arm.task_dim, arm.frame_dim == 6
+    for i, ob in enumerate(gen.obstacles):
+        if isinstance(ob, Sphere | Capsule3D | Box3D) != spatial:
+            space, use = (
+                ("spatial", "sphere, capsule3d, box3d")
+                if spatial
+                else ("planar", "circle, capsule, box")
+            )
+            raise ValueError(
+                f"generation.obstacles[{i}]: a {ob.type!r} obstacle does not fit this {space} "
+                f"arm (use {use})"
+            )
+    if isinstance(gen.link_radius, tuple) and len(gen.link_radius) not in (1, arm.n_joints):
+        raise ValueError(
+            f"generation.link_radius: expected 1 or {arm.n_joints} values (one per link), got "
+            f"{len(gen.link_radius)}"
+        )
+    required = []
+    for i, pc in enumerate(gen.planners):
+        try:
+            required.append(build_planner(pc, dim, gen.obstacles, gen.field).required)
+        except (ValueError, ArgumentError) as exc:
+            raise ValueError(f"generation.planners[{i}].{exc}") from exc
+    if gen.retry is not None and dim != POSE_DIM:
+        raise ValueError(
+            "generation.retry: it turns the orientation weights: pose coordinates only (a "
+            "spatial URDF arm with orientation: true)"
+        )
+    if gen.retry is not None and gen.obstacles:
+        raise ValueError(
+            "generation.retry: not with obstacles (its measure q sees the pose, not the clearance)"
+        )
+    if gen.retry is not None and not any(required):
+        raise ValueError("generation.retry: no required point (a pose goal) for its measure q")
+    if dim == POSE_DIM and gen.network != "exact":
+        raise ValueError(
+            "generation.network: pose coordinates use the exact kinematics (a structured network "
+            "holds the links' orientations fixed: nothing to learn, docs/spatial.md)"
+        )
+    if cfg.timing is not None:
+        if gen.goals or gen.random_goals:
+            raise ValueError("timing: a timed trajectory is of one motion, not of a batch of goals")
+        try:
+            cfg.timing.limits(arm)
+        except ValueError as exc:
+            raise ValueError(f"timing.{exc}") from exc
 
 
 def joint_names(arm: Any) -> tuple[str, ...]:
@@ -188,6 +246,7 @@ def timing_line(traj: TimedTrajectory, timing: TimingConfig, arm: Any) -> str:
 
 __all__ = [
     "TimingConfig",
+    "check",
     "joint_names",
     "pictures",
     "timed",
