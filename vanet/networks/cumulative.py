@@ -98,7 +98,12 @@ def sinusoidal_kinematics(
     phi = torch.cumsum(theta, dim=-1)
     units = [phi.cos(), phi.sin()] + ([theta] if bias is not None else [])
     inputs = torch.cat(units, dim=-1)  # (B, 2m or 3m)
-    out = inputs @ matrix if bias is None else torch.addmm(bias, inputs, matrix)
+    # One (1, k) @ (k, N) product per element (a batched product, not one (B, k) @ (k, N)): the
+    # library's (B, k) matrix product rounds differently for different B, this one does not, so
+    # an element's motion is bitwise the one it has alone (tests: batched = looped).
+    out = torch.bmm(inputs[:, None, :], matrix.expand(b, -1, -1))[:, 0]
+    if bias is not None:
+        out = out + bias
     nl = matrix.shape[1] // (1 + m)
     l = nl // n
     return out[:, :nl].view(b, n, l), out[:, nl:].view(b, n, l, m)
