@@ -130,12 +130,20 @@ def _cross_matrix(v: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
     return (v @ spread).unflatten(-1, (6, 6))
 
 
-class _Kinematics(NamedTuple):
-    """The chain at one θ, in base coordinates."""
+class ChainFrames(NamedTuple):
+    """The chain's joint frames at one θ (batch B), base coordinates, joint-major.
 
-    axes: torch.Tensor  # S_k, (m, B, 6)
-    inertia: torch.Tensor  # I_k, (m, B, 6, 6)
-    poses: torch.Tensor  # ⁰T_k, (m, B, 4, 4)
+    What the plant and the points on the chain (:class:`vanet.chain_points.ChainPoints`) share:
+    computed once per state by :meth:`ChainDynamics.frames`.
+
+    Attributes:
+        poses: (m, B, 4, 4) ⁰T_k = (R_k, p_k), body k's frame; p_k is joint k's origin [m].
+        axes: (m, B, 6) S_k = (R_k s_ω; p_k × R_k s_ω + R_k s_v), joint k's motion axis; for a
+            revolute joint its angular part is ω_k = R_k a_k, the joint's unit axis.
+    """
+
+    poses: torch.Tensor
+    axes: torch.Tensor
 
 
 class ChainDynamics:
@@ -255,8 +263,12 @@ class ChainDynamics:
             }
         return self._cache[key]
 
-    def _kinematics(self, theta: torch.Tensor) -> tuple[_Kinematics, dict[str, torch.Tensor]]:
-        """Poses, S_k and I_k at θ (the module docstring's first block)."""
+    def frames(self, theta: torch.Tensor) -> ChainFrames:
+        """The joint frames ⁰T_k and axes S_k at θ (the module docstring's first block).
+
+        Args:
+            theta: (B, m) joint coordinates [rad or m].
+        """
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
         c = self._constants(theta)
@@ -267,9 +279,19 @@ class ChainDynamics:
         turned = _per_joint(poses, c["axis"])  # (R s_ω, R s_v), (m, B, 4, 2)
         z, pos = turned[..., :3, 0], poses[..., :3, 3]
         axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., :3, 1]), -1)  # S_k
+        return ChainFrames(poses, axes)
+
+    def _inertia(self, frames: ChainFrames, c: dict[str, torch.Tensor]) -> torch.Tensor:
+        """I_k in base coordinates from the poses: (m, B, 6, 6) (the module docstring)."""
+        poses = frames.poses
         pseudo = _per_joint(poses, c["pseudo"]) @ poses.mT  # J_k = ⁰T_k J^b_k ⁰T_kᵀ
-        inertia = (pseudo.flatten(-2) @ c["spatial"]).unflatten(-1, (6, 6))  # I_k, (m, B, 6, 6)
-        return _Kinematics(axes, inertia, poses), c
+        return (pseudo.flatten(-2) @ c["spatial"]).unflatten(-1, (6, 6))
+
+    def _given(
+        self, theta: torch.Tensor, frames: ChainFrames | None
+    ) -> tuple[ChainFrames, dict[str, torch.Tensor]]:
+        """``frames`` (computed at ``theta`` by the caller) or the frames at ``theta``."""
+        return self.frames(theta) if frames is None else frames, self._constants(theta)
 
     @staticmethod
     def _mass_gravity(
@@ -287,50 +309,53 @@ class ChainDynamics:
 
     @staticmethod
     def _coriolis(
-        kin: _Kinematics, dtheta: torch.Tensor, c: dict[str, torch.Tensor]
+        axes: torch.Tensor, inertia: torch.Tensor, dtheta: torch.Tensor, c: dict[str, torch.Tensor]
     ) -> torch.Tensor:
         """RNEA with θ̈ = 0 and no gravity: h = Sᵀ Σ_{k>=i} (I a + v ×_f I v), (B, m)."""
-        rate = kin.axes * dtheta.T[..., None]  # S_j θ̇_j, (m, B, 6)
+        rate = axes * dtheta.T[..., None]  # S_j θ̇_j, (m, B, 6)
         vel = rate.cumsum(0)  # v_k
         cross = _cross_matrix(vel, c["spread"])  # [v_k]×, (m, B, 6, 6)
         acc = (cross @ rate[..., None]).cumsum(0)  # a_k = Σ_j v_j × S_j θ̇_j, (m, B, 6, 1)
-        both = kin.inertia @ torch.cat((vel[..., None], acc), -1)  # (I_k v_k, I_k a_k)
+        both = inertia @ torch.cat((vel[..., None], acc), -1)  # (I_k v_k, I_k a_k)
         force = both[..., 1] - (both[..., :1].mT @ cross)[..., 0, :]  # f_k = I a − [v]×ᵀ I v
-        return (kin.axes * _suffix_sum(force)).sum(-1).T.contiguous()
+        return (axes * _suffix_sum(force)).sum(-1).T.contiguous()
 
     def terms(
-        self, theta: torch.Tensor, dtheta: torch.Tensor
+        self, theta: torch.Tensor, dtheta: torch.Tensor, frames: ChainFrames | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(M, h, G) at once, sharing the poses: ``(B, m, m), (B, m), (B, m)`` [kg m², N m, N m].
 
         (kg m² and N m for revolute joints; kg and N in the rows and columns of prismatic ones.)
+        ``frames``: :meth:`frames` at ``theta``, if the caller has them (they are not recomputed).
         """
-        kin, c = self._kinematics(theta)
-        mass, gravity = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)
-        return mass, self._coriolis(kin, dtheta, c), gravity
+        fr, c = self._given(theta, frames)
+        inertia = self._inertia(fr, c)
+        mass, gravity = self._mass_gravity(fr.axes, _suffix_sum(inertia), c)
+        return mass, self._coriolis(fr.axes, inertia, dtheta, c), gravity
 
     def inertia_and_coriolis(
-        self, theta: torch.Tensor, dtheta: torch.Tensor
+        self, theta: torch.Tensor, dtheta: torch.Tensor, frames: ChainFrames | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """(M, h) at once, sharing the poses, without G: ``(B, m, m), (B, m)``."""
-        kin, c = self._kinematics(theta)
-        mass = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[0]
-        return mass, self._coriolis(kin, dtheta, c)
+        """(M, h) at once, sharing the poses, without G: ``(B, m, m), (B, m)`` (``frames``: as :meth:`terms`)."""
+        fr, c = self._given(theta, frames)
+        inertia = self._inertia(fr, c)
+        mass = self._mass_gravity(fr.axes, _suffix_sum(inertia), c)[0]
+        return mass, self._coriolis(fr.axes, inertia, dtheta, c)
 
     def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
         """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
-        kin, c = self._kinematics(theta)
-        return self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[0]
+        fr, c = self._given(theta, None)
+        return self._mass_gravity(fr.axes, _suffix_sum(self._inertia(fr, c)), c)[0]
 
     def coriolis(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """Coriolis and centrifugal term h(θ, θ̇) = C(θ, θ̇) θ̇: ``(B, m), (B, m) -> (B, m)`` [N m]."""
-        kin, c = self._kinematics(theta)
-        return self._coriolis(kin, dtheta, c)
+        fr, c = self._given(theta, None)
+        return self._coriolis(fr.axes, self._inertia(fr, c), dtheta, c)
 
     def gravity_torque(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity term G(θ) = ∂U/∂θ: ``(B, m) -> (B, m)`` [N m]."""
-        kin, c = self._kinematics(theta)
-        return self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[1]
+        fr, c = self._given(theta, None)
+        return self._mass_gravity(fr.axes, _suffix_sum(self._inertia(fr, c)), c)[1]
 
     def kinetic_energy(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """K = ½ θ̇ᵀ M(θ) θ̇ (35): ``(B, m), (B, m) -> (B,)`` [J]."""
@@ -338,8 +363,8 @@ class ChainDynamics:
 
     def potential_energy(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity's U = −g · Σ_k m_k x_k (zero at the base origin) plus the stops' U: ``(B,)`` [J]."""
-        kin, c = self._kinematics(theta)
-        first_moment = (kin.poses[..., :3, :] @ c["com"][:, None, :, None])[..., 0].sum(0)  # Σ m x
+        fr, c = self._given(theta, None)
+        first_moment = (fr.poses[..., :3, :] @ c["com"][:, None, :, None])[..., 0].sum(0)  # Σ m x
         energy = first_moment @ c["ag"][3:]  # a_g's linear part is −g
         stops = None if self.stops is None else self.stops.evaluate(theta, torch.zeros_like(theta))
         return energy if stops is None else energy + stops[1]

@@ -155,6 +155,7 @@ class Subsystems:
         mu: torch.Tensor,
         grad_q: torch.Tensor,
         gravity: torch.Tensor,
+        points: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> SubsystemOutput:
         """δ^i (33) and τ^i (32) of every subsystem from its own virtual arm.
 
@@ -164,8 +165,9 @@ class Subsystems:
             mu: (B,) the common multiplier μ.
             grad_q: (B, m) ∂Q/∂θ of the common potential.
             gravity: (B, m) G(θ), of which each subsystem compensates its share.
+            points: ``kinematics(theta)`` if the caller has it (X_v (B, n, l), J_v (B, n, l, m)).
         """
-        x, jac = self.kinematics(theta)  # (B, n, l), (B, n, l, m)
+        x, jac = self.kinematics(theta) if points is None else points  # (B, n, l), (B, n, l, m)
         err = self.targets.to(x) - x
         force = self.weights.to(x) * err
         delta = (jac.mT @ force[..., None])[..., 0]  # (B, n, m)
@@ -337,6 +339,8 @@ class Controller:
             ndim=(2, 0, 0, 1, 2),
         )
         self.damping = subsystems.damping.sum(-2)  # B = Σ B^i, (m,) or (B, m)
+        #: The subsystems' points read the plant's joint frames (:class:`vanet.chain_points.ChainPoints`).
+        self.shares_frames = getattr(subsystems.kinematics, "plant", None) is dynamics
         self._repeated: dict[int, Controller] = {}
 
     @property
@@ -360,10 +364,31 @@ class Controller:
         m = self.dynamics.n_joints
         return y[:, :m], y[:, m : 2 * m], y[:, 2 * m]
 
-    def delta(self, theta: torch.Tensor) -> torch.Tensor:
-        """δ = Σ_i δ^i = Σ_i J_v^iᵀ W^i (X_v^{i*} − X_v^i) (33): ``(B, m) -> (B, m)`` [N m]."""
+    def points_and_plant(
+        self, theta: torch.Tensor, dtheta: torch.Tensor, gravity: bool
+    ) -> tuple[tuple[torch.Tensor, torch.Tensor], tuple[torch.Tensor, ...]]:
+        """The subsystems' (X_v, J_v) and the plant's (M, h), with G if ``gravity``, at one state.
+
+        When the subsystems' points read the plant's joint frames (:attr:`shares_frames`), the
+        frames are computed once here and given to both; otherwise each computes its own.
+        """
+        dyn: Any = self.dynamics
+        plant = dyn.terms if gravity else dyn.inertia_and_coriolis
+        kin: Any = self.subsystems.kinematics
+        if not self.shares_frames:
+            return kin(theta), plant(theta, dtheta)
+        frames = dyn.frames(theta)
+        return kin.at(frames), plant(theta, dtheta, frames)
+
+    def delta(
+        self, theta: torch.Tensor, points: tuple[torch.Tensor, torch.Tensor] | None = None
+    ) -> torch.Tensor:
+        """δ = Σ_i δ^i = Σ_i J_v^iᵀ W^i (X_v^{i*} − X_v^i) (33): ``(B, m) -> (B, m)`` [N m].
+
+        ``points``: the subsystems' ``kinematics(theta)``, if the caller has it.
+        """
         subs = self.subsystems
-        x, jac = subs.kinematics(theta)  # (B, n, l), (B, n, l, m): one call for all points
+        x, jac = subs.kinematics(theta) if points is None else points  # one call for all points
         force = subs.weights * (subs.targets - x)
         b, m = theta.shape  # Σ_i J_v^iᵀ F^i as one (1, n l) x (n l, m) product per row:
         return (force.reshape(b, 1, -1) @ jac.reshape(b, -1, m))[:, 0]
@@ -378,8 +403,8 @@ class Controller:
         not evaluated here (it is in :meth:`evaluate`).
         """
         theta, dtheta, q = self.split(y)
-        delta = self.delta(theta)
-        mass, coriolis = self.dynamics.inertia_and_coriolis(theta, dtheta)
+        points, (mass, coriolis) = self.points_and_plant(theta, dtheta, gravity=False)
+        delta = self.delta(theta, points)
         mult = self.multiplier
         mu = mult.mu(q)
         pot = self.potential.value(theta)
@@ -410,8 +435,9 @@ class Controller:
         dyn = self.dynamics
         mu = self.multiplier.mu(q)
         pot = self.potential.value(theta)
-        mass, coriolis, gravity = dyn.terms(theta, dtheta)
-        subs = self.subsystems.evaluate(theta, dtheta, mu, self.potential.gradient(theta), gravity)
+        points, (mass, coriolis, gravity) = self.points_and_plant(theta, dtheta, gravity=True)
+        grad = self.potential.gradient(theta)
+        subs = self.subsystems.evaluate(theta, dtheta, mu, grad, gravity, points)
         tau, delta = subs.torque.sum(1), subs.delta.sum(1)  # (31) and δ = Σ δ^i
         dq, dmu = self.multiplier.rates(q, torch.linalg.vector_norm(delta, dim=-1), pot, mu)
         dissipation = (self.damping * dtheta * dtheta).sum(-1) - self.n * pot * dmu

@@ -19,7 +19,7 @@ import functools
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import torch
 
@@ -29,6 +29,7 @@ from vanet.control import (
     Controller,
     ControlResult,
     Multiplier,
+    Plant,
     Status,
     Subsystems,
     VirtualKinematics,
@@ -58,11 +59,22 @@ from vanet.virtual import VirtualPoint
 
 
 def subsystem_kinematics(
-    source: str, arm: Any, points: Sequence[VirtualPoint]
+    source: str, arm: Any, points: Sequence[VirtualPoint], dynamics: Plant | None = None
 ) -> VirtualKinematics:
-    """The subsystems' own virtual arms from ``source`` (see :class:`ControlSettings`)."""
+    """The subsystems' own virtual arms from ``source`` (see :class:`ControlSettings`).
+
+    ``exact`` on a spatial URDF arm (positions) whose plant ``dynamics`` is the arm's
+    :class:`~vanet.chain_dynamics.ChainDynamics`: the points read the plant's joint frames
+    (:class:`~vanet.chain_points.ChainPoints`, the exact kinematics; the controller computes the
+    frames once per state for both).
+    """
     if source == "exact-network":  # the path a trained network takes: J_v^i by autograd
         return functools.partial(KinematicsNetwork.points_and_jacobian, ExactNetwork(arm, points))
+    spatial = hasattr(arm, "structure") and not arm.planar and not arm.orientation
+    if source == "exact" and spatial and getattr(dynamics, "arm", None) is arm:
+        from vanet.chain_points import ChainPoints  # deferred: the URDF model
+
+        return ChainPoints(cast(Any, dynamics), points)
     return subsystem_network(source, arm, points, "control.kinematics").points_and_jacobian
 
 
@@ -153,8 +165,9 @@ def build_batch(
         values = [torch.as_tensor(getattr(r, name), dtype=F64) for r in runs]
         return values[0] if single else torch.stack(values)
 
+    dynamics = plant(first)
     subsystems = Subsystems(
-        subsystem_kinematics(first.control.kinematics, arm, points),
+        subsystem_kinematics(first.control.kinematics, arm, points, dynamics),
         stack("targets"),
         stack("weights"),
         stack("damping"),
@@ -169,7 +182,7 @@ def build_batch(
         float(alpha) if single else alpha,
         ctl.multiplier.scaled,
     )
-    controller = Controller(plant(first), subsystems, potential, multiplier)
+    controller = Controller(dynamics, subsystems, potential, multiplier)
     return controller, theta0.reshape(len(runs), -1), stack("q0").reshape(len(runs))
 
 
