@@ -101,17 +101,15 @@ def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
     return x.flip(0).cumsum(0).flip(0)
 
 
-def _prefix_product(local: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
+def _prefix_product(local: torch.Tensor) -> torch.Tensor:
     """⁰T_k = T_1 ⋯ T_k along dim 0 in ⌈log₂ m⌉ batched products (Hillis-Steele scan).
 
-    Args:
-        local: (m, B, 4, 4) the joints' transforms T_k.
-        eye: (m, 1, 4, 4) identities, the padding of the shifted operand.
+    Round r multiplies the products of spans 2^r that have a left neighbour and keeps the first
+    2^r, which are complete: ``(m, B, 4, 4) -> (m, B, 4, 4)``.
     """
     out, span, m = local, 1, local.shape[0]
     while span < m:
-        shifted = torch.cat((eye[:span].expand(-1, out.shape[1], -1, -1), out[: m - span]), 0)
-        out, span = shifted @ out, 2 * span
+        out, span = torch.cat((out[:span], out[: m - span] @ out[span:]), 0), 2 * span
     return out
 
 
@@ -202,7 +200,6 @@ class ChainDynamics:
             "ag": torch.cat((torch.zeros(3, dtype=F64), -self.gravity)),  # (6,)
             "com": torch.cat((com, torch.ones(m, 1, dtype=F64)), -1) * mass[:, None],
             "spread": spread,
-            "eye": torch.eye(4, dtype=F64).expand(m, 1, 4, 4),
             "upper": torch.ones(m, m, dtype=torch.bool).triu(),
         }
         self._cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {}
@@ -275,7 +272,7 @@ class ChainDynamics:
         th = theta.T  # joint-major: the per-joint constants multiply whole batches
         coef = torch.stack((th.sin(), 1 - th.cos(), th), dim=-1)  # (m, B, 3)
         local = (coef @ c["motion"]).unflatten(-1, (4, 4)) + c["tree"]  # X_k J_k(θ_k)
-        poses = _prefix_product(local, c["eye"])  # ⁰T_k, (m, B, 4, 4)
+        poses = _prefix_product(local)  # ⁰T_k, (m, B, 4, 4)
         turned = _per_joint(poses, c["axis"])  # (R s_ω, R s_v), (m, B, 4, 2)
         z, pos = turned[..., :3, 0], poses[..., :3, 3]
         axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., :3, 1]), -1)  # S_k
@@ -294,18 +291,20 @@ class ChainDynamics:
         return self.frames(theta) if frames is None else frames, self._constants(theta)
 
     @staticmethod
-    def _mass_gravity(
+    def _mass(
         axes: torch.Tensor, composite: torch.Tensor, c: dict[str, torch.Tensor]
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """CRBA and gravity from the composites: M (B, m, m) and G (B, m).
-
-        M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored; G_i = S_iᵀ I^c_i a_g (the RNEA with θ̇ = 0
-        and the base accelerating at −g).
-        """
+    ) -> torch.Tensor:
+        """CRBA from the composites: M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored, (B, m, m)."""
         force = (composite @ axes[..., None])[..., 0]  # I^c_j S_j, (m, B, 6)
         product = axes.transpose(0, 1) @ force.permute(1, 2, 0)  # S_i · I^c_j S_j, (B, m, m)
-        mass = torch.where(c["upper"], product, product.mT)  # kept for i <= j, mirrored
-        return mass, (axes * (composite @ c["ag"])).sum(-1).T.contiguous()
+        return torch.where(c["upper"], product, product.mT)  # kept for i <= j, mirrored
+
+    @staticmethod
+    def _gravity(
+        axes: torch.Tensor, composite: torch.Tensor, c: dict[str, torch.Tensor]
+    ) -> torch.Tensor:
+        """G_i = S_iᵀ I^c_i a_g (the RNEA with θ̇ = 0 and the base accelerating at −g), (B, m)."""
+        return (axes * (composite @ c["ag"])).sum(-1).T.contiguous()
 
     @staticmethod
     def _coriolis(
@@ -330,7 +329,8 @@ class ChainDynamics:
         """
         fr, c = self._given(theta, frames)
         inertia = self._inertia(fr, c)
-        mass, gravity = self._mass_gravity(fr.axes, _suffix_sum(inertia), c)
+        composite = _suffix_sum(inertia)
+        mass, gravity = self._mass(fr.axes, composite, c), self._gravity(fr.axes, composite, c)
         return mass, self._coriolis(fr.axes, inertia, dtheta, c), gravity
 
     def inertia_and_coriolis(
@@ -339,13 +339,13 @@ class ChainDynamics:
         """(M, h) at once, sharing the poses, without G: ``(B, m, m), (B, m)`` (``frames``: as :meth:`terms`)."""
         fr, c = self._given(theta, frames)
         inertia = self._inertia(fr, c)
-        mass = self._mass_gravity(fr.axes, _suffix_sum(inertia), c)[0]
+        mass = self._mass(fr.axes, _suffix_sum(inertia), c)
         return mass, self._coriolis(fr.axes, inertia, dtheta, c)
 
     def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
         """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
         fr, c = self._given(theta, None)
-        return self._mass_gravity(fr.axes, _suffix_sum(self._inertia(fr, c)), c)[0]
+        return self._mass(fr.axes, _suffix_sum(self._inertia(fr, c)), c)
 
     def coriolis(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """Coriolis and centrifugal term h(θ, θ̇) = C(θ, θ̇) θ̇: ``(B, m), (B, m) -> (B, m)`` [N m]."""
@@ -355,7 +355,7 @@ class ChainDynamics:
     def gravity_torque(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity term G(θ) = ∂U/∂θ: ``(B, m) -> (B, m)`` [N m]."""
         fr, c = self._given(theta, None)
-        return self._mass_gravity(fr.axes, _suffix_sum(self._inertia(fr, c)), c)[1]
+        return self._gravity(fr.axes, _suffix_sum(self._inertia(fr, c)), c)
 
     def kinetic_energy(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """K = ½ θ̇ᵀ M(θ) θ̇ (35): ``(B, m), (B, m) -> (B,)`` [J]."""

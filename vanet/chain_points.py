@@ -91,8 +91,7 @@ class ChainPoints:
         poses = frames.poses  # (m, B, 4, 4)
         x = (poses[c["link"]] @ c["local"][:, None, :, None])[..., :3, 0]  # (n, B, 3)
         lever = x[:, None] - poses[:, :, :3, 3]  # X − p_j, (n, m, B, 3)
-        omega = frames.axes[..., :3].expand_as(lever)  # ω_j
-        cols = torch.linalg.cross(omega, lever) * c["moves"]  # (n, m, B, 3)
+        cols = torch.linalg.cross(frames.axes[None, ..., :3], lever) * c["moves"]  # ω_j × (X − p_j)
         return x.transpose(0, 1), cols.permute(2, 0, 3, 1)
 
     def __repr__(self) -> str:
