@@ -125,9 +125,9 @@ def test_the_loop_computes_the_frames_once_and_its_rhs_is_unchanged(name, monkey
 
 
 def test_the_trajectory_is_unchanged_at_fixed_steps():
-    # fixed-step RK4: the adaptive integrators' step-size control turns a one-ulp change of the
-    # state into ~1e-6 rad over a second (a 1e-15 relative change of θ(0) does the same), so
-    # the comparison that resolves the frames' rounding is at fixed steps
+    # fixed-step RK4: the config's adaptive runs (rodas3, also dopri5) move by 1e-6–1e-5 rad
+    # over 1–3 s from a one-ulp change (a 1e-15 relative change of θ(0) does the same, measured),
+    # so the comparison that resolves the frames' rounding is at fixed steps
     shared, own, theta0 = _controllers("iiwa14_control")
     rk4 = ODE_INTEGRATORS["rk4"](dt=1e-3)
     runs = [

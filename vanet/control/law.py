@@ -64,7 +64,10 @@ class VirtualKinematics(Protocol):
 
     Row i is subsystem i's own virtual end-point X_v^i and Jacobian J_v^i, computed from its own
     virtual arm only: e.g. the bound :meth:`~vanet.networks.KinematicsNetwork.points_and_jacobian`
-    of the subsystems' network (analytic for the exact kinematics of a planar arm).
+    of the subsystems' network (analytic for the exact kinematics of a planar arm). One whose
+    ``plant`` is the controller's plant and that has ``at(frames)`` (the exact kinematics of a
+    URDF chain, :class:`vanet.chain_points.ChainPoints`) is given the plant's joint frames
+    instead, so that they are computed once per state (:meth:`Controller.points_and_plant`).
     """
 
     def __call__(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -130,7 +130,8 @@ class ControlSettings:
             gravity's acceleration in the base frame [m/s²].
         stops: Mechanical stops at the joint limits (vanet's option, not the paper's: ``{}`` for
             the defaults); ``null``, the default, is the paper's plant (27): the joints turn freely.
-        kinematics: Where each subsystem gets X_v^i and J_v^i: ``exact`` (the analytic kinematics),
+        kinematics: Where each subsystem gets X_v^i and J_v^i: ``exact`` (the analytic kinematics;
+            on a spatial URDF arm read off the plant's joint frames, :class:`vanet.chain_points.ChainPoints`),
             ``exact-network`` (the exact kinematics as a network, J_v^i by autograd: the path a
             trained network takes) or the path of a training checkpoint (``runs/<name>/checkpoint.pt``)
             holding every point (its outputs, J_v^i = its input gradient by autograd).
