@@ -36,10 +36,11 @@ def _angles(b: int, seed: int = 0) -> torch.Tensor:
 def test_the_points_are_the_arms_and_the_networks(iiwa):
     theta = _angles(16)
     x, jac = ChainPoints(iiwa, POINTS)(theta)
-    pos, _, geo = iiwa.arm.frames_and_jacobian(theta, POINTS)  # ChainArm's own frame loop
-    net_x, net_jac = ExactNetwork(iiwa.arm, POINTS).points_and_jacobian(theta)  # its scan
-    # three computations of the same products of rotations: they differ by rounding only
-    # (a few ulps of the ~1 m reach)
+    # the arm's points from its pytorch-kinematics structure (the same scan, other constants) and
+    # the exact network's own 3 x 3 scan: the same products of rotations, so they differ by
+    # rounding only (a few ulps of the ~1 m reach)
+    pos, _, geo = iiwa.arm.frames_and_jacobian(theta, POINTS)
+    net_x, net_jac = ExactNetwork(iiwa.arm, POINTS).points_and_jacobian(theta)
     for ref_x, ref_jac in ((pos, geo[:, :, :3]), (net_x, net_jac)):
         torch.testing.assert_close(x, ref_x, rtol=0, atol=1e-12)
         torch.testing.assert_close(jac, ref_jac, rtol=0, atol=1e-12)

@@ -7,7 +7,7 @@ algorithm (CRBA) for M and the recursive Newton-Euler algorithm (RNEA) for h and
 absolute coordinates: every spatial vector is expressed in the base frame at the base's origin.
 Then, on a serial chain, each recursion over the joints is a cumulative sum over the bodies, and a
 batch of B states costs a few large tensor operations (no Python loop over joints or samples;
-only the poses take ⌈log₂ m⌉ batched products).
+only the poses take ⌈log₂ m⌉ batched products, :func:`vanet.arms.frames.chain_poses`).
 
 Spatial vectors are (angular; linear), 6 components. Body k's pose ⁰T_k = (R_k, p_k) (4 × 4) is
 the prefix product of :class:`~vanet.chain_model.ChainModel`'s transforms. Joint k's axis S_k and
@@ -54,6 +54,7 @@ from typing import Any, NamedTuple
 import torch
 
 from vanet.arms.chain import ChainArm
+from vanet.arms.frames import chain_poses, motion_basis
 from vanet.arms.planar import PlanarArm
 from vanet.arms.urdf import planar_urdf
 from vanet.chain_model import ChainModel, parse_chain_model, read_chain_model
@@ -67,11 +68,6 @@ F64 = torch.float64
 LEVI_CIVITA = torch.zeros(3, 9, dtype=F64)
 for _i, _j, _k, _sign in ((1, 2, 0, 1), (2, 0, 1, 1), (0, 1, 2, 1)):
     LEVI_CIVITA[_k, 3 * _i + _j], LEVI_CIVITA[_k, 3 * _j + _i] = -_sign, _sign
-
-
-def _skew(x: torch.Tensor) -> torch.Tensor:
-    """[x]×, the cross-product matrix: ``(..., 3) -> (..., 3, 3)``."""
-    return (x @ LEVI_CIVITA.to(x)).unflatten(-1, (3, 3))
 
 
 def _pseudo_to_spatial() -> torch.Tensor:
@@ -99,18 +95,6 @@ _PSEUDO_TO_SPATIAL = _pseudo_to_spatial()
 def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
     """Σ_{j >= k} x_j along dim 0 (the bodies): the composite of bodies k .. m."""
     return x.flip(0).cumsum(0).flip(0)
-
-
-def _prefix_product(local: torch.Tensor) -> torch.Tensor:
-    """⁰T_k = T_1 ⋯ T_k along dim 0 in ⌈log₂ m⌉ batched products (Hillis-Steele scan).
-
-    Round r multiplies the products of spans 2^r that have a left neighbour and keeps the first
-    2^r, which are complete: ``(m, B, 4, 4) -> (m, B, 4, 4)``.
-    """
-    out, span, m = local, 1, local.shape[0]
-    while span < m:
-        out, span = torch.cat((out[:span], out[: m - span] @ out[span:]), 0), 2 * span
-    return out
 
 
 def _per_joint(x: torch.Tensor, const: torch.Tensor) -> torch.Tensor:
@@ -172,12 +156,8 @@ class ChainDynamics:
         self.model, self.arm, self.stops = model, arm, stops
         self.gravity = torch.tensor(g, dtype=F64)
         m = model.n_joints
-        rev = torch.tensor([k == "revolute" for k in model.kinds], dtype=F64)[:, None]
-        a = model.axes
-        k1 = _skew(a) * rev[..., None]  # [a]× for revolute joints, (m, 3, 3)
-        basis = torch.zeros(m, 3, 4, 4, dtype=F64)  # J_k = 1 + sin θ K + (1 − cos θ) K² + θ P
-        basis[:, 0, :3, :3], basis[:, 1, :3, :3] = k1, k1 @ k1
-        basis[:, 2, :3, 3] = a * (1 - rev)
+        revolute = torch.tensor([k == "revolute" for k in model.kinds])
+        rev, a = revolute.to(F64)[:, None], model.axes
         com, mass = model.com, model.mass
         trace = model.inertia.diagonal(dim1=-2, dim2=-1).sum(-1)[:, None, None]
         second = 0.5 * trace * torch.eye(3, dtype=F64) - model.inertia  # Σ_c = Σ m_i r rᵀ at c
@@ -193,7 +173,7 @@ class ChainDynamics:
         zero = torch.zeros(m, 1, 2, dtype=F64)
         self._f64 = {
             "tree": model.tree[:, None],  # (m, 1, 4, 4)  # (m, 4, 4)
-            "motion": (model.tree[:, None] @ basis).flatten(2),  # X_k (J_k − 1), (m, 3, 16)
+            "motion": motion_basis(model.tree, a, revolute),  # X_k (J_k − 1), (m, 3, 16)
             "axis": torch.cat((torch.stack((a * rev, a * (1 - rev)), -1), zero), 1),  # (m, 4, 2)
             "pseudo": pseudo,
             "spatial": _PSEUDO_TO_SPATIAL,
@@ -269,10 +249,7 @@ class ChainDynamics:
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
         c = self._constants(theta)
-        th = theta.T  # joint-major: the per-joint constants multiply whole batches
-        coef = torch.stack((th.sin(), 1 - th.cos(), th), dim=-1)  # (m, B, 3)
-        local = (coef @ c["motion"]).unflatten(-1, (4, 4)) + c["tree"]  # X_k J_k(θ_k)
-        poses = _prefix_product(local)  # ⁰T_k, (m, B, 4, 4)
+        poses = chain_poses(theta, c["tree"], c["motion"])  # ⁰T_k, (m, B, 4, 4)
         turned = _per_joint(poses, c["axis"])  # (R s_ω, R s_v), (m, B, 4, 2)
         z, pos = turned[..., :3, 0], poses[..., :3, 3]
         axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., :3, 1]), -1)  # S_k

@@ -25,6 +25,7 @@ import pytorch_kinematics as pk
 import torch
 
 from vanet import rotations
+from vanet.arms.frames import chain_poses, motion_basis
 from vanet.arms.link import Link
 from vanet.errors import ArmError
 from vanet.virtual import VirtualPoint
@@ -143,6 +144,11 @@ class ChainArm:
         self.name = name
         self._frames, self._structure = self._link_segments()
         self._reach = self._structure.offsets[1:]  # (m, 3)
+        fixed = torch.eye(4, dtype=torch.float64).repeat(self.n_joints + 1, 1, 1)
+        fixed[:, :3, :3], fixed[:, :3, 3] = self._structure.rotations, self._structure.offsets
+        revolute = torch.ones(self.n_joints, dtype=torch.bool)
+        basis = motion_basis(fixed[:-1], self._structure.axes, revolute)
+        self._tree = (fixed[:-1, None], basis, fixed[-1])  # X_j = Trans(o_{j-1}) R_{j-1}, the end's
         lo, hi = self.chain.get_joint_limits()
         self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
         self._check_structure()
@@ -264,29 +270,16 @@ class ChainArm:
     def _poses(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Movable frames 1..m and the end frame in the base frame, by the chain's structure.
 
-        T_j = T_{j-1} Trans(o_{j-1}) R_{j-1} Rot(a_j, θ_j) (:class:`ChainStructure`), Rot by
-        Rodrigues' formula, all joints at once.
+        T_j = T_{j-1} Trans(o_{j-1}) R_{j-1} Rot(a_j, θ_j) (:class:`ChainStructure`), all joints
+        at once (:func:`vanet.arms.frames.chain_poses`), and the end frame T_m Trans(o_m) R_m.
 
         Returns:
             (B, m + 1, 3, 3) rotations and (B, m + 1, 3) origins [m].
         """
-        st = self._structure
-        axes, fixed, offsets = (t.to(theta) for t in st)
-        k = rotations.hat(axes)  # (m, 3, 3)
-        sin, cos = torch.sin(theta)[..., None, None], torch.cos(theta)[..., None, None]
-        turn = torch.eye(3, dtype=theta.dtype, device=theta.device) + sin * k + (1 - cos) * (k @ k)
-        rot = torch.eye(3, dtype=theta.dtype, device=theta.device).expand(theta.shape[0], 3, 3)
-        org = offsets[0].expand(theta.shape[0], 3)
-        rots, orgs = [], []
-        for j in range(self.n_joints):
-            if j > 0:
-                org = org + rot @ offsets[j]
-            rot = rot @ fixed[j] @ turn[:, j]
-            rots.append(rot)
-            orgs.append(org)
-        orgs.append(org + rot @ offsets[-1])
-        rots.append(rot @ fixed[-1])
-        return torch.stack(rots, 1), torch.stack(orgs, 1)
+        tree, basis, end = (t.to(theta) for t in self._tree)
+        poses = chain_poses(theta, tree, basis)  # (m, B, 4, 4)
+        poses = torch.cat((poses, (poses[-1] @ end)[None]), 0).transpose(0, 1)  # (B, m + 1, 4, 4)
+        return poses[..., :3, :3], poses[..., :3, 3]
 
     def _frames_of(self, poses, points: Sequence[VirtualPoint]):
         """Positions (B, n, 3) and frame rotations (B, n, 3, 3) of the points, from :meth:`_poses`."""
