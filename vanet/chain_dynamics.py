@@ -7,7 +7,7 @@ algorithm (CRBA) for M and the recursive Newton-Euler algorithm (RNEA) for h and
 absolute coordinates: every spatial vector is expressed in the base frame at the base's origin.
 Then, on a serial chain, each recursion over the joints is a cumulative sum over the bodies, and a
 batch of B states costs a few large tensor operations (no Python loop over joints or samples;
-only the poses take ⌈log₂ m⌉ batched products).
+only the poses take ⌈log₂ m⌉ batched products, :func:`vanet.arms.frames.chain_poses`).
 
 Spatial vectors are (angular; linear), 6 components. Body k's pose ⁰T_k = (R_k, p_k) (4 × 4) is
 the prefix product of :class:`~vanet.chain_model.ChainModel`'s transforms. Joint k's axis S_k and
@@ -54,6 +54,7 @@ from typing import Any, NamedTuple
 import torch
 
 from vanet.arms.chain import ChainArm
+from vanet.arms.frames import chain_poses, motion_basis
 from vanet.arms.planar import PlanarArm
 from vanet.arms.urdf import planar_urdf
 from vanet.chain_model import ChainModel, parse_chain_model, read_chain_model
@@ -67,11 +68,6 @@ F64 = torch.float64
 LEVI_CIVITA = torch.zeros(3, 9, dtype=F64)
 for _i, _j, _k, _sign in ((1, 2, 0, 1), (2, 0, 1, 1), (0, 1, 2, 1)):
     LEVI_CIVITA[_k, 3 * _i + _j], LEVI_CIVITA[_k, 3 * _j + _i] = -_sign, _sign
-
-
-def _skew(x: torch.Tensor) -> torch.Tensor:
-    """[x]×, the cross-product matrix: ``(..., 3) -> (..., 3, 3)``."""
-    return (x @ LEVI_CIVITA.to(x)).unflatten(-1, (3, 3))
 
 
 def _pseudo_to_spatial() -> torch.Tensor:
@@ -101,20 +97,6 @@ def _suffix_sum(x: torch.Tensor) -> torch.Tensor:
     return x.flip(0).cumsum(0).flip(0)
 
 
-def _prefix_product(local: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
-    """⁰T_k = T_1 ⋯ T_k along dim 0 in ⌈log₂ m⌉ batched products (Hillis-Steele scan).
-
-    Args:
-        local: (m, B, 4, 4) the joints' transforms T_k.
-        eye: (m, 1, 4, 4) identities, the padding of the shifted operand.
-    """
-    out, span, m = local, 1, local.shape[0]
-    while span < m:
-        shifted = torch.cat((eye[:span].expand(-1, out.shape[1], -1, -1), out[: m - span]), 0)
-        out, span = shifted @ out, 2 * span
-    return out
-
-
 def _per_joint(x: torch.Tensor, const: torch.Tensor) -> torch.Tensor:
     """x_k @ C_k for each joint k as m large products: ``(m, B, r, s), (m, s, c) -> (m, B, r, c)``."""
     m, b, r, s = x.shape
@@ -130,12 +112,20 @@ def _cross_matrix(v: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
     return (v @ spread).unflatten(-1, (6, 6))
 
 
-class _Kinematics(NamedTuple):
-    """The chain at one θ, in base coordinates."""
+class ChainFrames(NamedTuple):
+    """The chain's joint frames at one θ (batch B), base coordinates, joint-major.
 
-    axes: torch.Tensor  # S_k, (m, B, 6)
-    inertia: torch.Tensor  # I_k, (m, B, 6, 6)
-    poses: torch.Tensor  # ⁰T_k, (m, B, 4, 4)
+    What the plant and the points on the chain (:class:`vanet.chain_points.ChainPoints`) share:
+    computed once per state by :meth:`ChainDynamics.frames`.
+
+    Attributes:
+        poses: (m, B, 4, 4) ⁰T_k = (R_k, p_k), body k's frame; p_k is joint k's origin [m].
+        axes: (m, B, 6) S_k = (R_k s_ω; p_k × R_k s_ω + R_k s_v), joint k's motion axis; for a
+            revolute joint its angular part is ω_k = R_k a_k, the joint's unit axis.
+    """
+
+    poses: torch.Tensor
+    axes: torch.Tensor
 
 
 class ChainDynamics:
@@ -166,12 +156,8 @@ class ChainDynamics:
         self.model, self.arm, self.stops = model, arm, stops
         self.gravity = torch.tensor(g, dtype=F64)
         m = model.n_joints
-        rev = torch.tensor([k == "revolute" for k in model.kinds], dtype=F64)[:, None]
-        a = model.axes
-        k1 = _skew(a) * rev[..., None]  # [a]× for revolute joints, (m, 3, 3)
-        basis = torch.zeros(m, 3, 4, 4, dtype=F64)  # J_k = 1 + sin θ K + (1 − cos θ) K² + θ P
-        basis[:, 0, :3, :3], basis[:, 1, :3, :3] = k1, k1 @ k1
-        basis[:, 2, :3, 3] = a * (1 - rev)
+        revolute = torch.tensor([k == "revolute" for k in model.kinds])
+        rev, a = revolute.to(F64)[:, None], model.axes
         com, mass = model.com, model.mass
         trace = model.inertia.diagonal(dim1=-2, dim2=-1).sum(-1)[:, None, None]
         second = 0.5 * trace * torch.eye(3, dtype=F64) - model.inertia  # Σ_c = Σ m_i r rᵀ at c
@@ -187,14 +173,13 @@ class ChainDynamics:
         zero = torch.zeros(m, 1, 2, dtype=F64)
         self._f64 = {
             "tree": model.tree[:, None],  # (m, 1, 4, 4)  # (m, 4, 4)
-            "motion": (model.tree[:, None] @ basis).flatten(2),  # X_k (J_k − 1), (m, 3, 16)
+            "motion": motion_basis(model.tree, a, revolute),  # X_k (J_k − 1), (m, 3, 16)
             "axis": torch.cat((torch.stack((a * rev, a * (1 - rev)), -1), zero), 1),  # (m, 4, 2)
             "pseudo": pseudo,
             "spatial": _PSEUDO_TO_SPATIAL,
             "ag": torch.cat((torch.zeros(3, dtype=F64), -self.gravity)),  # (6,)
             "com": torch.cat((com, torch.ones(m, 1, dtype=F64)), -1) * mass[:, None],
             "spread": spread,
-            "eye": torch.eye(4, dtype=F64).expand(m, 1, 4, 4),
             "upper": torch.ones(m, m, dtype=torch.bool).triu(),
         }
         self._cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]] = {}
@@ -255,82 +240,99 @@ class ChainDynamics:
             }
         return self._cache[key]
 
-    def _kinematics(self, theta: torch.Tensor) -> tuple[_Kinematics, dict[str, torch.Tensor]]:
-        """Poses, S_k and I_k at θ (the module docstring's first block)."""
+    def frames(self, theta: torch.Tensor) -> ChainFrames:
+        """The joint frames ⁰T_k and axes S_k at θ (the module docstring's first block).
+
+        Args:
+            theta: (B, m) joint coordinates [rad or m].
+        """
         if theta.ndim != 2 or theta.shape[-1] != self.n_joints:
             raise ArmError(f"theta must have shape (B, {self.n_joints}), got {tuple(theta.shape)}")
         c = self._constants(theta)
-        th = theta.T  # joint-major: the per-joint constants multiply whole batches
-        coef = torch.stack((th.sin(), 1 - th.cos(), th), dim=-1)  # (m, B, 3)
-        local = (coef @ c["motion"]).unflatten(-1, (4, 4)) + c["tree"]  # X_k J_k(θ_k)
-        poses = _prefix_product(local, c["eye"])  # ⁰T_k, (m, B, 4, 4)
+        poses = chain_poses(theta, c["tree"], c["motion"])  # ⁰T_k, (m, B, 4, 4)
         turned = _per_joint(poses, c["axis"])  # (R s_ω, R s_v), (m, B, 4, 2)
         z, pos = turned[..., :3, 0], poses[..., :3, 3]
         axes = torch.cat((z, torch.linalg.cross(pos, z) + turned[..., :3, 1]), -1)  # S_k
+        return ChainFrames(poses, axes)
+
+    def _inertia(self, frames: ChainFrames, c: dict[str, torch.Tensor]) -> torch.Tensor:
+        """I_k in base coordinates from the poses: (m, B, 6, 6) (the module docstring)."""
+        poses = frames.poses
         pseudo = _per_joint(poses, c["pseudo"]) @ poses.mT  # J_k = ⁰T_k J^b_k ⁰T_kᵀ
-        inertia = (pseudo.flatten(-2) @ c["spatial"]).unflatten(-1, (6, 6))  # I_k, (m, B, 6, 6)
-        return _Kinematics(axes, inertia, poses), c
+        return (pseudo.flatten(-2) @ c["spatial"]).unflatten(-1, (6, 6))
+
+    def _given(
+        self, theta: torch.Tensor, frames: ChainFrames | None
+    ) -> tuple[ChainFrames, dict[str, torch.Tensor]]:
+        """``frames`` (computed at ``theta`` by the caller) or the frames at ``theta``."""
+        return self.frames(theta) if frames is None else frames, self._constants(theta)
 
     @staticmethod
-    def _mass_gravity(
+    def _mass(
         axes: torch.Tensor, composite: torch.Tensor, c: dict[str, torch.Tensor]
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """CRBA and gravity from the composites: M (B, m, m) and G (B, m).
-
-        M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored; G_i = S_iᵀ I^c_i a_g (the RNEA with θ̇ = 0
-        and the base accelerating at −g).
-        """
+    ) -> torch.Tensor:
+        """CRBA from the composites: M_ij = S_iᵀ I^c_j S_j for i <= j, mirrored, (B, m, m)."""
         force = (composite @ axes[..., None])[..., 0]  # I^c_j S_j, (m, B, 6)
         product = axes.transpose(0, 1) @ force.permute(1, 2, 0)  # S_i · I^c_j S_j, (B, m, m)
-        mass = torch.where(c["upper"], product, product.mT)  # kept for i <= j, mirrored
-        return mass, (axes * (composite @ c["ag"])).sum(-1).T.contiguous()
+        return torch.where(c["upper"], product, product.mT)  # kept for i <= j, mirrored
+
+    @staticmethod
+    def _gravity(
+        axes: torch.Tensor, composite: torch.Tensor, c: dict[str, torch.Tensor]
+    ) -> torch.Tensor:
+        """G_i = S_iᵀ I^c_i a_g (the RNEA with θ̇ = 0 and the base accelerating at −g), (B, m)."""
+        return (axes * (composite @ c["ag"])).sum(-1).T.contiguous()
 
     @staticmethod
     def _coriolis(
-        kin: _Kinematics, dtheta: torch.Tensor, c: dict[str, torch.Tensor]
+        axes: torch.Tensor, inertia: torch.Tensor, dtheta: torch.Tensor, c: dict[str, torch.Tensor]
     ) -> torch.Tensor:
         """RNEA with θ̈ = 0 and no gravity: h = Sᵀ Σ_{k>=i} (I a + v ×_f I v), (B, m)."""
-        rate = kin.axes * dtheta.T[..., None]  # S_j θ̇_j, (m, B, 6)
+        rate = axes * dtheta.T[..., None]  # S_j θ̇_j, (m, B, 6)
         vel = rate.cumsum(0)  # v_k
         cross = _cross_matrix(vel, c["spread"])  # [v_k]×, (m, B, 6, 6)
         acc = (cross @ rate[..., None]).cumsum(0)  # a_k = Σ_j v_j × S_j θ̇_j, (m, B, 6, 1)
-        both = kin.inertia @ torch.cat((vel[..., None], acc), -1)  # (I_k v_k, I_k a_k)
+        both = inertia @ torch.cat((vel[..., None], acc), -1)  # (I_k v_k, I_k a_k)
         force = both[..., 1] - (both[..., :1].mT @ cross)[..., 0, :]  # f_k = I a − [v]×ᵀ I v
-        return (kin.axes * _suffix_sum(force)).sum(-1).T.contiguous()
+        return (axes * _suffix_sum(force)).sum(-1).T.contiguous()
 
     def terms(
-        self, theta: torch.Tensor, dtheta: torch.Tensor
+        self, theta: torch.Tensor, dtheta: torch.Tensor, frames: ChainFrames | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(M, h, G) at once, sharing the poses: ``(B, m, m), (B, m), (B, m)`` [kg m², N m, N m].
 
         (kg m² and N m for revolute joints; kg and N in the rows and columns of prismatic ones.)
+        ``frames``: :meth:`frames` at ``theta``, if the caller has them (they are not recomputed).
         """
-        kin, c = self._kinematics(theta)
-        mass, gravity = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)
-        return mass, self._coriolis(kin, dtheta, c), gravity
+        fr, c = self._given(theta, frames)
+        inertia = self._inertia(fr, c)
+        composite = _suffix_sum(inertia)
+        mass, gravity = self._mass(fr.axes, composite, c), self._gravity(fr.axes, composite, c)
+        return mass, self._coriolis(fr.axes, inertia, dtheta, c), gravity
 
     def inertia_and_coriolis(
-        self, theta: torch.Tensor, dtheta: torch.Tensor
+        self, theta: torch.Tensor, dtheta: torch.Tensor, frames: ChainFrames | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """(M, h) at once, sharing the poses, without G: ``(B, m, m), (B, m)``."""
-        kin, c = self._kinematics(theta)
-        mass = self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[0]
-        return mass, self._coriolis(kin, dtheta, c)
+        """(M, h) at once, sharing the poses, without G: ``(B, m, m), (B, m)`` (``frames``: as :meth:`terms`)."""
+        fr, c = self._given(theta, frames)
+        inertia = self._inertia(fr, c)
+        mass = self._mass(fr.axes, _suffix_sum(inertia), c)
+        return mass, self._coriolis(fr.axes, inertia, dtheta, c)
 
     def mass_matrix(self, theta: torch.Tensor) -> torch.Tensor:
         """Inertia matrix M(θ), symmetric positive definite: ``(B, m) -> (B, m, m)`` [kg m²]."""
-        kin, c = self._kinematics(theta)
-        return self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[0]
+        fr, c = self._given(theta, None)
+        return self._mass(fr.axes, _suffix_sum(self._inertia(fr, c)), c)
 
     def coriolis(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """Coriolis and centrifugal term h(θ, θ̇) = C(θ, θ̇) θ̇: ``(B, m), (B, m) -> (B, m)`` [N m]."""
-        kin, c = self._kinematics(theta)
-        return self._coriolis(kin, dtheta, c)
+        fr, c = self._given(theta, None)
+        return self._coriolis(fr.axes, self._inertia(fr, c), dtheta, c)
 
     def gravity_torque(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity term G(θ) = ∂U/∂θ: ``(B, m) -> (B, m)`` [N m]."""
-        kin, c = self._kinematics(theta)
-        return self._mass_gravity(kin.axes, _suffix_sum(kin.inertia), c)[1]
+        fr, c = self._given(theta, None)
+        return self._gravity(fr.axes, _suffix_sum(self._inertia(fr, c)), c)
 
     def kinetic_energy(self, theta: torch.Tensor, dtheta: torch.Tensor) -> torch.Tensor:
         """K = ½ θ̇ᵀ M(θ) θ̇ (35): ``(B, m), (B, m) -> (B,)`` [J]."""
@@ -338,8 +340,8 @@ class ChainDynamics:
 
     def potential_energy(self, theta: torch.Tensor) -> torch.Tensor:
         """Gravity's U = −g · Σ_k m_k x_k (zero at the base origin) plus the stops' U: ``(B,)`` [J]."""
-        kin, c = self._kinematics(theta)
-        first_moment = (kin.poses[..., :3, :] @ c["com"][:, None, :, None])[..., 0].sum(0)  # Σ m x
+        fr, c = self._given(theta, None)
+        first_moment = (fr.poses[..., :3, :] @ c["com"][:, None, :, None])[..., 0].sum(0)  # Σ m x
         energy = first_moment @ c["ag"][3:]  # a_g's linear part is −g
         stops = None if self.stops is None else self.stops.evaluate(theta, torch.zeros_like(theta))
         return energy if stops is None else energy + stops[1]
