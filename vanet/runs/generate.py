@@ -65,8 +65,8 @@ class GenerationConfig:
         field: Influence distance, repulsion gain and step length of the potential field.
         solver: Integration and stopping options.
         retry: On pose coordinates: run the elements whose first motion misses (1 mm, 1°) again
-            from the same θ(0) with every orientation weight times ``factor``, and keep the better
-            answer (:func:`vanet.pose_solve.retry_misses`); None (the default): no retry.
+            from the same θ(0) with every orientation weight and λ(0) times ``factor``, and keep
+            the better answer (:func:`vanet.pose_solve.retry_misses`); None (default): no retry.
     """
 
     network: str = "exact"
