@@ -41,7 +41,7 @@ import torch
 from vanet import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
 from vanet.generation.trajectory import Trajectory
-from vanet.pose_solve import PoseRetry, pose_goals, solve_poses
+from vanet.pose_solve import PoseRetry, pose_goals, retry_misses, solve_poses
 from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,19 +85,17 @@ def vanet_solve(arm, p, r, theta0, **options):
 
 
 def earlier_retry(arm, p, r, theta0):
-    """The retry before 2026-12-22: the misses again from θ(0) at 3× w_R only, the better kept."""
-    first = solve_poses(arm, pose_goals(p, r), theta0, retry=None)
-    retry = PoseRetry()
-    q = retry.measure(first.distance, first.angle)
-    idx = (q > 1).nonzero()[:, 0]
-    theta, steps = first.theta.clone(), int(first.first.steps.max())
-    if len(idx):
-        weight = (1.0, 0.1 * retry.factor)
-        second = solve_poses(arm, pose_goals(p[idx], r[idx]), theta0, weight=weight, retry=None)
-        better = retry.measure(second.distance, second.angle) < q[idx]
-        theta[idx[better]] = second.theta[better]
-        steps = max(steps, int(second.first.steps.max()))
-    return theta, steps, None
+    """The retry before 2026-12-22, by the library's rule with 3× w_R only: the better kept."""
+    goals = pose_goals(p, r)
+
+    def motion(factor: float, idx: torch.Tensor | None) -> Trajectory:
+        which = slice(None) if idx is None else idx
+        weight = (1.0, 0.1 * factor)  # λ(0) stays solve_poses' 100 in the retry
+        return solve_poses(arm, goals[which], theta0, weight=weight, retry=None).trajectory
+
+    run = retry_misses(motion, PoseRetry())
+    steps = max(int(t.steps.max()) for t in (run.first, run.retry) if t is not None)
+    return run.trajectory.final("theta"), steps, None
 
 
 def pk_solve(arm, p, r, theta0):

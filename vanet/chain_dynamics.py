@@ -112,6 +112,20 @@ def _cross_matrix(v: torch.Tensor, spread: torch.Tensor) -> torch.Tensor:
     return (v @ spread).unflatten(-1, (6, 6))
 
 
+def constants_like(
+    cache: dict[tuple[torch.dtype, torch.device], dict[str, torch.Tensor]],
+    f64: dict[str, torch.Tensor],
+    like: torch.Tensor,
+) -> dict[str, torch.Tensor]:
+    """``f64``'s tensors in ``like``'s dtype (floating ones) and device, converted once (``cache``)."""
+    key = (like.dtype, like.device)
+    if key not in cache:
+        cache[key] = {
+            k: v.to(like) if v.is_floating_point() else v.to(like.device) for k, v in f64.items()
+        }
+    return cache[key]
+
+
 class ChainFrames(NamedTuple):
     """The chain's joint frames at one θ (batch B), base coordinates, joint-major.
 
@@ -172,7 +186,7 @@ class ChainDynamics:
         spread = spread.reshape(6, 36)
         zero = torch.zeros(m, 1, 2, dtype=F64)
         self._f64 = {
-            "tree": model.tree[:, None],  # (m, 1, 4, 4)  # (m, 4, 4)
+            "tree": model.tree[:, None],  # (m, 1, 4, 4)
             "motion": motion_basis(model.tree, a, revolute),  # X_k (J_k − 1), (m, 3, 16)
             "axis": torch.cat((torch.stack((a * rev, a * (1 - rev)), -1), zero), 1),  # (m, 4, 2)
             "pseudo": pseudo,
@@ -232,13 +246,7 @@ class ChainDynamics:
         return self.model.n_joints
 
     def _constants(self, like: torch.Tensor) -> dict[str, torch.Tensor]:
-        key = (like.dtype, like.device)
-        if key not in self._cache:
-            self._cache[key] = {
-                k: v.to(like) if v.is_floating_point() else v.to(like.device)
-                for k, v in self._f64.items()
-            }
-        return self._cache[key]
+        return constants_like(self._cache, self._f64, like)
 
     def frames(self, theta: torch.Tensor) -> ChainFrames:
         """The joint frames ⁰T_k and axes S_k at θ (the module docstring's first block).

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 import torch
 
-from vanet.chain_dynamics import ChainDynamics, ChainFrames
+from vanet.chain_dynamics import ChainDynamics, ChainFrames, constants_like
 from vanet.errors import ArmError
 from vanet.virtual import VirtualPoint
 
@@ -69,17 +69,13 @@ class ChainPoints:
         pos, _, geo = arm.frames_and_jacobian(theta, self.points)
         x, jac = self(theta)
         err = max(float((x - pos).abs().max()), float((jac - geo[:, :, :3]).abs().max()))
+        # the same chain by two float64 formulas agrees to ~1e-15 m; a different body layout (a
+        # wrong offset or axis) is off by millimetres: 1e-9 m tells the two apart
         if not err < 1e-9:
             raise ArmError(f"ChainPoints: the arm {arm.name!r} and the plant's bodies disagree")
 
     def _constants(self, like: torch.Tensor) -> dict[str, torch.Tensor]:
-        key = (like.dtype, like.device)
-        if key not in self._cache:
-            self._cache[key] = {
-                k: v.to(like) if v.is_floating_point() else v.to(like.device)
-                for k, v in self._f64.items()
-            }
-        return self._cache[key]
+        return constants_like(self._cache, self._f64, like)
 
     def __call__(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The points and Jacobians at θ: ``(B, m) -> (B, n, 3), (B, n, 3, m)`` [m, m/rad]."""
