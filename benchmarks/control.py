@@ -10,8 +10,8 @@ Fig. 12(a) (phase 1); #15's phase-2 targets: fig12a >= 100x real time single, 1,
 fig14a-type runs >= 10,000 simulated s per wall s, iiwa14 >= 50x real time single, measured in
 the last section against a pinocchio-based right-hand side of the same closed loop.
 
-The plant alone (M, h, G of (27) and θ̈): :class:`vanet.dynamics.PlanarDynamics` (closed form,
-planar arms), :class:`vanet.chain_dynamics.ChainDynamics` (any URDF chain, batched torch) and the
+The plant alone (M, h, G of (27) and θ̈): :class:`vanet.dynamics.planar_dynamics.PlanarDynamics` (closed form,
+planar arms), :class:`vanet.dynamics.chain_dynamics.ChainDynamics` (any URDF chain, batched torch) and the
 reference, pinocchio's C++ CRBA, nonLinearEffects and computeGeneralizedGravity (ABA for θ̈) called
 per sample from Python on numpy arrays, the same states for all three.
 """
@@ -33,23 +33,23 @@ import pinocchio as pin
 import torch
 from _common import RESULTS, ROOT, emit, machine
 
-from vanet.arms import Link, PlanarArm
-from vanet.arms.chain import ASSETS
-from vanet.arms.urdf import planar_urdf
-from vanet.chain_dynamics import ChainDynamics
-from vanet.config import load_config
-from vanet.control import Controller, Multiplier, Subsystems, simulate_batch
-from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
-from vanet.networks import ExactNetwork
-from vanet.potentials import Constant
-from vanet.runs.control import (
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import (
     ControlConfig,
     build_batch,
     build_controller,
     run_batch,
     run_config,
 )
-from vanet.virtual import VirtualPoint
+from vanet.arms import Link, PlanarArm
+from vanet.arms.chain import ASSETS
+from vanet.arms.urdf import planar_urdf
+from vanet.arms.virtual import VirtualPoint
+from vanet.control import Controller, Multiplier, Subsystems, simulate_batch
+from vanet.control.potentials import Constant
+from vanet.dynamics.chain_dynamics import ChainDynamics
+from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
+from vanet.networks import ExactNetwork
 
 NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
 

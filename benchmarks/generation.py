@@ -37,10 +37,10 @@ import types
 import torch
 from _common import ROOT, emit, machine, write_results
 
-from vanet.config import load_config
+from vanet.app.config import load_config
+from vanet.app.recipes.generate_recipe import GenerateConfig, build
 from vanet.generation import Generator, SubsystemGroup
 from vanet.networks import ExactNetwork
-from vanet.runs.generate import GenerateConfig, build
 
 BASE = "64bbaa8"  # the base this branch merged onto: vanet/generation.py as one module
 WORK = {
@@ -116,7 +116,7 @@ def counting(gen) -> list[int]:
 def success(cfg: GenerateConfig, theta: torch.Tensor) -> tuple[float, int]:
     """Fraction of elements whose end-effector is within 1 mm of its goal (by the arm's own
     kinematics), and postures outside the joint limits."""
-    from vanet.runs.generate import batch_goals
+    from vanet.app.recipes.generate_recipe import batch_goals
 
     arm = cfg.arm.build()
     goals = batch_goals(cfg, arm)
@@ -135,8 +135,8 @@ def pk_solver(cfg: GenerateConfig):
         import pytorch_kinematics as pk
     except ImportError:
         return None
+    from vanet.app.recipes.generate_recipe import batch_goals
     from vanet.arms.chain import ChainArm
-    from vanet.runs.generate import batch_goals
 
     arm = cfg.arm.build()
     links = [lk.to_link() for lk in cfg.arm.links]
@@ -391,8 +391,8 @@ def modes() -> list[str]:
 STORAGE = """
 import json, sys, torch
 torch.set_num_threads(1)
-from vanet.runs.generate import GenerateConfig, build
-from vanet.config import load_config
+from vanet.app.recipes.generate_recipe import GenerateConfig, build
+from vanet.app.config import load_config
 cfg = load_config(sys.argv[1], GenerateConfig, ["generation.random_goals=10000",
                   "generation.solver.record=" + sys.argv[2]])
 gen, theta0 = build(cfg)
@@ -448,9 +448,9 @@ def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, flo
     configs/fig8a.yaml for m = 5), with fig8a's solver (λ(0) = 10, the end-effector's subsystem,
     W ∝ 1/distance)."""
     from vanet.arms import PlanarArm
+    from vanet.arms.virtual import VirtualPoint
     from vanet.generation import SolverConfig
-    from vanet.planning import GoalPlanner
-    from vanet.virtual import VirtualPoint
+    from vanet.planning.planners import GoalPlanner
 
     arm = PlanarArm.uniform(m, 2.0 / m)
     end = VirtualPoint(m)

@@ -21,9 +21,10 @@ from pathlib import Path
 
 import torch
 
+from vanet.app.config import ArmConfig, load_config
 from vanet.arms import PlanarArm
 from vanet.arms.chain import ChainArm
-from vanet.config import ArmConfig, load_config
+from vanet.arms.virtual import VirtualPoint
 from vanet.networks import (
     CumulativeNetwork,
     ExactNetwork,
@@ -32,7 +33,6 @@ from vanet.networks import (
     RecursiveNetwork,
     SpatialNetwork,
 )
-from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "jacobians.md"

@@ -29,11 +29,11 @@ import torch
 from _common import ROOT, write_results
 
 from vanet import parallel
-from vanet.checkpoint import save_checkpoint
-from vanet.config import PointConfig, load_config
-from vanet.planning import PlannerConfig
-from vanet.runs import generate as command
-from vanet.runs.train import TrainConfig, build_network, checkpoint_payload
+from vanet.app.config import PointConfig, load_config
+from vanet.app.recipes import generate_recipe as command
+from vanet.app.recipes.train_recipe import TrainConfig, build_network, checkpoint_payload
+from vanet.planning.planners import PlannerConfig
+from vanet.training.checkpoint import save_checkpoint
 
 FIG8A, FIG8C = ROOT / "configs" / "fig8a.yaml", ROOT / "configs" / "fig8c.yaml"
 #: Steps of the fixed-length runs (sections 2 and 3): the flow never meets tol = 1e-12 m.

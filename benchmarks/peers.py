@@ -51,13 +51,13 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from floor import solve as floor_solve  # noqa: E402
 
+from vanet.app.config import ArmConfig, load_config  # noqa: E402
+from vanet.app.recipes.generate_recipe import GenerateConfig, build  # noqa: E402
 from vanet.arms.chain import ChainArm  # noqa: E402
-from vanet.config import ArmConfig, load_config  # noqa: E402
+from vanet.arms.virtual import VirtualPoint  # noqa: E402
 from vanet.generation import Generator, SolverConfig, Status  # noqa: E402
 from vanet.networks.exact import ExactNetwork  # noqa: E402
-from vanet.planning import GoalPlanner  # noqa: E402
-from vanet.runs.generate import GenerateConfig, build  # noqa: E402
-from vanet.virtual import VirtualPoint  # noqa: E402
+from vanet.planning.planners import GoalPlanner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "peers.md"

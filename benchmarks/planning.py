@@ -31,12 +31,12 @@ from pathlib import Path
 import torch
 
 from vanet.arms import PlanarArm
-from vanet.avoidance import CircleBatch, FieldConfig, Outcome, assess
+from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig
 from vanet.networks import ExactNetwork
-from vanet.obstacles import link_distances
-from vanet.planning import PotentialFieldPlanner
-from vanet.virtual import VirtualPoint
+from vanet.planning.field import CircleBatch, FieldConfig, Outcome, assess
+from vanet.planning.obstacles import link_distances
+from vanet.planning.planners import PotentialFieldPlanner
 
 ROOT = Path(__file__).resolve().parents[1]
 F64 = torch.float64

@@ -4,13 +4,13 @@ The goals are the flange poses (position and orientation) of B postures drawn un
 joint limits (seeded), so every goal is reachable. Every solver starts from the same θ(0) and is
 judged by vanet's own forward kinematics: success is the flange within 1 mm and 1° of the goal.
 
-- vanet (headline): :func:`vanet.pose_solve.solve_poses` with its defaults: one pose subsystem per goal
-  (:class:`vanet.pose.PoseGroup`: the flow sees the pose error), W = diag(1 N/m, 0.1 N·m/rad),
-  each part divided by its own distance (:class:`vanet.planning.PosePlanner`) with the floor a
+- vanet (headline): :func:`vanet.generation.pose_solve.solve_poses` with its defaults: one pose subsystem per goal
+  (:class:`vanet.generation.pose.PoseGroup`: the flow sees the pose error), W = diag(1 N/m, 0.1 N·m/rad),
+  each part divided by its own distance (:class:`vanet.planning.planners.PosePlanner`) with the floor a
   tenth of the goal tolerance, λ(0) = 100, tolerance 1e-3 on the 6-vector pose error (1 mm and
   0.057°), and the goals the first motion misses (by the success measure) retried once from the
   same θ(0) at 3× the orientation weight and 3× λ(0), the better of the two answers kept
-  (:class:`vanet.pose_solve.PoseRetry`). No motion starts anywhere but θ(0).
+  (:class:`vanet.generation.pose_solve.PoseRetry`). No motion starts anywhere but θ(0).
 - vanet with the earlier retry (3× w_R only), without the retry at w_R = 0.1 and 0.3, and with the
   earlier floor of 1e-5 (rows below).
 - A held-out check: the defaults on B goals of each of four other seeds. The retry's rule was
@@ -38,11 +38,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vanet import rotations as so3
+from vanet.arms import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
+from vanet.arms.virtual import VirtualPoint
+from vanet.generation.pose_solve import PoseRetry, pose_goals, retry_misses, solve_poses
 from vanet.generation.trajectory import Trajectory
-from vanet.pose_solve import PoseRetry, pose_goals, retry_misses, solve_poses
-from vanet.virtual import VirtualPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(os.environ.get("POSES_OUT", ROOT / "benchmarks" / "results" / "poses.md"))
@@ -76,7 +76,7 @@ def goals_of(arm: ChainArm, b: int, seed: int) -> tuple[torch.Tensor, torch.Tens
 
 
 def vanet_solve(arm, p, r, theta0, **options):
-    """:func:`vanet.pose_solve.solve_poses` on all goals in one batch."""
+    """:func:`vanet.generation.pose_solve.solve_poses` on all goals in one batch."""
     sol = solve_poses(arm, pose_goals(p, r), theta0, **options)
     steps = int(sol.first.steps.max())
     if sol.retry is not None:

@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 from _common import ROOT, write_results
 
-from vanet import reproduce as rp
+from vanet.app import reproduce as rp
 
 
 def timings(quick: bool, out: Path) -> list[tuple[str, float, float, float]]:

@@ -20,12 +20,12 @@ Methods, on the same scenes and with the same field (configs/iiwa14_shelf.yaml's
 The planners sense the spheres' surfaces from their points; the links' radius counts in the
 verdict only. A scene is *reached* when the flange ends within 1 mm of the goal and no link capsule
 ever enters a sphere: exact capsule-sphere distances at every accepted step and the certified
-bound between steps (:func:`vanet.avoidance.chord_clearance`); *collision* when a capsule enters
+bound between steps (:func:`vanet.planning.field.chord_clearance`); *collision* when a capsule enters
 a sphere; *trapped* when the motion comes to rest (the solver's ``stationary`` or
 ``local_minimum``) clear of the spheres but away from the goal; *max_steps* when the solver's step
 limit (``SOLVER.max_steps``) stopped it there while it was still moving (not shown to be a trap).
 
-Every reached path is timed (:func:`vanet.timing.time_parameterise`, TOPP-RA): from rest to rest
+Every reached path is timed (:func:`vanet.timing.topp.time_parameterise`, TOPP-RA): from rest to rest
 under the URDF's joint velocity limits and ``ACCELERATION`` on every joint, sampled at the grid
 points (``SUBDIVIDE`` per interval of the path), every sample checked against the limits; the
 table gives the median and the largest duration.
@@ -43,13 +43,13 @@ from pathlib import Path
 import torch
 
 from vanet.arms.chain import ChainArm
-from vanet.avoidance import CircleBatch, FieldConfig, Outcome, assess, chord_clearance
+from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig
 from vanet.networks.exact import ExactNetwork
-from vanet.obstacles import Sphere, link_distances
-from vanet.planning import PotentialFieldPlanner
-from vanet.timing import TOLERANCE, TimingError, time_parameterise
-from vanet.virtual import VirtualPoint
+from vanet.planning.field import CircleBatch, FieldConfig, Outcome, assess, chord_clearance
+from vanet.planning.obstacles import Sphere, link_distances
+from vanet.planning.planners import PotentialFieldPlanner
+from vanet.timing.topp import TOLERANCE, TimingError, time_parameterise
 
 ROOT = Path(__file__).resolve().parents[1]
 F64 = torch.float64
@@ -112,7 +112,7 @@ def goals(arm: ChainArm, centers, radii, rng: torch.Generator) -> torch.Tensor:
 def durations(arm: ChainArm, traj, reached: list[bool], refused: list[str]) -> list[float]:
     """The timed duration [s] of every reached path (NaN where the timing is refused).
 
-    The first words of each refusal (:class:`vanet.timing.TimingError`) go to ``refused``.
+    The first words of each refusal (:class:`vanet.timing.topp.TimingError`) go to ``refused``.
     """
     out = []
     for i, ok in enumerate(reached):

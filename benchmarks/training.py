@@ -21,8 +21,8 @@ from pathlib import Path
 
 import torch
 
-from vanet.config import load_config
-from vanet.runs.train import TrainConfig, train
+from vanet.app.config import load_config
+from vanet.app.recipes.train_recipe import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "configs" / "train.yaml"

@@ -3,7 +3,7 @@
 # motion sweeps: without the obstacle terms (generation.field.gain=0) links 3-5 cut through two of
 # them; with them the arm bends around and reaches G, every link clear by about 0.1 m.
 #
-# Every subsystem plans from its own point only (vanet.avoidance): the nine virtual end-points of
+# Every subsystem plans from its own point only (vanet.planning.field): the nine virtual end-points of
 # Fig. 8(c) (middle of every link, every joint but the first) step away from the obstacles they
 # sense within the influence distance; the actual end-effector composes the direction toward G with
 # the direction away from the obstacles, W = w/|G - X| (Fig. 8's schedule).

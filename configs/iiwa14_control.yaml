@@ -1,5 +1,5 @@
 # Virtual-arm control on a spatial 7-DOF arm (#15, beyond the paper; the spatial analogue of
-# Fig. 14): the KUKA iiwa 14's dynamics from its URDF (CRBA/RNEA, vanet.chain_dynamics) under the
+# Fig. 14): the KUKA iiwa 14's dynamics from its URDF (CRBA/RNEA, vanet.dynamics.chain_dynamics) under the
 # distributed PTP law of Sec. IV. The flange is sent to G while a virtual arm ending at the elbow
 # (joint 4) holds the elbow where it starts (iiwa14_control_elbow.yaml sends it elsewhere).
 # Chosen here (not from the paper): θ(0) and G (those of iiwa14_generate.yaml), W^i, B^i, Q1 = ε

@@ -1,5 +1,5 @@
 # Virtual-arm control on a spatial 7-DOF arm (#15, beyond the paper; the spatial analogue of
-# Fig. 14): the KUKA iiwa 14's dynamics from its URDF (CRBA/RNEA, vanet.chain_dynamics) under the
+# Fig. 14): the KUKA iiwa 14's dynamics from its URDF (CRBA/RNEA, vanet.dynamics.chain_dynamics) under the
 # distributed PTP law of Sec. IV. The flange is sent to G while a virtual arm ending at the elbow
 # (joint 4) sends the elbow to the top of its swivel circle for this G (iiwa14_generate.yaml's
 # elbow target: the posture [0.5, 0.9, 0, -1.4, 0.3, 0.7, 0] has both points there), where

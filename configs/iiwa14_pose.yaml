@@ -2,7 +2,7 @@
 # a full pose (position and orientation) while a virtual arm ending at the elbow (joint 4) prefers
 # to keep the elbow where it starts. Pose task coordinates, l = 6 (configs/arms/iiwa14_pose.yaml):
 # (x, y, z) [m] and the rotation vector (φx, φy, φz) = log R [rad] of each point's frame; the flow
-# measures the orientation error as log(Rᵀ R*) (vanet.pose), never a difference of rotation vectors.
+# measures the orientation error as log(Rᵀ R*) (vanet.generation.pose), never a difference of rotation vectors.
 #
 # The flange's goal is the pose of the posture [0.6, 0.9, -0.4, -1.1, 0.7, 1.0, -0.5] rad
 # (reachable), 0.36 m and 42° away from θ(0). The elbow's position alone is weighted (orientation
@@ -26,7 +26,7 @@ generation:
       weight: [1.0, 0.1]
       schedule: inverse-distance
   solver: {lambda0: 100.0, tol: 1.0e-3}
-# The time law of the generated path (vanet.timing, TOPP-RA; the optional extra [timing]): velocity
+# The time law of the generated path (vanet.timing.topp, TOPP-RA; the optional extra [timing]): velocity
 # limits from the URDF's <limit velocity>, acceleration limits given [rad/s²]; writes t, θ, θ̇, θ̈
 # into trajectory.npz, joint_trajectory.json (a ROS JointTrajectory) and joint_trajectory.csv.
 timing: {acceleration: 2.0, subdivide: 4}

@@ -8,7 +8,7 @@
 # away from the obstacles they sense (position only: orientation weight 0); the flange composes its
 # pose goal with the repulsion (potential-field with an orientation). The run reaches the pose with
 # every link clear of the shelf, along the whole path (the clearance between recorded steps is
-# certified, vanet.avoidance.chord_clearance). Without the obstacle terms
+# certified, vanet.planning.field.chord_clearance). Without the obstacle terms
 # (--set generation.field.gain=0) the wrist clips the upper board's front edge on the way.
 name: iiwa14_shelf
 arm: arms/iiwa14_pose.yaml

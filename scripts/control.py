@@ -6,7 +6,7 @@ curves.png into runs/<name>/ (e.g. ``--config configs/fig12a.yaml``).
 
 import sys
 
-from vanet.cli import main
+from vanet.app.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["control", *sys.argv[1:]]))

@@ -6,7 +6,7 @@ runs/reproduce[-quick]/). Same as ``vanet reproduce``.
 
 import sys
 
-from vanet.cli import main
+from vanet.app.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["reproduce", *sys.argv[1:]]))

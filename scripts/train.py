@@ -6,7 +6,7 @@ runs/train/. Same as ``vanet train``.
 
 import sys
 
-from vanet.cli import main
+from vanet.app.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["train", *sys.argv[1:]]))

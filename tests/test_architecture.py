@@ -12,13 +12,13 @@ import pytest
 import torch
 from conftest import CONFIGS, ROOT
 
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig
 from vanet.arms import Link, PlanarArm
-from vanet.config import load_config
 from vanet.control import Multiplier
-from vanet.dynamics import JointStops, PlanarDynamics
+from vanet.dynamics.planar_dynamics import JointStops, PlanarDynamics
 from vanet.errors import ArgumentError, ConfigError
 from vanet.integrators import Dopri5
-from vanet.runs.control import ControlConfig
 
 PACKAGE = ROOT / "vanet"
 #: No module of the package is longer than this (the developers' guide: "no library file over
@@ -74,11 +74,11 @@ GRAPH = {m: _imported(m) for m in MODULES}
 
 
 def _layer(module: str) -> str:
-    if module == "vanet.cli" or module.startswith("vanet.commands"):
+    if module == "vanet.app.cli" or module.startswith("vanet.app.commands"):
         return "interface"
-    if module.startswith(("vanet.runs", "vanet.reproduce")):
+    if module.startswith(("vanet.app.recipes", "vanet.app.reproduce")):
         return "composition"
-    if module == "vanet.config":
+    if module == "vanet.app.config":
         return "config"
     return "library"
 
@@ -124,9 +124,9 @@ def test_imports_point_down_the_layers():
 def test_the_layers_exist_as_described():
     # The test above would pass vacuously if the walk found nothing: the composition layer
     # imports the config layer and the library, and the commands import the composition layer.
-    assert "vanet.config" in GRAPH["vanet.runs.generate"]
-    assert "vanet.generation" in GRAPH["vanet.runs.generate"]
-    assert "vanet.runs.generate" in GRAPH["vanet.commands.generate"]
+    assert "vanet.app.config" in GRAPH["vanet.app.recipes.generate_recipe"]
+    assert "vanet.generation" in GRAPH["vanet.app.recipes.generate_recipe"]
+    assert "vanet.app.recipes.generate_recipe" in GRAPH["vanet.app.commands.generate_command"]
     assert "vanet.networks.base" in GRAPH["vanet.networks.exact"]  # `from a.b import c` resolved
 
 
@@ -142,8 +142,8 @@ import vanet
 
 cheap = "pytorch_kinematics" not in sys.modules
 
-from vanet.config import parse_config
-from vanet.planning import PLANNERS, PlannerConfig, build_planner
+from vanet.app.config import parse_config
+from vanet.planning.planners import PLANNERS, PlannerConfig, build_planner
 
 registered = sorted(PLANNERS)
 built = {}
@@ -158,9 +158,8 @@ print(json.dumps({"cheap": cheap, "registered": registered, "built": built}))
 
 
 def test_planner_kinds_parse_in_a_fresh_interpreter_and_import_vanet_is_cheap():
-    import vanet.avoidance
-    import vanet.runs.generate  # noqa: F401 - everything that could register a planner
-    from vanet.planning import PLANNERS
+    import vanet.app.recipes.generate_recipe  # noqa: F401 - everything that could register a planner
+    from vanet.planning.planners import PLANNERS
 
     out = subprocess.run(
         [sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True, cwd=ROOT

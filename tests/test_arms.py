@@ -11,8 +11,8 @@ from conftest import TABLE1, TABLE2
 from vanet.arms import Link, PlanarArm
 from vanet.arms.chain import ChainArm
 from vanet.arms.urdf import planar_urdf
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
-from vanet.virtual import VirtualPoint
 
 
 def all_points(m: int) -> tuple[VirtualPoint, ...]:

@@ -13,9 +13,9 @@ from conftest import TABLE1, TABLE2
 
 from vanet.arms import PlanarArm
 from vanet.arms.chain import ASSETS
-from vanet.chain_dynamics import ChainDynamics
-from vanet.chain_model import parse_chain_model, read_chain_model
-from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
+from vanet.arms.chain_model import parse_chain_model, read_chain_model
+from vanet.dynamics.chain_dynamics import ChainDynamics
+from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.errors import ArmError
 from vanet.integrators import Dopri5
 

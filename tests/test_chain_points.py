@@ -1,4 +1,4 @@
-"""Points read off the plant's joint frames (vanet.chain_points) and the closed loop that shares them."""
+"""Points read off the plant's joint frames (vanet.dynamics.chain_points) and the closed loop that shares them."""
 
 from __future__ import annotations
 
@@ -8,16 +8,16 @@ import pytest
 import torch
 from conftest import CONFIGS
 
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig, build_batch
 from vanet.arms import PlanarArm
-from vanet.chain_dynamics import ChainDynamics
-from vanet.chain_points import ChainPoints
-from vanet.config import load_config
+from vanet.arms.virtual import VirtualPoint
 from vanet.control import Controller, simulate_batch
+from vanet.dynamics.chain_dynamics import ChainDynamics
+from vanet.dynamics.chain_points import ChainPoints
 from vanet.errors import ArmError
 from vanet.integrators import ODE_INTEGRATORS
 from vanet.networks import ExactNetwork
-from vanet.runs.control import ControlConfig, build_batch
-from vanet.virtual import VirtualPoint
 
 F64 = torch.float64
 POINTS = [VirtualPoint.joint(4), VirtualPoint(2, 0.3), VirtualPoint.midpoint(6), VirtualPoint(7)]

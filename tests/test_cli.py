@@ -6,7 +6,7 @@ import pytest
 import yaml
 from conftest import CONFIGS, ROOT
 
-from vanet.cli import available_commands, main
+from vanet.app.cli import available_commands, main
 from vanet.io import run_directory
 
 BAD_SCENE = {
@@ -70,8 +70,8 @@ def test_run_directory_is_all_or_nothing(tmp_path):
 
 
 def test_every_shipped_config_loads():
-    from vanet.config import load_config
-    from vanet.runs.info import schema_for
+    from vanet.app.config import load_config
+    from vanet.app.recipes.info_recipe import schema_for
 
     for path in sorted(CONFIGS.rglob("*.yaml")):
         if path.parent.name == "arms":
@@ -81,4 +81,4 @@ def test_every_shipped_config_loads():
 
 def test_scripts_are_thin_wrappers():
     for script in (ROOT / "scripts").glob("*.py"):
-        assert "from vanet.cli import main" in script.read_text(), script.name
+        assert "from vanet.app.cli import main" in script.read_text(), script.name

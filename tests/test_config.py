@@ -10,7 +10,7 @@ import torch
 import yaml
 from conftest import CONFIGS
 
-from vanet.config import (
+from vanet.app.config import (
     ArmConfig,
     SceneConfig,
     apply_overrides,
@@ -18,8 +18,8 @@ from vanet.config import (
     load_config,
     parse_config,
 )
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ConfigError
-from vanet.virtual import VirtualPoint
 
 BASE = {
     "name": "t",

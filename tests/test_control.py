@@ -10,14 +10,14 @@ import pytest
 import torch
 from conftest import CONFIGS
 
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig, build_controller, run_config
+from vanet.app.reproduce.thresholds import H_RISE, REACH
 from vanet.arms import Link, PlanarArm
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.arms.virtual import VirtualArmSet, VirtualPoint
 from vanet.control import Controller, Multiplier, Status, Subsystems
-from vanet.dynamics import PlanarDynamics
-from vanet.errors import ConfigError
-from vanet.networks import ExactNetwork, KinematicsNetwork
-from vanet.potentials import (
+from vanet.control.potentials import (
     POTENTIALS,
     Constant,
     JointDisplacement,
@@ -26,9 +26,9 @@ from vanet.potentials import (
     manipulability,
     manipulability_bound,
 )
-from vanet.reproduce.thresholds import H_RISE, REACH
-from vanet.runs.control import ControlConfig, build_controller, run_config
-from vanet.virtual import VirtualArmSet, VirtualPoint
+from vanet.dynamics.planar_dynamics import PlanarDynamics
+from vanet.errors import ConfigError
+from vanet.networks import ExactNetwork, KinematicsNetwork
 
 F64 = torch.float64
 #: The figures' runs in the tests, over modest horizons where the behaviour is settled (the
@@ -311,8 +311,8 @@ def test_fig14c_virtual_points_end_nearer_the_base():
 
 
 def test_a_trained_checkpoint_drives_the_arm_like_the_exact_kinematics(tmp_path):
-    from vanet.checkpoint import FILE
-    from vanet.runs.train import TrainConfig, train
+    from vanet.app.recipes.train_recipe import TrainConfig, train
+    from vanet.training.checkpoint import FILE
 
     overrides = ["training.iterations=10", "training.checkpoint_every=1000"]
     result = train(

@@ -8,10 +8,10 @@ import numpy as np
 import torch
 from conftest import CONFIGS
 
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig, run_batch, run_config
 from vanet.control import Status
-from vanet.runs.control import ControlConfig, run_batch, run_config
 
 #: Short horizons: the runs are compared step by step, not at rest (that is tests/test_control.py).
 T = "control.t_final=0.4"

@@ -15,11 +15,11 @@ import pytest
 import torch
 from conftest import CONFIGS
 
-from vanet.config import load_config
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig, build_batch, run_batch, run_config
 from vanet.control import Status, simulate_batch
 from vanet.control.compiled import cholesky_solve, masked_cumsum
 from vanet.errors import ConfigError, VanetError
-from vanet.runs.control import ControlConfig, build_batch, run_batch, run_config
 
 F64 = torch.float64
 KEYS = ("t", "theta", "dtheta", "q", "tau", "points", "H", "dissipated")

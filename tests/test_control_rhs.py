@@ -11,8 +11,8 @@ import pytest
 import torch
 from conftest import CONFIGS
 
-from vanet.config import load_config
-from vanet.runs.control import ControlConfig, build_controller
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig, build_controller
 
 
 @pytest.mark.parametrize("name", ["fig12a", "fig12b", "fig12c", "fig14a", "iiwa14_control"])

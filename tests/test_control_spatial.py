@@ -7,9 +7,9 @@ import functools
 import torch
 from conftest import CONFIGS
 
-from vanet.cli import main
-from vanet.config import load_config
-from vanet.runs.control import ControlConfig, run_config
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes.control_recipe import ControlConfig, run_config
 
 #: A short horizon: the whole approach takes ~10 s of simulated time (minutes of CPU here).
 T = "control.t_final=0.3"

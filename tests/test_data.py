@@ -9,11 +9,11 @@ import pytest
 import torch
 from conftest import CONFIGS
 
-from vanet.config import load_config
-from vanet.data import DataConfig, make_data, posture_grid, random_postures
+from vanet.app.config import load_config
+from vanet.app.recipes.train_recipe import TrainConfig
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ConfigError
-from vanet.runs.train import TrainConfig
-from vanet.virtual import VirtualPoint
+from vanet.training.teaching_data import DataConfig, make_data, posture_grid, random_postures
 
 PAPER_POINTS = [VirtualPoint.joint(j) for j in range(2, 6)] + [VirtualPoint(5)]
 

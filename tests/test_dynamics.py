@@ -10,11 +10,11 @@ from conftest import TABLE1, TABLE2
 from scipy.special import ellipj, ellipk
 
 from vanet.arms import Link, PlanarArm
-from vanet.dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
+from vanet.arms.virtual import VirtualPoint
+from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.errors import ArmError, VanetError
 from vanet.integrators import ODE_INTEGRATORS as INTEGRATORS
 from vanet.integrators import RK4, Bosh3, Dopri5
-from vanet.virtual import VirtualPoint
 
 F64 = torch.float64
 ARMS = {

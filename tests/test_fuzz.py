@@ -28,8 +28,8 @@ from conftest import CONFIGS
 from hypothesis import HealthCheck, Phase, event, given, settings
 from hypothesis import strategies as st
 
-from vanet.cli import main
-from vanet.config import apply_overrides
+from vanet.app.cli import main
+from vanet.app.config import apply_overrides
 from vanet.io import MARKER
 
 #: Every shipped config but the arms (included by the others), with its arm file inlined.

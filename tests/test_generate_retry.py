@@ -1,4 +1,4 @@
-"""`generation.retry` of `vanet generate` on pose coordinates (vanet.pose_solve.retry_misses).
+"""`generation.retry` of `vanet generate` on pose coordinates (vanet.generation.pose_solve.retry_misses).
 
 Goals 266, 545 and 754 of `benchmarks/poses.py` (seed 2026) on the iiwa14, the flange alone with
 `solve_poses`' planner (W = diag(1 N/m, 0.1 N·m/rad), inverse-distance, floor 1e-4, λ(0) = 100,
@@ -23,11 +23,11 @@ from test_pose import benchmark_goals, iiwa  # noqa: F401 - the iiwa fixture
 from test_spatial import reference_frames
 from test_spatial_runs import urdf_limits
 
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes.generate_recipe import GenerateConfig
 from vanet.errors import ConfigError
-from vanet.pose_solve import RETRY, pose_goals
-from vanet.runs.generate import GenerateConfig
+from vanet.generation.pose_solve import RETRY, pose_goals
 
 READY = [0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0]
 GOALS = [266, 545, 754]
@@ -87,7 +87,9 @@ def q_by_fk(theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
 def test_retry_keeps_the_better_of_two_independent_runs(iiwa, tmp_path, capsys, monkeypatch):  # noqa: F811
     p_t, r_t = benchmark_goals(iiwa, GOALS)
     goals, p, r, tmp = pose_goals(p_t, r_t).tolist(), p_t.numpy(), r_t.numpy(), tmp_path
-    monkeypatch.setattr("vanet.runs.spatial.pictures", lambda *a, **k: None)  # no 3-D GIF
+    monkeypatch.setattr(
+        "vanet.app.recipes.generate_spatial.pictures", lambda *a, **k: None
+    )  # no 3-D GIF
     on, printed = generate(tmp, "on", config(goals), capsys)
     off, printed_off = generate(tmp, "off", config(goals, retry=False), capsys)
     q_first = q_by_fk(off["theta"][:, -1], p, r)

@@ -10,11 +10,12 @@ import scipy.optimize
 import torch
 from conftest import CONFIGS
 
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes.generate_recipe import GenerateConfig, build
 from vanet.arms import Link, PlanarArm
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError, ConfigError
-from vanet.exchange import Exchange, InProcessExchange
 from vanet.generation import (
     FIELDS,
     Generator,
@@ -25,10 +26,9 @@ from vanet.generation import (
     output,
     output_inverse,
 )
+from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.networks import ExactNetwork
-from vanet.planning import BasePlanner, GoalPlanner, HoldPlanner
-from vanet.runs.generate import GenerateConfig, build
-from vanet.virtual import VirtualPoint
+from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner
 
 THETA0 = torch.full((5,), 0.3, dtype=torch.float64)  # the figures' start (configs/fig8a.yaml)
 GOAL = (-0.2, 0.6)
@@ -215,7 +215,7 @@ def test_fig8d_virtual_points_end_nearer_the_base_than_in_fig8a(fig8a):
     wound = traj.points[0, -1, :9].norm(dim=-1)
     # "all virtual end-points move toward it [the base]": the two points on link 1 keep their
     # distance; every other one ends nearer the base than without the pull (Fig. 8(a)) by more
-    # than the 1 mm reach tolerance (the report's check, vanet.reproduce.thresholds.MOVE).
+    # than the 1 mm reach tolerance (the report's check, vanet.app.reproduce.thresholds.MOVE).
     assert torch.allclose(wound[:2], plain[:2], atol=1e-9)
     assert (wound[2:] < plain[2:] - 1e-3).all()
     assert_v_monotone_and_limits(arm, points, traj)
@@ -608,8 +608,8 @@ def test_equilibrium_mode_takes_the_implicit_euler_step(planar5):
 
 
 def test_trained_checkpoint_and_exact_network_reach_equilibria_within_the_training_error(tmp_path):
-    from vanet.checkpoint import FILE
-    from vanet.runs.train import TrainConfig, train
+    from vanet.app.recipes.train_recipe import TrainConfig, train
+    from vanet.training.checkpoint import FILE
 
     overrides = ["training.iterations=10", "training.checkpoint_every=1000"]
     result = train(

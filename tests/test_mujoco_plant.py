@@ -10,13 +10,13 @@ from conftest import TABLE1
 from test_chain_dynamics import CHAINS, random_state
 
 from vanet.arms import PlanarArm
-from vanet.chain_dynamics import ChainDynamics
-from vanet.dynamics import STANDARD_GRAVITY, PlanarDynamics
+from vanet.dynamics.chain_dynamics import ChainDynamics
+from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, PlanarDynamics
 from vanet.integrators import RK4, Dopri5
 
 pytest.importorskip("mujoco")  # the optional extra vanet[mujoco]
 
-from vanet.mujoco_plant import MujocoPlant  # noqa: E402
+from vanet.dynamics.mujoco_plant import MujocoPlant  # noqa: E402
 
 F64 = torch.float64
 

@@ -10,6 +10,7 @@ from conftest import TABLE2
 
 from vanet.arms import PlanarArm
 from vanet.arms.chain import ChainArm
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks import (
     CumulativeNetwork,
@@ -19,7 +20,6 @@ from vanet.networks import (
     RecursiveNetwork,
     SpatialNetwork,
 )
-from vanet.virtual import VirtualPoint
 
 PLANAR_POINTS = [
     VirtualPoint(5),

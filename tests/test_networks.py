@@ -9,9 +9,9 @@ import torch
 from conftest import TABLE1, TABLE2
 
 from vanet.arms import PlanarArm
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks import NETWORKS, CumulativeNetwork, MLPNetwork, RecursiveNetwork
-from vanet.virtual import VirtualPoint
 
 PAPER = [VirtualPoint.joint(j) for j in range(2, 6)] + [VirtualPoint(5)]
 # Fig. 8(c)'s set (midpoints and joints 2..5 and the end), shuffled, plus a point at 0.2 of link 3.

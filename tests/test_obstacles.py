@@ -7,9 +7,9 @@ import dataclasses
 import pytest
 import torch
 
-from vanet.config import parse_config
+from vanet.app.config import parse_config
 from vanet.errors import ConfigError
-from vanet.obstacles import Box, Capsule, Circle, Obstacle, clearance, link_distances
+from vanet.planning.obstacles import Box, Capsule, Circle, Obstacle, clearance, link_distances
 
 OBSTACLES = [
     Circle((0.3, 0.4), 0.15),

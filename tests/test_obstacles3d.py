@@ -9,11 +9,11 @@ import math
 import pytest
 import torch
 
+from vanet.app.config import parse_config
 from vanet.arms.chain import ChainArm
-from vanet.avoidance import CircleBatch, FieldConfig, Sensor, repulsion
-from vanet.config import parse_config
 from vanet.errors import ConfigError
-from vanet.obstacles import (
+from vanet.planning.field import CircleBatch, FieldConfig, Sensor, repulsion
+from vanet.planning.obstacles import (
     Box,
     Box3D,
     Capsule3D,
@@ -24,7 +24,7 @@ from vanet.obstacles import (
     clearance,
     link_distances,
 )
-from vanet.planning import PotentialFieldPlanner
+from vanet.planning.planners import PotentialFieldPlanner
 
 F64 = torch.float64
 OBSTACLES = [
@@ -207,8 +207,8 @@ def test_3d_obstacles_from_config_by_type():
 
 def test_a_motion_stopped_by_the_step_limit_is_not_called_a_trap():
     """assess with the solver's status: max_steps short of the goal is its own outcome."""
-    from vanet.avoidance import Outcome, assess
     from vanet.generation import Status
+    from vanet.planning.field import Outcome, assess
 
     # a straight two-link arm along x, 1 m from a ball, its tip 0.5 m from the goal
     joints = torch.tensor([[[[0.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]]] * 2], dtype=torch.float64)

@@ -25,14 +25,14 @@ import torch.distributed as dist
 from conftest import CONFIGS, ROOT
 
 from vanet import parallel
-from vanet.checkpoint import save_checkpoint
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes import generate_recipe as command
+from vanet.app.recipes.train_recipe import TrainConfig, build_network, checkpoint_payload
 from vanet.errors import ConfigError
 from vanet.generation import FIELDS
 from vanet.networks.base import KinematicsNetwork
-from vanet.runs import generate as command
-from vanet.runs.train import TrainConfig, build_network, checkpoint_payload
+from vanet.training.checkpoint import save_checkpoint
 
 FIG8C = CONFIGS / "fig8c.yaml"
 #: float64 trajectories of ~30 steps whose sums are added in another order across ranks: the

@@ -6,14 +6,14 @@ import pytest
 import torch
 from conftest import CONFIGS
 
-from vanet.avoidance import CircleBatch, FieldConfig, Outcome, Sensor, assess, repulsion
-from vanet.config import load_config
+from vanet.app.config import load_config
+from vanet.app.recipes.generate_recipe import GenerateConfig, build, judge
+from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig
 from vanet.networks import ExactNetwork
-from vanet.obstacles import Box, Capsule, Circle
-from vanet.planning import GoalPlanner, PotentialFieldPlanner
-from vanet.runs.generate import GenerateConfig, build, judge
-from vanet.virtual import VirtualPoint
+from vanet.planning.field import CircleBatch, FieldConfig, Outcome, Sensor, assess, repulsion
+from vanet.planning.obstacles import Box, Capsule, Circle
+from vanet.planning.planners import GoalPlanner, PotentialFieldPlanner
 
 SHAPES = [
     Circle((0.3, 0.4), 0.15),

@@ -11,15 +11,15 @@ from conftest import CONFIGS
 from scipy.spatial.transform import Rotation
 from test_spatial import reference_frames, within_limits
 
-from vanet import rotations as so3
+from vanet.app.config import ArmConfig, load_config
+from vanet.arms import rotations as so3
 from vanet.arms.chain import ChainArm
-from vanet.config import ArmConfig, load_config
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArgumentError, ArmError, ConfigError
 from vanet.generation import Generator, SolverConfig, Status
-from vanet.planning import PosePlanner
-from vanet.pose import PoseGroup, pose_distance, pose_error, pose_residual
-from vanet.pose_solve import PoseRetry, pose_goals, solve_poses
-from vanet.virtual import VirtualPoint
+from vanet.generation.pose import PoseGroup, pose_distance, pose_error, pose_residual
+from vanet.generation.pose_solve import PoseRetry, pose_goals, solve_poses
+from vanet.planning.planners import PosePlanner
 
 F64 = torch.float64
 EE, ELBOW, WRIST = VirtualPoint(7), VirtualPoint.joint(4), VirtualPoint.joint(6)
@@ -221,7 +221,7 @@ def benchmark_goals(iiwa, which: list[int]) -> tuple[torch.Tensor, torch.Tensor]
 
 
 def test_solve_poses_retries_from_theta0_and_keeps_the_better_answer(iiwa):
-    """The retry (vanet.pose_solve): same θ(0), stronger pull, the better answer kept.
+    """The retry (vanet.generation.pose_solve): same θ(0), stronger pull, the better answer kept.
 
     Goals 266, 545 and 754 of the benchmark: the first motion reaches 266; it leaves 545 at a
     joint limit 33° from its orientation, and the retry reaches it; it leaves 754 2.1° short,

@@ -9,7 +9,7 @@ from conftest import CONFIGS
 from tqdm import tqdm
 
 from vanet import progress
-from vanet.cli import main
+from vanet.app.cli import main
 
 
 class Clock:
@@ -97,7 +97,9 @@ def test_a_training_run_logs_a_few_plain_lines_or_none(tmp_path, capsys, monkeyp
 
 
 def test_a_generation_run_in_a_log_prints_its_end(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("vanet.runs.generate.viz.animation", lambda *a, **k: None)  # the GIF
+    monkeypatch.setattr(
+        "vanet.app.recipes.generate_recipe.viz.animation", lambda *a, **k: None
+    )  # the GIF
     monkeypatch.setattr(progress, "PERIOD", 1e9)  # no periodic line: only the end
     assert main(["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(tmp_path / "g")]) == 0
     err = capsys.readouterr().err

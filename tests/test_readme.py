@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import pytest
 from conftest import ROOT
 
-from vanet.cli import available_commands, build_parser, main
+from vanet.app.cli import available_commands, build_parser, main
 
 README = (ROOT / "README.md").read_text()
 #: What the copy of the repository leaves out: version control, outputs, caches.

@@ -12,9 +12,9 @@ import pytest
 import torch
 from conftest import CONFIGS, ROOT
 
-from vanet import reproduce as rp
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.app import reproduce as rp
+from vanet.app.cli import main
+from vanet.app.config import load_config
 from vanet.errors import ConfigError
 
 DOCS = ROOT / "docs"
@@ -95,7 +95,7 @@ def test_the_committed_report_is_the_rendering_of_the_committed_full_run():
 
 def test_figures_that_run_alike_in_both_modes_equal_the_committed_report(quick):
     """Regenerated, the sections of every figure whose quick run is its full run (generation) equal
-    the committed report's to the report's precision (:data:`vanet.reproduce.DIGITS` digits)."""
+    the committed report's to the report's precision (:data:`vanet.app.reproduce.DIGITS` digits)."""
     figures = {f.key: f for f in rp.FIGURES}
 
     def alike(fig: rp.Figure) -> bool:  # no quick overrides, for it and what it needs
@@ -153,7 +153,7 @@ def test_select_by_prefix_with_what_a_figure_uses():
 
 
 def test_only_the_full_run_of_every_figure_writes_into_docs_by_default():
-    from vanet.commands.reproduce import default_out
+    from vanet.app.commands.reproduce_command import default_out
 
     assert default_out(quick=False, partial=False) == Path("docs")
     assert default_out(quick=True, partial=False) == Path("runs/reproduce-quick")
@@ -354,23 +354,23 @@ def test_the_scene_family_fractions_are_in_the_report_with_their_seeds():
 
 
 def test_a_scene_is_rebuilt_from_its_seed():
-    from vanet.reproduce import scenes
+    from vanet.app.reproduce import scenes
 
     cfg = load_config(CONFIGS / "fig10a.yaml", rp.KINDS["generate"].schema())
     a, b = scenes.scene("fig10", cfg, 7), scenes.scene("fig10", cfg, 7)
     assert a == b and a != scenes.scene("fig10", cfg, 8)
     arm = cfg.arm.build()
     # the goal is the end-effector of a posture clear of the obstacles, and the start is clear too
-    from vanet.obstacles import link_distances
+    from vanet.planning.obstacles import link_distances
 
     start = arm.joint_positions(cfg.initial_posture()[None])
     assert float(link_distances(start, a.obstacles).min()) > scenes.MARGIN
 
 
 def test_a_batch_element_is_the_run_of_its_own_config():
-    """The batched families and sweeps (vanet.reproduce.batch) give each variant its own run."""
-    from vanet.reproduce import scenes
-    from vanet.reproduce.batch import run_control_batch, run_generation_batch
+    """The batched families and sweeps (vanet.app.reproduce.batch) give each variant its own run."""
+    from vanet.app.reproduce import scenes
+    from vanet.app.reproduce.batch import run_control_batch, run_generation_batch
 
     gen = load_config(CONFIGS / "fig8c.yaml", rp.KINDS["generate"].schema())
     variants = [scenes.apply(gen, scenes.scene("fig8", gen, s)) for s in (0, 1)]
@@ -394,7 +394,7 @@ def test_a_batch_element_is_the_run_of_its_own_config():
 
 
 def test_learned_kinematics_are_reported_by_their_true_error(tmp_path):
-    from vanet.reproduce import learned
+    from vanet.app.reproduce import learned
 
     trained = learned.train_networks(CONFIGS, tmp_path, ["training.iterations=3"])
     cfg = load_config(CONFIGS / "fig8a.yaml", rp.KINDS["generate"].schema())

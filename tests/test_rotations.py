@@ -8,7 +8,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from vanet import rotations as so3
+from vanet.arms import rotations as so3
 
 F64 = torch.float64
 

@@ -10,18 +10,18 @@ import torch
 from conftest import CONFIGS
 from scipy.spatial.transform import Rotation
 
+from vanet.app.cli import main
+from vanet.app.config import ArmConfig, load_config
+from vanet.app.recipes.train_recipe import TrainingConfig
 from vanet.arms.chain import ChainArm
-from vanet.cli import main
-from vanet.config import ArmConfig, load_config
-from vanet.data import DataConfig, make_data
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import NETWORKS, ExactNetwork
 from vanet.networks.spatial import SpatialNetwork, axis_rotation
-from vanet.planning import GoalPlanner
-from vanet.runs.train import TrainingConfig
-from vanet.training import iterate, rmse
-from vanet.virtual import VirtualPoint
+from vanet.planning.planners import GoalPlanner
+from vanet.training.backprop import iterate, rmse
+from vanet.training.teaching_data import DataConfig, make_data
 
 # The iiwa 14 R820 as written in vanet/assets/iiwa14.urdf: per joint, the origin's offset along z
 # from the previous joint [m] and the axis; then the flange 0.045 m above joint 7.

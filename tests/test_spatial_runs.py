@@ -21,17 +21,17 @@ from conftest import CONFIGS
 from scipy.spatial.transform import Rotation
 from test_spatial import reference_frames
 
+from vanet.app.cli import main
+from vanet.app.config import load_config, parse_config
+from vanet.app.recipes.generate_recipe import GenerateConfig, build, judge
+from vanet.app.recipes.info_recipe import virtual_arm_set
 from vanet.arms.chain import ASSETS
-from vanet.avoidance import assess, chord_clearance
-from vanet.cli import main
-from vanet.config import load_config, parse_config
 from vanet.errors import ConfigError
-from vanet.export import read_csv, read_json
-from vanet.obstacles import Circle, clearance
-from vanet.pose import pose_error
-from vanet.runs.generate import GenerateConfig, build, judge
-from vanet.runs.info import virtual_arm_set
-from vanet.timing import TOLERANCE
+from vanet.generation.pose import pose_error
+from vanet.planning.field import assess, chord_clearance
+from vanet.planning.obstacles import Circle, clearance
+from vanet.timing.export import read_csv, read_json
+from vanet.timing.topp import TOLERANCE
 
 POSE = CONFIGS / "iiwa14_pose.yaml"
 SHELF = CONFIGS / "iiwa14_shelf.yaml"
@@ -98,7 +98,7 @@ def test_timed_trajectory_from_config_holds_the_limits_and_passes_the_path(pose_
     lim, vmax = urdf_limits()
     amax = yaml.safe_load(POSE.read_text())["timing"]["acceleration"]
     assert t[0] == 0 and (np.diff(t) > 0).all()
-    # at every sample, up to TOPP-RA's LP tolerance (vanet.timing.TOLERANCE, relative)
+    # at every sample, up to TOPP-RA's LP tolerance (vanet.timing.topp.TOLERANCE, relative)
     assert (np.abs(vel) <= vmax * (1 + TOLERANCE)).all()
     assert (np.abs(acc) <= amax * (1 + TOLERANCE)).all()
     assert ((pos >= lim[:, 0]) & (pos <= lim[:, 1])).all()
@@ -299,7 +299,7 @@ def test_config_parses_each_orientation_form_to_the_same_target():
         {"quaternion": list(Rotation.from_euler("xyz", [0.3, -0.4, 1.1]).as_quat())},
         {"rotvec": list(Rotation.from_euler("xyz", [0.3, -0.4, 1.1]).as_rotvec())},
     ]
-    from vanet.planning import PlannerConfig, build_planner
+    from vanet.planning.planners import PlannerConfig, build_planner
 
     targets = []
     for form in forms:

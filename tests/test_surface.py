@@ -21,12 +21,12 @@ import yaml
 from conftest import CONFIGS, ROOT
 
 from vanet import parallel
-from vanet.avoidance import FieldConfig
-from vanet.cli import main
-from vanet.config import SceneConfig, load_config
+from vanet.app.cli import main
+from vanet.app.config import SceneConfig, load_config
 from vanet.errors import OutputError, ParameterError, VanetError
 from vanet.io import MARKER, open_run, run_directory, seal_run
-from vanet.planning import PotentialFieldPlanner
+from vanet.planning.field import FieldConfig
+from vanet.planning.planners import PotentialFieldPlanner
 
 FIG8A = str(CONFIGS / "fig8a.yaml")
 #: Two accepted steps: a complete run (status max_steps) that costs little to plot.
@@ -110,7 +110,7 @@ def test_out_in_a_read_only_parent_is_refused(tmp_path):
     ro.chmod(0o555)
     before = tree(tmp_path)
     proc = subprocess.run(
-        [sys.executable, "-m", "vanet.cli", "generate", "configs/fig8a.yaml"]
+        [sys.executable, "-m", "vanet.app.cli", "generate", "configs/fig8a.yaml"]
         + ["--out", "readonly/run", *SHORT],
         cwd=tmp_path,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
@@ -138,7 +138,8 @@ def test_out_refusals_come_before_any_computation(home, capsys, monkeypatch):
     def boom(*args, **kwargs):
         raise AssertionError("computed before refusing --out")
 
-    from vanet.runs import control, generate
+    from vanet.app.recipes import control_recipe as control
+    from vanet.app.recipes import generate_recipe as generate
 
     monkeypatch.setattr(generate, "generate", boom)
     monkeypatch.setattr(control, "run_config", boom)
@@ -341,7 +342,7 @@ def test_a_nan_in_an_included_arm_file_is_refused(tmp_path, capsys):
 
 def test_tol_inf_no_longer_reports_converged_far_from_the_goal():
     with pytest.raises(VanetError, match="generation.solver.tol: must be a finite number"):
-        from vanet.runs.generate import GenerateConfig
+        from vanet.app.recipes.generate_recipe import GenerateConfig
 
         load_config(FIG8A, GenerateConfig, ["generation.solver.tol=.inf"])
 
@@ -390,7 +391,7 @@ def test_an_invalid_field_is_a_vanet_error():
 
 
 def test_a_planner_goal_of_the_wrong_size_is_a_vanet_error():
-    from vanet.planning import GoalPlanner, PlannerConfig
+    from vanet.planning.planners import GoalPlanner, PlannerConfig
 
     with pytest.raises(VanetError, match="goal: expected 2 coordinates, got 3"):
         GoalPlanner.from_config(PlannerConfig(kind="goal", goal=(1.0, 2.0, 3.0)), 2)

@@ -13,12 +13,13 @@ import torch
 from conftest import CONFIGS
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from vanet import tblog, training
-from vanet.cli import main
-from vanet.config import load_config
-from vanet.runs import generate as command
-from vanet.runs.control import ControlConfig, run_config
-from vanet.runs.train import TrainConfig, train
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes import generate_recipe as command
+from vanet.app.recipes.control_recipe import ControlConfig, run_config
+from vanet.app.recipes.train_recipe import TrainConfig, train
+from vanet.training import backprop as training
+from vanet.viz import tb_events as tblog
 
 
 def events(directory) -> EventAccumulator:

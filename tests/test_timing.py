@@ -11,12 +11,19 @@ import pytest
 import torch
 
 from vanet.arms.chain import ASSETS, ChainArm
-from vanet.export import ExportError, joint_trajectory, read_csv, read_json, write_csv, write_json
+from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import ExactNetwork
-from vanet.planning import GoalPlanner
-from vanet.timing import TOLERANCE, TimingError, time_parameterise
-from vanet.virtual import VirtualPoint
+from vanet.planning.planners import GoalPlanner
+from vanet.timing.export import (
+    ExportError,
+    joint_trajectory,
+    read_csv,
+    read_json,
+    write_csv,
+    write_json,
+)
+from vanet.timing.topp import TOLERANCE, TimingError, time_parameterise
 
 F64 = torch.float64
 ACCELERATION = 2.0  # [rad/s²] for every joint (URDFs carry no acceleration limits)
@@ -159,7 +166,7 @@ def test_joint_trajectory_json_and_csv_round_trip(iiwa, generated, tmp_path):
 
 
 def test_an_excess_within_toppras_own_disagreement_slows_the_law_and_a_larger_one_does_not():
-    from vanet.timing import _dilation
+    from vanet.timing.topp import _dilation
 
     lim = np.array([[-2.0, 2.0], [-1.0, 3.0]])  # (m, 2) acceleration limits [rad/s²]
     inside = np.array([[1.5, -0.5], [-2.0, 3.0]])

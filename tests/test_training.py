@@ -11,15 +11,15 @@ import pytest
 import torch
 from conftest import CONFIGS, ROOT
 
-from vanet import training
+from vanet.app.cli import main
+from vanet.app.config import load_config
+from vanet.app.recipes.train_recipe import TrainConfig, load_network, train
 from vanet.arms import Link, PlanarArm
-from vanet.checkpoint import FILE, read_checkpoint
-from vanet.cli import main
-from vanet.config import load_config
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import CheckpointError
 from vanet.io import MARKER
-from vanet.runs.train import TrainConfig, load_network, train
-from vanet.virtual import VirtualPoint
+from vanet.training import backprop as training
+from vanet.training.checkpoint import FILE, read_checkpoint
 
 DEFAULT = CONFIGS / "train.yaml"
 PAPER = tuple([VirtualPoint.joint(j) for j in range(2, 6)] + [VirtualPoint(5)])

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from vanet.arms import PlanarArm
+from vanet.arms.virtual import Case, VirtualArmSet, VirtualPoint
 from vanet.errors import ArmError
-from vanet.virtual import Case, VirtualArmSet, VirtualPoint
 
 ARM7 = PlanarArm.uniform(7, 0.3, orientation=True)  # Fig. 2: seven-joint planar arm, l = 3
 BENT7 = torch.tensor([0.3, -0.5, 0.7, 0.4, -0.6, 0.5, 0.2], dtype=torch.float64)

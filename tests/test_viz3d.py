@@ -9,9 +9,9 @@ import torch
 from PIL import Image
 
 from vanet.arms.chain import ChainArm
-from vanet.obstacles import Box3D, Capsule3D, Circle, Sphere
-from vanet.virtual import VirtualPoint
-from vanet.viz3d import animation_3d, stick_figure_3d
+from vanet.arms.virtual import VirtualPoint
+from vanet.planning.obstacles import Box3D, Capsule3D, Circle, Sphere
+from vanet.viz.spatial_plots import animation_3d, stick_figure_3d
 
 SCENE = (
     Sphere((0.5, 0.2, 0.6), 0.1),

@@ -14,7 +14,7 @@ The objects a user composes, importable from here:
   :class:`Multiplier`, :class:`Controller` and :func:`simulate`, giving a :class:`ControlResult`;
 - the errors, all :class:`VanetError`.
 
-Configs become runs in :mod:`vanet.runs`. Only the arms, the virtual points and the errors are
+Configs become runs in :mod:`vanet.app.recipes`. Only the arms, the virtual points and the errors are
 imported with ``vanet`` itself; every other name is imported on first use (pytorch-kinematics, for
 instance, only with :class:`ChainArm`).
 """
@@ -25,13 +25,14 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from vanet.arms import Link, PlanarArm
+from vanet.arms.virtual import Case, CaseReport, VirtualArmSet, VirtualPoint
 from vanet.errors import ArmError, CheckpointError, ConfigError, VanetError
-from vanet.virtual import Case, CaseReport, VirtualArmSet, VirtualPoint
 
 if TYPE_CHECKING:
+    from vanet.app.recipes.train_recipe import load_network
     from vanet.arms.chain import ChainArm
     from vanet.control import Controller, ControlResult, Multiplier, Subsystems, simulate
-    from vanet.dynamics import PlanarDynamics
+    from vanet.dynamics.planar_dynamics import PlanarDynamics
     from vanet.generation import Generator, SolverConfig, Status, Trajectory
     from vanet.networks import (
         CumulativeNetwork,
@@ -41,8 +42,7 @@ if TYPE_CHECKING:
         RecursiveNetwork,
         SpatialNetwork,
     )
-    from vanet.planning import BasePlanner, GoalPlanner, HoldPlanner, PotentialFieldPlanner
-    from vanet.runs.train import load_network
+    from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner, PotentialFieldPlanner
 
 __version__ = "0.1.0"
 
@@ -55,16 +55,16 @@ _LAZY = {
     "CumulativeNetwork": "vanet.networks",
     "RecursiveNetwork": "vanet.networks",
     "SpatialNetwork": "vanet.networks",
-    "load_network": "vanet.runs.train",
+    "load_network": "vanet.app.recipes.train_recipe",
     "Generator": "vanet.generation",
     "SolverConfig": "vanet.generation",
     "Status": "vanet.generation",
     "Trajectory": "vanet.generation",
-    "GoalPlanner": "vanet.planning",
-    "HoldPlanner": "vanet.planning",
-    "BasePlanner": "vanet.planning",
-    "PotentialFieldPlanner": "vanet.planning",
-    "PlanarDynamics": "vanet.dynamics",
+    "GoalPlanner": "vanet.planning.planners",
+    "HoldPlanner": "vanet.planning.planners",
+    "BasePlanner": "vanet.planning.planners",
+    "PotentialFieldPlanner": "vanet.planning.planners",
+    "PlanarDynamics": "vanet.dynamics.planar_dynamics",
     "Subsystems": "vanet.control",
     "Multiplier": "vanet.control",
     "Controller": "vanet.control",

@@ -7,9 +7,9 @@ for the end-effector (k = m, a = 1), whose frame is the chain's end frame (the f
 
 Task coordinates: (x, y) or (x, y, φ) for a planar chain (φ the link angle); (x, y, z) for a
 spatial one, or with ``orientation`` the pose (x, y, z, φ_x, φ_y, φ_z), l = 6, where φ = log R is the
-rotation vector of the point's frame in the base frame (:func:`vanet.rotations.log`, |φ| <= π).
+rotation vector of the point's frame in the base frame (:func:`vanet.arms.rotations.log`, |φ| <= π).
 Differences of rotation vectors are not rotation errors: a pose subsystem measures its error with
-:func:`vanet.pose.pose_error` (docs/spatial.md). Jacobians are the closed-form geometric Jacobian
+:func:`vanet.generation.pose.pose_error` (docs/spatial.md). Jacobians are the closed-form geometric Jacobian
 (:meth:`ChainArm.geometric_jacobian`), composed for φ with the inverse right Jacobian of SO(3).
 """
 
@@ -24,11 +24,11 @@ from typing import NamedTuple
 import pytorch_kinematics as pk
 import torch
 
-from vanet import rotations
+from vanet.arms import rotations
 from vanet.arms.frames import chain_poses, motion_basis
 from vanet.arms.link import Link
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
-from vanet.virtual import VirtualPoint
 
 #: URDFs shipped with vanet.
 ASSETS = Path(__file__).resolve().parents[1] / "assets"

@@ -9,7 +9,7 @@ Body k's pose (k = 1 .. m) is the product of the joints' transforms,
 with X_k the fixed pose of joint k's frame in body k-1's and a_k its unit axis. Each X_k J_k is
 affine in (sin θ_k, 1 − cos θ_k, θ_k), so all m of them are one matrix product with a constant
 basis (:func:`motion_basis`), and their running product is a prefix scan of ⌈log₂ m⌉ batched
-4 × 4 products (:func:`chain_poses`). :class:`~vanet.chain_dynamics.ChainDynamics` (the plant,
+4 × 4 products (:func:`chain_poses`). :class:`~vanet.dynamics.chain_dynamics.ChainDynamics` (the plant,
 whose frames the control loop's points read too) and :class:`~vanet.arms.chain.ChainArm` (the
 arm's points and Jacobians) compute their frames here.
 """
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import torch
 
-from vanet import rotations
+from vanet.arms import rotations
 
 
 def motion_basis(tree: torch.Tensor, axes: torch.Tensor, revolute: torch.Tensor) -> torch.Tensor:

@@ -7,8 +7,8 @@ from collections.abc import Sequence
 import torch
 
 from vanet.arms.link import Link
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
-from vanet.virtual import VirtualPoint
 
 
 class PlanarArm:

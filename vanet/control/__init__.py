@@ -4,11 +4,12 @@
   multiplier μ = γ(q) (40)-(42) and the closed loop with its energy H (31), (34)-(39).
 - :mod:`vanet.control.simulation`: the loop integrated in time until rest (43), sampled; one run
   or a batch of runs side by side, each with its own steps.
-- :mod:`vanet.control.results`: the sampled runs and how each ended.
+- :mod:`vanet.control.control_result`: the sampled runs and how each ended.
 
-A config becomes a :class:`Controller` in :mod:`vanet.runs.control`.
+A config becomes a :class:`Controller` in :mod:`vanet.app.recipes.control_recipe`.
 """
 
+from vanet.control.control_result import ControlBatch, ControlResult, Status
 from vanet.control.law import (
     Controller,
     ControlState,
@@ -18,7 +19,6 @@ from vanet.control.law import (
     Subsystems,
     VirtualKinematics,
 )
-from vanet.control.results import ControlBatch, ControlResult, Status
 from vanet.control.simulation import simulate, simulate_batch
 
 __all__ = [

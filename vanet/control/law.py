@@ -13,7 +13,7 @@ common to all subsystems; its state q follows
 with a(q) = α (the law as printed) or a(q) = α γ'(q) (the paper's setting in Sec. IV-D.2,
 ``α = 10^{-7} γ'(q)``, which gives q̇ = −α |δ| / Q). Because γ' > 0 — (42)'s "γ' < 0" is a misprint,
 the sigmoid (41) is increasing — q̇ <= 0 and μ decreases. The energy H = K + E + n μ Q (34)-(36)
-(plus what the joint stops store, :class:`vanet.dynamics.JointStops`) then obeys
+(plus what the joint stops store, :class:`vanet.dynamics.planar_dynamics.JointStops`) then obeys
 Ḣ = −θ̇ᵀ B θ̇ − n a(q) |δ| <= 0 (43); the derivation and the paper's sign slips are in
 ``docs/control.md``. :meth:`Controller.rhs` is the right-hand side of the state y = (θ, θ̇, q, D) that
 :func:`vanet.control.simulate` integrates.
@@ -31,10 +31,10 @@ from typing import Any, NamedTuple, Protocol
 
 import torch
 
-from vanet.dynamics import JointStops
+from vanet.control.potentials import Potential
+from vanet.dynamics.planar_dynamics import JointStops
 from vanet.errors import ArgumentError, VanetError
 from vanet.integrators import jacobian_by_differences
-from vanet.potentials import Potential
 
 
 def batch_size(*values: torch.Tensor | float, ndim: tuple[int, ...]) -> int | None:
@@ -66,7 +66,7 @@ class VirtualKinematics(Protocol):
     virtual arm only: e.g. the bound :meth:`~vanet.networks.KinematicsNetwork.points_and_jacobian`
     of the subsystems' network (analytic for the exact kinematics of a planar arm). One whose
     ``plant`` is the controller's plant and that has ``at(frames)`` (the exact kinematics of a
-    URDF chain, :class:`vanet.chain_points.ChainPoints`) is given the plant's joint frames
+    URDF chain, :class:`vanet.dynamics.chain_points.ChainPoints`) is given the plant's joint frames
     instead, so that they are computed once per state (:meth:`Controller.points_and_plant`).
     """
 
@@ -288,7 +288,7 @@ class ControlState(NamedTuple):
 class Plant(Protocol):
     """The plant (27) as the controller uses it.
 
-    :class:`vanet.dynamics.PlanarDynamics` or :class:`vanet.chain_dynamics.ChainDynamics`.
+    :class:`vanet.dynamics.planar_dynamics.PlanarDynamics` or :class:`vanet.dynamics.chain_dynamics.ChainDynamics`.
     """
 
     arm: Any
@@ -342,7 +342,7 @@ class Controller:
             ndim=(2, 0, 0, 1, 2),
         )
         self.damping = subsystems.damping.sum(-2)  # B = Σ B^i, (m,) or (B, m)
-        #: The subsystems' points read the plant's joint frames (:class:`vanet.chain_points.ChainPoints`).
+        #: The subsystems' points read the plant's joint frames (:class:`vanet.dynamics.chain_points.ChainPoints`).
         self.shares_frames = getattr(subsystems.kinematics, "plant", None) is dynamics
         self._repeated: dict[int, Controller] = {}
 

@@ -19,11 +19,11 @@ import time
 import torch
 
 from vanet.control.compiled import StepFunction, compile_step, fused_step, hands_on_slope
+from vanet.control.control_result import SAMPLED, ControlBatch, ControlResult, Status
 from vanet.control.law import Controller, ControlState
-from vanet.control.results import SAMPLED, ControlBatch, ControlResult, Status
+from vanet.control.potentials import joint_displacement, manipulability
 from vanet.errors import VanetError
 from vanet.integrators import ODEIntegrator
-from vanet.potentials import joint_displacement, manipulability
 from vanet.progress import bar as progress_bar
 
 

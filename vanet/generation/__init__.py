@@ -27,7 +27,7 @@ the rate (11) as printed).
 All subsystems start from the same θ(0) and obey the same law with the exchanged sums, so their
 copies θ^i are identical: one θ per batch element is kept.
 
-Modules: :mod:`~vanet.generation.output` (24), :mod:`~vanet.generation.solver` (options and
+Modules: :mod:`~vanet.generation.output_function` (24), :mod:`~vanet.generation.solver` (options and
 statuses), :mod:`~vanet.generation.subsystems` (holders), :mod:`~vanet.generation.flow` (the motion
 equations), :mod:`~vanet.generation.generator` (the stepping), :mod:`~vanet.generation.equilibrium`
 (the equilibrium mode), :mod:`~vanet.generation.trajectory` (the result and its recording).
@@ -35,7 +35,7 @@ equations), :mod:`~vanet.generation.generator` (the stepping), :mod:`~vanet.gene
 
 from vanet.generation.flow import BLOCKED, Flow, Motion, Problem, Slope
 from vanet.generation.generator import Generator
-from vanet.generation.output import OutputFunction, output, output_inverse
+from vanet.generation.output_function import OutputFunction, output, output_inverse
 from vanet.generation.solver import SolverConfig, Status
 from vanet.generation.subsystems import Contribution, Kinematics, SubsystemGroup
 from vanet.generation.trajectory import FIELDS, Trajectory

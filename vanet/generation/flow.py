@@ -2,7 +2,7 @@
 
 Every quantity the motion needs is a sum over subsystems (Σ λ^k δ^k, Σ δ^k, Σ E^k, Σ λ^k E^k and,
 for the linearly implicit integrators, the Gauss-Newton matrix Σ λ^k J^kᵀ W^k J^k);
-:mod:`vanet.exchange` adds the holders' partial sums. Fixed joints (26) have du_j/ds = 0, applied as
+:mod:`vanet.generation.exchange` adds the holders' partial sums. Fixed joints (26) have du_j/ds = 0, applied as
 ḡ'_j = 0 in (4) and (5).
 """
 
@@ -14,8 +14,8 @@ from typing import cast
 
 import torch
 
-from vanet.exchange import Exchange
-from vanet.generation.output import OutputFunction
+from vanet.generation.exchange import Exchange
+from vanet.generation.output_function import OutputFunction
 from vanet.generation.solver import SolverConfig
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 

@@ -18,15 +18,15 @@ from collections.abc import Sequence
 import torch
 
 from vanet.errors import ArmError, ConfigError
-from vanet.exchange import Exchange, InProcessExchange
 from vanet.generation.equilibrium import EquilibriumSteps
+from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.generation.flow import Flow, Motion, Problem
 from vanet.generation.solver import CODES, RUNNING, SolverConfig, Status
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.generation.trajectory import Recorder, Trajectory
 from vanet.integrators import INTEGRATORS
 from vanet.networks.base import KinematicsNetwork
-from vanet.planning import Planner
+from vanet.planning.planners import Planner
 from vanet.progress import bar as progress_bar
 
 #: The default solver options.

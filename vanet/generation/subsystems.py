@@ -9,7 +9,7 @@ import torch
 
 from vanet.errors import ConfigError
 from vanet.networks.base import KinematicsNetwork
-from vanet.planning import Planner
+from vanet.planning.planners import Planner
 
 
 class Kinematics(NamedTuple):

@@ -43,7 +43,7 @@ of the embedded (lower) solution plus one.
 
 from __future__ import annotations
 
-from vanet.integrators.flow import (
+from vanet.integrators.flow_integrators import (
     INTEGRATORS,
     Euler,
     Evaluation,
@@ -57,7 +57,7 @@ from vanet.integrators.flow import (
     Ros34PW2,
     RosenbrockW,
 )
-from vanet.integrators.ode import (
+from vanet.integrators.ode_integrators import (
     ODE_INTEGRATORS,
     RK4,
     Attempt,
@@ -73,7 +73,7 @@ from vanet.integrators.ode import (
     jacobian_by_differences,
 )
 from vanet.integrators.stepsize import GROW, SAFETY, SHRINK, StepSize
-from vanet.tableaux import TABLEAUX, Tableau
+from vanet.integrators.tableaux import TABLEAUX, Tableau
 
 __all__ = [
     "Attempt",

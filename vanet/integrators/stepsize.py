@@ -9,7 +9,7 @@ from typing import Any
 import torch
 
 # ----------------------------------------------------------------------------------------------
-# The step-size controller (the tableaux are in :mod:`vanet.tableaux`)
+# The step-size controller (the tableaux are in :mod:`vanet.integrators.tableaux`)
 
 
 def _weighted(h: Any, weights: Sequence[float], ks: Sequence[torch.Tensor]) -> torch.Tensor:

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import torch
 
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks.base import KinematicsNetwork
 from vanet.networks.cumulative import CumulativeNetwork, SinusoidalNetwork
@@ -20,7 +21,6 @@ from vanet.networks.exact import ExactNetwork
 from vanet.networks.mlp import MLPNetwork
 from vanet.networks.recursive import RecursiveNetwork
 from vanet.networks.spatial import SpatialNetwork
-from vanet.virtual import VirtualPoint
 
 NETWORKS: dict[str, type[KinematicsNetwork]] = {
     "exact": ExactNetwork,

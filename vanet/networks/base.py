@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from vanet.virtual import VirtualPoint
+from vanet.arms.virtual import VirtualPoint
 
 
 class KinematicsNetwork(nn.Module):

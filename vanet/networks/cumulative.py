@@ -36,9 +36,9 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks.base import KinematicsNetwork
-from vanet.virtual import VirtualPoint
 
 
 def point_tag(point: VirtualPoint, n_links: int) -> str:

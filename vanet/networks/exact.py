@@ -18,11 +18,11 @@ from typing import Any, cast
 import torch
 
 from vanet.arms.planar import PlanarArm
+from vanet.arms.virtual import KinematicModel, VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks.base import KinematicsNetwork
 from vanet.networks.cumulative import sinusoidal_form, sinusoidal_kinematics
 from vanet.networks.spatial import chain_constants, chain_kinematics
-from vanet.virtual import KinematicModel, VirtualPoint
 
 
 class ExactNetwork(KinematicsNetwork):

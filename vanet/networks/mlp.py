@@ -23,9 +23,9 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks.base import KinematicsNetwork
-from vanet.virtual import VirtualPoint
 
 
 class MLPNetwork(KinematicsNetwork):

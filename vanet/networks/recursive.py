@@ -24,8 +24,8 @@ from collections.abc import Sequence
 
 import torch
 
+from vanet.arms.virtual import VirtualPoint
 from vanet.networks.cumulative import SinusoidalNetwork, point_tag
-from vanet.virtual import VirtualPoint
 
 
 def _segments(chain: Sequence[VirtualPoint]) -> list[list[tuple[int, float]]]:

@@ -33,9 +33,9 @@ from typing import TYPE_CHECKING, NamedTuple
 import torch
 from torch import nn
 
+from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.networks.base import KinematicsNetwork
-from vanet.virtual import VirtualPoint
 
 if TYPE_CHECKING:  # pytorch-kinematics is slow to import; the network only reads the structure
     from vanet.arms.chain import ChainArm

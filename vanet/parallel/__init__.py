@@ -28,13 +28,13 @@ and the lowest survivor saves the trajectory so far; each rank exits once it has
 
 The package, by seam: :mod:`~vanet.parallel.group` (ranks, the process group, who owns what,
 the roll call),
-:mod:`~vanet.parallel.exchange` (the all-reduce and what a failed one tells),
+:mod:`~vanet.parallel.allreduce` (the all-reduce and what a failed one tells),
 :mod:`~vanet.parallel.shards` (heartbeats and the merge of sharded goals),
 :mod:`~vanet.parallel.supervisor` (the loopback spawner) and :mod:`~vanet.parallel.run` (one
 rank's share of a generation).
 """
 
-from vanet.parallel.exchange import DistributedExchange, roll_call
+from vanet.parallel.allreduce import DistributedExchange, roll_call
 from vanet.parallel.group import STARTUP, Group, Rank, describe_block, partition, process_group
 from vanet.parallel.run import SPLITS, Build, RankResult, generate
 from vanet.parallel.shards import Heartbeat, merge_batches, wait_for_all

@@ -16,7 +16,7 @@ import torch.distributed as dist
 from vanet.errors import ExchangeError, VanetError
 from vanet.generation import Generator, Trajectory
 from vanet.io import save_npz
-from vanet.parallel.exchange import DistributedExchange
+from vanet.parallel.allreduce import DistributedExchange
 from vanet.parallel.group import STARTUP, Rank, gather, partition, process_group
 from vanet.parallel.shards import Heartbeat, merge_batches, wait_for_all
 

@@ -1,0 +1,1 @@
+"""One module per ``vanet`` subcommand (see :mod:`vanet.app.cli`)."""

@@ -1,0 +1,78 @@
+"""``vanet train [CONFIG]``: the training mode (Sec. III-A.1, III-C.1) into ``runs/<name>/``.
+
+The run itself is :mod:`vanet.app.recipes.train_recipe`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from vanet.app.cli import config_path
+from vanet.app.config import load_config
+from vanet.app.recipes.train_recipe import SCHEMA, SECTION, TrainConfig, train, train_comparison
+from vanet.io import out_directory
+from vanet.training.backprop import TrainResult
+
+HELP = "train the subsystem networks (Fig. 3, Fig. 5(a)/(b)); with compare:, draw Fig. 6"
+#: The config trained when none is given: Fig. 5(b), the paper's five subsystems and settings.
+DEFAULT_CONFIG = "configs/train.yaml"
+#: Shown at the end of ``vanet train --help`` (and run by tests/test_readme.py).
+EXAMPLES = (
+    "vanet train                  # configs/train.yaml: Fig. 5(b) -> runs/train/",
+    "vanet train configs/train.yaml --set network.kind=cumulative --out runs/fig5a",
+    "vanet train configs/train.yaml --resume",
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """CONFIG (optional; also ``--config``), ``--set``, ``--out``, ``--resume``, ``--quiet``."""
+    from vanet.app.cli import add_config_arguments
+
+    add_config_arguments(p, default=DEFAULT_CONFIG, example="training.iterations=20")
+    p.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def summary(label: str, result: TrainResult) -> str:
+    """One line: E_v before and after, the weights' error, where the run is."""
+    h = result.history
+    line = (
+        f"{label}: E_v {float(h.loss[0]):.4g} -> {float(h.loss[-1]):.4g} m^2 after "
+        f"{int(h.iteration[-1])} iterations"
+    )
+    if result.targets is not None:
+        line += f"; max |w - l| = {result.weight_error():.3g} m"
+    if h.validation_rmse is not None:
+        line += f"; validation RMS {1000 * float(h.validation_rmse[-1].max()):.3g} mm (worst point)"
+    if result.out is not None:
+        line += f"; run in {result.out}/"
+    return line
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the config, train (one network or the ``compare`` list) and print a summary."""
+    path = config_path(args, DEFAULT_CONFIG)
+    cfg = load_config(path, TrainConfig, args.overrides)
+    out = out_directory(args.out, cfg.name)
+    if cfg.compare:
+        results = train_comparison(cfg, out, args.resume, progress=not args.quiet)
+        for kind, result in results.items():
+            print(summary(kind, result))
+        print(f"learning curves: {out / 'learning_curves.png'}")
+    else:
+        print(summary(cfg.network.kind, train(cfg, out, args.resume, progress=not args.quiet)))
+    return 0
+
+
+__all__ = [
+    "DEFAULT_CONFIG",
+    "EXAMPLES",
+    "HELP",
+    "SCHEMA",
+    "SECTION",
+    "add_arguments",
+    "run",
+    "summary",
+]

@@ -1,1 +1,0 @@
-"""One module per ``vanet`` subcommand (see :mod:`vanet.cli`)."""
