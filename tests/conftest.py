@@ -45,3 +45,17 @@ def planar5() -> PlanarArm:
 def planar3() -> PlanarArm:
     """The 3-link arm of Table I."""
     return PlanarArm(TABLE1, name="planar3_table1")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def kernel_cache(tmp_path_factory) -> Path:
+    """One temporary kernel cache for the whole run (``VANET_CACHE_DIR``), shared by every test.
+
+    Tests never read or write the user's cache; a kernel compiled by one test is loaded by the next.
+    """
+    from vanet.kernels.cache import ENV
+
+    path = tmp_path_factory.mktemp("kernels")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(ENV, str(path))
+        yield path

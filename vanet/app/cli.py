@@ -27,6 +27,7 @@ COMMANDS = {
     "generate": "vanet.app.commands.generate_command",
     "control": "vanet.app.commands.control_command",
     "reproduce": "vanet.app.commands.reproduce_command",
+    "cache": "vanet.app.commands.cache_command",
 }
 
 
