@@ -12,7 +12,7 @@ from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import ControlConfig, build_batch
 from vanet.arms import PlanarArm
 from vanet.arms.virtual import VirtualPoint
-from vanet.control import Controller, simulate_batch
+from vanet.control import Controller, ControlOptions, simulate_batch
 from vanet.dynamics.chain_dynamics import ChainDynamics
 from vanet.dynamics.chain_points import ChainPoints
 from vanet.errors import ArmError
@@ -132,7 +132,7 @@ def test_the_trajectory_is_unchanged_at_fixed_steps():
     shared, own, theta0 = _controllers("iiwa14_control")
     rk4 = ODE_INTEGRATORS["rk4"](dt=1e-3)
     runs = [
-        simulate_batch(c, theta0, torch.tensor([0.1], dtype=F64), rk4, 0.2, record_dt=0.01)
+        simulate_batch(c, theta0, torch.tensor([0.1], dtype=F64), rk4, ControlOptions(t_final=0.2))
         for c in (shared, own)
     ]
     assert runs[0].element(0).steps == runs[1].element(0).steps == 200

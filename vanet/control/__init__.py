@@ -4,6 +4,10 @@
   multiplier μ = γ(q) (40)-(42) and the closed loop with its energy H (31), (34)-(39).
 - :mod:`vanet.control.simulation`: the loop integrated in time until rest (43), sampled; one run
   or a batch of runs side by side, each with its own steps.
+- :mod:`vanet.control.options`: :class:`ControlOptions`, how a simulation runs (its time, rest
+  tests, sampling, backend).
+- :mod:`vanet.control.backend`, :mod:`vanet.control.kernel_loop`: the steps by a compiled kernel
+  (:mod:`vanet.kernels.control_step`) instead of the eager loop.
 - :mod:`vanet.control.control_result`: the sampled runs and how each ended.
 
 A config becomes a :class:`Controller` in :mod:`vanet.app.recipes.control_recipe`.
@@ -19,10 +23,13 @@ from vanet.control.law import (
     Subsystems,
     VirtualKinematics,
 )
+from vanet.control.options import BACKENDS, ControlOptions
 from vanet.control.simulation import simulate, simulate_batch
 
 __all__ = [
+    "BACKENDS",
     "ControlBatch",
+    "ControlOptions",
     "ControlResult",
     "ControlState",
     "Controller",

@@ -57,6 +57,7 @@ class ControlResult:
         manipulability: (T,) √det(J Jᵀ) of the end-effector (Fig. 13).
         status: How the run ended (:class:`Status`'s value).
         steps: Integrator steps taken (accepted).
+        backend: What computed the steps: ``eager`` or ``compiled`` (a kernel).
     """
 
     t: torch.Tensor
@@ -80,6 +81,7 @@ class ControlResult:
     manipulability: torch.Tensor
     status: str
     steps: int
+    backend: str = "eager"
 
     def arrays(self) -> dict[str, torch.Tensor]:
         """The sampled arrays by name (what ``trajectory.npz`` holds)."""
@@ -94,7 +96,7 @@ class ControlResult:
 SAMPLED = tuple(
     f.name
     for f in dataclasses.fields(ControlResult)
-    if f.name not in ("targets", "status", "steps")
+    if f.name not in ("targets", "status", "steps", "backend")
 )
 
 
@@ -111,8 +113,12 @@ class ControlBatch:
         samples: (B,) samples of each run.
         status: How each run ended (:class:`Status`).
         steps: (B,) accepted integrator steps of each run.
-        compile_seconds: CPU time [s] of the compiled step's first call (its compilation), or
-            None when the step was not compiled (``mode`` of :func:`vanet.control.simulate_batch`).
+        compile_seconds: CPU time [s] of the kernel's compile when this run compiled it, else
+            None.
+        backend: What computed the steps: ``eager`` or ``compiled`` (a kernel); with ``auto``
+            a run may start eagerly and go on compiled.
+        backend_note: Why (:class:`vanet.control.backend.Plan`), e.g. ``compiled (kernel from
+            the cache)``.
     """
 
     fields: dict[str, torch.Tensor]
@@ -121,6 +127,8 @@ class ControlBatch:
     status: tuple[Status, ...]
     steps: torch.Tensor
     compile_seconds: float | None = None
+    backend: str = "eager"
+    backend_note: str = ""
 
     def __len__(self) -> int:
         return len(self.status)
@@ -139,6 +147,7 @@ class ControlBatch:
             targets=self.targets[b],
             status=self.status[b].value,
             steps=int(self.steps[b]),
+            backend=self.backend,
         )
 
     def arrays(self) -> dict[str, torch.Tensor]:

@@ -9,6 +9,10 @@ is integrated side by side, each run with its own time, step size and error test
 tries one step of every running run, and each run accepts or rejects its own (as the generation
 loop masks its elements), so run b of a batch takes exactly the steps it takes alone. A run ends
 on its own, at rest or at ``t_final``; the loop goes on with the others.
+
+The steps are computed by the eager loop below (torch operations: the reference) or by a
+compiled kernel of the whole step (:mod:`vanet.control.kernel_loop`), as
+:attr:`ControlOptions.backend` and :mod:`vanet.control.backend` decide; the result says which.
 """
 
 from __future__ import annotations
@@ -18,9 +22,11 @@ import time
 
 import torch
 
-from vanet.control.compiled import StepFunction, compile_step, fused_step, hands_on_slope
+from vanet.control.backend import PROBE_SECONDS, Plan
 from vanet.control.control_result import SAMPLED, ControlBatch, ControlResult, Status
+from vanet.control.kernel_loop import run_kernel
 from vanet.control.law import Controller, ControlState
+from vanet.control.options import ControlOptions
 from vanet.control.potentials import joint_displacement, manipulability
 from vanet.errors import VanetError
 from vanet.integrators import ODEIntegrator
@@ -32,34 +38,19 @@ def simulate(
     theta0: torch.Tensor,
     q0: float,
     integrator: ODEIntegrator,
-    t_final: float,
-    record_dt: float = 0.01,
-    rest_velocity: float = 1e-4,
-    rest_delta: float = 1e-4,
+    options: ControlOptions | None = None,
     dtheta0: torch.Tensor | None = None,
-    progress: bool = False,
-    goal_tolerance: float = 1e-3,
-    mode: str = "eager",
 ) -> ControlResult:
-    """Integrate the closed loop of one run from ``theta0`` until ``t_final`` or rest.
+    """Integrate the closed loop of one run from ``theta0`` until ``options.t_final`` or rest.
 
     Args:
         controller: The closed loop (unbatched gains).
         theta0: (m,) initial posture θ(0) [rad].
         q0: Initial multiplier state q(0).
         integrator: The ODE integrator (its ``dt`` is the first step).
-        t_final: Final time [s].
-        record_dt: Sampling interval of the result [s]: a sample is taken at the end of the first
-            step at or past each multiple of it (steps are not cut to land on samples, only on
-            ``t_final``), and rest is checked at every sample.
-        rest_velocity: Rest when max |θ̇_j| < this [rad/s] ...
-        rest_delta: ... and |δ| < this [N m].
+        options: How long, how sampled, when at rest, which backend (:class:`ControlOptions`;
+            None: its defaults).
         dtheta0: (m,) initial joint velocities [rad/s] (default zero).
-        progress: Show a tqdm bar of simulated time on stderr.
-        goal_tolerance: At rest, the run is ``at_goal`` when the last subsystem's point is
-            within this distance of its target [task units, m], else ``at_rest_elsewhere``.
-        mode: How a step is computed: ``eager`` (the reference loop), ``fused`` (the fused step
-            of :mod:`vanet.control.compiled`, eager) or ``compiled`` (the same, compiled).
 
     Returns:
         The sampled run.
@@ -69,14 +60,8 @@ def simulate(
         theta0.reshape(1, -1),
         torch.tensor([q0], dtype=torch.float64),
         integrator,
-        t_final,
-        record_dt,
-        rest_velocity,
-        rest_delta,
+        options,
         None if dtheta0 is None else dtheta0.reshape(1, -1),
-        progress,
-        goal_tolerance,
-        mode,
     )
     return batch.element(0)
 
@@ -86,14 +71,8 @@ def simulate_batch(
     theta0: torch.Tensor,
     q0: torch.Tensor,
     integrator: ODEIntegrator,
-    t_final: float,
-    record_dt: float = 0.01,
-    rest_velocity: float = 1e-4,
-    rest_delta: float = 1e-4,
+    options: ControlOptions | None = None,
     dtheta0: torch.Tensor | None = None,
-    progress: bool = False,
-    goal_tolerance: float = 1e-3,
-    mode: str = "eager",
 ) -> ControlBatch:
     """Integrate B runs of the closed loop side by side, each until its own rest or ``t_final``.
 
@@ -102,48 +81,83 @@ def simulate_batch(
         theta0: (B, m) initial postures [rad].
         q0: (B,) initial multiplier states.
         integrator: The ODE integrator (its ``dt`` is every run's first step).
-        t_final, record_dt, rest_velocity, rest_delta, goal_tolerance: As in :func:`simulate`.
+        options: As in :func:`simulate`; the progress bar shows the slowest running run's time.
         dtheta0: (B, m) initial joint velocities [rad/s] (default zero).
-        progress: Show a tqdm bar of the slowest running run's time on stderr.
-        mode: As in :func:`simulate`; ``fused`` and ``compiled`` step every row of the batch
-            (ended runs masked), so their shapes stay fixed.
 
     Returns:
-        The B sampled runs.
+        The B sampled runs, with the backend that computed them.
+
+    Raises:
+        VanetError: Gains for another number of runs, ``backend: compiled`` for a closed loop
+            no kernel covers, or a run that diverged or whose step fell below ``dt_min``.
     """
+    options = ControlOptions() if options is None else options
+    _check_kinematics(controller)
     theta0 = theta0.to(torch.float64)
     b, m = theta0.shape
     if controller.batch not in (None, b):
         raise VanetError(f"the controller has gains for {controller.batch} runs, not {b}")
+    plan = Plan(options, controller, integrator, theta0)
+    return _simulate(controller, theta0, q0, integrator, options, dtheta0, plan)
+
+
+def _simulate(controller, theta0, q0, integrator, options, dtheta0, plan: Plan) -> ControlBatch:
+    """:func:`simulate_batch` with its backend chosen (``plan``)."""
+    b = theta0.shape[0]
     dtheta0 = torch.zeros_like(theta0) if dtheta0 is None else dtheta0.to(theta0)
-    if mode not in MODES:
-        raise VanetError(f"simulation mode {mode!r} unknown (known: {', '.join(MODES)})")
-    tests = (rest_velocity, rest_delta, goal_tolerance)
-    bar = progress_bar(desc="control", total=t_final, unit="s", decimals=2, enabled=progress)
+    t_final = options.t_final
+    bar = progress_bar(
+        desc="control", total=t_final, unit="s", decimals=2, enabled=options.progress
+    )
     with torch.inference_mode(), bar:
         q = q0.to(theta0)[:, None]
         y = torch.cat((theta0, dtheta0, q, torch.zeros_like(q)), -1)
-        loop = _Loop(controller, integrator, t_final, record_dt, y, mode)
-        due: torch.Tensor | None = torch.ones(b, dtype=torch.bool)
-        while True:
-            if due is not None and bool(due.any()):  # running changes only here
-                loop.sample(due.nonzero()[:, 0], *tests)
-                if not bool(loop.running.any()):
-                    break
-            if progress:
+        loop = _Loop(controller, integrator, t_final, options.record_dt, y)
+        loop.sample(torch.arange(b), *options.tests)
+        if bool(loop.running.any()):
+            if plan.kernel is None and plan.requested == "compiled":
+                plan.compile("asked for")
+            if plan.kernel is not None:
+                run_kernel(loop, plan.kernel, options, bar)
+            else:
+                _run_eager(loop, plan, options, bar)
+    return _result(controller, loop, theta0, plan)
+
+
+def _check_kinematics(controller: Controller) -> None:
+    """Refuse subsystems whose kinematics is a network object instead of its points_and_jacobian."""
+    kin = controller.subsystems.kinematics
+    if hasattr(kin, "points_and_jacobian"):
+        raise VanetError(
+            f"the subsystems' kinematics is a {type(kin).__name__}: pass its points_and_jacobian "
+            "(θ -> (X_v, J_v)), not the network"
+        )
+
+
+def _run_eager(loop: _Loop, plan: Plan, options: ControlOptions, bar) -> None:
+    """The eager loop until every run has ended; ``auto`` may hand over to a kernel on the way."""
+    start = time.process_time()
+    check = PROBE_SECONDS
+    while True:
+        due = loop.advance()
+        if bool(due.any()):  # running changes only here
+            loop.sample(due.nonzero()[:, 0], *options.tests)
+            if not bool(loop.running.any()):
+                return
+            if options.progress:
                 bar.update(float(loop.t[loop.running].min()) - bar.n)
-            due = loop.advance()
-    return _result(controller, loop, theta0)
-
-
-#: The ways :func:`simulate_batch` computes a step.
-MODES = ("eager", "fused", "compiled")
+        if plan.requested == "auto" and (spent := time.process_time() - start) >= check:
+            check = spent + PROBE_SECONDS
+            slowest = float(loop.t[loop.running].min())
+            if plan.worth_compiling(spent, slowest, loop.t_final - slowest):
+                run_kernel(loop, plan.kernel, options, bar)
+                return
 
 
 class _Loop:
     """The masked state of a batch of runs (see :func:`simulate_batch`)."""
 
-    def __init__(self, controller, integrator, t_final, record_dt, y, mode="eager"):
+    def __init__(self, controller, integrator, t_final, record_dt, y):
         b = y.shape[0]
         self.controller, self.integrator = controller, integrator
         self.t_final, self.record_dt = t_final, record_dt
@@ -156,18 +170,6 @@ class _Loop:
         self.status: list[Status | None] = [None] * b
         self.samples: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
         self._active: tuple[int, torch.Tensor, Controller] | None = None
-        self._step: StepFunction | None = None
-        self.compile_seconds: float | None = None  # CPU time of a compiled step's first call
-        if mode != "eager":
-            self._step = fused_step(controller, integrator)
-            if hands_on_slope(integrator):
-                self.slope = controller.rhs(self.t, y)
-            if integrator.needs_jacobian:  # the repeated rows' gains, selected outside a trace
-                controller.jacobian(self.t, y, controller.rhs(self.t, y))
-            if mode == "compiled":
-                self._step = compile_step(self._step)
-                self.compile_seconds = -1.0  # measured on the first step
-            self._t_final = torch.full_like(self.t, t_final)
 
     def _where(self, b: int) -> str:
         return f" of run {b}" if self.y.shape[0] > 1 else ""
@@ -179,15 +181,13 @@ class _Loop:
             self._active = (len(rows), rows, self.controller.select(rows))
         return self._active[1], self._active[2]
 
-    def advance(self) -> torch.Tensor | None:
+    def advance(self) -> torch.Tensor:
         """Try one step of every running run; returns the runs (B,) that reached a sample.
 
         The bookkeeping is a few whole-batch tensor operations: the running rows are gathered
         (nothing to gather while every run runs), each run keeps its attempt where its error test
         passes (``torch.where``) and the rows are written back in one indexed copy per field.
         """
-        if self._step is not None:
-            return self._advance_fused()
         rows, ctl = self.running_controller()
         integ = self.integrator
         full = rows.shape[0] == self.y.shape[0]
@@ -228,43 +228,6 @@ class _Loop:
         due = torch.zeros_like(self.running)
         due[rows] = reached
         return due
-
-    def _advance_fused(self) -> torch.Tensor | None:
-        """:meth:`advance` by the fused step on every row (ended runs masked): one host sync.
-
-        Returns None when no run reached a sample (the common case), else the runs that did.
-        """
-        step = self._step
-        assert step is not None
-        args = (self.t, self.y, self.h, self.slope, self.running, self.t_sample, self._t_final)
-        if self.compile_seconds is not None and self.compile_seconds < 0:  # the first call
-            start = time.process_time()
-            try:
-                t, y, h, slope, ok, error, reached, flags = step(*args)
-            except Exception as exc:  # a missing compiler, an unsupported operation
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-                raise VanetError(
-                    f"control.compile: compiling the step failed ({type(exc).__name__}: {first})"
-                ) from exc
-            self.compile_seconds = time.process_time() - start
-        else:
-            t, y, h, slope, ok, error, reached, flags = step(*args)
-        failed, due = flags.tolist()
-        if failed:
-            nan = self.running & error.isnan()
-            if bool(nan.any()):
-                k = int(nan.nonzero()[0, 0])
-                raise VanetError(
-                    f"integrator: non-finite state{self._where(k)} at t = {float(t[k]):.6g} s"
-                )
-            k = int((self.running & (error > 1.0) & (h < self.integrator.dt_min)).nonzero()[0, 0])
-            raise VanetError(
-                f"integrator: step below {self.integrator.dt_min:g} s{self._where(k)} "
-                f"at t = {float(t[k]):.6g} s"
-            )
-        self.t, self.y, self.h, self.slope = t, y, h, slope
-        self.steps += ok
-        return reached if due else None
 
     def sample(
         self, rows: torch.Tensor, rest_velocity: float, rest_delta: float, goal_tolerance: float
@@ -317,7 +280,7 @@ class _Loop:
         return ahead.clamp_max(self.t_final)
 
 
-def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> ControlBatch:
+def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor, plan: Plan) -> ControlBatch:
     """Evaluate every sample in one batched call and lay the runs side by side."""
     b = theta0.shape[0]
     rows = torch.cat([r for r, _, _ in loop.samples])
@@ -359,7 +322,9 @@ def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor) -> Contro
         fields[name] = out
     targets = controller.subsystems.targets.expand(b, -1, -1)
     status = tuple(s if s is not None else Status.TIME_CAP for s in loop.status)
-    return ControlBatch(fields, targets, counts, status, loop.steps, loop.compile_seconds)
+    return ControlBatch(
+        fields, targets, counts, status, loop.steps, plan.compile_seconds, plan.backend, plan.note
+    )
 
 
 __all__ = ["simulate", "simulate_batch"]

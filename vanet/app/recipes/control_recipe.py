@@ -202,17 +202,7 @@ def run_batch(
     controller, theta0, q0 = build_batch(cfgs)
     ctl = cfg.control
     return simulate_batch(
-        controller,
-        theta0,
-        q0,
-        ctl.integrator.build(),
-        ctl.t_final,
-        record_dt=ctl.record_dt,
-        rest_velocity=ctl.rest_velocity,
-        rest_delta=ctl.rest_delta,
-        progress=progress,
-        goal_tolerance=ctl.goal_tolerance,
-        mode="compiled" if ctl.compile else "eager",
+        controller, theta0, q0, ctl.integrator.build(), ctl.options(progress=progress)
     )
 
 
@@ -241,6 +231,8 @@ def write_outputs(out: Path, cfg: ControlConfig, batch: ControlBatch) -> None:
     else:
         arrays = {**batch.arrays(), "status": [s.value for s in batch.status]}
         meta = {"config": cfg, "status": [s.value for s in batch.status]}
+    arrays["backend"] = batch.backend
+    meta["backend"] = batch.backend_note
     save_npz(out / "trajectory.npz", arrays, meta)
     title = f"{cfg.name}: {first.status} at t = {float(first.t[-1]):.2f} s"
     if len(batch) > 1:
@@ -292,10 +284,13 @@ def summary(batch: ControlBatch, lines: int = 16) -> list[str]:
 
 
 def _compiled(batch: ControlBatch) -> list[str]:
-    """The compile time of a compiled step (``control.compile``), reported on its own."""
-    if batch.compile_seconds is None:
-        return []
-    return [f"compiled step: {batch.compile_seconds:.1f} s of CPU to compile (the first step)"]
+    """Which backend computed the steps, and a kernel's compile time when this run compiled it."""
+    lines = [f"backend: {batch.backend_note or batch.backend}"]
+    if batch.compile_seconds is not None:
+        lines.append(
+            f"kernel compiled in {batch.compile_seconds:.1f} s of CPU (cached for later runs)"
+        )
+    return lines
 
 
 def run(cfg: ControlConfig, out: Path, progress: bool = False) -> ControlBatch:

@@ -14,7 +14,7 @@ from typing import Literal
 import torch
 
 from vanet.app.config import SceneConfig, built, check_scene
-from vanet.control import Multiplier, Plant
+from vanet.control import BACKENDS, ControlOptions, Multiplier, Plant
 from vanet.control.potentials import POTENTIALS
 from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
 from vanet.integrators import ODE_INTEGRATORS, EmbeddedRK, ODEIntegrator, Rosenbrock
@@ -147,11 +147,13 @@ class ControlSettings:
         random_goals: A batch of this many goals, the last point's positions at postures drawn
             uniformly within the joint limits (so every goal is reachable).
         seed: Seed of ``random_goals``.
-        compile: Compile the simulation's step (integrator attempt, accept/reject, step size,
-            the closed loop's right-hand side) with ``torch.compile`` (inductor, C++ via gcc) for
-            the run's batch size (:mod:`vanet.control.compiled`): minutes of CPU to compile
-            (reported on its own), then a faster step; the trajectories equal the eager loop's to
-            rounding. Off by default.
+        backend: How the steps are computed: ``eager`` (the reference loop), ``compiled`` (a
+            compiled kernel of the whole step, from the per-user cache or compiled first: tens of
+            seconds of CPU once per arm and setting) or ``auto`` (the default: the kernel when the
+            cache holds one, else eager, compiling on the way only when the run would repay it);
+            :class:`vanet.control.ControlOptions`, ``docs/kernels.md``. The trajectories of the
+            two agree to rounding; the summary and ``trajectory.npz`` say which ran.
+        compile: Replaced by ``backend``; refused with a hint.
     """
 
     subsystems: tuple[SubsystemConfig, ...] = ()
@@ -169,10 +171,32 @@ class ControlSettings:
     goals: tuple[tuple[float, ...], ...] = ()
     random_goals: int = 0
     seed: int = 0
-    compile: bool = False
+    backend: str = "auto"
+    compile: bool | None = None
+
+    def options(self, progress: bool = False) -> ControlOptions:
+        """The simulation's options (:class:`vanet.control.ControlOptions`) of this section."""
+        return ControlOptions(
+            t_final=self.t_final,
+            record_dt=self.record_dt,
+            rest_velocity=self.rest_velocity,
+            rest_delta=self.rest_delta,
+            goal_tolerance=self.goal_tolerance,
+            backend=self.backend,
+            progress=progress,
+        )
 
     def check(self) -> None:
         """Positive times and tolerances, one batch source (the plant checks gravity, stops)."""
+        if self.compile is not None:
+            raise ValueError(
+                "compile: replaced by control.backend (eager | compiled | auto): write "
+                f"backend: {'compiled' if self.compile else 'eager'}"
+            )
+        if self.backend not in BACKENDS:
+            raise ValueError(
+                f"backend: expected one of {', '.join(BACKENDS)}, got {self.backend!r}"
+            )
         for key in ("t_final", "record_dt", "rest_velocity", "rest_delta", "goal_tolerance"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")

@@ -1,0 +1,270 @@
+"""One step of the closed-loop simulation as a kernel: an integrator attempt, accept/reject, the rest test.
+
+:func:`step_function` is, for one :class:`~vanet.kernels.control_structure.ControlStructure`, the
+numeric part of one iteration of :func:`vanet.control.simulate_batch` on every row of a batch of
+running runs, as a pure function of tensors (:data:`INPUTS` -> :data:`OUTPUTS`):
+
+1. the slope f(t, y) where the method does not hand it on (FSAL: dopri5, bosh3);
+2. h cut to end at t_final; one attempt of the integrator: the explicit methods by their own
+   :meth:`~vanet.integrators.ODEIntegrator.attempt` on the kernel's right-hand side
+   (:func:`vanet.kernels.control_rhs.rhs`), the Rosenbrock methods (:func:`rosenbrock_attempt`)
+   with ∂f/∂y by the same forward differences as the eager loop;
+3. each row accepts where its error is <= 1 (``torch.where``), the next step from
+   :class:`~vanet.integrators.StepSize`;
+4. at an accepted step that reaches the row's next sample time, the rest test of
+   :meth:`vanet.control.simulation._Loop.sample` (max |θ̇_j| and |δ| below their tolerances, the
+   last point within the goal tolerance; the time cap) and the next sample time;
+5. one code per row (:data:`CODES`) and two flags: whether a row reached a sample, and whether
+   one ended or failed, so that the loop syncs once per step and acts only when it must.
+
+The kernel key (:func:`control_key`) is the structure, the dtype, the device type and a dynamic
+batch: one compiled kernel serves one run or any batch of runs of that structure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+from vanet.integrators import ODE_INTEGRATORS, jacobian_by_differences
+from vanet.integrators.stepsize import _tolerance, _weighted
+from vanet.integrators.tableaux import ROSENBROCK
+from vanet.kernels.cache import KernelKey
+from vanet.kernels.control_rhs import Gains, rest_probe, rhs
+from vanet.kernels.control_structure import ControlStructure, is_rosenbrock
+from vanet.kernels.unrolled import LU, Columns, columns, lu_factor, lu_solve, matrix
+
+#: The kernel's inputs, in order (B rows; ``settings`` is shared).
+INPUTS = (
+    "t",  # (B,) times [s]
+    "y",  # (B, d) states (θ, θ̇, q, D)
+    "h",  # (B,) the steps to try [s]
+    "slope",  # (B, d) f(t, y) (read by FSAL methods only)
+    "t_sample",  # (B,) each row's next sample time [s]
+    "steps",  # (B,) int64 accepted steps so far
+    *Gains._fields,  # the runs' gains (vanet.kernels.control_rhs.Gains)
+    "settings",  # (5,) t_final, record_dt, rest_velocity, rest_delta, goal_tolerance
+)
+#: Which inputs have the batch on their first axis.
+BATCHED = tuple(name != "settings" for name in INPUTS)
+#: The kernel's outputs, in order.
+OUTPUTS = ("t", "y", "h", "slope", "t_sample", "steps", "code", "flags")
+
+#: A row's code after a step: rejected (0), accepted (1), at a sample and running on (2), at a
+#: sample and at rest at the goal (3) or elsewhere (4), at the time cap (5); the failures: a
+#: non-finite error (-1), a rejected step below dt_min (-2), a non-finite state at a sample (-3).
+CODES = {
+    "rejected": 0,
+    "accepted": 1,
+    "sampled": 2,
+    "at_goal": 3,
+    "at_rest_elsewhere": 4,
+    "time_cap": 5,
+    "non_finite": -1,
+    "step_too_small": -2,
+    "diverged": -3,
+}
+
+#: The modules whose source defines the kernel (their digest is in the key).
+MODULES = (
+    "vanet.kernels.control_step",
+    "vanet.kernels.control_rhs",
+    "vanet.kernels.control_plant",
+    "vanet.kernels.control_structure",
+    "vanet.kernels.folding",
+    "vanet.kernels.unrolled",
+    "vanet.integrators.ode_integrators",
+    "vanet.integrators.stepsize",
+    "vanet.integrators.tableaux",
+)
+
+
+class BlockSolve:
+    """Solves of G k = r, G = I/(γ h) − J, for the closed loop's Jacobian J (B, d, d).
+
+    The state is y = (θ, θ̇, q, D) with P the m indices of θ: the rows of θ are θ̇ itself and no
+    rate reads D, so J_PP = 0, J_{·D} = 0 exactly (also in the eager forward differences, which
+    see no change there). With a = 1/(γ h) and R the m + 1 indices of (θ̇, q), eliminating
+    k_P = (r_P + J_PR k_R)/a leaves
+
+    .. math::  (a 1 − J_RR − J_RP J_PR / a) k_R = r_R + J_RP r_P / a,
+               k_D = (r_D + J_DP k_P + J_DR k_R) / a,
+
+    an (m + 1)-square system, factored once (:func:`vanet.kernels.unrolled.lu_factor`) and solved
+    for every stage: the same solution as the eager loop's LU of the whole d × d matrix.
+    """
+
+    def __init__(self, jac: torch.Tensor, a: torch.Tensor, m: int):
+        j = matrix(jac)
+        self.j, self.a, self.m = j, a, m
+        p, r = range(m), range(m, 2 * m + 1)
+        rows = []
+        for i in r:
+            row = []
+            for k in r:
+                s = -j[i][k]
+                for q in p:
+                    s = s - j[i][q] * j[q][k] / a
+                row.append(s + a if i == k else s)
+            rows.append(row)
+        self.lu: LU = lu_factor(rows)
+
+    def solve(self, rhs: torch.Tensor) -> torch.Tensor:
+        """The solution k (B, d) of G k = ``rhs`` (B, d)."""
+        j, a, m = self.j, self.a, self.m
+        r: Columns = columns(rhs)
+        p_idx, r_idx = range(m), range(m, 2 * m + 1)
+        reduced = []
+        for i in r_idx:
+            s = r[i]
+            for q in p_idx:
+                s = s + j[i][q] * r[q] / a
+            reduced.append(s)
+        k_r = lu_solve(self.lu, reduced)
+        k_p = []
+        for i in p_idx:
+            s = r[i]
+            for n, k in enumerate(r_idx):
+                s = s + j[i][k] * k_r[n]
+            k_p.append(s / a)
+        last = 2 * m + 1
+        s = r[last]
+        for q in p_idx:
+            s = s + j[last][q] * k_p[q]
+        for n, k in enumerate(r_idx):
+            s = s + j[last][k] * k_r[n]
+        return torch.stack([*k_p, *k_r, s / a], -1)
+
+
+def rosenbrock_attempt(
+    s: ControlStructure,
+    f: Callable[[torch.Tensor], torch.Tensor],
+    y: torch.Tensor,
+    h: torch.Tensor,
+    slope: torch.Tensor,
+    jac: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One attempt of a Rosenbrock method per row: (y_new, scaled error), as :class:`~vanet.integrators.Rosenbrock`.
+
+    Stage i solves G k_i = f(y + Σ_{j<i} a_ij k_j) + Σ_{j<i} (c_ij / h) k_j by :class:`BlockSolve`.
+    """
+    tab = ROSENBROCK[s.integrator]
+    _, rtol, atol, _ = s.tolerances
+    hh = h[:, None]
+    solver = BlockSolve(jac, 1 / (tab.gamma * h), s.m)
+    k: list[torch.Tensor] = []
+    for i in range(len(tab.m)):
+        a = tab.a[i - 1] if i else ()
+        stage = f(y + _weighted(1.0, a, k)) if any(a) else slope
+        if i:
+            stage = stage + _weighted(1.0, tab.c[i - 1], k) / hh
+        k.append(solver.solve(stage))
+    y_new = y + _weighted(1.0, tab.m, k)
+    error = solver.solve(_weighted(1.0, tab.e, k)) / (tab.gamma * hh)
+    scale = _tolerance(y, y_new, atol, rtol)
+    return y_new, (error / scale).square().mean(-1).sqrt()
+
+
+def _next_sample(t: torch.Tensor, record_dt: torch.Tensor, t_final: torch.Tensor) -> torch.Tensor:
+    """The next multiple of record_dt after t, at most t_final (``_Loop._next_sample``)."""
+    return (record_dt * (torch.floor(t / record_dt + 1e-9) + 1)).clamp_max(t_final)
+
+
+def step_function(s: ControlStructure) -> Callable[..., tuple[torch.Tensor, ...]]:
+    """The kernel of one step for the structure ``s``: ``(*INPUTS) -> OUTPUTS`` (module docstring)."""
+    integrator = ODE_INTEGRATORS[s.integrator](*s.tolerances)
+    rosenbrock = is_rosenbrock(s)
+    tab = integrator.tableau
+    fsal = not rosenbrock and tab.e is not None and len(tab.e) > len(tab.b)
+    dt_min = s.tolerances[3]
+
+    def step(t, y, h, slope, t_sample, steps, *rest):
+        gains, settings = Gains(*rest[:-1]), rest[-1]
+        t_final, record_dt, rest_velocity, rest_delta, goal_tolerance = settings.unbind()
+
+        def f(_t, state):
+            return rhs(s, state, gains)
+
+        if not fsal:  # the slope at y (rejected rows get the same value again)
+            slope = f(t, y)
+        h = torch.minimum(h, t_final - t)  # only the last step is cut, to end at t_final
+        new_slope = None
+        if rosenbrock:
+            d = y.shape[-1]
+            repeated = gains.repeated(d)
+            jac = jacobian_by_differences(lambda _t, x: rhs(s, x, repeated), t, y, slope)
+            y_try, error = rosenbrock_attempt(s, lambda x: f(t, x), y, h, slope, jac)
+        else:
+            attempt = integrator.attempt(f, t, y, h, slope)
+            y_try, error, new_slope = attempt.y, attempt.error, attempt.slope
+        ok = error <= 1.0
+        h_next = integrator.resize(h, error)
+        y = torch.where(ok[:, None], y_try, y)
+        t = torch.where(ok, t + h, t)
+        if new_slope is not None:  # FSAL: an accepted step's last stage is the next slope
+            slope = torch.where(ok[:, None], new_slope, slope)
+        reached = ok & (t >= t_sample * (1 - 1e-12))
+        still, norm, gap = rest_probe(s, y, gains)
+        rest = reached & (still < rest_velocity) & (norm < rest_delta)
+        capped = reached & ~rest & (t >= t_final * (1 - 1e-12))
+        code = ok.to(torch.int32)
+        for mask, name in (
+            (reached, "sampled"),
+            (rest & (gap < goal_tolerance), "at_goal"),
+            (rest & ~(gap < goal_tolerance), "at_rest_elsewhere"),
+            (capped, "time_cap"),
+            (reached & ~torch.isfinite(y).all(-1), "diverged"),
+            (~ok & (h_next < dt_min), "step_too_small"),
+            (error.isnan(), "non_finite"),
+        ):
+            code = torch.where(mask, CODES[name], code)
+        t_sample = torch.where(reached, _next_sample(t, record_dt, t_final), t_sample)
+        flags = torch.stack(
+            ((code >= CODES["sampled"]).any(), ((code >= CODES["at_goal"]) | (code < 0)).any())
+        )
+        return t, y, h_next, slope, t_sample, steps + ok.to(steps.dtype), code, flags
+
+    return step
+
+
+def control_key(s: ControlStructure, dtype: torch.dtype, device: str) -> KernelKey:
+    """The kernel's key in the cache: the structure, dtype, device type and a dynamic batch."""
+    return KernelKey("control.step", s.description(), dtype, device, None, MODULES)
+
+
+def example_inputs(s: ControlStructure, dtype: torch.dtype, device: str, rows: int = 2) -> tuple:
+    """Inputs of the kernel's shapes (``rows`` rows, >= 2 for the dynamic batch), for compiling."""
+
+    def full(shape: tuple[int, ...], value: float) -> torch.Tensor:
+        return torch.full(shape, value, dtype=dtype, device=device)
+
+    return (
+        full((rows,), 0.0),
+        full((rows, s.d), 0.0),
+        full((rows,), 1e-3),
+        full((rows, s.d), 0.0),
+        full((rows,), 0.0),
+        torch.zeros(rows, dtype=torch.int64, device=device),
+        full((rows, s.n, s.l), 0.0),
+        full((rows, s.n, s.l), 1.0),
+        full((rows, s.m), 1.0),
+        full((rows,), 50.0),
+        full((rows,), 1e-7),
+        full((rows, s.m), 0.0),
+        torch.tensor([1.0, 0.01, 1e-4, 1e-4, 1e-3], dtype=dtype, device=device),
+    )
+
+
+__all__ = [
+    "BATCHED",
+    "CODES",
+    "INPUTS",
+    "MODULES",
+    "OUTPUTS",
+    "BlockSolve",
+    "control_key",
+    "example_inputs",
+    "rosenbrock_attempt",
+    "step_function",
+]
