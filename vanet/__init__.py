@@ -11,7 +11,8 @@ The objects a user composes, importable from here:
   (:class:`GoalPlanner`, :class:`HoldPlanner`, :class:`BasePlanner`,
   :class:`PotentialFieldPlanner`), giving a :class:`Trajectory` with a :class:`Status`;
 - control on the arm's dynamics (Sec. IV): :class:`PlanarDynamics`, :class:`Subsystems`,
-  :class:`Multiplier`, :class:`Controller` and :func:`simulate`, giving a :class:`ControlResult`;
+  :class:`Multiplier`, :class:`Controller` and :func:`simulate` with :class:`ControlOptions`,
+  giving a :class:`ControlResult`; or all of it in one call, :func:`control_arm`;
 - the errors, all :class:`VanetError`.
 
 Configs become runs in :mod:`vanet.app.recipes`. Only the arms, the virtual points and the errors are
@@ -31,7 +32,15 @@ from vanet.errors import ArmError, CheckpointError, ConfigError, VanetError
 if TYPE_CHECKING:
     from vanet.app.recipes.train_recipe import load_network
     from vanet.arms.chain import ChainArm
-    from vanet.control import Controller, ControlResult, Multiplier, Subsystems, simulate
+    from vanet.control import (
+        Controller,
+        ControlOptions,
+        ControlResult,
+        Multiplier,
+        Subsystems,
+        control_arm,
+        simulate,
+    )
     from vanet.dynamics.planar_dynamics import PlanarDynamics
     from vanet.generation import Generator, SolverConfig, Status, Trajectory
     from vanet.networks import (
@@ -70,6 +79,8 @@ _LAZY = {
     "Controller": "vanet.control",
     "simulate": "vanet.control",
     "ControlResult": "vanet.control",
+    "ControlOptions": "vanet.control",
+    "control_arm": "vanet.control",
 }
 
 
@@ -95,6 +106,7 @@ __all__ = [
     "ChainArm",
     "CheckpointError",
     "ConfigError",
+    "ControlOptions",
     "ControlResult",
     "Controller",
     "CumulativeNetwork",
@@ -119,6 +131,7 @@ __all__ = [
     "VirtualArmSet",
     "VirtualPoint",
     "__version__",
+    "control_arm",
     "load_network",
     "simulate",
 ]
