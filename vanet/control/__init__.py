@@ -4,6 +4,7 @@
   multiplier μ = γ(q) (40)-(42) and the closed loop with its energy H (31), (34)-(39).
 - :mod:`vanet.control.simulation`: the loop integrated in time until rest (43), sampled; one run
   or a batch of runs side by side, each with its own steps.
+- :mod:`vanet.control.arm_control`: :func:`control_arm`, the whole run on an arm in one call.
 - :mod:`vanet.control.options`: :class:`ControlOptions`, how a simulation runs (its time, rest
   tests, sampling, backend).
 - :mod:`vanet.control.backend`, :mod:`vanet.control.kernel_loop`: the steps by a compiled kernel
@@ -13,6 +14,7 @@
 A config becomes a :class:`Controller` in :mod:`vanet.app.recipes.control_recipe`.
 """
 
+from vanet.control.arm_control import control_arm
 from vanet.control.control_result import ControlBatch, ControlResult, Status
 from vanet.control.law import (
     Controller,
@@ -39,6 +41,7 @@ __all__ = [
     "SubsystemOutput",
     "Subsystems",
     "VirtualKinematics",
+    "control_arm",
     "simulate",
     "simulate_batch",
 ]

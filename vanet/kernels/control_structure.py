@@ -157,7 +157,7 @@ def _potential(controller: Controller, arm: Any) -> tuple[str, float] | str:
         return "constant", 0.0
     if kind is JointDisplacement:
         return "joint-displacement", 0.0
-    if kind is Manipulability:
+    if isinstance(pot, Manipulability) and kind is Manipulability:
         if not isinstance(pot.arm, PlanarArm) or pot.arm.task_dim != 2:
             return "the manipulability's gradient in closed form needs a planar arm's position task"
         if pot.arm.lengths().tolist() != arm.lengths().tolist():

@@ -8,10 +8,15 @@ so the traced graph holds only the operations the structure needs. Vectors are l
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 
 Entry = torch.Tensor | float
 Vector = list[Entry]
+#: What the functions read: any sequence of entries (a list of numbers too).
+Entries = Sequence[Entry]
+Rows = Sequence[Sequence[Entry]]
 
 
 def add(*terms: Entry) -> Entry:
@@ -58,12 +63,12 @@ def mul(a: Entry, b: Entry) -> Entry:
     return a * b
 
 
-def dot(u: Vector, v: Vector) -> Entry:
+def dot(u: Entries, v: Entries) -> Entry:
     """The dot product u · v."""
     return add(*(mul(a, b) for a, b in zip(u, v)))
 
 
-def cross(u: Vector, v: Vector) -> Vector:
+def cross(u: Entries, v: Entries) -> Vector:
     """The cross product u × v of 3-vectors."""
     return [
         sub(mul(u[1], v[2]), mul(u[2], v[1])),
@@ -72,33 +77,33 @@ def cross(u: Vector, v: Vector) -> Vector:
     ]
 
 
-def vadd(*vs: Vector) -> Vector:
+def vadd(*vs: Entries) -> Vector:
     """Σ vs, entry by entry."""
     return [add(*xs) for xs in zip(*vs)]
 
 
-def vsub(u: Vector, v: Vector) -> Vector:
+def vsub(u: Entries, v: Entries) -> Vector:
     """The difference u − v."""
     return [sub(a, b) for a, b in zip(u, v)]
 
 
-def scale(a: Entry, v: Vector) -> Vector:
+def scale(a: Entry, v: Entries) -> Vector:
     """The multiple a v."""
     return [mul(a, x) for x in v]
 
 
-def matvec(a: list[Vector], v: Vector) -> Vector:
+def matvec(a: Rows, v: Entries) -> Vector:
     """A v."""
     return [dot(row, v) for row in a]
 
 
-def matmul(a: list[Vector], b: list[Vector]) -> list[Vector]:
+def matmul(a: Rows, b: Rows) -> list[Vector]:
     """A B."""
     cols = list(zip(*b))
     return [[dot(row, list(col)) for col in cols] for row in a]
 
 
-def transpose(a: list[Vector]) -> list[Vector]:
+def transpose(a: Rows) -> list[Vector]:
     """Aᵀ."""
     return [list(col) for col in zip(*a)]
 
@@ -109,7 +114,9 @@ def tensor(x: Entry, like: torch.Tensor) -> torch.Tensor:
 
 
 __all__ = [
+    "Entries",
     "Entry",
+    "Rows",
     "Vector",
     "add",
     "cross",

@@ -231,9 +231,8 @@ def write_outputs(out: Path, cfg: ControlConfig, batch: ControlBatch) -> None:
     else:
         arrays = {**batch.arrays(), "status": [s.value for s in batch.status]}
         meta = {"config": cfg, "status": [s.value for s in batch.status]}
-    arrays["backend"] = batch.backend
     meta["backend"] = batch.backend_note
-    save_npz(out / "trajectory.npz", arrays, meta)
+    save_npz(out / "trajectory.npz", {**arrays, "backend": batch.backend}, meta)
     title = f"{cfg.name}: {first.status} at t = {float(first.t[-1]):.2f} s"
     if len(batch) > 1:
         title += f" (run 0 of {len(batch)})"
