@@ -1,14 +1,19 @@
 """Speed of the distributed PTP control (Sec. IV): real-time factor and cost against the number of links.
 
 Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer repeats,
-``--plant`` for the plant's tables only, ``--before DIR`` to add the headline speeds of another
-checkout, measured in the same run); writes ``benchmarks/results/control.md``. The real-time
+``--plant`` for the plant's tables only, ``--kernels`` for the compiled kernels' section only (the
+file's other sections kept), ``--before DIR`` to add the headline speeds of another checkout,
+measured in the same run); writes ``benchmarks/results/control.md``. The real-time
 factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
 and the rest test switched off so that every run covers its whole horizon; times are the
 process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
 Fig. 12(a) (phase 1); #15's phase-2 targets: fig12a >= 100x real time single, 1,000 batched
 fig14a-type runs >= 10,000 simulated s per wall s, iiwa14 >= 50x real time single, measured in
-the last section against a pinocchio-based right-hand side of the same closed loop.
+the last section against a pinocchio-based right-hand side of the same closed loop. The eager
+sections run ``control.backend: eager``. #27's targets for the compiled kernels (``control.backend:
+compiled``, docs/kernels.md): fig12a >= 200x and iiwa14_control >= 50x real time for the whole run,
+1,000 batched fig14a runs >= 5,000 simulated s per s, a cold compile <= 60 s of CPU per structure, a
+second process's first step <= 3 s after its command starts.
 
 The plant alone (M, h, G of (27) and θ̈): :class:`vanet.dynamics.planar_dynamics.PlanarDynamics` (closed form,
 planar arms), :class:`vanet.dynamics.chain_dynamics.ChainDynamics` (any URDF chain, batched torch) and the
@@ -19,12 +24,15 @@ per sample from Python on numpy arrays, the same states for all three.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 from typing import NamedTuple
 
@@ -34,6 +42,7 @@ import torch
 from _common import RESULTS, ROOT, emit, machine
 
 from vanet.app.config import load_config
+from vanet.app.recipes import control_recipe
 from vanet.app.recipes.control_recipe import (
     ControlConfig,
     build_batch,
@@ -45,10 +54,15 @@ from vanet.arms import Link, PlanarArm
 from vanet.arms.chain import ASSETS
 from vanet.arms.urdf import planar_urdf
 from vanet.arms.virtual import VirtualPoint
-from vanet.control import Controller, Multiplier, Subsystems, simulate_batch
+from vanet.control import ControlBatch, Controller, Multiplier, Subsystems
+from vanet.control.kernel_loop import gains
 from vanet.control.potentials import Constant
+from vanet.control.simulation import _Loop
 from vanet.dynamics.chain_dynamics import ChainDynamics
 from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
+from vanet.kernels import cache
+from vanet.kernels.control_step import BATCHED, control_key
+from vanet.kernels.control_structure import structure_of
 from vanet.networks import ExactNetwork
 
 NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
@@ -56,7 +70,7 @@ NO_REST = ("control.rest_velocity=1e-300", "control.rest_delta=1e-300")
 
 def figure(name: str, horizon: float) -> tuple[float, float, int]:
     """CPU time [s], real-time factor and steps of a figure's config over ``horizon``."""
-    overrides = (f"control.t_final={horizon}", *NO_REST)
+    overrides = (f"control.t_final={horizon}", *NO_REST, "control.backend=eager")
     cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig, overrides)
     start = time.process_time()
     result = run_config(cfg)
@@ -64,79 +78,185 @@ def figure(name: str, horizon: float) -> tuple[float, float, int]:
     return wall, float(result.t[-1]) / wall, result.steps
 
 
-def compiled_pair(name: str, horizon: float, overrides: tuple[str, ...] = NO_REST) -> dict:
-    """The eager loop and the compiled step (``control.compile``) on the same config, one process.
+def kernel_case(name: str, overrides: tuple[str, ...] = ()) -> ControlConfig:
+    """``name``'s config with ``overrides``."""
+    return load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig, overrides)
 
-    The compiled step is compiled by a first, short run (its compile time is that run's first
-    step), then the measured run reuses it (the same controller and integrator: no recompile).
-    Returns the eager and compiled CPU times [s] of the measured runs, the compile time [s],
-    simulated seconds (summed over a batch's runs), steps (the largest of a batch) and the
-    largest |θ| difference between the two [rad].
-    """
-    cfg = load_config(
-        ROOT / "configs" / f"{name}.yaml", ControlConfig, (f"control.t_final={horizon}", *overrides)
-    )
+
+def with_backend(cfg: ControlConfig, backend: str) -> ControlConfig:
+    """``cfg`` with ``control.backend`` set."""
+    return dataclasses.replace(cfg, control=dataclasses.replace(cfg.control, backend=backend))
+
+
+def cold_compile(name: str) -> dict[str, float]:
+    """Compile ``name``'s kernel into an empty cache: CPU (this process and the C++ compiler's) and
+    wall seconds, and the simulated result's steps (the run is 0.01 s)."""
+    cfg = with_backend(kernel_case(name, ("control.t_final=0.01",)), "compiled")
+    start = time.perf_counter()
+    batch = run_batch(cfg)
+    (entry,) = [e for e in cache.entries() if e.key.get("structure", {}).get("plant")]
+    cache.clear()  # the next structure's compile starts from an empty cache too
+    return {"cpu": float(entry.cpu_seconds or math.nan), "wall": time.perf_counter() - start,
+            "note": batch.backend_note}  # fmt: skip
+
+
+def whole_run(cfg: ControlConfig, out: Path) -> tuple[float, float, ControlBatch]:
+    """CPU seconds of the whole ``vanet control`` run in this process (the recipe's ``run``: the
+    simulation, trajectory.npz, the pictures, TensorBoard), of the simulation alone, and the batch."""
+    start = time.process_time()
+    batch = control_recipe.run(cfg, out)
+    whole = time.process_time() - start
+    start = time.process_time()
+    run_batch(cfg)
+    return whole, time.process_time() - start, batch
+
+
+def simulated(batch: ControlBatch) -> float:
+    """Simulated seconds of a batch: every run's own end time, summed."""
+    return float(batch.t[torch.arange(len(batch)), batch.samples - 1].sum())
+
+
+FIRST_STEP = """
+import sys, time
+start = float(sys.argv[1])
+import vanet.control.simulation as sim
+from vanet.app.cli import main
+kernel_loop = sim.run_kernel
+def first_step(*args):
+    print(f"first step {time.time() - start:.3f}", flush=True)
+    return kernel_loop(*args)
+sim.run_kernel = first_step
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def second_process(name: str, out: Path) -> float:
+    """Wall seconds from starting ``vanet control`` in a new process to its first kernel step."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    args = ["control", str(ROOT / "configs" / f"{name}.yaml"), "--quiet", "--out", str(out)]
+    start = time.time()
+    run = subprocess.run(
+        [sys.executable, "-c", FIRST_STEP, repr(start), *args], env=env, capture_output=True,
+        text=True, check=True,
+    )  # fmt: skip
+    line = next(ln for ln in run.stdout.splitlines() if ln.startswith("first step"))
+    return float(line.split()[-1])
+
+
+def step_costs(name: str, rows: int, repeats: int) -> tuple[float, float]:
+    """CPU time of one step [µs] at B = ``rows``: the compiled kernel's call and the eager loop's
+    ``advance`` (all rows running, the rest test's samples not counted)."""
+    cfg = kernel_case(name)
     controller, theta0, q0 = build_batch(cfg)
-    c = cfg.control
-    integrator = c.integrator.build()
-    tests = (c.record_dt, c.rest_velocity, c.rest_delta)
-    first = simulate_batch(controller, theta0, q0, integrator, 0.02, *tests, mode="compiled")
-    out: dict = {"compile": first.compile_seconds}
-    for mode in ("eager", "compiled"):
-        start = time.process_time()
-        batch = simulate_batch(controller, theta0, q0, integrator, c.t_final, *tests, mode=mode)
-        out[f"{mode} cpu"] = time.process_time() - start
-        ends = batch.t[torch.arange(len(batch)), batch.samples - 1]
-        out[mode] = batch
-        out["simulated"] = float(ends.sum())
-        out[f"{mode} steps"] = int(batch.steps.max())
-    out["diff"] = float((out["eager"].theta - out["compiled"].theta).nan_to_num().abs().max())
-    return out
+    integrator = cfg.control.integrator.build()
+    structure = structure_of(controller, integrator)
+    kernel = cache.lookup(control_key(structure, torch.float64, "cpu"), BATCHED)
+    theta = theta0.expand(rows, -1).contiguous()
+    ctl = controller.select(torch.zeros(rows, dtype=torch.long))
+    y = torch.cat(
+        (theta, torch.zeros_like(theta), torch.full((rows, 2), 0.1, dtype=theta.dtype)), -1
+    )
+    y[:, -1] = 0.0
+    with torch.inference_mode():
+        loop = _Loop(ctl, integrator, 1e9, 1e9, y)
+        loop.t_sample[:] = 1e9
+        eager = best_of(loop.advance, repeats, rounds=3)
+        inputs = [loop.t, loop.y, loop.h, ctl.rhs(loop.t, loop.y), loop.t_sample, loop.steps,
+                  *gains(ctl, rows, y), torch.tensor([1e9, 1e9, 1e-4, 1e-4, 1e-3], dtype=y.dtype)]  # fmt: skip
+        compiled = best_of(lambda: kernel(*inputs), repeats, rounds=3)
+    return compiled, eager
 
 
-def compiled_lines(quick: bool) -> list[str]:
-    """The compiled step beside the eager loop: the same configs, the same process."""
-    horizon = 1.0 if quick else 3.0
-    runs, span = (100, 0.2) if quick else (1000, 0.5)
+def kernel_lines(quick: bool) -> list[str]:
+    """The compiled kernels (``control.backend: compiled``) against #27's targets, eager beside."""
+    runs = 100 if quick else 1000
+    span = 3.0 if quick else 30.0
     lines = [
         "",
-        "## `control.compile: true`: the compiled step beside the eager loop (same run)",
+        "## Compiled kernels (`control.backend`, docs/kernels.md): #27's targets",
         "",
-        "The same configs as the targets' table, each run eagerly and then with its step",
-        "compiled (`vanet.control.compiled`: attempt, accept/reject, step size and the closed",
-        "loop's right-hand side in one inductor C++ graph for the run's batch size; one host sync",
-        "a step). The step is compiled by a first run of 0.02 s (compile time: the CPU seconds of",
-        "its first step, its own column; gcc's processes are not counted, so the wall time is",
-        "several times longer); the measured run reuses it.",
-        "Max |Δθ| is the largest difference of the sampled θ between the two runs.",
+        "Every kernel is compiled cold into an empty temporary cache (`VANET_CACHE_DIR`), then",
+        "used warm. CPU time of this process (the compile's also the C++ compiler's). The",
+        "real-time factor is simulated seconds over CPU seconds of the whole `vanet control`",
+        "run minus start-up (the recipe's `run` in this process: simulation, trajectory.npz,",
+        "pictures, TensorBoard; imports and the config's loading not counted), and of the",
+        "simulation alone (`run_batch`); each config as shipped (it ends at rest or t_final).",
         "",
-        "| run | eager | compiled | speed-up | compile [s CPU] | steps eager / compiled "
-        "| max abs dθ [rad] | target met? |",
-        "|---|---:|---:|---:|---:|---:|---:|---|",
+        "| structure | cold compile [s CPU] | wall [s] | target <= 60 s CPU |",
+        "|---|---:|---:|---|",
     ]
-    cases = (
-        ("fig12a", horizon, NO_REST, "fig12a single", 100.0, "x"),
-        ("iiwa14_control", horizon, NO_REST, "iiwa14 single", 50.0, "x"),
-        (
-            "fig14a",
-            span,
-            (f"control.random_goals={runs}",),
-            f"{runs:,} batched fig14a runs",
-            10_000.0,
-            " sim s / s",
-        ),
-    )
-    for name, span_s, overrides, label, target, unit in cases:
-        r = compiled_pair(name, span_s, overrides)
-        eager, comp = r["simulated"] / r["eager cpu"], r["simulated"] / r["compiled cpu"]
-        fmt = "{:.2f}" if unit == "x" else "{:,.0f}"
-        met = "yes" if comp >= target else "**no**"
-        emit(
-            lines,
-            f"| {label} | {fmt.format(eager)}{unit} | {fmt.format(comp)}{unit} "
-            f"| {comp / eager:.1f}x | {r['compile']:.0f} | {r['eager steps']} / "
-            f"{r['compiled steps']} | {r['diff']:.1e} | {met} |",
-        )
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ[cache.ENV] = tmp
+        for name in ("fig12a", "fig14a", "iiwa14_control"):
+            c = cold_compile(name)
+            met = "yes" if c["cpu"] <= 60 else "**no**"
+            emit(lines, f"| {name} | {c['cpu']:.0f} | {c['wall']:.0f} | {met} |")
+        for name in ("fig12a", "fig14a", "iiwa14_control"):  # warm: compiled again, kept
+            run_batch(with_backend(kernel_case(name, ("control.t_final=0.01",)), "compiled"))
+        lines += [
+            "",
+            "| run | simulated [s] | eager: whole run | eager: simulation | compiled: whole run "
+            "| compiled: simulation | target | met? |",
+            "|---|---:|---:|---:|---:|---:|---:|---|",
+        ]
+        for name, target in (("fig12a", 200.0), ("iiwa14_control", 50.0)):
+            factors = []
+            for backend in ("eager", "compiled"):
+                out = Path(tmp) / f"{name}-{backend}"
+                whole, alone, batch = whole_run(with_backend(kernel_case(name), backend), out)
+                factors += [simulated(batch) / whole, simulated(batch) / alone]
+            met = "yes" if factors[2] >= target else "**no**"
+            emit(
+                lines,
+                f"| {name} | {simulated(batch):.2f} | {factors[0]:.1f}x | {factors[1]:.1f}x "
+                f"| {factors[2]:.0f}x | {factors[3]:.0f}x | {target:.0f}x | {met} |",
+            )
+        batched = kernel_case("fig14a", (f"control.random_goals={runs}", f"control.t_final={span}"))
+        start = time.process_time()
+        batch = run_batch(with_backend(batched, "compiled"))
+        rate = simulated(batch) / (time.process_time() - start)
+        short = kernel_case("fig14a", (f"control.random_goals={runs}", "control.t_final=0.5"))
+        start = time.process_time()
+        eager_batch = run_batch(with_backend(short, "eager"))
+        eager_rate = simulated(eager_batch) / (time.process_time() - start)
+        counts = Counter(s.value for s in batch.status)
+        met = "yes" if rate >= 5000 else "**no**"
+        lines += [
+            "",
+            f"{runs:,} batched fig14a runs (`control.random_goals={runs}`, t_final {span:g} s, the",
+            f"rest test on): compiled **{rate:,.0f} simulated s per CPU s** (target 5,000: {met}),",
+            "statuses " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; eager (over "
+            f"0.5 s each, its pace at the start) {eager_rate:,.0f}.",
+            "",
+        ]
+        starts = [
+            second_process(name, Path(tmp) / f"{name}-second")
+            for name in ("fig12a", "iiwa14_control")
+        ]
+        met = "yes" if max(starts) <= 3.0 else "**no**"
+        lines += [
+            "A second process (`vanet control CONFIG --quiet`, the kernel in the cache) starts its",
+            f"first step {starts[0]:.2f} s (fig12a) and {starts[1]:.2f} s (iiwa14_control) after the",
+            f"command starts, wall (target 3 s: {met}): interpreter, imports, config, the",
+            "controller, the kernel's load.",
+            "",
+            "One step's CPU time [µs] at batch B, every row running (Fig. 14(a)'s loop, dopri5):",
+            "the compiled kernel's call and the eager loop's step; per row in brackets.",
+            "",
+            "| B | compiled | eager | speed-up |",
+            "|---:|---:|---:|---:|",
+        ]
+        for rows in (1, 16, 256, 4096, 16384):
+            reps = max(2, (200 if quick else 1000) // rows)
+            comp, eag = step_costs("fig14a", rows, reps)
+            emit(lines, f"| {rows} | {comp:,.0f} ({comp / rows:.2f}) | {eag:,.0f} ({eag / rows:.2f}) "
+                        f"| {eag / comp:.1f}x |")  # fmt: skip
+        comp, eag = step_costs("iiwa14_control", 1, 200 if quick else 1000)
+        lines += [
+            "",
+            f"iiwa14_control (rodas3) at B = 1: compiled {comp:,.0f} µs a step, eager {eag:,.0f} µs.",
+        ]
+        del os.environ[cache.ENV]
     return lines
 
 
@@ -375,7 +495,11 @@ def reference_cost(name: str, repeats: int) -> tuple[float, float, float]:
 def batched_runs(name: str, runs: int, horizon: float) -> tuple[float, float, dict[str, int]]:
     """CPU time [s] of ``runs`` random-goal runs of ``name`` simulated as one batch, simulated
     seconds per CPU second (every run's own end time summed), and the statuses' counts."""
-    overrides = (f"control.random_goals={runs}", f"control.t_final={horizon}")
+    overrides = (
+        f"control.random_goals={runs}",
+        f"control.t_final={horizon}",
+        "control.backend=eager",
+    )
     cfg = load_config(ROOT / "configs" / f"{name}.yaml", ControlConfig, overrides)
     start = time.process_time()
     batch = run_batch(cfg)
@@ -525,17 +649,41 @@ def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
     return lines
 
 
+def replace_kernel_section(section: list[str], quick: bool) -> None:
+    """Put ``section`` in place of the results file's compiled-kernel section (the rest kept)."""
+    out = RESULTS / "control.md"
+    old = out.read_text().split("\n") if out.is_file() else ["# Control benchmark (Sec. IV)"]
+    heads = ("## Compiled kernels", "## `control.compile")
+    start = next((i for i, ln in enumerate(old) if ln.startswith(heads)), len(old))
+    end = next((i for i in range(start + 1, len(old)) if old[i].startswith("## ")), len(old))
+    note = [
+        "",
+        f"(This section: `python benchmarks/control.py --kernels{' --quick' * quick}` on "
+        f"{machine()}, torch {torch.__version__}, 1 thread, load average "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores at its start.)",
+    ]
+    kept = old[: max(start - 1, 0)] if start < len(old) else old
+    text = "\n".join([*kept, *section[:3], *note, *section[3:], *old[end:]]).rstrip() + "\n"
+    out.write_text(text)
+    print(f"wrote {out}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
     parser.add_argument("--plant", action="store_true", help="only the plant's tables")
+    parser.add_argument("--kernels", action="store_true", help="only the compiled kernels' section")
     parser.add_argument(
         "--before", type=Path, help="another checkout of vanet to measure the headline speeds of"
     )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.kernels:
+        replace_kernel_section(kernel_lines(args.quick), args.quick)
+        return
     horizon = 3.0 if args.quick or args.plant else 30.0
-    command = "python benchmarks/control.py" + " --quick" * args.quick + " --plant" * args.plant
+    flags = " --quick" * args.quick + " --plant" * args.plant + " --kernels" * args.kernels
+    command = "python benchmarks/control.py" + flags
     lines = [
         "# Control benchmark (Sec. IV)",
         "",
@@ -574,7 +722,7 @@ def main() -> None:
         emit(lines, f"| {m} | {costs[0]:.0f} | {costs[1]:.0f} |".replace("| nan |", "| - |"))
     lines += ["", *plant_tables(args.quick)]
     lines += phase2_lines(quick)
-    lines += compiled_lines(quick)
+    lines += kernel_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
     out = RESULTS / "control.md"
