@@ -55,7 +55,7 @@ from vanet.arms.chain import ASSETS
 from vanet.arms.urdf import planar_urdf
 from vanet.arms.virtual import VirtualPoint
 from vanet.control import ControlBatch, Controller, Multiplier, Subsystems
-from vanet.control.kernel_loop import gains
+from vanet.control.compiled_loop import gains
 from vanet.control.potentials import Constant
 from vanet.control.simulation import _Loop
 from vanet.dynamics.chain_dynamics import ChainDynamics

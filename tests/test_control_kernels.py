@@ -17,8 +17,8 @@ from conftest import CONFIGS
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import ControlConfig, build_batch
 from vanet.control import Controller, ControlOptions, simulate_batch
-from vanet.control.backend import Plan
-from vanet.control.kernel_loop import gains
+from vanet.control.compiled_loop import gains
+from vanet.control.control_backend import Plan
 from vanet.control.simulation import _simulate
 from vanet.errors import ArgumentError, ConfigError, VanetError
 from vanet.integrators import jacobian_by_differences
@@ -320,7 +320,7 @@ def test_the_block_solve_equals_the_whole_rosenbrock_system():
 
 
 def test_auto_compiles_only_when_the_rest_of_the_run_repays_it(monkeypatch):
-    from vanet.control import backend
+    from vanet.control import control_backend as backend
 
     cfg, controller, theta0, q0 = closed_loop("fig14a")
     plan = Plan(ControlOptions(), controller, cfg.control.integrator.build(), theta0)

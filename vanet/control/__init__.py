@@ -7,7 +7,7 @@
 - :mod:`vanet.control.arm_control`: :func:`control_arm`, the whole run on an arm in one call.
 - :mod:`vanet.control.options`: :class:`ControlOptions`, how a simulation runs (its time, rest
   tests, sampling, backend).
-- :mod:`vanet.control.backend`, :mod:`vanet.control.kernel_loop`: the steps by a compiled kernel
+- :mod:`vanet.control.control_backend`, :mod:`vanet.control.compiled_loop`: the steps by a compiled kernel
   (:mod:`vanet.kernels.control_step`) instead of the eager loop.
 - :mod:`vanet.control.control_result`: the sampled runs and how each ended.
 

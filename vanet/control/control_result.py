@@ -117,7 +117,7 @@ class ControlBatch:
             None.
         backend: What computed the steps: ``eager`` or ``compiled`` (a kernel); with ``auto``
             a run may start eagerly and go on compiled.
-        backend_note: Why (:class:`vanet.control.backend.Plan`), e.g. ``compiled (kernel from
+        backend_note: Why (:class:`vanet.control.control_backend.Plan`), e.g. ``compiled (kernel from
             the cache)``.
     """
 

@@ -11,8 +11,8 @@ loop masks its elements), so run b of a batch takes exactly the steps it takes a
 on its own, at rest or at ``t_final``; the loop goes on with the others.
 
 The steps are computed by the eager loop below (torch operations: the reference) or by a
-compiled kernel of the whole step (:mod:`vanet.control.kernel_loop`), as
-:attr:`ControlOptions.backend` and :mod:`vanet.control.backend` decide; the result says which.
+compiled kernel of the whole step (:mod:`vanet.control.compiled_loop`), as
+:attr:`ControlOptions.backend` and :mod:`vanet.control.control_backend` decide; the result says which.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ import time
 
 import torch
 
-from vanet.control.backend import PROBE_SECONDS, Plan
+from vanet.control.compiled_loop import run_kernel
+from vanet.control.control_backend import PROBE_SECONDS, Plan
 from vanet.control.control_result import SAMPLED, ControlBatch, ControlResult, Status
-from vanet.control.kernel_loop import run_kernel
 from vanet.control.law import Controller, ControlState
 from vanet.control.options import ControlOptions
 from vanet.control.potentials import joint_displacement, manipulability
