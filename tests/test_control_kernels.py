@@ -25,7 +25,7 @@ from vanet.integrators import jacobian_by_differences
 from vanet.kernels.control_rhs import Gains, rhs
 from vanet.kernels.control_step import control_key, step_function
 from vanet.kernels.control_structure import structure_of
-from vanet.kernels.unrolled import cholesky_solve, lu_factor, lu_solve, matrix
+from vanet.kernels.unrolled import cholesky_solve, lu_factor, lu_solve
 
 F64 = torch.float64
 #: Every shipped control config, and two variants: the joint stops, and a batch of goals.
@@ -285,17 +285,16 @@ def test_the_unrolled_solves_equal_torch(m):
     a = torch.randn(4, m, m, generator=gen, dtype=F64)
     spd = a @ a.mT + 0.1 * torch.eye(m, dtype=F64)  # symmetric positive definite, as M is
     b = torch.randn(4, m, generator=gen, dtype=F64)
-    cols = list(b.unbind(-1))
     # condition numbers here are below ~1e4: the solves agree to ~1e-12 relative
     torch.testing.assert_close(
-        torch.stack(cholesky_solve(matrix(spd), cols), -1),
+        cholesky_solve(spd, b),
         torch.linalg.solve(spd, b),
         atol=1e-10,
         rtol=1e-10,
     )
     if m > 1:
         a[:, 0, 0] = 0.0  # a zero first pivot: only row exchanges solve this one
-    got = torch.stack(lu_solve(lu_factor(matrix(a)), cols), -1)
+    got = lu_solve(lu_factor(a), b)
     torch.testing.assert_close(got, torch.linalg.solve(a, b), atol=1e-10, rtol=1e-10)
 
 

@@ -8,7 +8,7 @@ running runs, as a pure function of tensors (:data:`INPUTS` -> :data:`OUTPUTS`):
 2. h cut to end at t_final; one attempt of the integrator: the explicit methods by their own
    :meth:`~vanet.integrators.ODEIntegrator.attempt` on the kernel's right-hand side
    (:func:`vanet.kernels.control_rhs.rhs`), the Rosenbrock methods (:func:`rosenbrock_attempt`)
-   with ∂f/∂y by the same forward differences as the eager loop;
+   with ∂f/∂y by the same forward differences as the eager loop (:func:`slope_and_jacobian`);
 3. each row accepts where its error is <= 1 (``torch.where``), the next step from
    :class:`~vanet.integrators.StepSize`;
 4. at an accepted step that reaches the row's next sample time, the rest test of
@@ -27,13 +27,14 @@ from collections.abc import Callable
 
 import torch
 
-from vanet.integrators import ODE_INTEGRATORS, jacobian_by_differences
+from vanet.integrators import ODE_INTEGRATORS
 from vanet.integrators.stepsize import _tolerance, _weighted
 from vanet.integrators.tableaux import ROSENBROCK
 from vanet.kernels.cache import KernelKey
+from vanet.kernels.control_plant import times
 from vanet.kernels.control_rhs import Gains, rest_probe, rhs
 from vanet.kernels.control_structure import ControlStructure, is_rosenbrock
-from vanet.kernels.unrolled import LU, Columns, columns, lu_factor, lu_solve, matrix
+from vanet.kernels.unrolled import LU, lu_factor, lu_solve
 
 #: The kernel's inputs, in order (B rows; ``settings`` is shared).
 INPUTS = (
@@ -72,7 +73,7 @@ MODULES = (
     "vanet.kernels.control_rhs",
     "vanet.kernels.control_plant",
     "vanet.kernels.control_structure",
-    "vanet.kernels.folding",
+    "vanet.kernels.control_chain",
     "vanet.kernels.unrolled",
     "vanet.integrators.ode_integrators",
     "vanet.integrators.stepsize",
@@ -96,45 +97,24 @@ class BlockSolve:
     """
 
     def __init__(self, jac: torch.Tensor, a: torch.Tensor, m: int):
-        j = matrix(jac)
-        self.j, self.a, self.m = j, a, m
-        p, r = range(m), range(m, 2 * m + 1)
-        rows = []
-        for i in r:
-            row = []
-            for k in r:
-                s = -j[i][k]
-                for q in p:
-                    s = s - j[i][q] * j[q][k] / a
-                row.append(s + a if i == k else s)
-            rows.append(row)
-        self.lu: LU = lu_factor(rows)
+        self.a, self.m = a[:, None], m
+        r = slice(m, 2 * m + 1)
+        self.j_rp, self.j_pr = jac[:, r, :m], jac[:, :m, r]
+        self.j_d = jac[:, -1, : 2 * m + 1]  # D's row over (P, R)
+        eye = torch.eye(m + 1, dtype=jac.dtype, device=jac.device)
+        reduced = (
+            eye * self.a[..., None] - jac[:, r, r] - times(self.j_rp, self.j_pr) / self.a[..., None]
+        )
+        self.lu: LU = lu_factor(reduced)
 
     def solve(self, rhs: torch.Tensor) -> torch.Tensor:
         """The solution k (B, d) of G k = ``rhs`` (B, d)."""
-        j, a, m = self.j, self.a, self.m
-        r: Columns = columns(rhs)
-        p_idx, r_idx = range(m), range(m, 2 * m + 1)
-        reduced = []
-        for i in r_idx:
-            s = r[i]
-            for q in p_idx:
-                s = s + j[i][q] * r[q] / a
-            reduced.append(s)
-        k_r = lu_solve(self.lu, reduced)
-        k_p = []
-        for i in p_idx:
-            s = r[i]
-            for n, k in enumerate(r_idx):
-                s = s + j[i][k] * k_r[n]
-            k_p.append(s / a)
-        last = 2 * m + 1
-        s = r[last]
-        for q in p_idx:
-            s = s + j[last][q] * k_p[q]
-        for n, k in enumerate(r_idx):
-            s = s + j[last][k] * k_r[n]
-        return torch.stack([*k_p, *k_r, s / a], -1)
+        m, a = self.m, self.a
+        r_p, r_r, r_d = rhs[:, :m], rhs[:, m : 2 * m + 1], rhs[:, -1]
+        k_r = lu_solve(self.lu, r_r + (self.j_rp * r_p[:, None, :]).sum(-1) / a)
+        k_p = (r_p + (self.j_pr * k_r[:, None, :]).sum(-1)) / a
+        k_d = (r_d + (self.j_d * torch.cat((k_p, k_r), -1)).sum(-1)) / a[:, 0]
+        return torch.cat((k_p, k_r, k_d[:, None]), -1)
 
 
 def rosenbrock_attempt(
@@ -166,6 +146,23 @@ def rosenbrock_attempt(
     return y_new, (error / scale).square().mean(-1).sqrt()
 
 
+def slope_and_jacobian(
+    s: ControlStructure, y: torch.Tensor, gains: Gains
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """f(y) (B, d) and ∂f/∂y (B, d, d) by forward differences, from one evaluation of B (d + 1) rows.
+
+    :func:`vanet.integrators.jacobian_by_differences` with f(y) evaluated beside the perturbed
+    states: column j of row b is (f(y_b + δ_j e_j) − f(y_b)) / δ_j, δ_j = √ε max(|y_bj|, 1).
+    """
+    b, d = y.shape
+    step = torch.finfo(y.dtype).eps ** 0.5 * y.abs().clamp_min(1.0)  # (B, d)
+    moved = (y[:, None, :] + torch.diag_embed(step)).reshape(b * d, d)  # row j moved along e_j
+    both = Gains(*(torch.cat((g, g.repeat_interleave(d, 0))) for g in gains))
+    rates = rhs(s, torch.cat((y, moved)), both)
+    slope = rates[:b]
+    return slope, ((rates[b:].reshape(b, d, d) - slope[:, None, :]) / step[..., None]).mT
+
+
 def _next_sample(t: torch.Tensor, record_dt: torch.Tensor, t_final: torch.Tensor) -> torch.Tensor:
     """The next multiple of record_dt after t, at most t_final (``_Loop._next_sample``)."""
     return (record_dt * (torch.floor(t / record_dt + 1e-9) + 1)).clamp_max(t_final)
@@ -186,16 +183,14 @@ def step_function(s: ControlStructure) -> Callable[..., tuple[torch.Tensor, ...]
         def f(_t, state):
             return rhs(s, state, gains)
 
-        if not fsal:  # the slope at y (rejected rows get the same value again)
-            slope = f(t, y)
         h = torch.minimum(h, t_final - t)  # only the last step is cut, to end at t_final
         new_slope = None
-        if rosenbrock:
-            d = y.shape[-1]
-            repeated = gains.repeated(d)
-            jac = jacobian_by_differences(lambda _t, x: rhs(s, x, repeated), t, y, slope)
+        if rosenbrock:  # the slope at y and the Jacobian by differences in one evaluation
+            slope, jac = slope_and_jacobian(s, y, gains)
             y_try, error = rosenbrock_attempt(s, lambda x: f(t, x), y, h, slope, jac)
         else:
+            if not fsal:  # the slope at y (rejected rows get the same value again)
+                slope = f(t, y)
             attempt = integrator.attempt(f, t, y, h, slope)
             y_try, error, new_slope = attempt.y, attempt.error, attempt.slope
         ok = error <= 1.0
@@ -266,5 +261,6 @@ __all__ = [
     "control_key",
     "example_inputs",
     "rosenbrock_attempt",
+    "slope_and_jacobian",
     "step_function",
 ]

@@ -1,9 +1,9 @@
-"""Small linear algebra unrolled over columns: what a compiled kernel uses instead of LAPACK.
+"""Small linear algebra unrolled over the matrix size: what a compiled kernel uses instead of LAPACK.
 
-A kernel holds a small matrix as a square list of columns, ``a[i][j]`` a (B,) tensor (one entry
-for every row of a batch), and a vector as a list of (B,) tensors. Element-wise operations only,
-so inductor fuses them into the kernel's loops (a LAPACK call would be a library call per
-evaluation, and slow under AOTInductor's C++ wrapper). The sizes are the arm's joints (m <= ~10).
+A batch of small matrices is a (B, m, m) tensor; the loops over m (the arm's joints, m <= ~10)
+are unrolled at trace time, each step a few element-wise operations and reductions over the batch,
+so that inductor fuses them into the kernel's loops (a LAPACK call would be a library call per
+evaluation, and slow under AOTInductor's C++ wrapper).
 
 - :func:`cholesky_solve`: A x = b for a symmetric positive definite A (the mass matrix M).
 - :func:`lu_factor`, :func:`lu_solve`: A x = b for a general A by Gaussian elimination with
@@ -16,44 +16,41 @@ from typing import NamedTuple
 
 import torch
 
-Columns = list[torch.Tensor]
-Matrix = list[list[torch.Tensor]]
+
+def _put(x: torch.Tensor, k: int, value: torch.Tensor) -> torch.Tensor:
+    """``x`` (B, m) with column k replaced by ``value`` (B,)."""
+    return torch.where(torch.arange(x.shape[-1], device=x.device) == k, value[:, None], x)
 
 
-def cholesky_solve(a: Matrix, b: Columns) -> Columns:
-    """The solution x of A x = b for symmetric positive definite A, by an unrolled Cholesky factorisation.
+def cholesky_solve(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """The solution x of A x = b for symmetric positive definite A, by an unrolled Cholesky.
 
     Args:
-        a: (m, m) entries, each (B,); only the lower triangle a[i][j], i >= j, is read.
-        b: (m,) entries, each (B,).
+        a: (B, m, m); only the lower triangle is read.
+        b: (B, m).
 
     Returns:
-        x, (m,) entries, each (B,).
+        x, (B, m).
     """
-    m = len(b)
-    low: dict[tuple[int, int], torch.Tensor] = {}
+    m = a.shape[-1]
+    cols: list[torch.Tensor] = []  # L's columns, (B, m), zero above the diagonal
     for j in range(m):
-        s = a[j][j]
-        for k in range(j):
-            s = s - low[j, k] * low[j, k]
-        low[j, j] = s.sqrt()
-        for i in range(j + 1, m):
-            s = a[i][j]
-            for k in range(j):
-                s = s - low[i, k] * low[j, k]
-            low[i, j] = s / low[j, j]
-    z: Columns = []
-    for i in range(m):  # L z = b
-        s = b[i]
-        for k in range(i):
-            s = s - low[i, k] * z[k]
-        z.append(s / low[i, i])
-    x: Columns = list(z)
-    for i in reversed(range(m)):  # Lᵀ x = z
-        s = z[i]
-        for k in range(i + 1, m):
-            s = s - low[k, i] * x[k]
-        x[i] = s / low[i, i]
+        v = a[:, :, j]
+        for col in cols:
+            v = v - col * col[:, j : j + 1]
+        below = (torch.arange(m, device=a.device) >= j).to(a.dtype)
+        cols.append(v * below / v[:, j : j + 1].sqrt())
+    z = b
+    out: list[torch.Tensor] = []
+    for k, col in enumerate(cols):  # L z = b, a column at a time
+        zk = z[:, k] / col[:, k]
+        out.append(zk)
+        z = z - col * zk[:, None]
+    x = torch.stack(out, -1)
+    low = torch.stack(cols, -1)  # (B, m, m), L
+    for k in reversed(range(m)):  # Lᵀ x = z: row k of Lᵀ is column k of L
+        xk = (x[:, k] - (low[:, k + 1 :, k] * x[:, k + 1 :]).sum(-1)) / low[:, k, k]
+        x = _put(x, k, xk)
     return x
 
 
@@ -61,88 +58,56 @@ class LU(NamedTuple):
     """The factors of :func:`lu_factor`: P A = L U, unit lower L and upper U in one square.
 
     Attributes:
-        factors: (m, m) entries: U on and above the diagonal, L's multipliers below it.
-        swaps: For each column k, the (i, mask) row exchanges made: rows k and i were exchanged
-            where ``mask`` (B,) is True.
+        factors: (B, n, n): U on and above the diagonal, L's multipliers below it.
+        order: (B, n) the rows of A in the order of P A.
     """
 
-    factors: Matrix
-    swaps: list[list[tuple[int, torch.Tensor]]]
+    factors: torch.Tensor
+    order: torch.Tensor
 
 
-def lu_factor(a: Matrix) -> LU:
-    """Gaussian elimination with partial pivoting, unrolled: ``P A = L U`` per row of the batch.
+def lu_factor(a: torch.Tensor) -> LU:
+    """Gaussian elimination with partial pivoting, unrolled over the columns: ``P A = L U``.
 
-    At column k every row i > k is compared with the current pivot and exchanged with it where
-    its entry is larger in magnitude, so the pivot ends as the largest entry of the column (per
-    batch row, by ``torch.where``).
+    At column k the row (at or below k) with the largest magnitude there becomes the pivot row
+    (per batch row: an argmax and a swap by one-hot masks).
 
     Args:
-        a: (m, m) entries, each (B,).
+        a: (B, n, n).
     """
-    m = len(a)
-    f = [list(row) for row in a]
-    swaps: list[list[tuple[int, torch.Tensor]]] = []
-    for k in range(m):
-        done = []
-        for i in range(k + 1, m):
-            larger = f[i][k].abs() > f[k][k].abs()
-            for j in range(k, m):  # the columns before k hold multipliers, exchanged too
-                f[k][j], f[i][j] = (
-                    torch.where(larger, f[i][j], f[k][j]),
-                    torch.where(larger, f[k][j], f[i][j]),
-                )
-            for j in range(k):
-                f[k][j], f[i][j] = (
-                    torch.where(larger, f[i][j], f[k][j]),
-                    torch.where(larger, f[k][j], f[i][j]),
-                )
-            done.append((i, larger))
-        swaps.append(done)
-        for i in range(k + 1, m):
-            f[i][k] = f[i][k] / f[k][k]
-            for j in range(k + 1, m):
-                f[i][j] = f[i][j] - f[i][k] * f[k][j]
-    return LU(f, swaps)
+    b, n, _ = a.shape
+    rows = torch.arange(n, device=a.device)
+    order = rows.expand(b, n)
+    f = a
+    for k in range(n):
+        size = f[:, :, k].abs().masked_fill(rows < k, -1.0)  # rows above k are done
+        p = size.argmax(-1)  # (B,)
+        top, pivot = f[:, k, :], f.gather(1, p[:, None, None].expand(b, 1, n))[:, 0]
+        at_k, at_p = (rows == k)[None, :], rows[None, :] == p[:, None]  # (1, n), (B, n)
+        f = torch.where(
+            at_k[..., None], pivot[:, None], torch.where(at_p[..., None], top[:, None], f)
+        )
+        ok, op = order[:, k], order.gather(1, p[:, None])[:, 0]
+        order = torch.where(at_k, op[:, None], torch.where(at_p, ok[:, None], order))
+        later = (rows > k).to(a.dtype)
+        mult = f[:, :, k] / f[:, k : k + 1, k] * later  # (B, n): the multipliers, 0 up to row k
+        f = f - mult[:, :, None] * (f[:, k, :] * later)[:, None, :]  # rows and columns after k
+        f = torch.where((rows[:, None] > k) & (rows[None, :] == k), mult[:, :, None], f)
+    return LU(f, order)
 
 
-def lu_solve(lu: LU, b: Columns) -> Columns:
-    """The solution x of A x = b from :func:`lu_factor`'s factors of A."""
-    m = len(b)
-    x = list(b)
-    for k in range(m):  # P b, the exchanges in the order they were made
-        for i, larger in lu.swaps[k]:
-            x[k], x[i] = torch.where(larger, x[i], x[k]), torch.where(larger, x[k], x[i])
+def lu_solve(lu: LU, b: torch.Tensor) -> torch.Tensor:
+    """The solution x (B, n) of A x = b (B, n) from :func:`lu_factor`'s factors of A."""
     f = lu.factors
-    for i in range(m):  # L z = P b
-        for k in range(i):
-            x[i] = x[i] - f[i][k] * x[k]
-    for i in reversed(range(m)):  # U x = z
-        for k in range(i + 1, m):
-            x[i] = x[i] - f[i][k] * x[k]
-        x[i] = x[i] / f[i][i]
-    return x
-
-
-def matvec(a: Matrix, x: Columns) -> Columns:
-    """A x, (m,) entries from (m, n) and (n,)."""
-    out = []
-    for row in a:
-        s = row[0] * x[0]
-        for aij, xj in zip(row[1:], x[1:]):
-            s = s + aij * xj
-        out.append(s)
+    n = f.shape[-1]
+    x = b.gather(1, lu.order)  # P b
+    for k in range(n):  # L z = P b
+        x = x - f[:, :, k] * (torch.arange(n, device=b.device) > k).to(b.dtype) * x[:, k : k + 1]
+    out = x
+    for k in reversed(range(n)):  # U x = z
+        xk = (out[:, k] - (f[:, k, k + 1 :] * out[:, k + 1 :]).sum(-1)) / f[:, k, k]
+        out = _put(out, k, xk)
     return out
 
 
-def columns(x: torch.Tensor) -> Columns:
-    """The columns of (B, d) as d tensors (B,)."""
-    return list(x.unbind(-1))
-
-
-def matrix(x: torch.Tensor) -> Matrix:
-    """The entries of (B, r, c) as r lists of c tensors (B,)."""
-    return [list(row.unbind(-1)) for row in x.unbind(-2)]
-
-
-__all__ = ["LU", "cholesky_solve", "columns", "lu_factor", "lu_solve", "matrix", "matvec"]
+__all__ = ["LU", "cholesky_solve", "lu_factor", "lu_solve"]
