@@ -335,3 +335,15 @@ def test_auto_compiles_only_when_the_rest_of_the_run_repays_it(monkeypatch):
     # 2 s for 0.1 s: ~600 s ahead, five times a compile
     assert plan.worth_compiling(2.0, 0.1, 29.9)
     assert len(compiled) == 1 and "auto: compiled after 2.0 s of CPU" in compiled[0]
+
+
+def test_a_large_batch_keeps_only_its_sampled_rows(monkeypatch):
+    from vanet.control import compiled_loop
+
+    cfg = load_config(CONFIGS / "fig14a.yaml", ControlConfig, RUNS[1][1])
+    whole = kernel_run(cfg)
+    monkeypatch.setattr(compiled_loop, "KEEP_WHOLE", 1)  # every step gathers its sampled rows
+    gathered = kernel_run(cfg)
+    assert torch.equal(gathered.samples, whole.samples)
+    for key in ("t", "theta", "H"):
+        assert torch.equal(getattr(gathered, key).nan_to_num(), getattr(whole, key).nan_to_num())

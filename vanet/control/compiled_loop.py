@@ -3,10 +3,11 @@
 :func:`run_kernel` takes over the running runs of an eager loop (:class:`vanet.control.simulation._Loop`,
 whose samples, statuses and step counts it fills in exactly as the eager loop would) and steps them
 with the kernel of :mod:`vanet.kernels.control_step`, which does the integrator's attempt, each
-run's accept/reject, the next step and sample times and the rest test. The host reads one flag a
-step and acts only when a run reached a sample, ended or failed: it records the samples, sets the
-statuses, and drops the runs that ended, so that the kernel (whose batch is dynamic) works on the
-running runs only — the tail of a batch costs what its running runs cost.
+run's accept/reject, the next step and sample times and the rest test. The host reads two flags a
+step and acts only when a run reached a sample (it keeps the step's outputs, gathered into
+samples once at the end) or ended or failed: it sets the statuses and drops the runs that ended,
+so that the kernel (whose batch is dynamic) works on the running runs only — the tail of a batch
+costs what its running runs cost.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from vanet.control.law import Controller
 from vanet.control.options import ControlOptions
 from vanet.errors import VanetError
 
+#: Up to this many running rows a step's outputs are kept whole (gathered once at the end).
+KEEP_WHOLE = 64
 #: The statuses of the kernel's end codes (:data:`vanet.kernels.control_step.CODES`).
 ENDS = {3: Status.AT_GOAL, 4: Status.AT_REST_ELSEWHERE, 5: Status.TIME_CAP}
 
@@ -81,7 +84,11 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
             sampled, acted = flags.tolist()
             if not sampled and not acted:
                 continue
-            samples.append((rows, code, t, y))
+            if len(rows) <= KEEP_WHOLE:
+                samples.append((rows, code, t, y))
+            else:  # a large batch: only its sampled rows are kept
+                hit = code >= 2
+                samples.append((rows[hit], code[hit], t[hit], y[hit]))
             if not acted:
                 continue
             if bool((code < 0).any()):
@@ -129,4 +136,4 @@ def _raise(loop, rows: torch.Tensor, code: torch.Tensor, t: torch.Tensor) -> Non
         raise VanetError(f"the simulation{where} diverged at t = {at} s (try a smaller dt)")
 
 
-__all__ = ["ENDS", "gains", "hands_on_slope", "run_kernel"]
+__all__ = ["ENDS", "KEEP_WHOLE", "gains", "hands_on_slope", "run_kernel"]
