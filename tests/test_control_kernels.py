@@ -25,7 +25,7 @@ from vanet.integrators import jacobian_by_differences
 from vanet.kernels.control_rhs import Gains, rhs
 from vanet.kernels.control_step import control_key, step_function
 from vanet.kernels.control_structure import structure_of
-from vanet.kernels.unrolled import cholesky_solve, lu_factor, lu_solve
+from vanet.kernels.unrolled import cholesky_solve, inverse
 
 F64 = torch.float64
 #: Every shipped control config, and two variants: the joint stops, and a batch of goals.
@@ -294,7 +294,7 @@ def test_the_unrolled_solves_equal_torch(m):
     )
     if m > 1:
         a[:, 0, 0] = 0.0  # a zero first pivot: only row exchanges solve this one
-    got = lu_solve(lu_factor(a), b)
+    got = (inverse(a) * b[:, None, :]).sum(-1)
     torch.testing.assert_close(got, torch.linalg.solve(a, b), atol=1e-10, rtol=1e-10)
 
 

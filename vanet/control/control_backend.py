@@ -10,7 +10,8 @@
   :data:`PROBE_SECONDS` of CPU, the rest of the run is estimated as if every run went on to
   t_final at the pace so far (an upper bound: a run that comes to rest ends earlier), and the
   kernel is compiled when that estimate exceeds :data:`REPAY` times the compile's expected CPU
-  time (the median of the compiles this cache has recorded, else :data:`COMPILE_SECONDS`).
+  time (the median of the compiles of the same plant and integrator this cache has recorded,
+  else :data:`COMPILE_SECONDS`).
 """
 
 from __future__ import annotations
@@ -28,8 +29,10 @@ from vanet.integrators import ODEIntegrator
 PROBE_SECONDS = 2.0
 #: ``auto`` compiles when the rest of the run's eager estimate exceeds this many compile times.
 REPAY = 2.0
-#: The expected CPU time of a compile when the cache has recorded none [s] (docs/kernels.md).
-COMPILE_SECONDS = 60.0
+#: The expected CPU time of a compile when the cache has recorded none like it [s], by plant:
+#: cold compiles measured on the shared 2-core development machine (benchmarks/results/control.md;
+#: a chain's step holds three right-hand sides of its CRBA/RNEA and a Rosenbrock solve).
+COMPILE_SECONDS = {"planar": 60.0, "chain": 250.0}
 
 
 class Plan:
@@ -100,15 +103,23 @@ class Plan:
         self.note = f"compiled ({why})"
 
     def expected_compile_seconds(self) -> float:
-        """The compile's expected CPU time: the median of the cache's records, else the default."""
+        """The compile's expected CPU time [s] (the module docstring's rule).
+
+        The median of the cache's records of kernels of the same plant and integrator, else
+        :data:`COMPILE_SECONDS`.
+        """
         from vanet.kernels import cache
 
+        s = self.structure
         recorded = [
             e.cpu_seconds
             for e in cache.entries()
-            if e.key.get("name") == "control.step" and e.cpu_seconds is not None
+            if e.key.get("name") == "control.step"
+            and e.cpu_seconds is not None
+            and e.key.get("structure", {}).get("plant") == s.plant
+            and e.key.get("structure", {}).get("integrator") == s.integrator
         ]
-        return statistics.median(recorded) if recorded else COMPILE_SECONDS
+        return statistics.median(recorded) if recorded else COMPILE_SECONDS[s.plant]
 
     def worth_compiling(self, spent: float, done: float, left: float) -> bool:
         """Whether ``auto`` compiles now: ``spent`` CPU s took the slowest run ``done`` s of its time.

@@ -34,7 +34,7 @@ from vanet.kernels.cache import KernelKey
 from vanet.kernels.control_plant import times
 from vanet.kernels.control_rhs import Gains, rest_probe, rhs
 from vanet.kernels.control_structure import ControlStructure, is_rosenbrock
-from vanet.kernels.unrolled import LU, lu_factor, lu_solve
+from vanet.kernels.unrolled import inverse
 
 #: The kernel's inputs, in order (B rows; ``settings`` is shared).
 INPUTS = (
@@ -92,8 +92,9 @@ class BlockSolve:
     .. math::  (a 1 − J_RR − J_RP J_PR / a) k_R = r_R + J_RP r_P / a,
                k_D = (r_D + J_DP k_P + J_DR k_R) / a,
 
-    an (m + 1)-square system, factored once (:func:`vanet.kernels.unrolled.lu_factor`) and solved
-    for every stage: the same solution as the eager loop's LU of the whole d × d matrix.
+    an (m + 1)-square system, inverted once (:func:`vanet.kernels.unrolled.inverse`) and solved
+    for every stage by a product: the same solution as the eager loop's LU of the whole d × d
+    matrix, to rounding.
     """
 
     def __init__(self, jac: torch.Tensor, a: torch.Tensor, m: int):
@@ -105,13 +106,13 @@ class BlockSolve:
         reduced = (
             eye * self.a[..., None] - jac[:, r, r] - times(self.j_rp, self.j_pr) / self.a[..., None]
         )
-        self.lu: LU = lu_factor(reduced)
+        self.inverse = inverse(reduced)
 
     def solve(self, rhs: torch.Tensor) -> torch.Tensor:
         """The solution k (B, d) of G k = ``rhs`` (B, d)."""
         m, a = self.m, self.a
         r_p, r_r, r_d = rhs[:, :m], rhs[:, m : 2 * m + 1], rhs[:, -1]
-        k_r = lu_solve(self.lu, r_r + (self.j_rp * r_p[:, None, :]).sum(-1) / a)
+        k_r = (self.inverse * (r_r + (self.j_rp * r_p[:, None, :]).sum(-1) / a)[:, None, :]).sum(-1)
         k_p = (r_p + (self.j_pr * k_r[:, None, :]).sum(-1)) / a
         k_d = (r_d + (self.j_d * torch.cat((k_p, k_r), -1)).sum(-1)) / a[:, 0]
         return torch.cat((k_p, k_r, k_d[:, None]), -1)

@@ -6,13 +6,11 @@ so that inductor fuses them into the kernel's loops (a LAPACK call would be a li
 evaluation, and slow under AOTInductor's C++ wrapper).
 
 - :func:`cholesky_solve`: A x = b for a symmetric positive definite A (the mass matrix M).
-- :func:`lu_factor`, :func:`lu_solve`: A x = b for a general A by Gaussian elimination with
-  partial pivoting (the Rosenbrock methods' matrix), the factors reused for several b.
+- :func:`inverse`: A⁻¹ of a general A by Gauss-Jordan elimination with partial pivoting (the
+  Rosenbrock methods' matrix, solved with several right-hand sides).
 """
 
 from __future__ import annotations
-
-from typing import NamedTuple
 
 import torch
 
@@ -54,60 +52,33 @@ def cholesky_solve(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return x
 
 
-class LU(NamedTuple):
-    """The factors of :func:`lu_factor`: P A = L U, unit lower L and upper U in one square.
+def inverse(a: torch.Tensor) -> torch.Tensor:
+    """A⁻¹ by Gauss-Jordan elimination with partial pivoting, unrolled over the columns.
 
-    Attributes:
-        factors: (B, n, n): U on and above the diagonal, L's multipliers below it.
-        order: (B, n) the rows of A in the order of P A.
-    """
-
-    factors: torch.Tensor
-    order: torch.Tensor
-
-
-def lu_factor(a: torch.Tensor) -> LU:
-    """Gaussian elimination with partial pivoting, unrolled over the columns: ``P A = L U``.
-
-    At column k the row (at or below k) with the largest magnitude there becomes the pivot row
-    (per batch row: an argmax and a swap by one-hot masks).
+    On [A | 1], column k's pivot is the row (at or below k) with the largest magnitude there
+    (per batch row: an argmax and an exchange by masks); the pivot row is scaled to 1 at k and k
+    eliminated from every other row, so [A | 1] ends as [1 | A⁻¹]. Once per matrix, then every
+    solve is one product (the Rosenbrock methods solve with one matrix five times a step).
 
     Args:
-        a: (B, n, n).
+        a: (B, n, n), non-singular.
+
+    Returns:
+        (B, n, n).
     """
     b, n, _ = a.shape
     rows = torch.arange(n, device=a.device)
-    order = rows.expand(b, n)
-    f = a
+    eye = (rows[:, None] == rows[None, :]).to(a.dtype)
+    f = torch.cat((a, eye.expand(b, n, n)), -1)  # (B, n, 2n)
     for k in range(n):
         size = f[:, :, k].abs().masked_fill(rows < k, -1.0)  # rows above k are done
         p = size.argmax(-1)  # (B,)
-        top, pivot = f[:, k, :], f.gather(1, p[:, None, None].expand(b, 1, n))[:, 0]
-        at_k, at_p = (rows == k)[None, :], rows[None, :] == p[:, None]  # (1, n), (B, n)
-        f = torch.where(
-            at_k[..., None], pivot[:, None], torch.where(at_p[..., None], top[:, None], f)
-        )
-        ok, op = order[:, k], order.gather(1, p[:, None])[:, 0]
-        order = torch.where(at_k, op[:, None], torch.where(at_p, ok[:, None], order))
-        later = (rows > k).to(a.dtype)
-        mult = f[:, :, k] / f[:, k : k + 1, k] * later  # (B, n): the multipliers, 0 up to row k
-        f = f - mult[:, :, None] * (f[:, k, :] * later)[:, None, :]  # rows and columns after k
-        f = torch.where((rows[:, None] > k) & (rows[None, :] == k), mult[:, :, None], f)
-    return LU(f, order)
+        top, pivot = f[:, k, :], f.gather(1, p[:, None, None].expand(b, 1, 2 * n))[:, 0]
+        at_k, at_p = (rows == k)[None, :, None], (rows[None, :] == p[:, None])[..., None]
+        f = torch.where(at_k, pivot[:, None], torch.where(at_p, top[:, None], f))
+        row = f[:, k, :] / f[:, k, k : k + 1]  # the pivot row, 1 at column k
+        f = torch.where(at_k, row[:, None], f - f[:, :, k : k + 1] * row[:, None, :])
+    return f[:, :, n:]
 
 
-def lu_solve(lu: LU, b: torch.Tensor) -> torch.Tensor:
-    """The solution x (B, n) of A x = b (B, n) from :func:`lu_factor`'s factors of A."""
-    f = lu.factors
-    n = f.shape[-1]
-    x = b.gather(1, lu.order)  # P b
-    for k in range(n):  # L z = P b
-        x = x - f[:, :, k] * (torch.arange(n, device=b.device) > k).to(b.dtype) * x[:, k : k + 1]
-    out = x
-    for k in reversed(range(n)):  # U x = z
-        xk = (out[:, k] - (f[:, k, k + 1 :] * out[:, k + 1 :]).sum(-1)) / f[:, k, k]
-        out = _put(out, k, xk)
-    return out
-
-
-__all__ = ["LU", "cholesky_solve", "lu_factor", "lu_solve"]
+__all__ = ["cholesky_solve", "inverse"]
