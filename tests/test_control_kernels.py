@@ -233,7 +233,9 @@ def test_a_trained_network_has_no_kernel():
     why = structure_of(controller, cfg.control.integrator.build())
     assert isinstance(why, str) and "exact kinematics" in why
     options = ControlOptions(t_final=0.01, backend="compiled")
-    with pytest.raises(VanetError, match="backend compiled: no kernel for this closed loop"):
+    with pytest.raises(
+        ArgumentError, match="backend compiled, but no kernel covers this closed loop"
+    ):
         simulate_batch(
             controller, *closed_loop("fig14a")[2:], cfg.control.integrator.build(), options
         )
@@ -347,3 +349,18 @@ def test_a_large_batch_keeps_only_its_sampled_rows(monkeypatch):
     assert torch.equal(gathered.samples, whole.samples)
     for key in ("t", "theta", "H"):
         assert torch.equal(getattr(gathered, key).nan_to_num(), getattr(whole, key).nan_to_num())
+
+
+def test_a_config_asking_for_a_kernel_that_does_not_exist_is_refused():
+    from vanet.app.recipes.control_recipe import run_batch
+
+    overrides = (
+        "control.kinematics=exact-network",
+        "control.backend=compiled",
+        "control.t_final=0.01",
+    )
+    cfg = load_config(CONFIGS / "fig14a.yaml", ControlConfig, overrides)
+    with pytest.raises(
+        ConfigError, match=r"^fig14a: control.backend: compiled, but no kernel covers"
+    ):
+        run_batch(cfg)

@@ -22,7 +22,7 @@ from typing import Any
 
 from vanet.control.law import Controller
 from vanet.control.options import ControlOptions
-from vanet.errors import VanetError
+from vanet.errors import ArgumentError
 from vanet.integrators import ODEIntegrator
 
 #: The CPU time [s] the eager loop runs before ``auto`` estimates the rest of the run.
@@ -45,7 +45,7 @@ class Plan:
         like: A tensor of the state's dtype and device.
 
     Raises:
-        VanetError: ``backend: compiled`` for a closed loop that no kernel covers.
+        ArgumentError: ``backend: compiled`` for a closed loop that no kernel covers.
     """
 
     def __init__(
@@ -66,7 +66,8 @@ class Plan:
         found = structure_of(controller, integrator)
         if isinstance(found, str):
             if self.requested == "compiled":
-                raise VanetError(f"backend compiled: no kernel for this closed loop ({found})")
+                reason = f"compiled, but no kernel covers this closed loop ({found})"
+                raise ArgumentError(f"backend {reason}", "backend", reason)
             self.note = f"eager (no kernel: {found})"
             return
         self.structure = found

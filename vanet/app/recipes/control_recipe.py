@@ -52,7 +52,7 @@ from vanet.control import (
     simulate_batch,
 )
 from vanet.control.potentials import POTENTIALS
-from vanet.errors import ConfigError
+from vanet.errors import ArgumentError, ConfigError
 from vanet.io import run_directory, save_npz
 from vanet.networks import ExactNetwork, KinematicsNetwork
 from vanet.viz import planar_plots as viz
@@ -201,9 +201,14 @@ def run_batch(
     cfg = cfgs if isinstance(cfgs, ControlConfig) else cfgs[0]
     controller, theta0, q0 = build_batch(cfgs)
     ctl = cfg.control
-    return simulate_batch(
-        controller, theta0, q0, ctl.integrator.build(), ctl.options(progress=progress)
-    )
+    try:
+        return simulate_batch(
+            controller, theta0, q0, ctl.integrator.build(), ctl.options(progress=progress)
+        )
+    except ArgumentError as exc:  # the backend's choice, refused before any step
+        if exc.argument != "backend":
+            raise
+        raise ConfigError(f"{cfg.name}: control.backend: {exc.reason}") from None
 
 
 def run_config(cfg: ControlConfig, progress: bool = False) -> ControlResult:
