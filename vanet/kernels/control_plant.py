@@ -1,4 +1,4 @@
-"""The plant and the subsystems' points for a control kernel: planar arms, the joint stops, dispatch.
+"""The plant and the subsystems' points for a control kernel: planar arms, the joint stops.
 
 Written from a :class:`~vanet.kernels.control_structure.ControlStructure` whose constants are Python
 floats, with element-wise operations and reductions only (products with the structure's constant
@@ -107,26 +107,6 @@ def planar_plant(
     return mass, (h_phi[:, :, None] * tri).sum(1)  # Tᵀ h_φ
 
 
-def kinematics(s: ControlStructure, theta: torch.Tensor) -> Kinematics:
-    """The subsystems' points and Jacobians, and the plant's frames, at θ (B, m)."""
-    if s.plant == "planar":
-        return planar_kinematics(s, theta)
-    from vanet.kernels.control_chain import chain_kinematics
-
-    return chain_kinematics(s, theta)
-
-
-def plant(
-    s: ControlStructure, frames: tuple, dtheta: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """M (B, m, m) and h (B, m) at the frames of :func:`kinematics` and θ̇ (B, m)."""
-    if s.plant == "planar":
-        return planar_plant(s, frames, dtheta)
-    from vanet.kernels.control_chain import chain_plant
-
-    return chain_plant(s, frames, dtheta)
-
-
 def stops(
     s: ControlStructure, theta: torch.Tensor, dtheta: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -149,10 +129,8 @@ def stops(
 __all__ = [
     "Kinematics",
     "constant",
-    "kinematics",
     "planar_kinematics",
     "planar_plant",
-    "plant",
     "stops",
     "times",
 ]

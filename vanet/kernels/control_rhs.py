@@ -21,7 +21,14 @@ from typing import NamedTuple
 
 import torch
 
-from vanet.kernels.control_plant import Kinematics, constant, kinematics, plant, stops
+from vanet.kernels.control_chain import chain_kinematics, chain_plant
+from vanet.kernels.control_plant import (
+    Kinematics,
+    constant,
+    planar_kinematics,
+    planar_plant,
+    stops,
+)
 from vanet.kernels.control_structure import ControlStructure
 from vanet.kernels.unrolled import cholesky_solve
 
@@ -44,6 +51,20 @@ class Gains(NamedTuple):
     gamma_max: torch.Tensor
     alpha: torch.Tensor
     theta0: torch.Tensor
+
+
+def kinematics(s: ControlStructure, theta: torch.Tensor) -> Kinematics:
+    """The subsystems' points and Jacobians, and the plant's frames, at θ (N, m)."""
+    return planar_kinematics(s, theta) if s.plant == "planar" else chain_kinematics(s, theta)
+
+
+def plant(
+    s: ControlStructure, frames: tuple, dtheta: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """M (N, m, m) and h (N, m) at the frames of :func:`kinematics` and θ̇ (N, m)."""
+    if s.plant == "planar":
+        return planar_plant(s, frames, dtheta)
+    return chain_plant(s, frames, dtheta)
 
 
 def delta(kin: Kinematics, gains: Gains) -> torch.Tensor:
@@ -130,4 +151,4 @@ def rest_probe(
     return y[:, m : 2 * m].abs().amax(-1), (d * d).sum(-1).sqrt(), (gap * gap).sum(-1).sqrt()
 
 
-__all__ = ["Gains", "delta", "potential", "rest_probe", "rhs"]
+__all__ = ["Gains", "delta", "kinematics", "plant", "potential", "rest_probe", "rhs"]
