@@ -516,15 +516,23 @@ def test_element_cat_and_the_ragged_arrays_give_back_each_elements_rows(planar5)
 def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
     points = [VirtualPoint.joint(3), *NINE[5:], EE]
     planners = [BasePlanner(weight=0.3) for _ in points[:-1]] + [goal_planner()]
-    trajs = []
-    for split in (False, True):
-        gen = Generator.from_network(
-            ExactNetwork(planar5, points), planners, planar5.limits(), SolverConfig(), split=split
-        )
-        trajs.append(gen.run(THETA0))
-    assert trajs[0].status == trajs[1].status and torch.equal(trajs[0].steps, trajs[1].steps)
-    # Sums of per-holder partial sums in another order: rounding only.
-    assert torch.allclose(trajs[0].theta, trajs[1].theta, rtol=0, atol=1e-12)
+    for stop in ("goal", "rest"):
+        trajs = []
+        for split in (False, True):
+            gen = Generator.from_network(
+                ExactNetwork(planar5, points),
+                planners,
+                planar5.limits(),
+                SolverConfig(stop=stop),
+                split=split,
+            )
+            trajs.append(gen.run(THETA0))
+        assert trajs[0].status == trajs[1].status and torch.equal(trajs[0].steps, trajs[1].steps)
+        if stop == "goal":
+            # Sums of per-holder partial sums in another order: rounding only. (The run on to the
+            # rest, 841 steps into the singular end A → ∞, amplifies that rounding: there the
+            # same statuses and step counts are what the holders must agree on.)
+            assert torch.allclose(trajs[0].theta, trajs[1].theta, rtol=0, atol=1e-12)
 
 
 # -- equilibrium mode --------------------------------------------------------------------------

@@ -36,7 +36,9 @@ from vanet.training.checkpoint import save_checkpoint
 
 FIG8C = CONFIGS / "fig8c.yaml"
 #: float64 trajectories of ~30 steps whose sums are added in another order across ranks: the
-#: difference is a few ulp per step (~1e-14 seen), the issue's bound is 1e-10.
+#: difference is a few ulp per step (~1e-14 seen), the issue's bound is 1e-10. (Fig. 8(c)'s first
+#: arrival, ``stop: goal``; the run on to its rest takes 291 steps into the singular end A → ∞,
+#: which amplifies the rounding: there the ranks must agree on the statuses, steps and arrival.)
 TOL = 1e-10
 #: A rank's network fails at this call: mid-run (Fig. 8(c) calls it ~100 times).
 FAULT_AT = 30
@@ -94,8 +96,9 @@ def checkpoint(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def fig8c(checkpoint):
-    """Fig. 8(c) with the checkpoint's networks and its in-process trajectory."""
-    cfg = load_config(FIG8C, command.GenerateConfig, [f"generation.network={checkpoint}"])
+    """Fig. 8(c) up to its first arrival, with the checkpoint's networks, and its in-process run."""
+    over = [f"generation.network={checkpoint}", "generation.solver.stop=goal"]
+    cfg = load_config(FIG8C, command.GenerateConfig, over)
     gen, theta0 = command.build(cfg)
     return cfg, gen.run(theta0)
 
@@ -128,6 +131,21 @@ def test_distributed_equals_in_process_and_ranks_hold_their_own(fig8c, nproc):
             tol = {"rtol": TOL, "atol": 0.0} if name == "weights" else {"rtol": 0.0, "atol": TOL}
             torch.testing.assert_close(getattr(traj, name), getattr(ref, name), **tol)
         # Each rank's copies of θ, u (θ = ḡ(u)) and Λ, and everything else, are bitwise equal.
+        for name in TENSORS:
+            assert torch.equal(getattr(traj, name), getattr(results[0].trajectory, name)), name
+
+
+def test_distributed_run_to_rest_ends_as_in_process(checkpoint):
+    cfg = load_config(FIG8C, command.GenerateConfig, [f"generation.network={checkpoint}"])
+    gen, theta0 = command.build(cfg)
+    ref = gen.run(theta0)
+    results = parallel.spawn(
+        parallel.generate, 2, (command.build, (cfg,), _labels(cfg), 1), timeout=60.0
+    )
+    for r in results:
+        traj = r.trajectory
+        assert traj.status == ref.status and torch.equal(traj.steps, ref.steps)
+        torch.testing.assert_close(traj.arrival, ref.arrival, rtol=0, atol=TOL)
         for name in TENSORS:
             assert torch.equal(getattr(traj, name), getattr(results[0].trajectory, name)), name
 

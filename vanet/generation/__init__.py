@@ -29,7 +29,8 @@ copies θ^i are identical: one θ per batch element is kept.
 
 Modules: :mod:`~vanet.generation.output_function` (24), :mod:`~vanet.generation.solver` (options and
 statuses), :mod:`~vanet.generation.subsystems` (holders), :mod:`~vanet.generation.flow` (the motion
-equations), :mod:`~vanet.generation.generator` (the stepping), :mod:`~vanet.generation.equilibrium`
+equations), :mod:`~vanet.generation.generator` (the stepping), :mod:`~vanet.generation.stop_rule`
+(when a motion ends: the flow's rest, or the early stop), :mod:`~vanet.generation.equilibrium`
 (the equilibrium mode), :mod:`~vanet.generation.trajectory` (the result and its recording).
 """
 

@@ -6,8 +6,10 @@ until fewer than :data:`COMPACT` of the working set still run, when the set is c
 running ones. So the loop gathers and scatters the set O(log B) times, not every step.
 
 One iteration: plan (each subsystem's X^{k*}, W^k from its own point), the flow at the current
-state with that plan, a record of the state if it is new, the verdict, and one try of a step
-(accepted where V (9) does not increase and the local error is within the path tolerance).
+state with that plan, a record of the state if it is new, the verdict
+(:func:`vanet.generation.stop_rule.verdict`: the flow's rest, or with ``solver.stop: goal`` the
+first arrival), and one try of a step (accepted where V (9) does not increase and the local error
+is within the path tolerance).
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from vanet.errors import ArmError, ConfigError
 from vanet.generation.equilibrium import EquilibriumSteps
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.generation.flow import Flow, Motion, Problem
-from vanet.generation.solver import CODES, RUNNING, SolverConfig, Status
+from vanet.generation.solver import RUNNING, SolverConfig
+from vanet.generation.stop_rule import verdict
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.generation.trajectory import Recorder, Trajectory
 from vanet.integrators import INTEGRATORS
@@ -33,11 +36,6 @@ from vanet.progress import bar as progress_bar
 DEFAULT = SolverConfig()
 #: The working set is compacted to its running elements when fewer than this fraction still run.
 COMPACT = 0.5
-
-_CONVERGED, _STATIONARY, _TRAP, _LIMIT = (
-    CODES.index(st)
-    for st in (Status.CONVERGED, Status.STATIONARY, Status.LOCAL_MINIMUM, Status.MAX_STEPS)
-)
 
 
 @dataclasses.dataclass
@@ -52,6 +50,8 @@ class _Batch:
         h: (W,) next step size (0 before the first step).
         steps: (W,) accepted steps.
         code: (W,) status code (:data:`RUNNING` while the element runs).
+        arrival: (W,) first s at which every required point was within the goal tolerance (nan:
+            not yet).
         fresh: (W,) the state is new (not yet recorded).
         theta0: (W, m) θ(0).
         free: (W, m) 1 for the joints that move, 0 for the fixed ones (26).
@@ -66,6 +66,7 @@ class _Batch:
     h: torch.Tensor
     steps: torch.Tensor
     code: torch.Tensor
+    arrival: torch.Tensor
     fresh: torch.Tensor
     theta0: torch.Tensor
     free: torch.Tensor
@@ -177,11 +178,11 @@ class Generator:
         # The loop runs in inference mode (no autograd bookkeeping per op: a quarter of a small
         # batch's time); the trajectory is built outside it, as ordinary tensors.
         with torch.inference_mode():
-            record, steps, codes = self._loop(theta0, lambda0, progress)
-        return record.trajectory(steps, codes)
+            record, steps, codes, arrival = self._loop(theta0, lambda0, progress)
+        return record.trajectory(steps, codes, arrival)
 
     def _loop(self, theta0: torch.Tensor, lambda0, progress: bool):
-        """:meth:`run`'s loop: the recorder, the accepted steps and the status codes."""
+        """:meth:`run`'s loop: the recorder, the accepted steps, the status codes, the arrivals."""
         theta0 = theta0.reshape(-1, theta0.shape[-1])
         lambda0 = self.solver.lambda0 if lambda0 is None else lambda0
         batch = self._start(theta0, lambda0)
@@ -190,7 +191,12 @@ class Generator:
         optional = ~(required if required.any() else ~required).to(theta0.device)
         planning = _Planning(self.groups, batch)
         record = Recorder(self.solver.record, b)
-        codes, steps = batch.code.clone(), batch.steps.clone()
+        codes, steps, arrival = batch.code.clone(), batch.steps.clone(), batch.arrival.clone()
+
+        def keep(batch: _Batch) -> None:  # the working set's codes, steps and arrivals
+            codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
+            arrival[batch.ids] = batch.arrival
+
         bar = progress_bar(desc="generation", enabled=progress)
         try:
             while True:
@@ -201,20 +207,20 @@ class Generator:
                 if running == 0:
                     break
                 if running < COMPACT * len(batch.ids):
-                    codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
+                    keep(batch)
                     batch = batch.select((batch.code == RUNNING).nonzero()[:, 0])
                     planning.compacted = True
         except Exception as exc:  # the motion up to the failure, e.g. for a lost rank's file
-            codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
+            keep(batch)
             if record.shapes:
                 with torch.inference_mode(False):
-                    partial = record.trajectory(steps, codes)
+                    partial = record.trajectory(steps, codes, arrival)
                 exc.partial = partial  # type: ignore[attr-defined]
             raise
         finally:
             bar.close()
-        codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
-        return record, steps, codes
+        keep(batch)
+        return record, steps, codes, arrival
 
     def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
         """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
@@ -255,6 +261,7 @@ class Generator:
             h=torch.zeros_like(s),
             steps=steps,
             code=torch.full_like(steps, RUNNING),
+            arrival=torch.full_like(s, torch.nan),
             fresh=torch.ones(b, dtype=torch.bool, device=theta0.device),
             theta0=theta0,
             free=(~fixed).to(theta0.dtype),
@@ -270,9 +277,9 @@ class Generator:
         else:
             pending = batch.fail > batch.s[:, None] * (1 + 1e-12)  # joints not failed yet
             free = batch.free * pending
-        fl, row, batch.code, act = self._assess(
+        fl, row, batch.code, act, batch.arrival = self._assess(
             batch.y, batch.kins, batch.theta0, free, plans, batch.s, batch.h, batch.steps,
-            batch.code, optional,
+            batch.code, optional, batch.arrival,
         )  # fmt: skip
         record.add(batch.ids, batch.fresh, row)
         count = int(act.sum())
@@ -290,8 +297,11 @@ class Generator:
         )
         return count
 
-    def _assess_eager(self, y, kins, theta0, free, plans, s, h, steps, code, optional):
-        """The flow at the state, its record row, the new status codes, the elements that step."""
+    def _assess_eager(self, y, kins, theta0, free, plans, s, h, steps, code, optional, arrival):
+        """The flow, its record row, the new status codes, the elements that step, the arrivals.
+
+        An element's arrival is the first s at which every required point is within ``tol``.
+        """
         fl = self.motion.flow(y, kins, theta0, free, plans)
         points, targets, weights, lam = self.exchange.gather_many(
             [k.points for k in kins],
@@ -312,8 +322,10 @@ class Generator:
             "weights": weights,
         }
         running = code == RUNNING
-        done = self._verdict(fl, optional, steps, h, s)
-        return fl, row, torch.where(running & (done >= 0), done, code), running & (done < 0)
+        done, arrived = self._verdict(fl, optional, steps, h, s)
+        arrival = torch.where(running & arrived & arrival.isnan(), s, arrival)
+        code = torch.where(running & (done >= 0), done, code)
+        return fl, row, code, running & (done < 0), arrival
 
     def _advance_eager(self, y, kins, s, steps, h, act, theta0, free, plans, fl):
         """One try of a step of size ``h`` for the elements ``act``.
@@ -355,23 +367,17 @@ class Generator:
             ok,
         )
 
-    def _verdict(self, fl: Flow, optional, steps, h, s) -> torch.Tensor:
-        """The status code each element would stop with now (-1: keep going).
+    def _verdict(self, fl: Flow, optional, steps, h, s) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`vanet.generation.stop_rule.verdict` on the flow: (codes, arrived) (B,) each.
 
         ``optional`` (n,) marks the points that need not reach their targets for convergence.
-
-        Later tests win: converged over stationary over a trap over the step limit.
         """
         opt = self.solver
-        conv = ((fl.error <= opt.tol) | optional).all(-1)
-        zero = fl.delta <= opt.stationary_tol * fl.sum_e  # δ ≈ 0: A → 0
-        eta_h, eta_s = (h, s) if opt.eta == 1.0 else (opt.eta * h, opt.eta * s)
-        stuck = (h > 0) & (eta_h < opt.min_step * (1 + eta_s))
-        rest = fl.at_rest | stuck  # A → ∞ (or the step collapses): V cannot decrease
-        code = torch.where(steps >= opt.max_steps, _LIMIT, -1)
-        code = torch.where(rest & fl.blocked, _TRAP, code)
-        code = torch.where((rest & ~fl.blocked) | zero, _STATIONARY, code)
-        return torch.where(conv, _CONVERGED, code)
+        return verdict(
+            fl.error, optional, fl.delta, fl.sum_e, fl.at_rest, fl.blocked, steps, h, s,
+            stop=opt.stop, tol=opt.tol, stationary_tol=opt.stationary_tol,
+            min_step=opt.min_step, eta=opt.eta, max_steps=opt.max_steps,
+        )  # fmt: skip
 
 
 class _Planning:

@@ -26,9 +26,13 @@ class SolverConfig:
         integrator: A name of :data:`vanet.integrators.INTEGRATORS`.
         atol: Path tolerance: absolute local-error tolerance of u [rad] (Λ is left to the V test).
         rtol: Path tolerance: relative local-error tolerance of u.
-        tol: Goal tolerance: converged when every required point (:attr:`Planner.required`;
-            every point if none is required) is within ``tol`` [m] of its target in its weighted
-            coordinates.
+        tol: Goal tolerance: a point is at its target when within ``tol`` [m] of it in its
+            weighted coordinates; ``converged`` needs every required point
+            (:attr:`Planner.required`; every point if none is required) there.
+        stop: When a motion ends (:mod:`vanet.generation.stop_rule`): ``rest`` (the default: at the
+            flow's equilibrium, the paper's end: every subsystem at its target, or V's stationary
+            point in finite s (A → ∞), or δ ≈ 0, or the ``max_steps`` cap) or ``goal`` (vanet's
+            early stop: as soon as every required point is within ``tol``).
         stationary_tol: At rest with δ ≈ 0 when |δ| <= ``stationary_tol`` Σ_k E^k [1/rad]: no
             joint motion lowers E to first order (a least-squares point, A → 0).
         trap_gain: At rest with A → ∞ when the scale-free gain Â = A (r̄/2)² (|Δ^TΛ| + |θ(0) -
@@ -55,6 +59,7 @@ class SolverConfig:
     atol: float = 1e-3
     rtol: float = 1e-3
     tol: float = 1e-4
+    stop: Literal["rest", "goal"] = "rest"
     stationary_tol: float = 1e-6
     trap_gain: float = 1e12
     max_steps: int = 2000
@@ -65,7 +70,7 @@ class SolverConfig:
     compile: bool = False
 
     def check(self) -> None:
-        """Positive constants, a known integrator, mode and record."""
+        """Positive constants, a known integrator, mode, record and stop rule."""
         for name in ("eta", "atol", "rtol", "tol", "stationary_tol", "trap_gain", "first_step"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
@@ -84,7 +89,11 @@ class SolverConfig:
                 "mode: equilibrium takes the Newton limit of the implicit-euler step, got "
                 f"integrator {self.integrator!r}"
             )
-        for name, allowed in (("mode", ("path", "equilibrium")), ("record", ("full", "final"))):
+        for name, allowed in (
+            ("mode", ("path", "equilibrium")),
+            ("record", ("full", "final")),
+            ("stop", ("rest", "goal")),
+        ):
             if getattr(self, name) not in allowed:
                 raise ValueError(
                     f"{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
@@ -106,13 +115,19 @@ class Status(str, enum.Enum):
 
 
 _WORDS = {
-    Status.CONVERGED: "every required point reached its target",
+    Status.CONVERGED: (
+        "every required point at its target when the motion ended: at the flow's rest (stop: "
+        "rest), or at its first arrival there (stop: goal, the early stop)"
+    ),
     Status.STATIONARY: (
         "at rest short of the targets: the subsystems' pulls and the posture term balance "
         "(least-squares point of an over-constrained, singular or out-of-reach set)"
     ),
     Status.LOCAL_MINIMUM: "system trap (A → ∞): joint limits hold the arm short of the targets",
-    Status.MAX_STEPS: "step limit reached before an equilibrium",
+    Status.MAX_STEPS: (
+        "step limit reached before the flow came to rest (the trajectory's arrival says whether "
+        "the required points had reached their targets)"
+    ),
     Status.RUNNING: "running",
 }
 

@@ -49,12 +49,16 @@ class Trajectory:
         counts: (B,) rows of each element.
         steps: (B,) accepted steps of each element.
         status: How each element ended.
+        arrival: (B,) the first s at which every required point was within the goal tolerance
+            (``solver.tol``), nan if never; with ``solver.stop: rest`` the motion goes on from
+            there to the flow's rest, with ``goal`` it ends there.
     """
 
     data: Mapping[str, torch.Tensor]
     counts: torch.Tensor
     steps: torch.Tensor
     status: tuple[Status, ...]
+    arrival: torch.Tensor
 
     @property
     def offsets(self) -> torch.Tensor:
@@ -104,10 +108,11 @@ class Trajectory:
             self.counts[b : b + 1],
             self.steps[b : b + 1],
             (self.status[b],),
+            self.arrival[b : b + 1],
         )
 
     def arrays(self, layout: Literal["padded", "ragged"] = "padded") -> dict[str, object]:
-        """The arrays of ``trajectory.npz``: every field, ``steps``, and ``status`` as strings.
+        """The arrays of ``trajectory.npz``: every field, ``steps``, ``arrival``, ``status`` (strings).
 
         ``padded``: the (B, T, ...) views. ``ragged``: the rows (R, ...) and ``counts`` (B,).
         ``lam`` is written ``lambda``.
@@ -118,6 +123,7 @@ class Trajectory:
             out = {**self.data, "counts": self.counts}
         out["lambda"] = out.pop("lam")
         out["steps"] = self.steps
+        out["arrival"] = self.arrival
         out["status"] = [st.value for st in self.status]
         return out
 
@@ -128,6 +134,7 @@ class Trajectory:
             self.counts.to(device),
             self.steps.to(device),
             self.status,
+            self.arrival.to(device),
         )
 
     @classmethod
@@ -138,6 +145,7 @@ class Trajectory:
             torch.cat([p.counts for p in parts]),
             torch.cat([p.steps for p in parts]),
             tuple(st for p in parts for st in p.status),
+            torch.cat([p.arrival for p in parts]),
         )
 
 
@@ -194,10 +202,16 @@ class Recorder:
         self.ids = torch.empty(rows, dtype=torch.long, device=ids.device)
         self.count = self.count.to(ids.device)
 
-    def trajectory(self, steps: torch.Tensor, codes: torch.Tensor) -> Trajectory:
-        """The rows so far as a :class:`Trajectory`, elements ending with status codes ``codes``."""
+    def trajectory(
+        self, steps: torch.Tensor, codes: torch.Tensor, arrival: torch.Tensor
+    ) -> Trajectory:
+        """The rows so far as a :class:`Trajectory` with status codes ``codes`` and ``arrival`` (B,).
+
+        ``arrival``: each element's first s with every required point within the goal tolerance.
+        """
         status = tuple(CODES[c] for c in codes.tolist())
-        steps = steps.clone()  # an ordinary tensor, also after a loop in inference mode
+        steps = steps.clone()  # ordinary tensors, also after a loop in inference mode
+        arrival = arrival.clone()
         if self.mode == "full":
             ids = self.ids[: self.used]
             order = torch.sort(ids, stable=True).indices  # by element, in time
@@ -212,4 +226,4 @@ class Recorder:
             width = math.prod(shape)
             data[name] = take(self.rows[:, at : at + width]).reshape(-1, *shape)
             at += width
-        return Trajectory(data, counts, steps, status)
+        return Trajectory(data, counts, steps, status, arrival)

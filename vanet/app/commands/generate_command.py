@@ -9,6 +9,7 @@ line per batch element (a summary table for large batches). The run itself is
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from collections import Counter
 
@@ -51,10 +52,13 @@ def summary(traj: Trajectory, labels: list[str], err: torch.Tensor | None = None
         lines = []
         for b, st in enumerate(traj.status):
             worst = int(err[b].argmax())
+            arrival = float(traj.arrival[b])
+            at = "never" if math.isnan(arrival) else f"first at s = {arrival:.4g}"
             lines.append(
                 f"[{b}] {st.value}: {int(traj.steps[b])} steps, s = {float(traj.s[b, -1]):.4g}, "
                 f"{labels[-1]} error {1000 * float(err[b, -1]):.3g} mm, largest "
-                f"{1000 * float(err[b, worst]):.3g} mm ({labels[worst]})"
+                f"{1000 * float(err[b, worst]):.3g} mm ({labels[worst]}); required points within "
+                f"tol {at}"
             )
         return lines
     counts = Counter(st.value for st in traj.status)
