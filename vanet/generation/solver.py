@@ -124,10 +124,7 @@ _WORDS = {
         "(least-squares point of an over-constrained, singular or out-of-reach set)"
     ),
     Status.LOCAL_MINIMUM: "system trap (A → ∞): joint limits hold the arm short of the targets",
-    Status.MAX_STEPS: (
-        "step limit reached before the flow came to rest (the trajectory's arrival says whether "
-        "the required points had reached their targets)"
-    ),
+    Status.MAX_STEPS: "step limit reached before the flow came to rest",
     Status.RUNNING: "running",
 }
 
