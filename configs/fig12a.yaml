@@ -4,8 +4,10 @@
 # largely. As a result, the second and third links were overlapped") and the end-effector comes to
 # rest at X*. μ does not act through Q1.
 # Chosen here by the one rule of docs/reproduction.md for every Sec. IV figure (the paper prints
-# these settings only for Fig. 14, or not at all): μ = γ(q) of Fig. 14 (γ_max = 50, q(0) = 0.1,
-# α = 1e-7 γ'(q)), the paper's plant with no joint stops (`stops: null`; stops are vanet's option,
+# these settings only for Fig. 14, or not at all): μ = γ(q) with Fig. 14's γ_max = 50, q(0) = 0.1
+# and a(q) = α₀ γ'(q) with α₀ = 1 (q̇ = −|δ|/Q: μ must be spent at X*, docs/control.md "The μ rule
+# of Sec. IV"; Fig. 14's printed α₀ = 1e-7 leaves μ constant), the paper's plant with no joint
+# stops (`stops: null`; stops are vanet's option,
 # docs/control.md), gravity compensated in the vertical plane (the closed loop (38) does not depend
 # on it), dopri5 at rtol 1e-6, and a run until the arm is at rest (max|θ̇_j| < 1e-4 rad/s and
 # |δ| < 1e-4 N m: the equilibrium θ̇ = 0, δ = 0 of (43)) or t = 30 s, whichever comes first.
@@ -17,7 +19,7 @@ control:
   subsystems:
     - {target: [0.0, 1.5], weight: [300.0, 100.0], damping: [120.0, 160.0, 7.0]}
   potential: {name: constant, epsilon: 1.0}
-  multiplier: {gamma_max: 50.0, q0: 0.1, alpha: 1.0e-7, scaled: true}
+  multiplier: {gamma_max: 50.0, q0: 0.1, alpha: 1.0, scaled: true}
   gravity: 9.80665
   stops: null
   integrator: {name: dopri5, dt: 0.001, rtol: 1.0e-6, atol: 1.0e-8}

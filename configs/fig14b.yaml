@@ -1,8 +1,9 @@
 # Fig. 14(b) (Sec. IV-D.2): nine virtual arms (n = 10) on every link's midpoint and on joints 2-5
 # hold their initial positions (target: hold) while the end-effector goes to G. γ_max = 50,
 # q(0) = 0.1 and α = 1e-7 γ'(q) are the paper's. Chosen here (not printed in the paper; the report
-# also runs a family of random scenes of this kind): θ(0) and G as in Fig. 14(a), W = 10 N/m for
-# each virtual point and 200 N/m for the end-effector (the virtual points yield to it), B^i, Q1 = ε.
+# also runs a family of random scenes of this kind): θ(0) and G as in Fig. 14(a), W = 20 N/m for
+# each virtual point and 200 N/m for the end-effector (a tenth, the rule of Sec. III's
+# preferences), B^i, Q1 = ε.
 # Chosen here by the one rule of docs/reproduction.md for every Sec. IV figure (the paper prints
 # these settings only for Fig. 14, or not at all): μ = γ(q) of Fig. 14 (γ_max = 50, q(0) = 0.1,
 # α = 1e-7 γ'(q)), the paper's plant with no joint stops (`stops: null`; stops are vanet's option,
@@ -25,7 +26,7 @@ points:
   - end-effector
 control:
   subsystems:
-    - &virtual {target: hold, weight: [10.0, 10.0], damping: [0.5, 0.4, 0.3, 0.2, 0.1]}
+    - &virtual {target: hold, weight: [20.0, 20.0], damping: [0.5, 0.4, 0.3, 0.2, 0.1]}
     - *virtual
     - *virtual
     - *virtual

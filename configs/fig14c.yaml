@@ -1,8 +1,8 @@
 # Fig. 14(c) (Sec. IV-D.2): the same nine virtual arms as Fig. 14(b) are pulled to the base of the
 # arm (target: base) while the end-effector goes to G. γ_max = 50, q(0) = 0.1 and α = 1e-7 γ'(q)
 # are the paper's. Chosen here (not printed in the paper; the report also runs a family of random
-# scenes of this kind): θ(0) and G as in Fig. 14(a), W = 10 N/m for each virtual point and 200 N/m
-# for the end-effector, B^i, Q1 = ε.
+# scenes of this kind): θ(0) and G as in Fig. 14(a), W = 20 N/m for each virtual point and 200 N/m
+# for the end-effector (a tenth, the rule of Sec. III's preferences), B^i, Q1 = ε.
 # Chosen here by the one rule of docs/reproduction.md for every Sec. IV figure (the paper prints
 # these settings only for Fig. 14, or not at all): μ = γ(q) of Fig. 14 (γ_max = 50, q(0) = 0.1,
 # α = 1e-7 γ'(q)), the paper's plant with no joint stops (`stops: null`; stops are vanet's option,
@@ -25,7 +25,7 @@ points:
   - end-effector
 control:
   subsystems:
-    - &virtual {target: base, weight: [10.0, 10.0], damping: [0.5, 0.4, 0.3, 0.2, 0.1]}
+    - &virtual {target: base, weight: [20.0, 20.0], damping: [0.5, 0.4, 0.3, 0.2, 0.1]}
     - *virtual
     - *virtual
     - *virtual

@@ -16,8 +16,10 @@ from typing import Any
 import torch
 
 from vanet.app.reproduce.figure_runs import Comparison, Motion, Training
+from vanet.app.reproduce.rest_point import rest_errors
 from vanet.app.reproduce.results import Check, fmt
 from vanet.app.reproduce.thresholds import (
+    CURVE,
     DIFFERENT,
     H_RISE,
     LEARNED,
@@ -46,7 +48,13 @@ def beyond(check: CheckFn) -> CheckFn:
 
 
 def reaches(*which: str) -> CheckFn:
-    """The named points end within :data:`REACH` of their targets (a controlled arm also still)."""
+    """The named points end within :data:`REACH` of their targets (a controlled arm also still).
+
+    A generated motion ends at the flow's rest (or the step limit: its status says which). For a
+    controlled one the measured text adds where it would come to rest from its last sample (the
+    equilibrium δ = 0 of (44), :mod:`vanet.app.reproduce.rest_point`): a run stopped by the time
+    cap tells whether the cap or the gains keep the point off its target.
+    """
 
     def check(mo: Motion) -> Check:
         err = {w: float(mo.error[mo.labels.index(w)]) for w in which}
@@ -55,17 +63,22 @@ def reaches(*which: str) -> CheckFn:
         measured = ", ".join(f"{w} {fmt(1000 * e, 'mm')}" for w, e in err.items())
         if mo.method == "generation":
             return Check(
-                f"{names} within {REACH.text} of G at the end",
+                f"{names} within {REACH.text} of G at the end (the flow's rest or the step limit)",
                 ok,
                 f"{measured} at {mo.where()}",
                 ("reach",),
             )
         assert mo.dtheta is not None  # a controlled motion has its velocities
         speed = float(mo.dtheta[-1].abs().max())
+        rest = rest_errors(mo)
+        at_rest = ", ".join(
+            f"{w} {fmt(1000 * float(rest[mo.labels.index(w)]), 'mm')}" for w in which
+        )
         return Check(
             f"{names} at rest (max|θ̇_j| < {REST_VELOCITY.text}) within {REACH.text} of G",
             ok and speed < REST_VELOCITY.value,
-            f"{measured}, max|θ̇_j| {fmt(speed, 'rad/s')} at {mo.where()}",
+            f"{measured}, max|θ̇_j| {fmt(speed, 'rad/s')} at {mo.where()}; its rest point "
+            f"(δ = 0): {at_rest}",
             ("reach", "rest velocity"),
         )
 
@@ -163,6 +176,31 @@ def nearer_base_than_reference(mo: Motion) -> Check:
         f"{nearer} of {len(movable)} nearer; mean distance from the base "
         f"{fmt(float(without.mean()), 'm')} without, {fmt(float(with_pull.mean()), 'm')} with",
         ("move",),
+    )
+
+
+def winds_around_base(mo: Motion) -> Check:
+    """The posture winds around the base: no joint beyond link 1 reaches out past the goal's circle.
+
+    The chain beyond link 1 is four links long (1.6 m on the paper's arm) and ends at G; when every
+    joint stays within |G| + :data:`DIFFERENT` of the base, that length cannot reach out and back
+    and is folded around the base. A posture that reaches out toward G and back in (Fig. 8(a)'s arc)
+    puts a joint farther out than that. The angle the chain turns around the base is reported.
+    """
+    goal = float(mo.targets[-1].norm())
+    joints = mo.joints[-1, 2:]  # joints 3 .. m and the end-effector (joint 2 is on link 1's end)
+    radius = joints.norm(dim=-1)
+    far = int(radius.argmax())
+    angle = torch.atan2(mo.joints[-1, 1:, 1], mo.joints[-1, 1:, 0])
+    turned = float((torch.remainder(angle.diff() + math.pi, 2 * math.pi) - math.pi).sum())
+    return Check(
+        "the posture winds around the base: no joint beyond link 1 lies farther from the base "
+        f"than G by more than {DIFFERENT.text}",
+        float(radius.max()) <= goal + DIFFERENT.value,
+        f"farthest joint {far + 3 if far + 3 <= len(mo.theta[-1]) else 'end-effector'} at "
+        f"{fmt(float(radius.max()), 'm')}, G at {fmt(goal, 'm')}; the chain beyond link 1 turns "
+        f"{fmt(turned, 'rad')} around the base",
+        ("different",),
     )
 
 
@@ -329,23 +367,49 @@ def trajectories_differ(cmp: Comparison) -> Check:
     )
 
 
+def _arrived(cmp: Comparison, *keys: str) -> str:
+    """Why some of the runs ``keys`` do not rest within :data:`REACH` of G ("": all do; Fig. 13).
+
+    Fig. 13's sentence explains how 12(b) and 12(c) reach the goal without the overlap: a
+    comparison of their potentials means something only between runs that reach it.
+    """
+    short = []
+    for k in keys:
+        mo = cmp.runs[k]
+        speed = float(mo.dtheta[-1].abs().max()) if mo.dtheta is not None else 0.0
+        err = float(mo.error[-1])
+        if err > REACH.value or speed >= REST_VELOCITY.value:
+            short.append(f"{k} ends {fmt(1000 * err, 'mm')} from G at {mo.where()}")
+    return "; ".join(short)
+
+
 def displacement_smallest_with_q2(cmp: Comparison) -> Check:
-    """Q2 (Fig. 12(b)) ends with a smaller joint displacement than Q1 (Fig. 12(a))."""
+    """Q2 (Fig. 12(b)) ends with a smaller joint displacement than Q1 (Fig. 12(a)), both at G."""
     a, b = (float(cmp.runs[k].raw.displacement[-1]) for k in ("fig12a", "fig12b"))
+    # ½|θ(0) − θ|² -> |θ(0) − θ| [rad], compared with the smallest visible turn
+    da, db = math.sqrt(2 * a), math.sqrt(2 * b)
+    short = _arrived(cmp, "fig12a", "fig12b")
     return Check(
-        "Q2 (47) keeps the joint displacement smaller: final ½|θ(0) − θ|² of 12(b) below 12(a)'s",
-        b < a,
-        f"12(a) {fmt(a, 'rad²')}, 12(b) {fmt(b, 'rad²')}",
+        "Q2 (47) keeps the joint displacement smaller: 12(b) and 12(a) both at rest within "
+        f"{REACH.text} of G (max|θ̇_j| < {REST_VELOCITY.text}), 12(b)'s final |θ(0) − θ| smaller "
+        f"by more than {TURN.text}",
+        not short and da - db > TURN.value,
+        f"12(a) {fmt(da, 'rad')}, 12(b) {fmt(db, 'rad')}" + (f"; {short}" if short else ""),
+        ("reach", "rest velocity", "turn"),
     )
 
 
 def manipulability_largest_with_q3(cmp: Comparison) -> Check:
-    """Q3 (Fig. 12(c)) ends with a larger manipulability than Q1 (Fig. 12(a))."""
+    """Q3 (Fig. 12(c)) ends with a larger manipulability than Q1 (Fig. 12(a)), both at G."""
     a, c = (float(cmp.runs[k].raw.manipulability[-1]) for k in ("fig12a", "fig12c"))
+    short = _arrived(cmp, "fig12a", "fig12c")
     return Check(
-        "Q3 (48) keeps the manipulability larger: final √det(J Jᵀ) of 12(c) above 12(a)'s",
-        c > a,
-        f"12(a) {fmt(a, 'm²')}, 12(c) {fmt(c, 'm²')}",
+        "Q3 (48) keeps the manipulability larger: 12(c) and 12(a) both at rest within "
+        f"{REACH.text} of G (max|θ̇_j| < {REST_VELOCITY.text}), 12(c)'s final √det(J Jᵀ) above "
+        f"12(a)'s by more than {CURVE.text}",
+        not short and c - a > CURVE.value * a,
+        f"12(a) {fmt(a, 'm²')}, 12(c) {fmt(c, 'm²')}" + (f"; {short}" if short else ""),
+        ("reach", "rest velocity", "curve"),
     )
 
 

@@ -47,6 +47,19 @@ class Rule:
 
 DEVIATIONS: tuple[Deviation, ...] = (
     Deviation(
+        'Sec. III-B: V "decreases monotonically until |δ| = 0": the motion ends at the '
+        "equilibrium of the whole system",
+        "the run goes on to the flow's rest (`solver.stop: rest`): every subsystem at its target "
+        "(ΣE → 0, λ → ∞), A → ∞ in finite s, or δ ≈ 0, capped at 2 000 steps; once every point "
+        "is at its target the self-motion toward the posture nearest θ(0) is not followed",
+        "with λW → ∞ the steps cannot follow that self-motion at a reasonable cost (Fig. 8(a): "
+        "14 516 steps); the early stop at the required points' arrival is vanet's option "
+        "(`solver.stop: goal`)",
+        "with the early stop Figs. 8(c), 8(d) end when the end-effector arrives: 8(d)'s virtual "
+        "points end 0.12 m farther from the base on average and its posture does not wind "
+        "(docs/generation.md §3)",
+    ),
+    Deviation(
         "(5): A = (½|ΔᵀΛ|² + ½|δ||d|) / |pᵀḡ|²",
         "ḡ′ in the denominator and |δ||d| in the numerator (`solver.gain: quadratic`; "
         "`linear` gives (11)'s rate)",
@@ -105,6 +118,32 @@ DEVIATIONS: tuple[Deviation, ...] = (
         "docs/control.md)",
     ),
     Deviation(
+        "Fig. 12's μ law: not printed (\"shown in the figure\"); Fig. 14's α = 10⁻⁷ γ′(q)",
+        "for Fig. 12 α₀ = 1 (q̇ = −|δ|/Q), γ_max = 50 and q(0) = 0.1 as in Fig. 14; Fig. 14 "
+        "keeps its printed α₀ = 10⁻⁷",
+        'no posture at X* is an equilibrium of (38) with Q2 or Q3 for μ > 0, so "reached to the '
+        "goal point\" needs μ spent; (42)'s tail bound asks for α₀ of order 1 (docs/control.md)",
+        "with Fig. 14's α₀ = 10⁻⁷ μ stays 26.2 and the arm rests 66 mm (12(b)) and 115 mm (12(c)) "
+        "from X*; the sensitivity tables of Figs. 12(b), 12(c), 14(a)",
+    ),
+    Deviation(
+        "the weights of the points that hold or go to the base: not printed",
+        "a tenth of the end-effector's weight in both sections: w = 0.1 against the "
+        "end-effector's w = 1 (Sec. III), 20 N/m against 200 N/m (Sec. IV)",
+        'Sec. III-A: "weighting coefficients ... can be set to larger values ... in order to give '
+        'priority"; one factor for every figure, not tuned per figure',
+        "the sensitivity tables of Figs. 8(c), 8(d), 14(c): a larger weight holds the "
+        "end-effector off G, a smaller one lets the preferences move less",
+    ),
+    Deviation(
+        "Sec. IV: the plant (27), with no joint stops",
+        "no stops (`control.stops: null`) in every figure; stops at the joint limits are vanet's "
+        "option (`control.stops: {}`)",
+        "the paper's plant has none",
+        "with stops on, Fig. 12(a)'s joint 3 would rest against its stop at −π instead of "
+        "passing it (docs/control.md)",
+    ),
+    Deviation(
         '(48) maximised "by changing the sign of the term ∂Q/∂θ"',
         "the positive potential Q = w̄ + ε3 − √det(J Jᵀ): the same (flipped) torque",
         "flipping the sign alone leaves Ḣ with a term of no sign",
@@ -115,10 +154,12 @@ DEVIATIONS: tuple[Deviation, ...] = (
 RULES: tuple[Rule, ...] = (
     Rule(
         "μ = γ(q) (40)-(42)",
-        "γ_max = 50, q(0) = 0.1, α = 10⁻⁷ γ′(q)",
+        "γ_max = 50, q(0) = 0.1; α = α₀ γ′(q) with α₀ = 10⁻⁷ (Fig. 14, printed) and α₀ = 1 "
+        "(Fig. 12, not printed)",
         "Figs. 12(a)-(c), 14(a)-(c)",
-        "the paper's values for Fig. 14, the only ones it prints for Sec. IV; sensitivity over "
-        "(γ_max, α) in Figs. 12(b), 12(c)",
+        "the paper's values where it prints them; for Fig. 12 μ must be spent at X* "
+        '(docs/control.md, "The μ rule of Sec. IV", written before the runs); sensitivity over '
+        "(γ_max, α₀) in Figs. 12(b), 12(c), 14(a)",
     ),
     Rule(
         "plant",
@@ -139,17 +180,18 @@ RULES: tuple[Rule, ...] = (
         "Sec. IV",
         "the paper runs to the equilibrium; 30 s is 34 times the slowest time constant of "
         "Fig. 12's gains (the generalised eigenvalues of B and Jᵀ W J: 0.9 s at the goal); "
-        "Fig. 14's weakly held virtual points have one of 33 s, so Figs. 14(b), 14(c) end "
-        "still creeping",
+        "Fig. 14's weakly held virtual points make a slow mode, so Figs. 14(b), 14(c) may end "
+        "still creeping: each figure reports its rest point (δ = 0 from the last sample) beside "
+        "where the run ended",
     ),
     Rule(
         "Fig. 14's gains",
-        "W = 200 N/m for points with a goal, 10 N/m for points that hold or go to the base; "
+        "W = 200 N/m for points with a goal, 20 N/m for points that hold or go to the base; "
         "B = diag(8, 6, 4, 2.5, 1) for the end-effector, diag(0.5, 0.4, 0.3, 0.2, 0.1) for the "
         "virtual points; Q1 = 1",
         "Figs. 14(a)-(c)",
-        "the end-effector's priority over the virtual points (Sec. III-A); sensitivity over the "
-        "virtual weight in Fig. 14(c)",
+        "the end-effector's priority over the virtual points (Sec. III-A): a tenth, as Sec. III's "
+        "preferences; sensitivity over the virtual weight in Fig. 14(c)",
     ),
     Rule(
         "Sec. III's weights",
@@ -170,9 +212,10 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "generation solver",
-        "η = 1, λ(0) = 10, linearly implicit Euler, converged within 0.1 mm",
+        "η = 1, λ(0) = 10, linearly implicit Euler; a point is at its target within 0.1 mm; the "
+        "run ends at the flow's rest (`solver.stop: rest`) or after 2 000 steps",
         "Figs. 8-10",
-        "docs/generation.md",
+        'docs/generation.md (§3, "Where a run ends")',
     ),
     Rule(
         "training",

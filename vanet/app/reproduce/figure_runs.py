@@ -14,6 +14,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import torch
 
+from vanet.app.reproduce.rest_point import rest_errors
 from vanet.app.reproduce.results import Number, fmt
 from vanet.viz import planar_plots as viz
 
@@ -45,6 +46,7 @@ class Motion:
         vpoints: The virtual points (:class:`~vanet.arms.virtual.VirtualPoint`), in ``labels`` order.
         reference: The motion of the same scene without what the figure adds (Fig. 8(d)'s without
             the base pull is Fig. 8(a)'s), for the checks that compare with it; or None.
+        weights: (n, l) the diagonals of W^k of a controlled motion [N/m], else None.
     """
 
     method: str
@@ -67,6 +69,7 @@ class Motion:
     arm: Any = None
     vpoints: tuple = ()
     reference: Motion | None = None
+    weights: torch.Tensor | None = None
 
     @property
     def error(self) -> torch.Tensor:
@@ -170,6 +173,7 @@ def control_motion(cfg, result, targets=None, status=None, steps=None) -> Motion
         raw=result,
         arm=arm,
         vpoints=tuple(points),
+        weights=torch.tensor([s.weight for s in cfg.control.subsystems], dtype=torch.float64),
     )
 
 
@@ -198,6 +202,16 @@ def motion_numbers(mo: Motion) -> list[Number]:
     if not gen:
         rise = float(mo.energy.diff().max())  # < 0: H fell between every two samples
         rows.append(Number("largest change of H between samples", rise, "J"))
+        rest = rest_errors(mo)
+        for k in range(len(mo.labels)):
+            if bool(mo.goal[k]):
+                rows.append(
+                    Number(
+                        f"rest point (δ = 0, (44), from the last sample): error, {mo.labels[k]}",
+                        1000 * float(rest[k]),
+                        "mm",
+                    )
+                )
     if mo.obstacles:
         rows.append(Number("smallest clearance", 1000 * float(mo.clearance.min()), "mm"))
     if mo.fixed:

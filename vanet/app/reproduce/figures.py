@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from vanet.app.reproduce.batch import run_control_batch, run_generation_batch
+from vanet.app.reproduce.cases import case_numbers, draw_cases, run_cases
 from vanet.app.reproduce.checks import CheckFn
 from vanet.app.reproduce.figure_runs import (
     Comparison,
@@ -97,6 +98,7 @@ KINDS = {
         QUICK_CONTROL,
         run_control_batch,
     ),
+    "cases": Kind("", None, run_cases, case_numbers, draw_cases),
     "postures": Kind("", None, Comparison, posture_numbers, draw_postures),
     "potentials": Kind("", None, Comparison, comparison_numbers, draw_comparison),
 }
@@ -210,6 +212,8 @@ class Figure:
         kind = KINDS[self.kind]
         if self.config is None:
             full = "from the runs of " + ", ".join(self.uses)
+            if not self.uses:  # an analysis, no run
+                full = "VirtualArmSet.analyse of each set (vanet.app.reproduce.cases)"
             return full, full
         full = f"vanet {kind.command} configs/{self.config}"
         quick = " ".join([full, *(f"--set {o}" for o in kind.quick)])

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from vanet.app.reproduce.cases import case_is
 from vanet.app.reproduce.checks import (
     beyond,
     both_learn,
@@ -32,6 +33,7 @@ from vanet.app.reproduce.checks import (
     virtual_points_toward_base,
     virtual_points_toward_goal,
     weights_converge,
+    winds_around_base,
 )
 from vanet.app.reproduce.figures import Family, Figure, Sweep, multiplier, virtual_weight
 from vanet.errors import ConfigError
@@ -44,27 +46,26 @@ FIG8 = Family("fig8", size=100, quick=4)
 FIG10 = Family("fig10", size=10, quick=0)
 FIG14 = Family("fig14", size=20, quick=0)
 
-#: μ's law (40)-(42) over (γ_max, α/γ'(q)), q(0) = 0.1: the rule's (50, 1e-7) among them.
-MU_SWEEP = Sweep(
-    "μ law (γ_max, α/γ′(q)), q(0) = 0.1",
-    tuple((g, a) for g in (5.0, 50.0, 200.0) for a in (1e-7, 1e-1, 1.0)),
-    multiplier,
-    rule=(50.0, 1e-7),
-)
+#: μ's law (40)-(42) over (γ_max, α₀ = α/γ'(q)), q(0) = 0.1.
+MU_GRID = tuple((g, a) for g in (5.0, 50.0, 200.0) for a in (1e-7, 1e-3, 1e-1, 1.0))
+#: Fig. 12's μ: the rule's (50, 1) (docs/control.md, "The μ rule of Sec. IV").
+MU_SWEEP = Sweep("μ law (γ_max, α/γ′(q)), q(0) = 0.1", MU_GRID, multiplier, rule=(50.0, 1.0))
+#: Fig. 14's μ: the paper's printed (50, 1e-7); with Q1 μ does not act on the motion.
+MU_SWEEP_14 = Sweep("μ law (γ_max, α/γ′(q)), q(0) = 0.1", MU_GRID, multiplier, rule=(50.0, 1e-7))
 
 
 def _weight_sweep(target: str, section: int, quick: tuple = ()) -> Sweep:
     """The weight of the virtual points that hold or go to the base (Figs. 8(c), 8(d), 14(c)).
 
-    The rule's weight is Sec. III's 0.1 (a tenth of the end-effector's w = 1) or Sec. IV's 10 N/m
-    (a twentieth of the end-effector's 200 N/m). The quick run sweeps only Fig. 8(d) at the rule's
+    The rule's weight is a tenth of the end-effector's: Sec. III's 0.1 (of w = 1) and Sec. IV's
+    20 N/m (of 200 N/m). The quick run sweeps only Fig. 8(d) at the rule's
     value (a check of the table, at the cost of one run): Fig. 8(c) at a larger weight stops short
     only after the solver's 2000 steps.
     """
     setting = f"weight w of every {target} point"
     if section == 3:
         return Sweep(setting, (0.01, 0.03, 0.1, 0.3, 1.0), virtual_weight, quick, 0.1)
-    return Sweep(f"{setting} [N/m]", (1.0, 3.0, 10.0, 30.0, 100.0), virtual_weight, (), 10.0)
+    return Sweep(f"{setting} [N/m]", (1.0, 3.0, 10.0, 20.0, 100.0), virtual_weight, (), 20.0)
 
 
 _FIG8_REACH = (
@@ -93,6 +94,23 @@ EE = "end-effector"
 
 #: The paper's figures, in the paper's order.
 FIGURES: tuple[Figure, ...] = (
+    Figure(
+        "fig2",
+        "Fig. 2",
+        "cases",
+        "In Fig. 2, the actual arm is a seven-joint planar arm ( $m=7$ ), and the dimension of the "
+        "task space includes two translations and one rotation $(l=3)$.",
+        "Locating a virtual end-point on the fourth link as shown in Fig. 2(a), the desired "
+        "concatenated virtual end-point position $X_{v}$ in (2) has six elements. Then the actual "
+        "arm still has redundant joint degrees of freedom since $m=7$. Therefore, the kinematic "
+        "equation (2) is underconstrained. … In Fig. 2(b), five virtual arms are located. The "
+        "desired virtual end-point position has 18 elements, so that the manipulator is "
+        "over-constrained. … On the other hand, Fig. 2(c) shows a singular case where a virtual "
+        "arm has its end-point on the sixth link. … In this case, however, since there is only "
+        "one joint between the actual and virtual end-points, it is impossible to control the "
+        "positions of both the actual and virtual end-point at the same time.",
+        (case_is("a"), case_is("b"), case_is("c")),
+    ),
     Figure(
         "fig6",
         "Fig. 6",
@@ -159,7 +177,12 @@ FIGURES: tuple[Figure, ...] = (
         "the actual arm.",
         "Also the actual endeffector arrives at the goal in Fig. 8(d) with the posture that seems "
         "to be winding around the manipulator base since all virtual end-points move toward it.",
-        (reaches(EE), virtual_points_toward_base, nearer_base_than_reference),
+        (
+            reaches(EE),
+            virtual_points_toward_base,
+            winds_around_base,
+            beyond(nearer_base_than_reference),
+        ),
         config="fig8d.yaml",
         reference="fig8a",
         family=FIG8,
@@ -286,6 +309,7 @@ FIGURES: tuple[Figure, ...] = (
         (reaches("joint 3", EE), h_never_rises),
         config="fig14a.yaml",
         family=FIG14,
+        sweeps=(MU_SWEEP_14,),
         learned=True,
     ),
     Figure(
@@ -298,7 +322,12 @@ FIGURES: tuple[Figure, ...] = (
         "Although the virtual end-points try to keep their initial positions, the virtual "
         "end-points move to the directions of the goal, since they are pulled by the actual "
         "end-effector as seen in the figure.",
-        (virtual_points_toward_goal, h_never_rises, beyond(reaches(EE))),
+        (
+            virtual_points_toward_goal,
+            moves_toward_goal(EE),
+            h_never_rises,
+            beyond(reaches(EE)),
+        ),
         config="fig14b.yaml",
         family=FIG14,
         learned=True,
@@ -312,7 +341,12 @@ FIGURES: tuple[Figure, ...] = (
         "end-point is given as the base position of the manipulator.",
         "While the actual endeffector reaches to the goal, the virtual end-points move in the "
         "direction of the base of the manipulator.",
-        (reaches(EE), virtual_points_toward_base, nearer_base_than_reference, h_never_rises),
+        (
+            reaches(EE),
+            virtual_points_toward_base,
+            h_never_rises,
+            beyond(nearer_base_than_reference),
+        ),
         config="fig14c.yaml",
         reference="fig14b",
         family=FIG14,

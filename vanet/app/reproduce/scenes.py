@@ -18,8 +18,11 @@ Each kind draws what the figure leaves open and keeps the rest of its config:
   posture (the fixed joints at θ(0)) whose links clear the circles by 0.05 m, so that a
   collision-free posture at G exists (the construction of ``benchmarks/planning.py``).
 * ``fig14`` (Fig. 14): θ(0) the pictured (−0.5, 0.4, 0.4, 0.4, 0.4) rad plus U[−0.2, 0.2] per joint,
-  and G uniform in 0.4 m <= |G| <= 1.1 m (within joint 3's 1.2 m reach, which Fig. 14(a) sends
-  there too) at 45°-135°: above the base, as the pictured G = (0.3, 0.6) m at 63°.
+  and G uniform in 0.4 m <= |G| <= 0.8 m at 45°-135°: above the base, as the pictured
+  G = (0.3, 0.6) m at 63°. Fig. 14(a) sends joint 3, the end of link 2, to G too, and joint 3
+  reaches 0.8 m: :func:`fig14_witness` gives every such G a posture with joint 3 and the
+  end-effector on it (links 3-5 an equilateral triangle), so each goal is reachable by
+  construction. (Earlier versions drew |G| up to 1.1 m: 12 of 20 goals were out of joint 3's reach.)
 """
 
 from __future__ import annotations
@@ -98,11 +101,35 @@ def fig10(cfg: Any, rng: torch.Generator) -> Scene:
             return Scene(None, goal, tuple(circles))
 
 
+#: [m] the radii of the Fig. 14 goals: 0.8 m is joint 3's reach (links 1 and 2 of 0.4 m).
+FIG14_RADII = (0.4, 0.8)
+
+
 def fig14(cfg: Any, rng: torch.Generator) -> Scene:
-    """A start and a goal of the kind of Fig. 14."""
+    """A start and a goal of the kind of Fig. 14, the goal within joint 3's reach."""
     base = (-0.5, 0.4, 0.4, 0.4, 0.4)
     theta0 = tuple(float(t + _uniform(rng, -0.2, 0.2)) for t in base)
-    return Scene(theta0, _annulus(rng, (0.4, 1.1), (45.0, 135.0)))
+    return Scene(theta0, _annulus(rng, FIG14_RADII, (45.0, 135.0)))
+
+
+def fig14_witness(goal: tuple[float, float], lengths: tuple[float, ...]) -> torch.Tensor:
+    """(5,) a posture [rad] of the five-link arm with joint 3 and the end-effector both at ``goal``.
+
+    Joint 3 by the two-link inverse kinematics of links 1, 2 (elbow up); links 3-5 an equilateral
+    triangle back to it (θ4 = θ5 = 2π/3), which needs links 3-5 of equal length. Raises
+    ValueError where joint 3 cannot reach ``goal``.
+    """
+    l1, l2, l3, l4, l5 = lengths
+    if not math.isclose(l3, l4) or not math.isclose(l4, l5):
+        raise ValueError(f"links 3-5 must have one length for the triangle, got {lengths[2:]}")
+    r = math.hypot(*goal)
+    if not abs(l1 - l2) <= r <= l1 + l2:
+        raise ValueError(f"joint 3 reaches {abs(l1 - l2):g} to {l1 + l2:g} m, the goal is {r:g} m")
+    c2 = (r * r - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    t2 = -math.acos(max(-1.0, min(1.0, c2)))
+    t1 = math.atan2(goal[1], goal[0]) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+    third = 2 * math.pi / 3
+    return torch.tensor([t1, t2, 0.0, third, third], dtype=F64)
 
 
 #: The scene kinds by name.

@@ -87,6 +87,14 @@ REST_VELOCITY = Threshold(
     "The equilibrium of (43) has θ̇ = 0; at 1e-4 rad/s the tip of the 2.8 m Table I arm moves "
     "less than 0.3 mm/s.",
 )
+#: "Keeps ... larger" on a curve (Fig. 13): the relative change a plotted curve shows.
+CURVE = Threshold(
+    "curve",
+    0.01,
+    "× 12(a)'s",
+    "A curve of the paper's figure size (a few cm per axis) shows a change of 1 % of its value as "
+    "about a line's width: less is not a difference Fig. 13 could show.",
+)
 #: Fig. 6 "can learn arm kinematics" and "converged to the corresponding link length" [m].
 LEARNED = Threshold(
     "learned",
@@ -98,5 +106,5 @@ LEARNED = Threshold(
 
 #: Every threshold by name.
 THRESHOLDS: dict[str, Threshold] = {
-    t.name: t for t in (REACH, MOVE, TURN, DIFFERENT, H_RISE, REST_VELOCITY, LEARNED)
+    t.name: t for t in (REACH, MOVE, TURN, DIFFERENT, H_RISE, REST_VELOCITY, CURVE, LEARNED)
 }
