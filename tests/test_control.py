@@ -13,7 +13,7 @@ from conftest import CONFIGS
 from vanet.app.cli import main
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import ControlConfig, build_controller, run_config
-from vanet.app.reproduce.thresholds import H_RISE, REACH
+from vanet.app.reproduce.thresholds import H_RISE, MOVE, REACH
 from vanet.arms import Link, PlanarArm
 from vanet.arms.virtual import VirtualArmSet, VirtualPoint
 from vanet.control import Controller, Multiplier, Status, Subsystems
@@ -37,7 +37,7 @@ F64 = torch.float64
 #: |δ| < 0.1 % of δ(0)).
 SHORT = {
     "fig12a": ("fig12a",),
-    "fig12b": ("fig12b", "control.t_final=12.0"),
+    "fig12b": ("fig12b",),
     "fig12c": ("fig12c", "control.t_final=3.0"),
     "fig14a": ("fig14a",),
     "fig14b": ("fig14b", "control.t_final=3.0"),
@@ -238,34 +238,48 @@ def test_fig12a_joint_3_passes_minus_pi_and_the_end_effector_rests_at_the_goal()
     assert float(r.H.diff().max()) <= H_RISE.value * h0  # (43), up to the integrator's rtol
 
 
-def test_fig12b_with_the_rules_mu_stops_where_the_potential_balances_the_error():
-    """With the report's one rule for μ (Fig. 14's γ_max = 50, q(0) = 0.1, α = 1e-7 γ'(q): μ stays
-    γ(0.1) = 26.2), Q2 keeps pulling: the arm comes to a stop where (38) at θ̇ = 0 balances the
-    error's pull against the potential's, δ = n μ ∂Q/∂θ (n = 1), short of X*; joint 3 never comes
-    near ±π. (Whether a μ law reaches X* without the overlap is the report's sweep.)"""
-    cfg = load_config(CONFIGS / "fig12b.yaml", ControlConfig, SHORT["fig12b"][1:])
-    ctl, _ = build_controller(cfg)
+def test_fig12b_with_the_rules_mu_spent_the_arm_rests_at_the_goal():
+    """The μ rule of Sec. IV (docs/control.md: α₀ = 1, q̇ = −|δ|/Q): μ is spent within tens of
+    milliseconds, long before joint 3 swings (t ≈ 0.2 s), so the arm comes to rest at X*, where no
+    posture is an equilibrium with μ > 0; Q2 then cannot keep joint 3 off −π (the price the rule
+    predicts, written before the run)."""
     r = run(*SHORT["fig12b"])
-    assert float(r.dtheta[-1].abs().max()) < 1e-3  # nearly still ...
-    pull = r.mu[-1] * ctl.potential.gradient(r.theta[-1:])[0]
-    # ... so (38) leaves δ − μ ∂Q/∂θ = M θ̈ + h + B θ̇ ≈ B θ̇, at most 160 × 1e-3 = 0.16 N m: under
-    # 1 % of |δ| ≈ 22 N m
-    torch.testing.assert_close(r.delta[-1], pull, atol=0.01 * float(r.delta[-1].norm()), rtol=0)
-    assert ee_error(r) > 0.01  # held centimetres off the goal
-    assert float(r.theta[:, 2].abs().max()) < math.pi - 0.3  # joint 3 never comes near ±π
+    spent = int((r.mu <= 0.01 * r.mu[0]).nonzero()[0])
+    swing = int((r.theta[:, 2] <= -math.pi).nonzero()[0])
+    assert float(r.t[spent]) < float(r.t[swing])  # μ at 1 % of μ(0) before joint 3 passes −π
+    assert float(r.dtheta[-1].abs().max()) < 1e-4 and float(r.delta[-1].norm()) < 1e-4  # rest
+    assert ee_error(r) <= REACH.value  # at X*, within the report's 1 mm
 
 
-def test_fig12c_with_the_rules_mu_does_not_hold_joint_3_off_minus_pi():
-    """With the rule's μ = 26.2 the manipulability pull is too weak against δ_3 during the first
-    swing: joint 3 passes −π as in Fig. 12(a) (the report's verdict for 12(c) says so)."""
-    r = run(*SHORT["fig12c"])
+def test_fig12c_with_the_rules_mu_spent_joint_3_passes_minus_pi_and_the_arm_reaches():
+    r = run("fig12c")
     assert float(r.theta[:, 2].min()) < -math.pi
+    assert ee_error(r) <= REACH.value
 
 
-def test_fig12_potentials_do_what_they_are_for():
-    a, b, c = (run(*SHORT[name]) for name in ("fig12a", "fig12b", "fig12c"))
-    assert float(c.manipulability[-1]) > float(a.manipulability[-1])  # Q3 maximised
-    assert float(b.displacement[-1]) < float(a.displacement[-1])  # Q2 minimised
+def test_no_posture_at_the_goal_is_an_equilibrium_with_mu_above_zero():
+    """At X* (38) at rest needs μ ∂Q/∂θ = δ = 0: ∂Q2/∂θ = θ − θ(0) vanishes only at θ(0), and
+    every critical point of the manipulability puts the end-effector elsewhere than |X*| = 1.5 m
+    from the base (docs/control.md, "The μ rule of Sec. IV")."""
+    cfg = load_config(CONFIGS / "fig12c.yaml", ControlConfig)
+    arm, ee = cfg.arm.build(), cfg.virtual_points()
+    ctl, _ = build_controller(cfg)
+    x_star = torch.tensor([0.0, 1.5], dtype=F64)
+    # postures at X*: joints 2, 3 on a grid, kept where the end-effector is 1.5 m from the base,
+    # then joint 1 turns it onto X* (the manipulability does not depend on θ1)
+    grid = torch.linspace(-3.1, 3.1, 311, dtype=F64)  # 0.02 rad apart
+    t2, t3 = torch.meshgrid(grid, grid, indexing="ij")
+    th = torch.stack((torch.zeros_like(t2), t2, t3), -1).reshape(-1, 3)
+    x = arm.points(th, ee)[:, 0]
+    th = th[(x.norm(dim=-1) - 1.5).abs() < 2e-3]
+    x = arm.points(th, ee)[:, 0]
+    th[:, 0] = math.pi / 2 - torch.atan2(x[:, 1], x[:, 0])
+    assert float((arm.points(th, ee)[:, 0] - x_star).norm(dim=-1).max()) < 3e-3
+    assert len(th) > 20  # the self-motion was sampled
+    # Q3's pull at each: a critical point of w within the grid's 0.02 rad would leave a sample
+    # within about 0.02 |∇²w| of 0, and |∇²w| is a few m²/rad² (w <= 1.84 m² over angles of 1 rad):
+    # under 0.1 m²/rad. None comes near.
+    assert float(ctl.potential.gradient(th).norm(dim=-1).min()) > 0.1
 
 
 def test_fig14a_both_points_reach_the_goal_and_rest_with_delta_zero():
@@ -294,9 +308,10 @@ def test_fig14b_virtual_points_are_pulled_toward_the_goal():
     goal = r.targets[-1]
     start, end = r.points[0, :-1], r.points[-1, :-1]
     toward = ((end - start) * (goal - start)).sum(-1) / (goal - start).norm(dim=-1)
-    # the points on links 3-5 are pulled > 10 cm toward G, the more the nearer the end-effector;
-    # those on links 1-2 hold their positions to within 3 cm (the arm's base barely turns)
-    assert bool((toward[4:] > 0.1).all()) and bool((toward[4:].diff() > 0).all())
+    # the points on links 3-5 are pulled toward G by more than the report's 1 mm (MOVE), the
+    # more the nearer the end-effector; those on links 1-2 hold their positions to within 3 cm
+    # (the arm's base barely turns)
+    assert bool((toward[4:] > MOVE.value).all()) and bool((toward[4:].diff() > 0).all())
     assert float((end[:4] - start[:4]).norm(dim=-1).max()) < 0.03
     assert ee_error(r) < 0.15 * float((r.points[0, -1] - goal).norm())  # the end-effector nears G
 

@@ -124,7 +124,7 @@ def _fragments() -> list[str]:
 #: SHA-256 of the quotes (one fragment a line) as last checked against the paper's text. A clone
 #: without the paper still detects an edited quote; with the paper beside the repository, the test
 #: also finds every fragment in it. After changing a quote, check it there and update this.
-QUOTES_SHA256 = "9b6793e4077fd5847147f9bc7d9ffb811d596d374e71d8acc9358ce5bd0f757b"
+QUOTES_SHA256 = "f7dd65561e61f21b96db9ede869d49527fd6f9d8dcc6212cdadf9b448f296567"
 
 
 def test_the_quotes_are_the_checked_ones_and_verbatim_from_the_paper():
@@ -230,9 +230,9 @@ def test_the_checks_pass_on_the_motion_and_fail_on_it_reversed(fig8c):
     back = reversed_motion(fig8c)
     ee = rp.checks.reaches("end-effector")
     assert ee(fig8c).passed and not ee(back).passed
-    # 7 of the 9 virtual points are dragged toward G (measured; the 2 on link 1 turn back with
-    # joint 1): reversed, those 7 move away
-    assert "7 of 9 move toward G" in rp.checks.virtual_points_toward_goal(fig8c).measured
+    # 6 of the 9 virtual points are dragged toward G at the flow's rest (measured; the 3 nearest
+    # the base turn back with joints 1 and 2): reversed, those 6 move away
+    assert "6 of 9 move toward G" in rp.checks.virtual_points_toward_goal(fig8c).measured
     assert not rp.checks.virtual_points_toward_goal(back).passed
     assert rp.checks.virtual_points_toward_base(fig8c).passed  # pulled by the end-effector, inward
     assert not rp.checks.virtual_points_toward_base(back).passed
