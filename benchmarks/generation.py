@@ -450,7 +450,7 @@ def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, flo
     from vanet.arms import PlanarArm
     from vanet.arms.virtual import VirtualPoint
     from vanet.generation import SolverConfig
-    from vanet.planning.planners import GoalPlanner
+    from vanet.planning.fixed_targets import GoalPlanner
 
     arm = PlanarArm.uniform(m, 2.0 / m)
     end = VirtualPoint(m)

@@ -57,7 +57,7 @@ from vanet.arms.chain import ChainArm  # noqa: E402
 from vanet.arms.virtual import VirtualPoint  # noqa: E402
 from vanet.generation import Generator, SolverConfig, Status  # noqa: E402
 from vanet.networks.exact import ExactNetwork  # noqa: E402
-from vanet.planning.planners import GoalPlanner  # noqa: E402
+from vanet.planning.fixed_targets import GoalPlanner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "peers.md"

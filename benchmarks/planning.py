@@ -35,8 +35,8 @@ from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig
 from vanet.networks import ExactNetwork
 from vanet.planning.field import CircleBatch, FieldConfig, Outcome, assess
+from vanet.planning.field_planner import PotentialFieldPlanner
 from vanet.planning.obstacles import link_distances
-from vanet.planning.planners import PotentialFieldPlanner
 
 ROOT = Path(__file__).resolve().parents[1]
 F64 = torch.float64

@@ -6,7 +6,7 @@ judged by vanet's own forward kinematics: success is the flange within 1 mm and 
 
 - vanet (headline): :func:`vanet.generation.pose_solve.solve_poses` with its defaults: one pose subsystem per goal
   (:class:`vanet.generation.pose.PoseGroup`: the flow sees the pose error), W = diag(1 N/m, 0.1 N·m/rad),
-  each part divided by its own distance (:class:`vanet.planning.planners.PosePlanner`) with the floor a
+  each part divided by its own distance (:class:`vanet.planning.pose_planner.PosePlanner`) with the floor a
   tenth of the goal tolerance, λ(0) = 100, tolerance 1e-3 on the 6-vector pose error (1 mm and
   0.057°), and the goals the first motion misses (by the success measure) retried once from the
   same θ(0) at 3× the orientation weight and 3× λ(0), the better of the two answers kept

@@ -47,8 +47,8 @@ from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig
 from vanet.networks.exact import ExactNetwork
 from vanet.planning.field import CircleBatch, FieldConfig, Outcome, assess, chord_clearance
+from vanet.planning.field_planner import PotentialFieldPlanner
 from vanet.planning.obstacles import Sphere, link_distances
-from vanet.planning.planners import PotentialFieldPlanner
 from vanet.timing.topp import TOLERANCE, TimingError, time_parameterise
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -28,7 +28,7 @@ from vanet.generation import (
 )
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.networks import ExactNetwork
-from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner
+from vanet.planning.fixed_targets import BasePlanner, GoalPlanner, HoldPlanner
 
 THETA0 = torch.full((5,), 0.3, dtype=torch.float64)  # the figures' start (configs/fig8a.yaml)
 GOAL = (-0.2, 0.6)

@@ -13,6 +13,7 @@ from vanet.app.config import parse_config
 from vanet.arms.chain import ChainArm
 from vanet.errors import ConfigError
 from vanet.planning.field import CircleBatch, FieldConfig, Sensor, repulsion
+from vanet.planning.field_planner import PotentialFieldPlanner
 from vanet.planning.obstacles import (
     Box,
     Box3D,
@@ -24,7 +25,6 @@ from vanet.planning.obstacles import (
     clearance,
     link_distances,
 )
-from vanet.planning.planners import PotentialFieldPlanner
 
 F64 = torch.float64
 OBSTACLES = [

@@ -12,8 +12,10 @@ from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig
 from vanet.networks import ExactNetwork
 from vanet.planning.field import CircleBatch, FieldConfig, Outcome, Sensor, assess, repulsion
+from vanet.planning.field_planner import PotentialFieldPlanner
+from vanet.planning.fixed_targets import GoalPlanner
 from vanet.planning.obstacles import Box, Capsule, Circle
-from vanet.planning.planners import GoalPlanner, PotentialFieldPlanner
+from vanet.planning.planners import build_planner
 
 SHAPES = [
     Circle((0.3, 0.4), 0.15),
@@ -188,9 +190,7 @@ def test_each_planner_uses_only_its_own_subsystems_information():
     arm = cfg.arm.build()
     for k, pc in enumerate(cfg.generation.planners):
         # a fresh planner that has never seen the other subsystems, fed only point k's rows
-        alone = PotentialFieldPlanner.from_config(
-            pc, arm.task_dim, cfg.generation.obstacles, cfg.generation.field
-        )
+        alone = build_planner(pc, arm.task_dim, cfg.generation.obstacles, cfg.generation.field)
         plan = alone.plan(traj.points[0, :, k], traj.s[0])
         torch.testing.assert_close(plan.target, traj.targets[0, :, k], rtol=0, atol=0)
         torch.testing.assert_close(plan.weight, traj.weights[0, :, k], rtol=0, atol=0)

@@ -19,7 +19,7 @@ from vanet.errors import ArgumentError, ArmError, ConfigError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.generation.pose import PoseGroup, pose_distance, pose_error, pose_residual
 from vanet.generation.pose_solve import PoseRetry, pose_goals, solve_poses
-from vanet.planning.planners import PosePlanner
+from vanet.planning.pose_planner import PosePlanner
 
 F64 = torch.float64
 EE, ELBOW, WRIST = VirtualPoint(7), VirtualPoint.joint(4), VirtualPoint.joint(6)

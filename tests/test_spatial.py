@@ -19,7 +19,7 @@ from vanet.errors import ArmError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import NETWORKS, ExactNetwork
 from vanet.networks.spatial import SpatialNetwork, axis_rotation
-from vanet.planning.planners import GoalPlanner
+from vanet.planning.fixed_targets import GoalPlanner
 from vanet.training.backprop import iterate, rmse
 from vanet.training.teaching_data import DataConfig, make_data
 

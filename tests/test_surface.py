@@ -26,7 +26,7 @@ from vanet.app.config import SceneConfig, load_config
 from vanet.errors import OutputError, ParameterError, VanetError
 from vanet.io import MARKER, open_run, run_directory, seal_run
 from vanet.planning.field import FieldConfig
-from vanet.planning.planners import PotentialFieldPlanner
+from vanet.planning.field_planner import PotentialFieldPlanner
 
 FIG8A = str(CONFIGS / "fig8a.yaml")
 #: Two accepted steps: a complete run (status max_steps) that costs little to plot.
@@ -391,10 +391,10 @@ def test_an_invalid_field_is_a_vanet_error():
 
 
 def test_a_planner_goal_of_the_wrong_size_is_a_vanet_error():
-    from vanet.planning.planners import GoalPlanner, PlannerConfig
+    from vanet.planning.planners import PlannerConfig, build_planner
 
     with pytest.raises(VanetError, match="goal: expected 2 coordinates, got 3"):
-        GoalPlanner.from_config(PlannerConfig(kind="goal", goal=(1.0, 2.0, 3.0)), 2)
+        build_planner(PlannerConfig(kind="goal", goal=(1.0, 2.0, 3.0)), 2)
 
 
 def test_the_scene_of_a_config_with_inf_limits_is_refused_by_info(capsys):

@@ -14,7 +14,7 @@ from vanet.arms.chain import ASSETS, ChainArm
 from vanet.arms.virtual import VirtualPoint
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import ExactNetwork
-from vanet.planning.planners import GoalPlanner
+from vanet.planning.fixed_targets import GoalPlanner
 from vanet.timing.export import (
     ExportError,
     joint_trajectory,

@@ -42,7 +42,8 @@ if TYPE_CHECKING:
         RecursiveNetwork,
         SpatialNetwork,
     )
-    from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner, PotentialFieldPlanner
+    from vanet.planning.field_planner import PotentialFieldPlanner
+    from vanet.planning.fixed_targets import BasePlanner, GoalPlanner, HoldPlanner
 
 __version__ = "0.1.0"
 

@@ -26,7 +26,7 @@ from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.generation.trajectory import Recorder, Trajectory
 from vanet.integrators import INTEGRATORS
 from vanet.networks.base import KinematicsNetwork
-from vanet.planning.planners import Planner
+from vanet.planning.base_planner import Planner
 from vanet.progress import bar as progress_bar
 
 #: The default solver options.

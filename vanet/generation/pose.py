@@ -40,7 +40,7 @@ from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
 from vanet.generation import Kinematics, SubsystemGroup
 from vanet.networks.exact import ExactNetwork
-from vanet.planning.planners import Planner
+from vanet.planning.base_planner import Planner
 
 
 def _split(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

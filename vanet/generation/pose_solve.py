@@ -27,7 +27,7 @@ posture term (λ(0)); the stronger orientation weight also takes another path fr
 past the limits that trapped the first. The rule was chosen on 4 seeds of 1024 goals and then
 checked on 4 fresh ones (``docs/spatial.md``).
 
-The floor of the inverse-distance schedule (:class:`~vanet.planning.planners.PosePlanner`'s
+The floor of the inverse-distance schedule (:class:`~vanet.planning.pose_planner.PosePlanner`'s
 ``min_distance``) is by default a tenth of the goal tolerance (``solver.tol`` / 10): within it W
 stays w / floor and the pull falls linearly. A floor far below the tolerance (1e-5 m) makes the
 position part stiff once it has converged (W = 1e5 N/m while the orientation still turns), and
@@ -49,7 +49,7 @@ from vanet.errors import ConfigError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.generation.pose import PoseGroup, pose_distance
 from vanet.generation.trajectory import Trajectory
-from vanet.planning.planners import PosePlanner
+from vanet.planning.pose_planner import PosePlanner
 
 #: The solver of :func:`solve_poses`: λ(0) = 100 (the iiwa's position goals need it,
 #: ``docs/spatial.md``) and the goal tolerance 1e-3 on the pose error (1 mm and 0.057°).

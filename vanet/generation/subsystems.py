@@ -9,7 +9,7 @@ import torch
 
 from vanet.errors import ConfigError
 from vanet.networks.base import KinematicsNetwork
-from vanet.planning.planners import Planner
+from vanet.planning.base_planner import Planner
 
 
 class Kinematics(NamedTuple):

@@ -36,7 +36,7 @@ Ge and Cui for goals non-reachable with obstacles nearby); W follows Fig. 8's sc
 Both subsystems thus push with the same units: a pull of size w toward G, a barrier w R. Far from
 obstacles the end-effector's planner is exactly the ``goal`` planner with the inverse-distance
 schedule, and a virtual end-point has no target of its own (X^* = X, E = 0). The generator replans
-every accepted step and holds the plan fixed within it (:mod:`vanet.planning.planners`).
+every accepted step and holds the plan fixed within it (:mod:`vanet.planning.base_planner`).
 """
 
 from __future__ import annotations
@@ -68,12 +68,15 @@ class FieldConfig:
     step: float = 0.05
     floor: float = 1e-6
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """Positive influence, step and floor; a non-negative gain."""
+        """Positive influence, step and floor; a non-negative gain; all finite."""
         for name in ("influence", "step", "floor"):
-            if not getattr(self, name) > 0:
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ParameterError(f"{name}: must be > 0, got {getattr(self, name)}")
-        if not self.gain >= 0:
+        if not (math.isfinite(self.gain) and self.gain >= 0):
             raise ParameterError(f"gain: must be >= 0, got {self.gain}")
 
 

@@ -22,6 +22,19 @@ from typing import Literal
 import torch
 
 from vanet.arms.rotations import from_rpy
+from vanet.errors import ParameterError
+
+
+def _coordinates(name: str, values, n: int) -> None:
+    """Refuse ``values`` unless they are ``n`` finite numbers."""
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ParameterError(f"{name}: expected {n} finite numbers, got {list(values)}")
+
+
+def _positive(name: str, value: float) -> None:
+    """Refuse ``value`` unless it is finite and > 0."""
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"{name}: must be > 0, got {value}")
 
 
 def _closest_on_segment(x: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -62,10 +75,13 @@ class Circle:
     radius: float
     type: Literal["circle"] = "circle"
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """A positive radius."""
-        if not self.radius > 0:
-            raise ValueError(f"radius: must be > 0, got {self.radius}")
+        """Finite coordinates; a positive radius."""
+        _coordinates("center", self.center, 2)
+        _positive("radius", self.radius)
 
     def _c(self, like: torch.Tensor) -> torch.Tensor:
         return torch.tensor(self.center, dtype=like.dtype, device=like.device)
@@ -89,10 +105,14 @@ class Capsule:
     radius: float
     type: Literal["capsule"] = "capsule"
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """A positive radius."""
-        if not self.radius > 0:
-            raise ValueError(f"radius: must be > 0, got {self.radius}")
+        """Finite coordinates; a positive radius."""
+        _coordinates("a", self.a, 2)
+        _coordinates("b", self.b, 2)
+        _positive("radius", self.radius)
 
     def _ends(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         a = torch.tensor(self.a, dtype=like.dtype, device=like.device)
@@ -119,10 +139,16 @@ class Box:
     angle: float = 0.0
     type: Literal["box"] = "box"
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """Positive half extents."""
+        """Finite coordinates; positive half extents."""
+        _coordinates("center", self.center, 2)
+        _coordinates("half_extents", self.half_extents, 2)
         if not min(self.half_extents) > 0:
-            raise ValueError(f"half_extents: must be > 0, got {list(self.half_extents)}")
+            raise ParameterError(f"half_extents: must be > 0, got {list(self.half_extents)}")
+        _coordinates("angle", (self.angle,), 1)
 
     def _local(self, x: torch.Tensor) -> torch.Tensor:
         c = torch.tensor(self.center, dtype=x.dtype, device=x.device)
@@ -198,10 +224,13 @@ class Sphere:
     radius: float
     type: Literal["sphere"] = "sphere"
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """A positive radius."""
-        if not self.radius > 0:
-            raise ValueError(f"radius: must be > 0, got {self.radius}")
+        """Finite coordinates; a positive radius."""
+        _coordinates("center", self.center, 3)
+        _positive("radius", self.radius)
 
     def point_distance(self, x: torch.Tensor) -> torch.Tensor:
         """Signed distance of points ``x`` (..., 3) -> (...) [m]."""
@@ -222,10 +251,14 @@ class Capsule3D:
     radius: float
     type: Literal["capsule3d"] = "capsule3d"
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """A positive radius."""
-        if not self.radius > 0:
-            raise ValueError(f"radius: must be > 0, got {self.radius}")
+        """Finite coordinates; a positive radius."""
+        _coordinates("a", self.a, 3)
+        _coordinates("b", self.b, 3)
+        _positive("radius", self.radius)
 
     def _ends(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return _vector(self.a, like).expand_as(like), _vector(self.b, like).expand_as(like)
@@ -253,10 +286,16 @@ class Box3D:
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
     type: Literal["box3d"] = "box3d"
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
-        """Positive half extents."""
+        """Finite coordinates; positive half extents."""
+        _coordinates("center", self.center, 3)
+        _coordinates("half_extents", self.half_extents, 3)
         if not min(self.half_extents) > 0:
-            raise ValueError(f"half_extents: must be > 0, got {list(self.half_extents)}")
+            raise ParameterError(f"half_extents: must be > 0, got {list(self.half_extents)}")
+        _coordinates("rpy", self.rpy, 3)
 
     @functools.cached_property
     def rotation(self) -> torch.Tensor:

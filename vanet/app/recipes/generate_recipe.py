@@ -32,9 +32,10 @@ from vanet.generation.pose_solve import PoseRetry, Retried, retry_misses, strong
 from vanet.io import run_directory, save_npz
 from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork
+from vanet.planning.base_planner import POSE_DIM, Planner
 from vanet.planning.field import Assessment, FieldConfig, assess, chord_clearance
 from vanet.planning.obstacles import Obstacle, Obstacle3D
-from vanet.planning.planners import POSE_DIM, Planner, PlannerConfig, build_planner, pose_weights
+from vanet.planning.planners import PlannerConfig, build_planner, pose_weights
 from vanet.viz import planar_plots as viz
 
 #: The config section this command reads (``vanet info`` picks the schema by it).

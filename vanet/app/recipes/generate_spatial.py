@@ -22,8 +22,9 @@ import torch
 
 from vanet.arms import rotations
 from vanet.errors import ArgumentError
+from vanet.planning.base_planner import POSE_DIM
 from vanet.planning.obstacles import Box3D, Capsule3D, Sphere
-from vanet.planning.planners import POSE_DIM, build_planner
+from vanet.planning.planners import build_planner
 from vanet.timing.export import write_csv, write_json
 from vanet.timing.topp import TimedTrajectory, time_parameterise
 

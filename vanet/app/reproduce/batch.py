@@ -30,7 +30,7 @@ def run_generation_batch(cfgs: Sequence[Any]) -> list[Motion]:
     """Generate every variant of one generation config at once; one :class:`Motion` each."""
     from vanet.app.recipes.generate_recipe import build
     from vanet.planning.field import CircleBatch, Sensor
-    from vanet.planning.planners import PotentialFieldPlanner
+    from vanet.planning.field_planner import PotentialFieldPlanner
 
     first = cfgs[0]
     goals = [_goal(c) for c in cfgs]
