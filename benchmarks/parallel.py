@@ -31,9 +31,9 @@ from _common import ROOT, write_results
 from vanet import parallel
 from vanet.app.config import PointConfig, load_config
 from vanet.app.recipes import generate_recipe as command
-from vanet.app.recipes.train_recipe import TrainConfig, build_network, checkpoint_payload
+from vanet.app.recipes.train_recipe import TrainConfig
+from vanet.networks.persistence import save_network
 from vanet.planning.planners import PlannerConfig
-from vanet.training.checkpoint import save_checkpoint
 
 FIG8A, FIG8C = ROOT / "configs" / "fig8a.yaml", ROOT / "configs" / "fig8c.yaml"
 #: Steps of the fixed-length runs (sections 2 and 3): the flow never meets tol = 1e-12 m.
@@ -70,8 +70,12 @@ def mlp_checkpoint(cfg, path: Path, hidden=(512, 512)) -> Path:
     train = load_config(ROOT / "configs" / "train.yaml", TrainConfig, ["network.kind=mlp"])
     net_cfg = dataclasses.replace(train.network, hidden=hidden)
     train = dataclasses.replace(train, points=cfg.points, network=net_cfg)
-    net = build_network(train, train.arm.build(), torch.Generator().manual_seed(0))
-    save_checkpoint(path, checkpoint_payload(train, net))
+    arm = train.arm.build()
+    domain = train.data.domain(arm.limits())
+    net = net_cfg.build(
+        arm, train.virtual_points(), domain, generator=torch.Generator().manual_seed(0)
+    )
+    save_network(net, path, arm)
     return path
 
 

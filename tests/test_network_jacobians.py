@@ -252,6 +252,5 @@ def test_wrong_shape_is_refused(kind, chains):
 
 
 def test_a_point_beyond_the_chain_is_refused():
-    net = ExactNetwork(PlanarArm(TABLE2), [VirtualPoint(6)])
-    with pytest.raises(ArmError, match="outside the 5-link chain"):
-        net.points_and_jacobian(torch.zeros(1, 5, dtype=torch.float64))
+    with pytest.raises(ArmError, match="outside the 5-link chain"):  # when built, not when used
+        ExactNetwork(PlanarArm(TABLE2), [VirtualPoint(6)])

@@ -7,7 +7,6 @@ test outlives it.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -28,11 +27,11 @@ from vanet import parallel
 from vanet.app.cli import main
 from vanet.app.config import load_config
 from vanet.app.recipes import generate_recipe as command
-from vanet.app.recipes.train_recipe import TrainConfig, build_network, checkpoint_payload
 from vanet.errors import ConfigError
 from vanet.generation import FIELDS
 from vanet.networks.base import KinematicsNetwork
-from vanet.training.checkpoint import save_checkpoint
+from vanet.networks.persistence import save_network
+from vanet.training.trainer import NetworkOptions
 
 FIG8C = CONFIGS / "fig8c.yaml"
 #: float64 trajectories of ~30 steps whose sums are added in another order across ranks: the
@@ -82,13 +81,11 @@ def checkpoint(tmp_path_factory) -> Path:
     Its per-subsystem weights let the test count what each rank holds.
     """
     scene = load_config(FIG8C, command.GenerateConfig)
-    train = load_config(CONFIGS / "train.yaml", TrainConfig, ["network.kind=cumulative"])
-    train = dataclasses.replace(train, points=scene.points)
-    arm = train.arm.build()
-    net = build_network(train, arm)
+    arm = scene.arm.build()
+    net = NetworkOptions("cumulative").build(arm, scene.virtual_points())
     net.set_link_lengths(arm.lengths())
     path = tmp_path_factory.mktemp("ckpt") / "checkpoint.pt"
-    save_checkpoint(path, checkpoint_payload(train, net))
+    save_network(net, path, arm)
     return path
 
 

@@ -12,7 +12,6 @@ from scipy.spatial.transform import Rotation
 
 from vanet.app.cli import main
 from vanet.app.config import ArmConfig, load_config
-from vanet.app.recipes.train_recipe import TrainingConfig
 from vanet.arms.chain import ChainArm
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
@@ -20,7 +19,7 @@ from vanet.generation import Generator, SolverConfig, Status
 from vanet.networks import NETWORKS, ExactNetwork
 from vanet.networks.spatial import SpatialNetwork, axis_rotation
 from vanet.planning.fixed_targets import GoalPlanner
-from vanet.training.backprop import iterate, rmse
+from vanet.training.backprop import TrainOptions, iterate, rmse
 from vanet.training.teaching_data import DataConfig, make_data
 
 # The iiwa 14 R820 as written in vanet/assets/iiwa14.urdf: per joint, the origin's offset along z
@@ -154,7 +153,7 @@ def test_trained_spatial_network_recovers_the_link_offsets(iiwa):
     data, validation = make_data(
         DataConfig(sampling="random", samples=512, validation=256), iiwa, JOINTS
     )
-    settings = TrainingConfig(lr=1e-3, batch_size=32, momentum=0.9)  # per-pattern SGD
+    settings = TrainOptions(lr=1e-3, batch_size=32, momentum=0.9)  # per-pattern SGD
     gen = torch.Generator().manual_seed(0)
     net = SpatialNetwork(iiwa, JOINTS, generator=gen)  # offsets uniform in [0, 1), as Fig. 5's
     before = rmse(net, validation).max()

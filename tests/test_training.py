@@ -13,11 +13,12 @@ from conftest import CONFIGS, ROOT
 
 from vanet.app.cli import main
 from vanet.app.config import load_config
-from vanet.app.recipes.train_recipe import TrainConfig, load_network, train
+from vanet.app.recipes.train_recipe import TrainConfig, train
 from vanet.arms import Link, PlanarArm
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import CheckpointError
 from vanet.io import MARKER
+from vanet.networks.persistence import load_network
 from vanet.training import backprop as training
 from vanet.training.checkpoint import FILE, read_checkpoint
 
@@ -133,7 +134,7 @@ def test_run_directory_holds_checkpoint_events_history_and_curve(short_run):
 
 def test_checkpoint_round_trips_exactly(short_run):
     payload = read_checkpoint(short_run.out / FILE)
-    assert payload["iteration"] == 12 and payload["kind"] == "cumulative"
+    assert payload["iteration"] == 12 and payload["network"]["kind"] == "cumulative"
     net = load_network(
         short_run.out / FILE, arm=PlanarArm.uniform(5, 0.4), points=PAPER, kind="cumulative"
     )
@@ -265,7 +266,7 @@ def test_config_option_and_fig6_comparison(tmp_path):
     assert main([*args, "--out", str(out), "--quiet"]) == 0
     assert (out / "learning_curves.png").is_file() and (out / "config.yaml").is_file()
     for kind in ("cumulative", "recursive"):
-        assert read_checkpoint(out / kind / FILE)["kind"] == kind
+        assert read_checkpoint(out / kind / FILE)["network"]["kind"] == kind
 
 
 def test_fig5_network_on_an_orientation_arm_is_a_config_error(tmp_path, capsys):

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import torch
 
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError
 from vanet.networks.base import KinematicsNetwork
 from vanet.networks.cumulative import CumulativeNetwork, SinusoidalNetwork
 from vanet.networks.exact import ExactNetwork
@@ -64,7 +64,8 @@ def build(
     if kind in ("cumulative", "recursive"):
         cls = CumulativeNetwork if kind == "cumulative" else RecursiveNetwork
         return cls(points, n_joints, task_dim, init, generator, dtype)
-    raise ArmError(f"network kind {kind!r} is not trainable (one of {', '.join(TRAINABLE)})")
+    reason = f"{kind!r} is not trainable (one of {', '.join(TRAINABLE)})"
+    raise ArmArgumentError(f"network kind {reason}", "kind", reason)
 
 
 __all__ = [

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from torch import nn
 
 from vanet.arms.virtual import VirtualPoint
+from vanet.errors import ArmArgumentError
 
 
 class KinematicsNetwork(nn.Module):
@@ -33,6 +35,17 @@ class KinematicsNetwork(nn.Module):
 
     def __init__(self, points: Sequence[VirtualPoint], n_joints: int, task_dim: int):
         super().__init__()
+        for name, value in (("n_joints", n_joints), ("task_dim", task_dim)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                reason = f"must be an integer >= 1, got {value!r}"
+                raise ArmArgumentError(f"{name}: {reason}", name, reason)
+        for p in points:
+            if not isinstance(p, VirtualPoint):
+                reason = f"expected VirtualPoint objects, got {p!r}"
+                raise ArmArgumentError(f"points: {reason}", "points", reason)
+            if p.link > n_joints:
+                reason = f"point on link {p.link} is outside the {n_joints}-link chain"
+                raise ArmArgumentError(reason, "points", reason)
         self.points = tuple(points)
         self.n_joints = n_joints
         self.task_dim = task_dim
@@ -42,6 +55,28 @@ class KinematicsNetwork(nn.Module):
     def n_points(self) -> int:
         """n, the number of subsystems held."""
         return len(self.points)
+
+    def arguments(self) -> dict[str, Any]:
+        """The constructor arguments that rebuild this network, as plain data.
+
+        ``points`` as [link, at] pairs and ``dtype`` by name (``float64``);
+        :func:`vanet.networks.persistence.network_from_record` reads them back. The weights are
+        not among them: they are the ``state_dict``.
+
+        Raises:
+            ArmArgumentError: The network holds a model that is not plain data (the exact and
+                spatial networks hold their arm: build them again from it instead).
+        """
+        reason = f"a {self.kind!r} network holds its arm: build it again from the arm instead"
+        raise ArmArgumentError(f"network: {reason}", "network", reason)
+
+    def _common_arguments(self) -> dict[str, Any]:
+        """The arguments every network has: points, n_joints and task_dim."""
+        return {
+            "points": [[p.link, p.at] for p in self.points],
+            "n_joints": self.n_joints,
+            "task_dim": self.task_dim,
+        }
 
     def select(self, indices: Sequence[int]) -> KinematicsNetwork:
         """A network holding only subsystems ``indices`` (in that order)."""

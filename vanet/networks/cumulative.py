@@ -31,13 +31,15 @@ points and Jacobians are one matrix product of [cos φ | sin φ] (:func:`sinusoi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from torch import nn
 
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError, ArmError
 from vanet.networks.base import KinematicsNetwork
 
 
@@ -146,13 +148,16 @@ class SinusoidalNetwork(KinematicsNetwork):
         dtype: torch.dtype = torch.float64,
     ):
         if task_dim != 2:
-            raise ArmError(
-                f"the Fig. 5 networks model planar positions (l = 2), got l = {task_dim}"
-            )
-        for p in points:
-            if p.link > n_joints:
-                raise ArmError(f"point on link {p.link} is outside the {n_joints}-link chain")
+            reason = f"the Fig. 5 networks model planar positions (l = 2), got l = {task_dim}"
+            raise ArmArgumentError(reason, "task_dim", reason)
         super().__init__(points, n_joints, task_dim)
+        lo, hi = init
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            reason = f"(low, high) must be finite with low < high, got {list(init)}"
+            raise ArmArgumentError(f"init: {reason}", "init", reason)
+        if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
+            reason = f"must be a floating-point torch dtype, got {dtype!r}"
+            raise ArmArgumentError(f"dtype: {reason}", "dtype", reason)
         links, fractions, names, contributions = self._wiring()
         self.weight_names = tuple(names)
         self.init = init
@@ -168,6 +173,11 @@ class SinusoidalNetwork(KinematicsNetwork):
     def _wiring(self) -> tuple[list[int], list[float], list[str], torch.Tensor]:
         """Per weight its link (1-based), fraction and name; and the (n, n_w) contributions."""
         raise NotImplementedError
+
+    def arguments(self) -> dict[str, Any]:
+        """Points, sizes, the initial weights' range and dtype."""
+        dtype = str(self.weight.dtype).removeprefix("torch.")
+        return {**self._common_arguments(), "init": list(self.init), "dtype": dtype}
 
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         """Initial weights uniform in [low, high) of ``init``."""

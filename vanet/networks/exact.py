@@ -19,7 +19,7 @@ import torch
 
 from vanet.arms.planar import PlanarArm
 from vanet.arms.virtual import KinematicModel, VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError, ArmError
 from vanet.networks.base import KinematicsNetwork
 from vanet.networks.cumulative import sinusoidal_form, sinusoidal_kinematics
 from vanet.networks.spatial import chain_constants, chain_kinematics
@@ -31,11 +31,17 @@ class ExactNetwork(KinematicsNetwork):
     Args:
         arm: A kinematic model (``PlanarArm`` or ``ChainArm``).
         points: The virtual end-points of the held subsystems.
+
+    Raises:
+        ArmArgumentError: Not a kinematic model, or a point beyond its chain.
     """
 
     kind = "exact"
 
     def __init__(self, arm: KinematicModel, points: Sequence[VirtualPoint]):
+        if not all(hasattr(arm, a) for a in ("n_joints", "task_dim", "points")):
+            reason = f"expected a kinematic model (PlanarArm or ChainArm), got {type(arm).__name__}"
+            raise ArmArgumentError(f"arm: {reason}", "arm", reason)
         super().__init__(points, arm.n_joints, arm.task_dim)
         self.arm = arm
         self._forms: dict = {}  # closed-form constants per (dtype, device)
@@ -87,9 +93,6 @@ class ExactNetwork(KinematicsNetwork):
 
     def _constants(self, form: str, like: torch.Tensor) -> tuple:
         """The closed form's fixed tensors in ``like``'s dtype and device."""
-        for p in self.points:
-            if p.link > self.n_joints:
-                raise ArmError(f"point on link {p.link} is outside the {self.n_joints}-link chain")
         link = torch.tensor([p.link - 1 for p in self.points], device=like.device)
         at = torch.tensor([p.at for p in self.points], dtype=like.dtype, device=like.device)
         arm = cast(Any, self.arm)  # a PlanarArm or a ChainArm, as _closed_form found

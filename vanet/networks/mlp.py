@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from torch import nn
 
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError, ArmError
 from vanet.networks.base import KinematicsNetwork
 
 
@@ -62,11 +63,28 @@ class MLPNetwork(KinematicsNetwork):
         dtype: torch.dtype = torch.float64,
     ):
         super().__init__(points, n_joints, task_dim)
-        if not hidden or min(hidden) < 1:
-            raise ArmError(f"the Fig. 3 network needs hidden layers of width >= 1, got {hidden}")
+        if (
+            not hidden
+            or any(isinstance(h, bool) or not isinstance(h, int) for h in hidden)
+            or min(hidden) < 1
+        ):
+            reason = f"the Fig. 3 network needs hidden layers of width >= 1, got {hidden}"
+            raise ArmArgumentError(reason, "hidden", reason)
+        if not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
+            reason = f"must be a floating-point torch dtype, got {dtype!r}"
+            raise ArmArgumentError(f"dtype: {reason}", "dtype", reason)
         self.hidden = tuple(hidden)
         if domain is None:
             domain = torch.tensor([[-1.0, 1.0]]).expand(n_joints, 2)
+        if (
+            domain.shape != (n_joints, 2)
+            or not bool(torch.isfinite(domain).all())
+            or not bool((domain[:, 0] < domain[:, 1]).all())
+        ):
+            reason = (
+                f"expected ({n_joints}, 2) finite ranges with low < high, got {domain.tolist()}"
+            )
+            raise ArmArgumentError(f"domain: {reason}", "domain", reason)
         domain = domain.to(dtype)
         self.register_buffer("center", domain.mean(dim=-1))
         self.register_buffer("scale", (domain[:, 1] - domain[:, 0]) / 2)
@@ -79,6 +97,11 @@ class MLPNetwork(KinematicsNetwork):
             nn.Parameter(torch.empty(n, 1, b, dtype=dtype)) for b in dims[1:]
         )
         self.reset_parameters(generator)
+
+    def arguments(self) -> dict[str, Any]:
+        """Points, sizes, hidden widths and dtype (the input units' domain is in the state)."""
+        dtype = str(self.weights[0].dtype).removeprefix("torch.")
+        return {**self._common_arguments(), "hidden": list(self.hidden), "dtype": dtype}
 
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         """Weights and biases uniform in ±1/sqrt(fan_in), as ``torch.nn.Linear``."""

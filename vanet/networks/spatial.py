@@ -34,7 +34,7 @@ import torch
 from torch import nn
 
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError, ArmError
 from vanet.networks.base import KinematicsNetwork
 
 if TYPE_CHECKING:  # pytorch-kinematics is slow to import; the network only reads the structure
@@ -193,11 +193,9 @@ class SpatialNetwork(KinematicsNetwork):
         generator: torch.Generator | None = None,
     ):
         if not hasattr(arm, "structure") or arm.planar or arm.orientation:
-            raise ArmError("the spatial network needs a spatial ChainArm with position coordinates")
+            reason = "the spatial network needs a spatial ChainArm with position coordinates"
+            raise ArmArgumentError(reason, "arm", reason)
         super().__init__(points, arm.n_joints, arm.task_dim)
-        for p in self.points:
-            if p.link > arm.n_joints:
-                raise ArmError(f"point on link {p.link} is outside the {arm.n_joints}-link chain")
         self.arm = arm
         structure = arm.structure()
         self.register_buffer("axes", structure.axes.clone())
@@ -206,8 +204,9 @@ class SpatialNetwork(KinematicsNetwork):
         m = arm.n_joints
         if offsets is None:
             offsets = torch.rand(m, 3, generator=generator, dtype=torch.float64)
-        if offsets.shape != (m, 3):
-            raise ArmError(f"offsets must have shape ({m}, 3), got {tuple(offsets.shape)}")
+        if offsets.shape != (m, 3) or not bool(torch.isfinite(offsets).all()):
+            reason = f"must be finite with shape ({m}, 3), got shape {tuple(offsets.shape)}"
+            raise ArmArgumentError(f"offsets {reason}", "offsets", reason)
         self.offsets = nn.Parameter(offsets.detach().clone())
         self._forms: dict = {}  # the fixed tensors of points_and_jacobian per (dtype, device)
 

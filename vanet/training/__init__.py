@@ -1,17 +1,19 @@
-"""Training mode (Sec. III-A.1, III-C.1): teaching data, back-propagation, checkpoints.
+"""Training mode (Sec. III-A.1, III-C.1): teaching data, back-propagation, checkpoints, the run.
 
 :mod:`~vanet.training.teaching_data` (postures and the virtual end-points they give),
-:mod:`~vanet.training.backprop` (each subsystem's network learns its virtual arm's kinematics, E_v
-(3)) and :mod:`~vanet.training.checkpoint` (a trained network with its optimiser state).
+:mod:`~vanet.training.backprop` (its options :class:`TrainOptions`; each subsystem's network
+learns its virtual arm's kinematics, E_v (3)), :mod:`~vanet.training.checkpoint` (a network's
+record with its optimiser state) and :mod:`~vanet.training.trainer` (the run: :func:`train`,
+:class:`Trainer`).
 """
 
 from vanet.training.backprop import (
+    DTYPES,
     History,
     Recorder,
-    Settings,
+    TrainOptions,
     TrainResult,
     evaluate,
-    fit,
     iterate,
     make_optimizer,
     rmse,
@@ -24,16 +26,19 @@ from vanet.training.teaching_data import (
     random_postures,
     teaching_set,
 )
+from vanet.training.trainer import NetworkOptions, Trainer, train
 
 __all__ = [
+    "DTYPES",
     "DataConfig",
     "History",
+    "NetworkOptions",
     "Recorder",
-    "Settings",
     "TeachingSet",
+    "TrainOptions",
     "TrainResult",
+    "Trainer",
     "evaluate",
-    "fit",
     "iterate",
     "make_data",
     "make_optimizer",
@@ -41,4 +46,5 @@ __all__ = [
     "random_postures",
     "rmse",
     "teaching_set",
+    "train",
 ]

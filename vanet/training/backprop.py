@@ -15,69 +15,93 @@ mini-batches much smaller than the set, an iteration follows per-pattern updates
 batch of all postures does not (docs/training.md: why this reading, and what the printed settings
 give under the others).
 
-This module is the learning itself: :func:`iterate` (one iteration), :func:`fit` (the iterations,
-each recorded by a :class:`Recorder`, with TensorBoard scalars), the optimiser and the history. A
-training *run* -- the config, its run directory, checkpoints and ``--resume`` -- is
-:func:`vanet.app.recipes.train_recipe.train`.
+This module is the learning itself: its options (:class:`TrainOptions`), :func:`iterate` (one
+iteration), the optimiser, and the :class:`Recorder` of the history (with TensorBoard scalars). A
+training run -- data, network, the iterations, checkpoints, resuming -- is
+:class:`vanet.training.trainer.Trainer` (``vanet.train``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
+import math
 from pathlib import Path
-from typing import Any, NamedTuple, Protocol
+from typing import Literal, NamedTuple
 
 import torch
 
-from vanet.errors import VanetError
+from vanet.errors import ParameterError, VanetError
 from vanet.networks import KinematicsNetwork, SinusoidalNetwork
 from vanet.networks.cumulative import point_tag
-from vanet.progress import bar as progress_bar
 from vanet.training.teaching_data import TeachingSet
 
+#: The dtypes of :attr:`TrainOptions.dtype`.
+DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
-class Settings(Protocol):
-    """The training settings the learning reads (``vanet.app.recipes.train_recipe.TrainingConfig`` has them)."""
 
-    @property
-    def iterations(self) -> int:
-        """Passes over the teaching postures."""
-        ...
+@dataclasses.dataclass(frozen=True)
+class TrainOptions:
+    """How to train: the learning rule and its schedule, the presentation and the checkpoints.
 
-    @property
-    def lr(self) -> float:
-        """Learning rate per pattern (``sgd``) or Adam's step size (``adam``)."""
-        ...
+    The defaults are the paper's settings as ``configs/train.yaml`` writes them (Sec. III-C.1:
+    steepest descent, learning rate 1e-5 per pattern, with the generalised delta rule's
+    momentum; ``docs/training.md`` says why these readings).
 
-    @property
-    def momentum(self) -> float:
-        """Momentum term α of the generalised delta rule (``sgd`` only)."""
-        ...
+    Attributes:
+        iterations: Passes over the teaching postures.
+        lr: Learning rate per pattern (the update is lr times the gradient of E_v summed over a
+            mini-batch) for ``sgd``; Adam's step size for ``adam``.
+        momentum: Momentum term α of the generalised delta rule (``sgd`` only), in [0, 1).
+        optimizer: ``sgd`` (steepest descent, the paper's back-propagation) or ``adam``.
+        schedule: ``constant`` learning rate, or ``cosine`` decay to 0 over the iterations.
+        batch_size: Patterns per update (1: per-pattern updates; all: one batch update).
+        shuffle: Present the patterns in a fresh random order each iteration.
+        seed: Seed of the initial weights and of the presentation order.
+        dtype: Dtype of the weights and data, ``float64`` or ``float32``.
+        checkpoint_every: Write a checkpoint every this many iterations (and at the end).
 
-    @property
-    def optimizer(self) -> str:
-        """``sgd`` (steepest descent) or ``adam``."""
-        ...
+    Raises:
+        ParameterError: A value out of its range (the error names the field).
+    """
 
-    @property
-    def schedule(self) -> str:
-        """``constant`` learning rate, or ``cosine`` decay to 0 over the iterations."""
-        ...
+    iterations: int = 100
+    lr: float = 1.0e-5
+    momentum: float = 0.9
+    optimizer: Literal["sgd", "adam"] = "sgd"
+    schedule: Literal["constant", "cosine"] = "constant"
+    batch_size: int = 125
+    shuffle: bool = True
+    seed: int = 0
+    dtype: Literal["float64", "float32"] = "float64"
+    checkpoint_every: int = 10
 
-    @property
-    def batch_size(self) -> int:
-        """Patterns per update."""
-        ...
+    def __post_init__(self) -> None:
+        self.check()
 
-    @property
-    def shuffle(self) -> bool:
-        """Present the patterns in a fresh random order each iteration."""
-        ...
-
-    @property
-    def checkpoint_every(self) -> int:
-        """:func:`fit` checkpoints every this many iterations (and at the end)."""
-        ...
+    def check(self) -> None:
+        """Counts >= 1, a positive finite rate, a momentum in [0, 1), known names."""
+        for key in ("iterations", "batch_size", "checkpoint_every", "seed"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(f"{key}: expected an integer, got {value!r}")
+        for key in ("iterations", "batch_size", "checkpoint_every"):
+            if getattr(self, key) < 1:
+                raise ParameterError(f"{key}: must be >= 1, got {getattr(self, key)}")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ParameterError(f"lr: must be > 0, got {self.lr}")
+        if not 0 <= self.momentum < 1:
+            raise ParameterError(f"momentum: must be in [0, 1), got {self.momentum}")
+        for key, allowed in (
+            ("optimizer", ("sgd", "adam")),
+            ("schedule", ("constant", "cosine")),
+            ("dtype", tuple(DTYPES)),
+        ):
+            if getattr(self, key) not in allowed:
+                raise ParameterError(
+                    f"{key}: must be {' or '.join(allowed)}, got {getattr(self, key)!r}"
+                )
+        if not isinstance(self.shuffle, bool):
+            raise ParameterError(f"shuffle: expected True or False, got {self.shuffle!r}")
 
 
 class History(NamedTuple):
@@ -100,20 +124,20 @@ class History(NamedTuple):
 
 
 class TrainResult(NamedTuple):
-    """What a training run returns (:func:`vanet.app.recipes.train_recipe.train`).
+    """What a training run returns (:func:`vanet.training.trainer.train`).
 
     Attributes:
-        network: The trained network (still trainable; :func:`vanet.app.recipes.train_recipe.load_network`
-            returns frozen ones).
+        network: The trained network (still trainable; :func:`vanet.load_network` returns frozen
+            ones).
         history: The learning history.
         targets: (n_w,) the values a Fig. 5 network's weights converge to [m], else None.
-        out: The run directory, or None.
+        out: The run directory the run was written to (``vanet train``), or None.
     """
 
     network: KinematicsNetwork
     history: History
     targets: torch.Tensor | None
-    out: Path | None
+    out: Path | None = None
 
     def weight_error(self) -> float:
         """max_p |w_p - target_p| after training [m] (Fig. 5 networks)."""
@@ -138,7 +162,7 @@ def iterate(
     net: KinematicsNetwork,
     optimizer: torch.optim.Optimizer,
     data: TeachingSet,
-    cfg: Settings,
+    cfg: TrainOptions,
     generator: torch.Generator,
 ) -> None:
     """One learning iteration: every pattern once, a steepest-descent update per mini-batch."""
@@ -152,7 +176,7 @@ def iterate(
 
 
 def make_optimizer(
-    net: KinematicsNetwork, cfg: Settings
+    net: KinematicsNetwork, cfg: TrainOptions
 ) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LRScheduler | None]:
     """The optimiser of ``cfg`` over the network's weights, and its learning-rate schedule."""
     optimizer: torch.optim.Optimizer
@@ -242,55 +266,13 @@ class Recorder:
         )
 
 
-def fit(
-    net: KinematicsNetwork,
-    optimizer: torch.optim.Optimizer,
-    scheduler: torch.optim.lr_scheduler.LRScheduler | None,
-    data: TeachingSet,
-    cfg: Settings,
-    generator: torch.Generator,
-    recorder: Recorder,
-    start: int = 0,
-    checkpoint: Callable[[int], Any] | None = None,
-    progress: bool = True,
-) -> None:
-    """Learning iterations ``start + 1`` .. ``cfg.iterations``, each recorded.
-
-    Args:
-        net: The network to train (in place).
-        optimizer: Its optimiser; ``scheduler`` its learning-rate schedule or None.
-        scheduler: Stepped once per iteration.
-        data: The teaching set.
-        cfg: The settings.
-        generator: The presentation order's random source.
-        recorder: Records (and logs) the network after each iteration.
-        start: The iterations already done (a resumed run).
-        checkpoint: Called with the iteration number every ``cfg.checkpoint_every`` iterations
-            and after the last.
-        progress: Show a progress bar on stderr.
-    """
-    bar = progress_bar(
-        desc=f"train {net.kind}", total=cfg.iterations, initial=start, enabled=progress
-    )
-    with bar:
-        for k in range(start + 1, cfg.iterations + 1):
-            iterate(net, optimizer, data, cfg, generator)
-            if scheduler is not None:
-                scheduler.step()
-            row = recorder.record(k)
-            bar.update(1)
-            bar.set_postfix(E_v=f"{float(row['loss']):.3g}")
-            if checkpoint is not None and (k % cfg.checkpoint_every == 0 or k == cfg.iterations):
-                checkpoint(k)
-
-
 __all__ = [
     "History",
     "Recorder",
-    "Settings",
+    "DTYPES",
+    "TrainOptions",
     "TrainResult",
     "evaluate",
-    "fit",
     "iterate",
     "make_optimizer",
     "rmse",

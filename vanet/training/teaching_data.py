@@ -10,12 +10,14 @@ set is drawn uniformly over the same domain.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
 import torch
 
 from vanet.arms.virtual import KinematicModel, VirtualPoint
+from vanet.errors import ParameterError
 from vanet.limits import MAX_COUNT
 
 
@@ -53,18 +55,31 @@ class DataConfig:
     validation: int = 0
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
         """Refuse an empty grid, repeated grid values, empty ranges and negative counts."""
+        if self.sampling not in ("grid", "random"):
+            raise ParameterError(f"sampling: must be grid or random, got {self.sampling!r}")
         if not self.grid:
-            raise ValueError("grid: needs at least one value")
+            raise ParameterError("grid: needs at least one value")
+        if not all(math.isfinite(v) for v in self.grid):
+            raise ParameterError(f"grid: values must be finite, got {list(self.grid)}")
         if len(set(self.grid)) != len(self.grid):
-            raise ValueError(f"grid: values must be distinct, got {list(self.grid)}")
+            raise ParameterError(f"grid: values must be distinct, got {list(self.grid)}")
         if not 1 <= self.samples <= MAX_COUNT:
-            raise ValueError(f"samples: must be in [1, {MAX_COUNT:.0e}], got {self.samples}")
-        if self.range is not None and not self.range[0] < self.range[1]:
-            raise ValueError(f"range: low must be < high, got {list(self.range)}")
+            raise ParameterError(f"samples: must be in [1, {MAX_COUNT:.0e}], got {self.samples}")
+        if self.range is not None and not (
+            len(self.range) == 2
+            and all(math.isfinite(v) for v in self.range)
+            and self.range[0] < self.range[1]
+        ):
+            raise ParameterError(f"range: low must be < high, got {list(self.range)}")
         if not 0 <= self.validation <= MAX_COUNT:
-            raise ValueError(f"validation: must be in [0, {MAX_COUNT:.0e}], got {self.validation}")
+            raise ParameterError(
+                f"validation: must be in [0, {MAX_COUNT:.0e}], got {self.validation}"
+            )
 
     def domain(self, limits: torch.Tensor) -> torch.Tensor:
         """The box the postures lie in, (m, 2) [rad], given the joint limits (m, 2)."""

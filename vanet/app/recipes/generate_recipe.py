@@ -25,9 +25,10 @@ from vanet.app.recipes.generate_spatial import TimingConfig
 from vanet.app.recipes.named_network import subsystem_network
 from vanet.arms.virtual import VirtualArmSet
 from vanet.errors import UsageError
-from vanet.generation import Generator, SolverConfig, SubsystemGroup, Trajectory
+from vanet.generation import Generator, SolverConfig, Trajectory
+from vanet.generation.compose import compose
 from vanet.generation.exchange import Exchange
-from vanet.generation.pose import PoseGroup, pose_distance
+from vanet.generation.pose import pose_distance
 from vanet.generation.pose_solve import PoseRetry, Retried, retry_misses, stronger, stronger_pull
 from vanet.io import run_directory, save_npz
 from vanet.limits import MAX_COUNT
@@ -232,26 +233,21 @@ def build(
         if batch is not None and planner.has_goal:
             planner.retarget(batch)
         planners.append(planner)
-    fixed = torch.zeros(arm.n_joints, dtype=torch.bool)
-    fixed[[j - 1 for j in gen.fixed]] = True
-    failures = torch.full((arm.n_joints,), torch.inf, dtype=torch.float64)
-    for j, at in gen.failures.items():
-        failures[int(j) - 1] = at
-    if arm.task_dim == POSE_DIM:  # pose coordinates: the flow sees the pose error
-        points = cfg.virtual_points()
-        group: SubsystemGroup = PoseGroup(arm, [points[k] for k in held], planners)
-    else:
+    points = [cfg.virtual_points()[k] for k in held]
+    network = None
+    if arm.task_dim != POSE_DIM:  # pose coordinates: the arm's exact kinematics (PoseGroup)
         network = load_networks(cfg, arm)
         if subsystems is not None:
             network = network.select(list(held))
-        group = SubsystemGroup(network, planners)
-    generator = Generator(
-        [group],
-        arm.limits().to(torch.float64),
-        gen.solver,
-        fixed,
-        exchange,
-        failures,
+    generator = compose(
+        arm,
+        points,
+        planners,
+        network=network,
+        solver=gen.solver,
+        fixed=gen.fixed,
+        failures={int(j): at for j, at in gen.failures.items()},
+        exchange=exchange,
     )
     return generator, cfg.initial_posture().expand(len(elements), -1)
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from vanet.app.recipes.train_recipe import load_network
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ConfigError
 from vanet.networks import ExactNetwork, KinematicsNetwork
+from vanet.networks.persistence import load_network
 
 
 def subsystem_network(
