@@ -310,7 +310,11 @@ SETS = {
 def least_squares_run(arm, points, d_x, weights, lambda0):
     x0 = arm.points(THETA0[None], points)[0]
     planners = [
-        GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+        GoalPlanner(
+            tuple((x0[k] + d_x[k]).tolist()),
+            weight=tuple(weights[k].tolist()),
+            schedule="constant",  # the least-squares point (19) of a constant W
+        )
         for k in range(len(points))
     ]
     return generate(arm, points, planners, lambda0=lambda0, tol=1e-10)
@@ -582,7 +586,11 @@ def test_equilibrium_mode_ends_at_the_least_squares_point_of_the_path_mode(plana
     runs = []
     for mode in ("path", "equilibrium"):
         planners = [
-            GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+            GoalPlanner(
+                tuple((x0[k] + d_x[k]).tolist()),
+                weight=tuple(weights[k].tolist()),
+                schedule="constant",  # the least-squares point (19) of a constant W
+            )
             for k in range(n)
         ]
         runs.append(generate(planar5, SETS[name], planners, lambda0=1e6, tol=1e-10, mode=mode))

@@ -28,7 +28,7 @@ from vanet.arms import rotations
 from vanet.arms.frames import chain_poses, motion_basis
 from vanet.arms.link import Link
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError, ArmError
 
 #: URDFs shipped with vanet.
 ASSETS = Path(__file__).resolve().parents[1] / "assets"
@@ -43,7 +43,8 @@ def _resolve(urdf: str | Path, base: Path | None) -> Path:
     for c in candidates:
         if c.is_file():
             return c
-    raise ArmError(f"urdf: file {str(urdf)!r} not found")
+    reason = f"file {str(urdf)!r} not found"
+    raise ArmArgumentError(f"urdf: {reason}", "urdf", reason)
 
 
 def _origin_matrix(xyz: Sequence[float], rpy: Sequence[float]) -> torch.Tensor:
@@ -137,12 +138,19 @@ class ChainArm:
         links: Sequence[Link] | None = None,
         name: str = "chain",
     ):
+        for argument, flag in (("planar", planar), ("orientation", orientation)):
+            if not isinstance(flag, bool):
+                reason = f"must be True or False, got {flag!r}"
+                raise ArmArgumentError(f"{argument}: {reason}", argument, reason)
         self.chain = chain.to(dtype=torch.float64)
         self.planar = planar
         self.orientation = orientation
         self.links = tuple(links) if links is not None else None
         self.name = name
         self._frames, self._structure = self._link_segments()
+        if self.links is not None and len(self.links) != self.n_joints:
+            reason = f"expected one per joint ({self.n_joints}), got {len(self.links)}"
+            raise ArmArgumentError(f"links: {reason}", "links", reason)
         self._reach = self._structure.offsets[1:]  # (m, 3)
         fixed = torch.eye(4, dtype=torch.float64).repeat(self.n_joints + 1, 1, 1)
         fixed[:, :3, :3], fixed[:, :3, 3] = self._structure.rotations, self._structure.offsets

@@ -8,7 +8,7 @@ import torch
 
 from vanet.arms.link import Link
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError, ArmError
 
 
 class PlanarArm:
@@ -23,11 +23,21 @@ class PlanarArm:
         orientation: If True, task coordinates are (x, y, φ) with φ the absolute angle of the point's
             link (l = 3, as in Fig. 2); otherwise (x, y) (l = 2).
         name: A name for messages and files.
+
+    Raises:
+        ArmArgumentError: No links, or an argument of the wrong kind (the error names it).
     """
 
     def __init__(self, links: Sequence[Link], orientation: bool = False, name: str = "planar"):
         if len(links) == 0:
-            raise ArmError("an arm needs at least one link")
+            raise ArmArgumentError("an arm needs at least one link", "links", "needs at least one")
+        for k, lk in enumerate(links):
+            if not isinstance(lk, Link):
+                reason = f"[{k}] is not a Link, got {lk!r}"
+                raise ArmArgumentError(f"links: {reason}", "links", reason)
+        if not isinstance(orientation, bool):
+            reason = f"must be True or False, got {orientation!r}"
+            raise ArmArgumentError(f"orientation: {reason}", "orientation", reason)
         self.links = tuple(links)
         self.orientation = orientation
         self.name = name

@@ -31,6 +31,8 @@ from typing import NamedTuple
 
 import torch
 
+from vanet.errors import ArmArgumentError, ParameterError
+
 #: Below this angle [rad] the coefficients use their Taylor series (the truncation error of the
 #: series kept is below θ⁶/1000 ~ 1e-27, far under float64 rounding).
 SMALL = 1e-4
@@ -271,18 +273,23 @@ class OrientationConfig:
     quaternion: tuple[float, float, float, float] | None = None
     rotvec: tuple[float, float, float] | None = None
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
         """Exactly one of the three, finite; a quaternion of unit norm."""
         given = [k for k in ("rpy", "quaternion", "rotvec") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError(f"give exactly one of rpy, quaternion, rotvec (got {given or 'none'})")
+            message = f"give exactly one of rpy, quaternion, rotvec (got {given or 'none'})"
+            raise ArmArgumentError(message, "rpy", message)
         values = getattr(self, given[0])
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"{given[0]}: must be finite, got {list(values)}")
+        size = 4 if given[0] == "quaternion" else 3
+        if len(values) != size or not all(math.isfinite(v) for v in values):
+            raise ParameterError(f"{given[0]}: must be {size} finite numbers, got {list(values)}")
         if self.quaternion is not None:
             norm = math.sqrt(sum(v * v for v in self.quaternion))
             if not abs(norm - 1.0) <= 1e-3:
-                raise ValueError(
+                raise ParameterError(
                     f"quaternion: (x, y, z, w) must have unit norm, got |q| = {norm:.6g}"
                 )
 

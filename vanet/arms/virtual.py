@@ -14,7 +14,7 @@ from typing import NamedTuple, Protocol
 
 import torch
 
-from vanet.errors import ArmError
+from vanet.errors import ArmArgumentError
 
 
 @dataclass(frozen=True)
@@ -31,15 +31,18 @@ class VirtualPoint:
 
     def __post_init__(self) -> None:
         if not isinstance(self.link, int) or isinstance(self.link, bool) or self.link < 1:
-            raise ArmError(f"virtual point link must be an integer >= 1, got {self.link!r}")
+            reason = f"must be an integer >= 1, got {self.link!r}"
+            raise ArmArgumentError(f"virtual point link {reason}", "link", reason)
         if not 0.0 < float(self.at) <= 1.0:
-            raise ArmError(f"virtual point 'at' must be in (0, 1], got {self.at!r}")
+            reason = f"must be in (0, 1], got {self.at!r}"
+            raise ArmArgumentError(f"virtual point 'at' {reason}", "at", reason)
 
     @classmethod
     def joint(cls, j: int) -> VirtualPoint:
         """The position of joint ``j`` (2 .. m), i.e. the end of link ``j - 1``."""
         if j < 2:
-            raise ArmError(f"joint {j} is fixed at the base and cannot be a virtual end-point")
+            reason = f"joint {j} is fixed at the base and cannot be a virtual end-point"
+            raise ArmArgumentError(reason, "j", reason)
         return cls(link=j - 1, at=1.0)
 
     @classmethod
@@ -155,20 +158,22 @@ class VirtualArmSet:
 
     def __post_init__(self) -> None:
         if len(self.points) == 0:
-            raise ArmError("a virtual-arm set needs at least one point")
+            reason = "a virtual-arm set needs at least one point"
+            raise ArmArgumentError(reason, "points", reason)
         m = self.arm.n_joints
         for p in self.points:
             if p.link > m:
-                raise ArmError(f"virtual point on link {p.link} is outside the {m}-link chain")
+                reason = f"virtual point on link {p.link} is outside the {m}-link chain"
+                raise ArmArgumentError(reason, "points", reason)
         if self.coordinates is not None:
             masks = tuple(tuple(bool(c) for c in mask) for mask in self.coordinates)
             l = self.arm.task_dim
             if len(masks) != len(self.points) or any(len(mask) != l for mask in masks):
-                raise ArmError(
-                    f"coordinates: expected {len(self.points)} masks of {l} task coordinates"
-                )
+                reason = f"expected {len(self.points)} masks of {l} task coordinates"
+                raise ArmArgumentError(f"coordinates: {reason}", "coordinates", reason)
             if not any(any(mask) for mask in masks):
-                raise ArmError("coordinates: no point controls any task coordinate")
+                reason = "no point controls any task coordinate"
+                raise ArmArgumentError(f"coordinates: {reason}", "coordinates", reason)
             object.__setattr__(self, "coordinates", masks)
 
     @classmethod

@@ -33,7 +33,7 @@ class GoalPlanner(Planner):
         self,
         goal,
         weight: float | tuple[float, ...] = 1.0,
-        schedule: str = "constant",
+        schedule: str = "inverse-distance",
         min_distance: float = 1e-5,
         required: bool | None = None,
         pose: bool = False,

@@ -81,8 +81,8 @@ class PlannerConfig:
     goal: tuple[float, ...] | None = None
     orientation: OrientationConfig | None = None
     weight: float | tuple[float, ...] = 1.0
-    schedule: Literal["constant", "inverse-distance"] = "constant"
-    min_distance: float = 1e-5
+    schedule: Literal["constant", "inverse-distance"] | None = None
+    min_distance: float | None = None
     required: bool | None = None
 
     def __post_init__(self) -> None:
