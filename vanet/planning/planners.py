@@ -154,9 +154,9 @@ def _own(cfg: PlannerConfig, pose: bool, obstacles: Sequence, field: FieldConfig
             "pose": pose,
         }
     if cfg.kind == "pose":  # the goal (p*, φ*) from goal and orientation, and which it gives
-        place = torch.zeros(3, dtype=torch.float64) if cfg.goal is None else torch.tensor(cfg.goal)
+        place = torch.tensor(cfg.goal or (0.0, 0.0, 0.0), dtype=torch.float64)
         turn = torch.zeros(3) if cfg.orientation is None else cfg.orientation.rotvec_of()
-        goal = torch.cat((place.to(torch.float64), turn.to(torch.float64)))
+        goal = torch.cat((place, turn.to(torch.float64)))
         return {"goal": goal, "controls": (cfg.goal is not None, cfg.orientation is not None)}
     return {"pose": pose}  # hold, base
 
