@@ -137,6 +137,7 @@ CASES = [
     ("generate.fixed", lambda: _go(fixed=[6]), "fixed"),
     ("generate.failures", lambda: _go(failures={1: -1.0}), "failures"),
     ("generate.solver", lambda: _go(solver={"lambda0": 10.0}), "solver"),
+    ("generate.solver-eta", lambda: _go(solver=vanet.SolverConfig(eta=-1.0)), "solver"),
     (
         "generate.network",
         lambda: _go(network=NetworkOptions().build(ARM, [VirtualPoint.joint(3)])),

@@ -69,8 +69,9 @@ def compose(
         points: The virtual end-points, one subsystem each.
         planners: One planner per point, in the same order.
         network: The subsystems' network (a trained one holding every point, e.g. from
-            :func:`vanet.load_network`); None: the arm's exact kinematics. Pose coordinates take
-            none (their subsystems use the exact kinematics).
+            :func:`vanet.load_network`; it is frozen: no gradients to its weights, eval mode);
+            None: the arm's exact kinematics. Pose coordinates take none (their subsystems use
+            the exact kinematics).
         solver: Integration and stopping options.
         fixed: Joints (numbered from 1, as in the paper) clamped by (26).
         failures: Joints (from 1) that fail during the motion -> the time variable s at which
@@ -94,6 +95,10 @@ def compose(
             raise ParameterError(f"planners: [{k}] is not a planner, got {planner!r}")
     if not isinstance(solver, SolverConfig):
         raise ParameterError(f"solver: expected a SolverConfig, got {solver!r}")
+    try:
+        solver.check()
+    except ValueError as exc:  # the record's own "<field>: <reason>"
+        raise ParameterError(f"solver: {exc}") from exc
     mask = torch.zeros(m, dtype=torch.bool)
     for j in fixed:
         if isinstance(j, bool) or not isinstance(j, int) or not 1 <= j <= m:
