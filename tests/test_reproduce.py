@@ -372,13 +372,22 @@ def test_a_batch_element_is_the_run_of_its_own_config():
     from vanet.app.reproduce import scenes
     from vanet.app.reproduce.batch import run_control_batch, run_generation_batch
 
-    gen = load_config(CONFIGS / "fig8c.yaml", rp.KINDS["generate"].schema())
-    variants = [scenes.apply(gen, scenes.scene("fig8", gen, s)) for s in (0, 1)]
-    for alone, batched in zip(
-        map(rp.KINDS["generate"].run, variants), run_generation_batch(variants)
-    ):
-        # every element has its own steps (Generator.run); the batch changes rounding only
-        torch.testing.assert_close(batched.theta, alone.theta, atol=1e-9, rtol=0)
+    for stop in ("goal", "rest"):
+        gen = load_config(
+            CONFIGS / "fig8c.yaml",
+            rp.KINDS["generate"].schema(),
+            [f"generation.solver.stop={stop}"],
+        )
+        variants = [scenes.apply(gen, scenes.scene("fig8", gen, s)) for s in (0, 1)]
+        for alone, batched in zip(
+            map(rp.KINDS["generate"].run, variants), run_generation_batch(variants)
+        ):
+            # every element has its own steps (Generator.run), so the same status and steps
+            assert (batched.status, batched.steps) == (alone.status, alone.steps)
+            if stop == "goal":
+                # up to the arrival the batch changes rounding only; the run on to the rest,
+                # into the singular end A → ∞, amplifies it (4e-9 rad seen after 300 steps)
+                torch.testing.assert_close(batched.theta, alone.theta, atol=1e-9, rtol=0)
     ctl = load_config(
         CONFIGS / "fig14c.yaml", rp.KINDS["control"].schema(), ["control.t_final=0.3"]
     )
