@@ -124,7 +124,7 @@ def _fragments() -> list[str]:
 #: SHA-256 of the quotes (one fragment a line) as last checked against the paper's text. A clone
 #: without the paper still detects an edited quote; with the paper beside the repository, the test
 #: also finds every fragment in it. After changing a quote, check it there and update this.
-QUOTES_SHA256 = "9b6793e4077fd5847147f9bc7d9ffb811d596d374e71d8acc9358ce5bd0f757b"
+QUOTES_SHA256 = "f7dd65561e61f21b96db9ede869d49527fd6f9d8dcc6212cdadf9b448f296567"
 
 
 def test_the_quotes_are_the_checked_ones_and_verbatim_from_the_paper():
@@ -230,9 +230,9 @@ def test_the_checks_pass_on_the_motion_and_fail_on_it_reversed(fig8c):
     back = reversed_motion(fig8c)
     ee = rp.checks.reaches("end-effector")
     assert ee(fig8c).passed and not ee(back).passed
-    # 7 of the 9 virtual points are dragged toward G (measured; the 2 on link 1 turn back with
-    # joint 1): reversed, those 7 move away
-    assert "7 of 9 move toward G" in rp.checks.virtual_points_toward_goal(fig8c).measured
+    # 6 of the 9 virtual points are dragged toward G at the flow's rest (measured; the 3 nearest
+    # the base turn back with joints 1 and 2): reversed, those 6 move away
+    assert "6 of 9 move toward G" in rp.checks.virtual_points_toward_goal(fig8c).measured
     assert not rp.checks.virtual_points_toward_goal(back).passed
     assert rp.checks.virtual_points_toward_base(fig8c).passed  # pulled by the end-effector, inward
     assert not rp.checks.virtual_points_toward_base(back).passed
@@ -372,13 +372,22 @@ def test_a_batch_element_is_the_run_of_its_own_config():
     from vanet.app.reproduce import scenes
     from vanet.app.reproduce.batch import run_control_batch, run_generation_batch
 
-    gen = load_config(CONFIGS / "fig8c.yaml", rp.KINDS["generate"].schema())
-    variants = [scenes.apply(gen, scenes.scene("fig8", gen, s)) for s in (0, 1)]
-    for alone, batched in zip(
-        map(rp.KINDS["generate"].run, variants), run_generation_batch(variants)
-    ):
-        # every element has its own steps (Generator.run); the batch changes rounding only
-        torch.testing.assert_close(batched.theta, alone.theta, atol=1e-9, rtol=0)
+    for stop in ("goal", "rest"):
+        gen = load_config(
+            CONFIGS / "fig8c.yaml",
+            rp.KINDS["generate"].schema(),
+            [f"generation.solver.stop={stop}"],
+        )
+        variants = [scenes.apply(gen, scenes.scene("fig8", gen, s)) for s in (0, 1)]
+        for alone, batched in zip(
+            map(rp.KINDS["generate"].run, variants), run_generation_batch(variants)
+        ):
+            # every element has its own steps (Generator.run), so the same status and steps
+            assert (batched.status, batched.steps) == (alone.status, alone.steps)
+            if stop == "goal":
+                # up to the arrival the batch changes rounding only; the run on to the rest,
+                # into the singular end A → ∞, amplifies it (4e-9 rad seen after 300 steps)
+                torch.testing.assert_close(batched.theta, alone.theta, atol=1e-9, rtol=0)
     ctl = load_config(
         CONFIGS / "fig14c.yaml", rp.KINDS["control"].schema(), ["control.t_final=0.3"]
     )
