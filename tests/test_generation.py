@@ -28,7 +28,7 @@ from vanet.generation import (
 )
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.networks import ExactNetwork
-from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner
+from vanet.planning.fixed_targets import BasePlanner, GoalPlanner, HoldPlanner
 
 THETA0 = torch.full((5,), 0.3, dtype=torch.float64)  # the figures' start (configs/fig8a.yaml)
 GOAL = (-0.2, 0.6)
@@ -310,7 +310,11 @@ SETS = {
 def least_squares_run(arm, points, d_x, weights, lambda0):
     x0 = arm.points(THETA0[None], points)[0]
     planners = [
-        GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+        GoalPlanner(
+            tuple((x0[k] + d_x[k]).tolist()),
+            weight=tuple(weights[k].tolist()),
+            schedule="constant",  # the least-squares point (19) of a constant W
+        )
         for k in range(len(points))
     ]
     return generate(arm, points, planners, lambda0=lambda0, tol=1e-10)
@@ -516,15 +520,23 @@ def test_element_cat_and_the_ragged_arrays_give_back_each_elements_rows(planar5)
 def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
     points = [VirtualPoint.joint(3), *NINE[5:], EE]
     planners = [BasePlanner(weight=0.3) for _ in points[:-1]] + [goal_planner()]
-    trajs = []
-    for split in (False, True):
-        gen = Generator.from_network(
-            ExactNetwork(planar5, points), planners, planar5.limits(), SolverConfig(), split=split
-        )
-        trajs.append(gen.run(THETA0))
-    assert trajs[0].status == trajs[1].status and torch.equal(trajs[0].steps, trajs[1].steps)
-    # Sums of per-holder partial sums in another order: rounding only.
-    assert torch.allclose(trajs[0].theta, trajs[1].theta, rtol=0, atol=1e-12)
+    for stop in ("goal", "rest"):
+        trajs = []
+        for split in (False, True):
+            gen = Generator.from_network(
+                ExactNetwork(planar5, points),
+                planners,
+                planar5.limits(),
+                SolverConfig(stop=stop),
+                split=split,
+            )
+            trajs.append(gen.run(THETA0))
+        assert trajs[0].status == trajs[1].status and torch.equal(trajs[0].steps, trajs[1].steps)
+        if stop == "goal":
+            # Sums of per-holder partial sums in another order: rounding only. (The run on to the
+            # rest, 841 steps into the singular end A → ∞, amplifies that rounding: there the
+            # same statuses and step counts are what the holders must agree on.)
+            assert torch.allclose(trajs[0].theta, trajs[1].theta, rtol=0, atol=1e-12)
 
 
 # -- equilibrium mode --------------------------------------------------------------------------
@@ -582,7 +594,11 @@ def test_equilibrium_mode_ends_at_the_least_squares_point_of_the_path_mode(plana
     runs = []
     for mode in ("path", "equilibrium"):
         planners = [
-            GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+            GoalPlanner(
+                tuple((x0[k] + d_x[k]).tolist()),
+                weight=tuple(weights[k].tolist()),
+                schedule="constant",  # the least-squares point (19) of a constant W
+            )
             for k in range(n)
         ]
         runs.append(generate(planar5, SETS[name], planners, lambda0=1e6, tol=1e-10, mode=mode))
