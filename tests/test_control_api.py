@@ -30,6 +30,7 @@ def test_control_arm_is_the_config_run_in_one_call():
         theta0=cfg.theta0,
         weights=[sub.weight],
         damping=[sub.damping],
+        multiplier=cfg.control.multiplier.build(),  # Fig. 12's α₀ = 1, not the default 1e-7
         options=vanet.ControlOptions(t_final=0.5, backend="eager"),
     )
     assert got.status == want.status and got.steps == want.steps and got.backend == "eager"

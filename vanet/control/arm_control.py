@@ -12,8 +12,9 @@ virtual arm, the potential, the multiplier — and simulates the closed loop fro
     )
     run.status, run.theta[-1]
 
-The defaults are the rules of the shipped configs: γ_max = 50, α = 1e-7 scaled by γ'(q), q(0) =
-0.1, ε = 1, gravity g₀ compensated, no joint stops, dopri5 at rtol 1e-6 from a 1 ms step.
+The defaults are the rules of the shipped configs: γ_max = 50, α = 1e-7 scaled by γ'(q) (Fig. 14's
+printed law; the Fig. 12 configs set α₀ = 1, docs/control.md), q(0) = 0.1, ε = 1, gravity g₀
+compensated, no joint stops, dopri5 at rtol 1e-6 from a 1 ms step.
 """
 
 from __future__ import annotations
