@@ -1,8 +1,10 @@
 """The compiled control kernel (``control.backend: compiled``) against the eager loop; slow: it compiles.
 
-One kernel is compiled for the whole module (Fig. 14(a)'s closed loop: the 5-link arm, two
+One step kernel is compiled for the whole module (Fig. 14(a)'s closed loop: the 5-link arm, two
 subsystems, dopri5) into the session's temporary cache (tests/conftest.py), and reused: by the
-batch, by ``auto``, and by a second process, which loads it without compiling. The kernel's
+batch, by ``auto``, and by a second process, which loads it without compiling. The compiled
+right-hand side alone is held against the controller's to 1e-12 on three more shipped configs,
+one for each of the plants' code paths (a cold compile each: ~20-60 s of CPU). The kernel's
 arithmetic against the reference on every shipped config is tests/test_control_kernels.py (run
 eagerly, it is what inductor compiles); the full runs are in benchmarks/control.py.
 """
@@ -20,11 +22,15 @@ import numpy as np
 import pytest
 import torch
 from conftest import CONFIGS, ROOT
-from test_control_kernels import kernel_run
+from test_control_kernels import closed_loop, kernel_run, random_states
 
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import ControlConfig, run_batch
+from vanet.control.compiled_loop import gains
 from vanet.kernels import cache
+from vanet.kernels.control_rhs import Gains, rhs
+from vanet.kernels.control_step import MODULES
+from vanet.kernels.control_structure import structure_of
 
 pytestmark = pytest.mark.slow
 
@@ -102,7 +108,11 @@ def test_auto_uses_the_cached_kernel(compiled_batch):
 SECOND = """
 import json, sys
 from vanet.app.cli import main
+from vanet.control.compiled_loop import gains
 from vanet.kernels import cache
+from vanet.kernels.control_rhs import Gains, rhs
+from vanet.kernels.control_step import MODULES
+from vanet.kernels.control_structure import structure_of
 status = main(sys.argv[1:])
 print(json.dumps({"status": status, "stats": dict(cache.STATS)}))
 """
@@ -129,3 +139,34 @@ def test_a_second_process_loads_the_kernel_without_compiling(compiled_batch, tmp
     assert str(data["backend"]) == "compiled"
     meta = json.loads((out / "trajectory.json").read_text())
     assert meta["backend"] == "compiled (kernel from the cache)"
+
+
+#: The right-hand side compiled on its own: the planar plant with Q3's manipulability and its
+#: closed-form gradient (fig12c), nine subsystems holding their places (fig14b), the URDF chain's
+#: CRBA/RNEA and its points (iiwa14_control). The other shipped configs are these plants with
+#: fewer terms (tests/test_control_kernels.py holds every one's kernel arithmetic, run eagerly).
+COMPILED_RHS = ("fig12c", "fig14b", "iiwa14_control")
+
+
+@pytest.mark.parametrize("name", COMPILED_RHS)
+def test_the_compiled_right_hand_side_equals_the_controllers(name):
+    cfg, controller, theta0, q0 = closed_loop(name)
+    s = structure_of(controller, cfg.control.integrator.build())
+    y = random_states(controller, theta0.expand(4, -1), q0.expand(4))
+    g = gains(controller, 4, y)
+    key = cache.KernelKey("control.rhs", s.description(), torch.float64, "cpu", None, MODULES)
+    kernel = cache.compiled(key, lambda y, *g: (rhs(s, y, Gains(*g)),), [y, *g], (True,) * 7)
+    with torch.inference_mode():
+        got, want = kernel(y, *g)[0], controller.rhs(None, y)
+    assert got.dtype == torch.float64
+    m = theta0.shape[-1]
+    acc = slice(m, 2 * m)
+    # θ̇, q̇, Ḣ: the same formulas summed in other orders (inductor's loops), ~1e-16 relative
+    rest = (torch.cat((v[:, :m], v[:, 2 * m :]), -1) for v in (got, want))
+    torch.testing.assert_close(*rest, rtol=1e-12, atol=1e-12)
+    # θ̈ = M⁻¹(...): a backward-stable m×m solve in other orders differs by up to about
+    # m ε cond(M) of |θ̈| (normwise); cond(M) is ~60 (fig12c), ~1.5e3 (fig14b) and ~5e3
+    # (iiwa14, whose wrist inertias are small) at these states: 1e-13 to 8e-12
+    cond = torch.linalg.cond(controller.dynamics.mass_matrix(y[:, :m]))
+    bound = m * torch.finfo(torch.float64).eps * cond * want[:, acc].abs().amax(-1) + 1e-12
+    assert bool(((got[:, acc] - want[:, acc]).abs().amax(-1) <= bound).all())

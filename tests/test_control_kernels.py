@@ -73,8 +73,11 @@ def test_the_kernels_right_hand_side_equals_the_controllers(name, overrides):
     with torch.inference_mode():
         want = controller.rhs(None, y)
         got = rhs(s, y, Gains(*gains(controller, y.shape[0], y)))
-    # the same formulas summed in other orders: ~1e-16 per operation, amplified by M's
-    # condition number (below ~1e3 for these arms) in θ̈ = M⁻¹(...)
+    # the bar, 1e-12: the same formulas, mostly in the same order (~1e-16 per
+    # operation), amplified in θ̈ = M⁻¹(...) by cond(M): ~60 (fig12), ~1.5e3 (fig14), ~5e3
+    # (iiwa14), so 1e-12 holds only while the solve's rounding stays well below its bound
+    # m ε cond(M) (8e-12 for the iiwa); the compiled kernel, whose loops reorder the sums more,
+    # is held to that bound (tests/test_control_compiled.py)
     torch.testing.assert_close(got, want, rtol=1e-12, atol=1e-12)
 
 
