@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import CONFIGS, ROOT
-from test_control_kernels import closed_loop, kernel_run, random_states
+from control_cases import closed_loop, kernel_run, random_states
 
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import ControlConfig, run_batch

@@ -13,13 +13,13 @@ import dataclasses
 import pytest
 import torch
 from conftest import CONFIGS
+from control_cases import attempt_inputs, closed_loop, kernel_run, random_states
 
 from vanet.app.config import load_config
-from vanet.app.recipes.control_recipe import ControlConfig, build_batch
+from vanet.app.recipes.control_recipe import ControlConfig
 from vanet.control import Controller, ControlOptions, simulate_batch
 from vanet.control.compiled_loop import gains
 from vanet.control.control_backend import Plan
-from vanet.control.simulation import _simulate
 from vanet.errors import ArgumentError, ConfigError, VanetError
 from vanet.integrators import jacobian_by_differences
 from vanet.kernels.control_rhs import Gains, rhs
@@ -43,25 +43,6 @@ SHIPPED = [
 ]
 
 
-def closed_loop(
-    name: str, overrides=()
-) -> tuple[ControlConfig, Controller, torch.Tensor, torch.Tensor]:
-    cfg = load_config(CONFIGS / f"{name}.yaml", ControlConfig, overrides)
-    controller, theta0, q0 = build_batch(cfg)
-    return cfg, controller, theta0, q0
-
-
-def random_states(
-    controller, theta0, q0, seed: int = 0, speed: float = 1.0, spread: float = 0.3
-) -> torch.Tensor:
-    """States ``spread`` [rad] around θ(0) with velocities of order ``speed`` [rad/s], one per run."""
-    gen = torch.Generator().manual_seed(seed)
-    b, m = theta0.shape
-    theta = theta0 + spread * torch.randn(b, m, generator=gen, dtype=F64)
-    dtheta = speed * torch.randn(b, m, generator=gen, dtype=F64)
-    return torch.cat((theta, dtheta, q0[:, None], torch.zeros(b, 1, dtype=F64)), -1)
-
-
 @pytest.mark.parametrize(("name", "overrides"), SHIPPED)
 def test_the_kernels_right_hand_side_equals_the_controllers(name, overrides):
     cfg, controller, theta0, q0 = closed_loop(name, overrides)
@@ -79,20 +60,6 @@ def test_the_kernels_right_hand_side_equals_the_controllers(name, overrides):
     # m ε cond(M) (8e-12 for the iiwa); the compiled kernel, whose loops reorder the sums more,
     # is held to that bound (tests/test_control_compiled.py)
     torch.testing.assert_close(got, want, rtol=1e-12, atol=1e-12)
-
-
-def attempt_inputs(cfg, controller, y):
-    """The kernel's inputs for one attempt from the states ``y`` (no sample due)."""
-    b = y.shape[0]
-    c = cfg.control
-    settings = torch.tensor(
-        [c.t_final, c.record_dt, c.rest_velocity, c.rest_delta, 1e-3], dtype=F64
-    )
-    slope = controller.rhs(None, y)
-    h = torch.full((b,), 2e-4, dtype=F64)
-    far = torch.full((b,), 1e9, dtype=F64)
-    return (torch.zeros(b, dtype=F64), y, h, slope, far, torch.zeros(b, dtype=torch.long),
-            *gains(controller, b, y), settings)  # fmt: skip
 
 
 @pytest.mark.parametrize(("name", "overrides"), SHIPPED)
@@ -130,33 +97,6 @@ def test_one_kernel_step_equals_the_integrators_attempt(name, overrides):
     slack = (1e-8 if integrator.needs_jacobian else 1e-13) * units
     expected = integrator.resize(h, want.error)
     assert bool(((h_next - expected).abs() <= expected * slack / want.error).all())
-
-
-class Nudged(Controller):
-    """The reference closed loop with every rate one ulp larger: f (1 + 2⁻⁵²)."""
-
-    def rhs(self, t, y):
-        return super().rhs(t, y) * (1 + 2.0**-52)
-
-    def select(self, rows):
-        c = super().select(rows)
-        return Nudged(c.dynamics, c.subsystems, c.potential, c.multiplier)
-
-
-def kernel_run(cfg: ControlConfig, backend_kernel=True, nudged=False):
-    """A run through the kernel loop (its step function run eagerly), or through the eager loop."""
-    controller, theta0, q0 = build_batch(cfg)
-    if nudged:
-        controller = Nudged(
-            controller.dynamics, controller.subsystems, controller.potential, controller.multiplier
-        )
-    integrator = cfg.control.integrator.build()
-    options = dataclasses.replace(cfg.control.options(), backend="eager")
-    plan = Plan(options, controller, integrator, theta0)
-    if backend_kernel:
-        structure = structure_of(controller, integrator)
-        plan.kernel = step_function(structure)
-    return _simulate(controller, theta0, q0, integrator, options, None, plan)
 
 
 #: Short runs: the kernel loop against the eager loop step by step (the full runs: benchmarks).
