@@ -88,16 +88,42 @@ def with_backend(cfg: ControlConfig, backend: str) -> ControlConfig:
     return dataclasses.replace(cfg, control=dataclasses.replace(cfg.control, backend=backend))
 
 
-def cold_compile(name: str) -> dict[str, float]:
-    """Compile ``name``'s kernel into an empty cache: CPU (this process and the C++ compiler's) and
-    wall seconds, and the simulated result's steps (the run is 0.01 s)."""
+def cold_compile(name: str, inductor_dir: Path) -> dict[str, float]:
+    """Compile ``name``'s kernel cold: CPU (this process and the C++ compiler's) and wall seconds.
+
+    The kernel cache holds only other structures' kernels, and inductor's own cache
+    (``TORCHINDUCTOR_CACHE_DIR``) is the empty ``inductor_dir``, so nothing of this structure's
+    compile is reused; the kernel stays in the cache for the warm runs (the run is 0.01 s)."""
     cfg = with_backend(kernel_case(name, ("control.t_final=0.01",)), "compiled")
+    before = {e.path for e in cache.entries()}
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(inductor_dir)
     start = time.perf_counter()
     batch = run_batch(cfg)
-    (entry,) = [e for e in cache.entries() if e.key.get("structure", {}).get("plant")]
-    cache.clear()  # the next structure's compile starts from an empty cache too
-    return {"cpu": float(entry.cpu_seconds or math.nan), "wall": time.perf_counter() - start,
-            "note": batch.backend_note}  # fmt: skip
+    wall = time.perf_counter() - start
+    del os.environ["TORCHINDUCTOR_CACHE_DIR"]
+    (entry,) = [e for e in cache.entries() if e.path not in before and e.path.suffix == ".pt2"]
+    return {"cpu": float(entry.cpu_seconds or math.nan), "wall": wall, "note": batch.backend_note}
+
+
+def pinocchio_loop(name: str, horizon: float) -> float:
+    """Real-time factor of the peer: ``name``'s closed loop on pinocchio (:func:`pinocchio_rhs`)
+    integrated by scipy's ``solve_ivp`` over ``horizon`` [s] at the config's tolerances (RK45 for
+    dopri5, LSODA for the stiff Rosenbrock configs), simulated s per CPU s."""
+    from scipy.integrate import solve_ivp  # only this benchmark uses scipy
+
+    cfg = kernel_case(name)
+    _, theta0, rhs = pinocchio_rhs(pinocchio_model(cfg), cfg)
+    m = theta0.shape[0]
+    integ = cfg.control.integrator
+    method = "RK45" if integ.name in ("dopri5", "bosh3", "rk4") else "LSODA"
+
+    def f(_t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate((y[m:], rhs(y[:m], y[m:])))
+
+    y0 = np.concatenate((theta0.numpy(), np.zeros(m)))
+    start = time.process_time()
+    solve_ivp(f, (0.0, horizon), y0, method=method, rtol=integ.rtol, atol=integ.atol)
+    return horizon / (time.process_time() - start)
 
 
 def whole_run(cfg: ControlConfig, out: Path) -> tuple[float, float, ControlBatch]:
@@ -160,9 +186,15 @@ def step_costs(name: str, rows: int, repeats: int) -> tuple[float, float]:
     with torch.inference_mode():
         loop = _Loop(ctl, integrator, 1e9, 1e9, y)
         loop.t_sample[:] = 1e9
-        eager = best_of(loop.advance, repeats, rounds=3)
+        start = (loop.t, loop.y, loop.h, loop.slope, loop.fresh)
         inputs = [loop.t, loop.y, loop.h, ctl.rhs(loop.t, loop.y), loop.t_sample, loop.steps,
                   *gains(ctl, rows, y), torch.tensor([1e9, 1e9, 1e-4, 1e-4, 1e-3], dtype=y.dtype)]  # fmt: skip
+
+        def eager_step() -> None:  # every repeat the same first step (the loop replaces its state)
+            loop.t, loop.y, loop.h, loop.slope, loop.fresh = start
+            loop.advance()
+
+        eager = best_of(eager_step, repeats, rounds=3)
         compiled = best_of(lambda: kernel(*inputs), repeats, rounds=3)
     return compiled, eager
 
@@ -188,16 +220,18 @@ def kernel_lines(quick: bool) -> list[str]:
     with tempfile.TemporaryDirectory() as tmp:
         os.environ[cache.ENV] = tmp
         for name in ("fig12a", "fig14a", "iiwa14_control"):
-            c = cold_compile(name)
+            c = cold_compile(name, Path(tmp) / f"inductor-{name}")
             met = "yes" if c["cpu"] <= 60 else "**no**"
             emit(lines, f"| {name} | {c['cpu']:.0f} | {c['wall']:.0f} | {met} |")
-        for name in ("fig12a", "fig14a", "iiwa14_control"):  # warm: compiled again, kept
-            run_batch(with_backend(kernel_case(name, ("control.t_final=0.01",)), "compiled"))
         lines += [
             "",
+            "The peer is the same closed loop on pinocchio (`pinocchio_rhs`: C++ kinematics,",
+            "Jacobians and ABA called from numpy) integrated by scipy's `solve_ivp` over the same",
+            "simulated time at the config's tolerances (RK45 for dopri5, LSODA for rodas3).",
+            "",
             "| run | simulated [s] | eager: whole run | eager: simulation | compiled: whole run "
-            "| compiled: simulation | target | met? |",
-            "|---|---:|---:|---:|---:|---:|---:|---|",
+            "| compiled: simulation | pinocchio + scipy | target | met? |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---|",
         ]
         for name, target in (("fig12a", 200.0), ("iiwa14_control", 50.0)):
             factors = []
@@ -205,11 +239,12 @@ def kernel_lines(quick: bool) -> list[str]:
                 out = Path(tmp) / f"{name}-{backend}"
                 whole, alone, batch = whole_run(with_backend(kernel_case(name), backend), out)
                 factors += [simulated(batch) / whole, simulated(batch) / alone]
+            peer = pinocchio_loop(name, simulated(batch))
             met = "yes" if factors[2] >= target else "**no**"
             emit(
                 lines,
                 f"| {name} | {simulated(batch):.2f} | {factors[0]:.1f}x | {factors[1]:.1f}x "
-                f"| {factors[2]:.0f}x | {factors[3]:.0f}x | {target:.0f}x | {met} |",
+                f"| {factors[2]:.0f}x | {factors[3]:.0f}x | {peer:.0f}x | {target:.0f}x | {met} |",
             )
         batched = kernel_case("fig14a", (f"control.random_goals={runs}", f"control.t_final={span}"))
         start = time.process_time()
@@ -221,24 +256,28 @@ def kernel_lines(quick: bool) -> list[str]:
         eager_rate = simulated(eager_batch) / (time.process_time() - start)
         counts = Counter(s.value for s in batch.status)
         met = "yes" if rate >= 5000 else "**no**"
-        lines += [
-            "",
-            f"{runs:,} batched fig14a runs (`control.random_goals={runs}`, t_final {span:g} s, the",
-            f"rest test on): compiled **{rate:,.0f} simulated s per CPU s** (target 5,000: {met}),",
+        lines.append("")
+        emit(
+            lines,
+            f"{runs:,} batched fig14a runs (`control.random_goals={runs}`, t_final {span:g} s, the\n"
+            f"rest test on): compiled **{rate:,.0f} simulated s per CPU s** (target 5,000: {met}),\n"
             "statuses " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; eager (over "
             f"0.5 s each, its pace at the start) {eager_rate:,.0f}.",
-            "",
-        ]
+        )
+        lines.append("")
         starts = [
             second_process(name, Path(tmp) / f"{name}-second")
             for name in ("fig12a", "iiwa14_control")
         ]
         met = "yes" if max(starts) <= 3.0 else "**no**"
-        lines += [
-            "A second process (`vanet control CONFIG --quiet`, the kernel in the cache) starts its",
-            f"first step {starts[0]:.2f} s (fig12a) and {starts[1]:.2f} s (iiwa14_control) after the",
-            f"command starts, wall (target 3 s: {met}): interpreter, imports, config, the",
+        emit(
+            lines,
+            "A second process (`vanet control CONFIG --quiet`, the kernel in the cache) starts its\n"
+            f"first step {starts[0]:.2f} s (fig12a) and {starts[1]:.2f} s (iiwa14_control) after the\n"
+            f"command starts, wall (target 3 s: {met}): interpreter, imports, config, the\n"
             "controller, the kernel's load.",
+        )
+        lines += [
             "",
             "One step's CPU time [µs] at batch B, every row running (Fig. 14(a)'s loop, dopri5):",
             "the compiled kernel's call and the eager loop's step; per row in brackets.",
@@ -252,10 +291,11 @@ def kernel_lines(quick: bool) -> list[str]:
             emit(lines, f"| {rows} | {comp:,.0f} ({comp / rows:.2f}) | {eag:,.0f} ({eag / rows:.2f}) "
                         f"| {eag / comp:.1f}x |")  # fmt: skip
         comp, eag = step_costs("iiwa14_control", 1, 200 if quick else 1000)
-        lines += [
-            "",
+        lines.append("")
+        emit(
+            lines,
             f"iiwa14_control (rodas3) at B = 1: compiled {comp:,.0f} µs a step, eager {eag:,.0f} µs.",
-        ]
+        )
         del os.environ[cache.ENV]
     return lines
 
@@ -725,6 +765,10 @@ def main() -> None:
     lines += kernel_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
+    lines[3] += (
+        f" Load average {os.getloadavg()[0]:.1f} at the end; on a shared machine under load the"
+        " numbers are provisional."
+    )
     out = RESULTS / "control.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
