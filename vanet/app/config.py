@@ -31,7 +31,7 @@ import yaml
 from vanet.arms.link import Link
 from vanet.arms.planar import PlanarArm
 from vanet.arms.virtual import VirtualArmSet, VirtualPoint
-from vanet.errors import ArgumentError, ArmError, ConfigError
+from vanet.errors import ArgumentError, ArmError, ConfigError, ParameterError
 from vanet.io import dump_yaml, to_dict  # noqa: F401 - the resolved config as data and YAML
 from vanet.limits import MAX_MAGNITUDE
 
@@ -191,14 +191,13 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         check = getattr(obj, "check", None)
         if check is not None:
             check()
-    except ArmError as exc:
+    except ArgumentError as exc:
+        field = re.split(r"[.\[]", exc.argument, maxsplit=1)[0]
+        if field in fields:  # the record names its field: "key.field[.sub]: reason"
+            raise ValueError(f"{prefix}{exc.argument}: {exc.reason}") from exc
         raise ValueError(f"{key or 'config'}: {exc}") from exc
-    except ValueError as exc:
-        msg = str(exc)
-        head = re.split(r"[.\[:]", msg, maxsplit=1)[0]
-        if head in fields:  # "field: reason" -> "key.field: reason"
-            raise ValueError(f"{prefix}{msg}") from exc
-        raise ValueError(f"{key or 'config'}: {msg}") from exc
+    except (ArmError, ValueError) as exc:
+        raise ValueError(f"{key or 'config'}: {exc}") from exc
     return obj
 
 
@@ -308,7 +307,7 @@ def built(factory: Callable[..., T], *args: Any, key: str = "", **kwargs: Any) -
         return factory(*args, **kwargs)
     except ArgumentError as exc:
         where = f"{key}.{exc.argument}" if key else exc.argument
-        raise ValueError(f"{where}: {exc.reason}") from exc
+        raise ParameterError(f"{where}: {exc.reason}") from exc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -354,9 +353,9 @@ class ArmConfig:
     def check(self) -> None:
         """Refuse an empty planar chain and the URDF backend without a URDF."""
         if self.backend == "analytic" and not self.links:
-            raise ValueError("links: an analytic arm needs at least one link")
+            raise ParameterError("links: an analytic arm needs at least one link")
         if self.backend == "urdf" and self.urdf is None:
-            raise ValueError("urdf: the urdf backend needs a URDF file")
+            raise ParameterError("urdf: the urdf backend needs a URDF file")
         if self.backend == "urdf":
             self.build()  # a missing or broken URDF is a config error
 
@@ -404,21 +403,23 @@ class PointConfig:
         """Read ``end-effector`` / ``end``."""
         if value in ("end-effector", "end"):
             return {"link": -1}
-        raise ValueError(f"{key}: unknown point {value!r} (use end-effector, {{joint: j}}, ...)")
+        raise ParameterError(
+            f"{key}: unknown point {value!r} (use end-effector, {{joint: j}}, ...)"
+        )
 
     def check(self) -> None:
         """Exactly one of link, joint and midpoint."""
         given = [k for k in ("link", "joint", "midpoint") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of link, joint, midpoint")
+            raise ParameterError("give exactly one of link, joint, midpoint")
         if self.joint is not None and self.joint < 2:
-            raise ValueError(f"joint: must be >= 2 (joint 1 is at the base), got {self.joint}")
+            raise ParameterError(f"joint: must be >= 2 (joint 1 is at the base), got {self.joint}")
         if self.link is not None and self.link != -1 and self.link < 1:
-            raise ValueError(f"link: must be >= 1, got {self.link}")
+            raise ParameterError(f"link: must be >= 1, got {self.link}")
         if self.midpoint is not None and self.midpoint < 1:
-            raise ValueError(f"midpoint: must be >= 1, got {self.midpoint}")
+            raise ParameterError(f"midpoint: must be >= 1, got {self.midpoint}")
         if not 0 < self.at <= 1:
-            raise ValueError(f"at: must be in (0, 1], got {self.at}")
+            raise ParameterError(f"at: must be in (0, 1], got {self.at}")
 
     def to_point(self, n_links: int) -> VirtualPoint:
         """The :class:`VirtualPoint` on an ``n_links``-link chain."""
@@ -474,25 +475,25 @@ def check_scene(cfg: Any) -> None:
     """Validate the fields a scene shares (used by every top-level schema with arm/points/theta0)."""
     m = cfg.arm.n_joints
     if not cfg.points:
-        raise ValueError("points: give at least one virtual end-point (one per subsystem)")
+        raise ParameterError("points: give at least one virtual end-point (one per subsystem)")
     for i, p in enumerate(cfg.points):
         try:
             vp = p.to_point(m)
         except ArmError as exc:
-            raise ValueError(f"points[{i}]: {exc}") from exc
+            raise ParameterError(f"points[{i}]: {exc}") from exc
         if p.joint is not None and p.joint > m:
-            raise ValueError(
+            raise ParameterError(
                 f"points[{i}]: joint {p.joint} is outside the {m}-link chain "
                 f"(joints 2..{m}; the tip is end-effector)"
             )
         if vp.link > m:
-            raise ValueError(f"points[{i}]: link {vp.link} is outside the {m}-link chain")
+            raise ParameterError(f"points[{i}]: link {vp.link} is outside the {m}-link chain")
     theta0 = getattr(cfg, "theta0", None)
     if theta0 is not None:
         if len(theta0) != m:
-            raise ValueError(f"theta0: expected {m} joint angles, got {len(theta0)}")
+            raise ParameterError(f"theta0: expected {m} joint angles, got {len(theta0)}")
         for j, (t, (lo, hi)) in enumerate(zip(theta0, cfg.arm.joint_limits())):
             if not lo <= t <= hi:
-                raise ValueError(
+                raise ParameterError(
                     f"theta0[{j}]: {t:g} rad is outside joint {j + 1}'s limits [{lo:g}, {hi:g}]"
                 )

@@ -45,7 +45,7 @@ import torch
 
 from vanet.arms import rotations
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ConfigError
+from vanet.errors import ConfigError, ParameterError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.generation.pose import PoseGroup, pose_distance
 from vanet.generation.trajectory import Trajectory
@@ -74,11 +74,11 @@ class PoseRetry:
     def check(self) -> None:
         """A factor > 1 and positive tolerances (finite)."""
         if not (math.isfinite(self.factor) and self.factor > 1):
-            raise ValueError(f"factor: must be finite and > 1, got {self.factor}")
+            raise ParameterError(f"factor: must be finite and > 1, got {self.factor}")
         for name in ("position_tol", "angle_tol"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {v}")
+                raise ParameterError(f"{name}: must be finite and > 0, got {v}")
 
     def measure(self, distance: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
         """The success measure q = max(distance / position_tol, angle / angle_tol), (B,)."""

@@ -6,6 +6,7 @@ import dataclasses
 import enum
 from typing import Literal
 
+from vanet.errors import ParameterError
 from vanet.integrators import INTEGRATORS
 
 
@@ -73,19 +74,19 @@ class SolverConfig:
         """Positive constants, a known integrator, mode, record and stop rule."""
         for name in ("eta", "atol", "rtol", "tol", "stationary_tol", "trap_gain", "first_step"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+                raise ParameterError(f"{name}: must be > 0, got {getattr(self, name)}")
         lam = self.lambda0 if isinstance(self.lambda0, tuple) else (self.lambda0,)
         if not lam or any(not v > 0 for v in lam):
-            raise ValueError(f"lambda0: every λ^i(0) must be > 0, got {self.lambda0!r}")
+            raise ParameterError(f"lambda0: every λ^i(0) must be > 0, got {self.lambda0!r}")
         if self.integrator not in INTEGRATORS:
             names = ", ".join(INTEGRATORS)
-            raise ValueError(f"integrator: must be one of {names}, got {self.integrator!r}")
+            raise ParameterError(f"integrator: must be one of {names}, got {self.integrator!r}")
         if self.max_steps < 1:
-            raise ValueError(f"max_steps: must be >= 1, got {self.max_steps}")
+            raise ParameterError(f"max_steps: must be >= 1, got {self.max_steps}")
         if not 0 < self.min_step < 1:
-            raise ValueError(f"min_step: must be in (0, 1), got {self.min_step}")
+            raise ParameterError(f"min_step: must be in (0, 1), got {self.min_step}")
         if self.mode == "equilibrium" and self.integrator != "implicit-euler":
-            raise ValueError(
+            raise ParameterError(
                 "mode: equilibrium takes the Newton limit of the implicit-euler step, got "
                 f"integrator {self.integrator!r}"
             )
@@ -95,7 +96,7 @@ class SolverConfig:
             ("stop", ("rest", "goal")),
         ):
             if getattr(self, name) not in allowed:
-                raise ValueError(
+                raise ParameterError(
                     f"{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
                 )
 

@@ -97,7 +97,7 @@ class Rank:
     @staticmethod
     def launched() -> bool:
         """Whether this process is one rank of several (torchrun or :func:`spawn` set the env)."""
-        return int(os.environ.get("WORLD_SIZE", "1")) > 1 and "MASTER_PORT" in os.environ
+        return Rank.from_env().world > 1 and "MASTER_PORT" in os.environ
 
     def device(self, want: str | None = None) -> torch.device:
         """The device this rank computes on.

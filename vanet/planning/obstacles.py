@@ -349,9 +349,9 @@ def link_distances(
         return a.new_full((*a.shape[:-1], 0), math.inf)
     r = torch.as_tensor(radii, dtype=joints.dtype, device=joints.device)
     if r.ndim == 1 and r.shape[0] != a.shape[-2]:
-        raise ValueError(f"radii: expected 1 or {a.shape[-2]} values, got {r.shape[0]}")
+        raise ParameterError(f"radii: expected 1 or {a.shape[-2]} values, got {r.shape[0]}")
     if not bool((r >= 0).all()) or not bool(torch.isfinite(r).all()):
-        raise ValueError(f"radii: must be finite and >= 0, got {r.tolist()}")
+        raise ParameterError(f"radii: must be finite and >= 0, got {r.tolist()}")
     d = torch.stack([o.segment_distance(a, b) for o in obstacles], dim=-1)
     return d - (r[..., None] if r.ndim == 1 else r)
 

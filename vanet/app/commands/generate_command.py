@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from collections import Counter
 
 import torch
@@ -30,6 +29,7 @@ from vanet.app.recipes.generate_recipe import run as run_generation
 from vanet.errors import UsageError
 from vanet.generation import Status, Trajectory
 from vanet.io import out_directory
+from vanet.parallel.group import Rank
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
 #: Batches up to this size get one summary line per element; larger ones a table.
@@ -107,7 +107,7 @@ def default_name(cfg: GenerateConfig) -> str:
 
 def check_processes(cfg: GenerateConfig, args: argparse.Namespace, path: str) -> None:
     """Refuse more processes than there are subsystems (or goals, with ``--split goals``)."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
+    world = Rank.from_env().world  # torchrun's WORLD_SIZE
     procs, flag = (world, "WORLD_SIZE") if world > 1 else (args.nproc, "--nproc")
     if procs <= 1:
         return

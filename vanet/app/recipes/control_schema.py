@@ -17,6 +17,7 @@ from vanet.app.config import SceneConfig, built, check_scene
 from vanet.control import Multiplier, Plant
 from vanet.control.potentials import POTENTIALS
 from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
+from vanet.errors import ParameterError
 from vanet.integrators import ODE_INTEGRATORS, EmbeddedRK, ODEIntegrator, Rosenbrock
 from vanet.limits import MAX_COUNT
 
@@ -44,9 +45,9 @@ class SubsystemConfig:
     def check(self) -> None:
         """Positive weights, non-negative damping."""
         if not all(w > 0 for w in self.weight):
-            raise ValueError(f"weight: every w_j must be > 0, got {list(self.weight)}")
+            raise ParameterError(f"weight: every w_j must be > 0, got {list(self.weight)}")
         if not all(b >= 0 for b in self.damping):
-            raise ValueError(f"damping: every B_jj must be >= 0, got {list(self.damping)}")
+            raise ParameterError(f"damping: every B_jj must be >= 0, got {list(self.damping)}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,11 +60,11 @@ class PotentialConfig:
     def check(self) -> None:
         """A registered name and ε > 0."""
         if self.name not in POTENTIALS:
-            raise ValueError(
+            raise ParameterError(
                 f"name: unknown potential {self.name!r} (known: {', '.join(POTENTIALS)})"
             )
         if not self.epsilon > 0:
-            raise ValueError(f"epsilon: must be > 0 (Q > 0), got {self.epsilon}")
+            raise ParameterError(f"epsilon: must be > 0 (Q > 0), got {self.epsilon}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,7 +108,7 @@ class IntegratorConfig:
     def check(self) -> None:
         """A registered name; the integrator checks dt and the tolerances."""
         if self.name not in ODE_INTEGRATORS:
-            raise ValueError(
+            raise ParameterError(
                 f"name: unknown integrator {self.name!r} (known: {', '.join(ODE_INTEGRATORS)})"
             )
         built(self.build)
@@ -175,21 +176,21 @@ class ControlSettings:
         """Positive times and tolerances, one batch source (the plant checks gravity, stops)."""
         for key in ("t_final", "record_dt", "rest_velocity", "rest_delta", "goal_tolerance"):
             if not getattr(self, key) > 0:
-                raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
+                raise ParameterError(f"{key}: must be > 0, got {getattr(self, key)}")
         if self.t_final / self.record_dt > MAX_COUNT:
-            raise ValueError(f"record_dt: t_final / record_dt exceeds {MAX_COUNT:.0e} samples")
+            raise ParameterError(f"record_dt: t_final / record_dt exceeds {MAX_COUNT:.0e} samples")
         integrator = ODE_INTEGRATORS.get(self.integrator.name)
         fixed = integrator is not None and not issubclass(integrator, (EmbeddedRK, Rosenbrock))
         if fixed and self.t_final / self.integrator.dt > MAX_COUNT:
-            raise ValueError(f"integrator.dt: t_final / dt exceeds {MAX_COUNT:.0e} steps")
+            raise ParameterError(f"integrator.dt: t_final / dt exceeds {MAX_COUNT:.0e} steps")
         if self.random_goals > MAX_COUNT:
-            raise ValueError(f"random_goals: at most {MAX_COUNT:.0e}, got {self.random_goals}")
+            raise ParameterError(f"random_goals: at most {MAX_COUNT:.0e}, got {self.random_goals}")
         if self.goals and self.random_goals:
-            raise ValueError("goals: give goals or random_goals, not both")
+            raise ParameterError("goals: give goals or random_goals, not both")
         if self.random_goals < 0:
-            raise ValueError(f"random_goals: must be >= 0, got {self.random_goals}")
+            raise ParameterError(f"random_goals: must be >= 0, got {self.random_goals}")
         if not isinstance(self.gravity, float) and not all(math.isfinite(g) for g in self.gravity):
-            raise ValueError(f"gravity: expected finite numbers, got {list(self.gravity)}")
+            raise ParameterError(f"gravity: expected finite numbers, got {list(self.gravity)}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,33 +205,33 @@ class ControlConfig(SceneConfig):
         ctl = self.control
         arm = self.arm.build()
         if self.arm.backend == "urdf" and not arm.planar and self.arm.orientation:
-            raise ValueError(
+            raise ParameterError(
                 "arm.orientation: control on a spatial chain takes positions (l = 3); "
                 "differences of rotation vectors are no rotation error (docs/spatial.md)"
             )
         if self.arm.backend == "analytic" and not isinstance(ctl.gravity, float):
-            raise ValueError(
+            raise ParameterError(
                 "control.gravity: a vector needs a URDF arm; a planar arm takes g along -y"
             )
         subs = ctl.subsystems
         if len(subs) != len(self.points):
-            raise ValueError(
+            raise ParameterError(
                 f"control.subsystems: {len(subs)} given for {len(self.points)} points (one each)"
             )
         m, l = self.arm.n_joints, arm.task_dim
         for i, s in enumerate(subs):
             key = f"control.subsystems[{i}]"
             if not isinstance(s.target, str) and len(s.target) != l:
-                raise ValueError(f"{key}.target: expected {l} coordinates, got {len(s.target)}")
+                raise ParameterError(f"{key}.target: expected {l} coordinates, got {len(s.target)}")
             if len(s.weight) != l:
-                raise ValueError(f"{key}.weight: expected {l} values, got {len(s.weight)}")
+                raise ParameterError(f"{key}.weight: expected {l} values, got {len(s.weight)}")
             if len(s.damping) != m:
-                raise ValueError(f"{key}.damping: expected {m} values, got {len(s.damping)}")
+                raise ParameterError(f"{key}.damping: expected {m} values, got {len(s.damping)}")
         for i, g in enumerate(ctl.goals):
             if len(g) != l:
-                raise ValueError(f"control.goals[{i}]: expected {l} coordinates, got {len(g)}")
+                raise ParameterError(f"control.goals[{i}]: expected {l} coordinates, got {len(g)}")
         if (ctl.goals or ctl.random_goals) and all(isinstance(s.target, str) for s in subs):
-            raise ValueError(
+            raise ParameterError(
                 "control.goals: no subsystem has a coordinate target for the batch to replace"
             )
         plant(self)  # the stops and the plant check their parameters
@@ -253,7 +254,7 @@ def gravity_vector(cfg: ControlConfig) -> tuple[float, float, float]:
     if not isinstance(g, float):
         return g
     if not g >= 0:
-        raise ValueError(f"control.gravity: must be >= 0 (a magnitude), got {g}")
+        raise ParameterError(f"control.gravity: must be >= 0 (a magnitude), got {g}")
     return (0.0, -g, 0.0) if cfg.arm.build().planar else (0.0, 0.0, -g)
 
 
@@ -271,7 +272,7 @@ def plant(cfg: ControlConfig) -> Plant:
     from vanet.dynamics.chain_dynamics import ChainDynamics  # deferred: the URDF model
 
     if cfg.arm.urdf is None:
-        raise ValueError("arm.urdf: a URDF arm needs the path of its URDF file")
+        raise ParameterError("arm.urdf: a URDF arm needs the path of its URDF file")
     return ChainDynamics.from_urdf(cfg.arm.urdf, arm, gravity_vector(cfg), stops)
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,7 +23,7 @@ from vanet.app.recipes import generate_spatial as spatial
 from vanet.app.recipes.generate_spatial import TimingConfig
 from vanet.app.recipes.named_network import subsystem_network
 from vanet.arms.virtual import VirtualArmSet
-from vanet.errors import UsageError
+from vanet.errors import ParameterError, UsageError
 from vanet.generation import Generator, SolverConfig, Trajectory
 from vanet.generation.compose import compose
 from vanet.generation.exchange import Exchange
@@ -33,6 +32,7 @@ from vanet.generation.pose_solve import PoseRetry, Retried, retry_misses, strong
 from vanet.io import run_directory, save_npz
 from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork
+from vanet.parallel.group import Rank
 from vanet.planning.base_planner import POSE_DIM, Planner
 from vanet.planning.field import Assessment, FieldConfig, assess, chord_clearance
 from vanet.planning.obstacles import Obstacle, Obstacle3D
@@ -87,14 +87,16 @@ class GenerationConfig:
     def check(self) -> None:
         """Goals and random goals are exclusive; at most one batch source."""
         if self.goals and self.random_goals:
-            raise ValueError("goals: give goals or random_goals, not both")
+            raise ParameterError("goals: give goals or random_goals, not both")
         if not 0 <= self.random_goals <= MAX_COUNT:
-            raise ValueError(
+            raise ParameterError(
                 f"random_goals: must be in [0, {MAX_COUNT:.0e}], got {self.random_goals}"
             )
         radii = self.link_radius if isinstance(self.link_radius, tuple) else (self.link_radius,)
         if not radii or any(not (math.isfinite(r) and r >= 0) for r in radii):
-            raise ValueError(f"link_radius: must be finite and >= 0 [m], got {self.link_radius!r}")
+            raise ParameterError(
+                f"link_radius: must be finite and >= 0 [m], got {self.link_radius!r}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,29 +117,29 @@ class GenerateConfig(SceneConfig):
         check_scene(self)
         gen = self.generation
         if len(gen.planners) != len(self.points):
-            raise ValueError(
+            raise ParameterError(
                 f"generation.planners: one planner per point: {len(self.points)} points, "
                 f"{len(gen.planners)} planners"
             )
         m = self.arm.n_joints
         for i, j in enumerate(gen.fixed):
             if not 1 <= j <= m:
-                raise ValueError(f"generation.fixed[{i}]: joint {j} is not one of 1..{m}")
+                raise ParameterError(f"generation.fixed[{i}]: joint {j} is not one of 1..{m}")
         for joint, at in gen.failures.items():
             if not (joint.isdigit() and 1 <= int(joint) <= m):
-                raise ValueError(f"generation.failures: joint {joint!r} is not one of 1..{m}")
+                raise ParameterError(f"generation.failures: joint {joint!r} is not one of 1..{m}")
             if not at >= 0:
-                raise ValueError(f"generation.failures.{joint}: s must be >= 0, got {at}")
+                raise ParameterError(f"generation.failures.{joint}: s must be >= 0, got {at}")
         theta0 = self.initial_posture()
         for j, (t, (lo, hi)) in enumerate(zip(theta0.tolist(), self.arm.joint_limits())):
             if (t in (lo, hi)) and (j + 1) not in gen.fixed:
-                raise ValueError(
+                raise ParameterError(
                     f"theta0[{j}]: {t:g} rad is at joint {j + 1}'s limit, where ḡ' = 0 (24): "
                     "the joint could never move; start inside the limits or fix it"
                 )
         lam = gen.solver.lambda0
         if isinstance(lam, tuple) and len(lam) not in (1, len(self.points)):
-            raise ValueError(
+            raise ParameterError(
                 f"generation.solver.lambda0: expected 1 or {len(self.points)} values, got {len(lam)}"
             )
         arm = self.arm.build()
@@ -145,14 +147,14 @@ class GenerateConfig(SceneConfig):
         what = " (x, y, z [m] and a rotation vector [rad])" if dim == POSE_DIM else ""
         for i, g in enumerate(gen.goals):
             if len(g) != dim:
-                raise ValueError(f"generation.goals[{i}]: expected {dim} values{what}")
+                raise ParameterError(f"generation.goals[{i}]: expected {dim} values{what}")
         for i, pc in enumerate(gen.planners):  # pose planners: checked by spatial.check
             if dim == POSE_DIM:
                 break
             if pc.goal is not None and len(pc.goal) != dim:
-                raise ValueError(f"generation.planners[{i}].goal: expected {dim} coordinates")
+                raise ParameterError(f"generation.planners[{i}].goal: expected {dim} coordinates")
             if isinstance(pc.weight, tuple) and len(pc.weight) not in (1, dim):
-                raise ValueError(f"generation.planners[{i}].weight: expected 1 or {dim} values")
+                raise ParameterError(f"generation.planners[{i}].weight: expected 1 or {dim} values")
         spatial.check(self, arm)
 
 
@@ -427,7 +429,7 @@ def generate(
     Raises:
         UsageError: ``generation.retry`` with more than one process (it runs in-process).
     """
-    world = int(os.environ.get("WORLD_SIZE", "1"))
+    world = Rank.from_env().world  # torchrun's WORLD_SIZE
     if nproc <= 1 and world <= 1:
         return motions(cfg, progress)
     if cfg.generation.retry is not None:
@@ -460,7 +462,7 @@ def run(
         The answers (``.trajectory``), or None on a torchrun rank other than the writer.
     """
     answers = generate(cfg, out, nproc, split, timeout, progress)
-    if answers is None or int(os.environ.get("RANK", "0")) != 0:
+    if answers is None or Rank.from_env().rank != 0:
         return None
     from vanet.viz import tb_events as tblog  # deferred: TensorBoard is slow to import
 

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from vanet.arms import rotations
-from vanet.errors import ArgumentError
+from vanet.errors import ArgumentError, ParameterError
 from vanet.planning.base_planner import POSE_DIM
 from vanet.planning.obstacles import Box3D, Capsule3D, Sphere
 from vanet.planning.planners import build_planner
@@ -65,17 +65,19 @@ class TimingConfig:
             if values is not None and (
                 not values or any(not (math.isfinite(v) and v > 0) for v in _values(values))
             ):
-                raise ValueError(
+                raise ParameterError(
                     f"{name}: limits must be finite and > 0 [rad/s, rad/s²], got {values!r}"
                 )
         if not 1 <= self.subdivide <= MAX_SUBDIVIDE:
-            raise ValueError(f"subdivide: must be in [1, {MAX_SUBDIVIDE}], got {self.subdivide}")
+            raise ParameterError(
+                f"subdivide: must be in [1, {MAX_SUBDIVIDE}], got {self.subdivide}"
+            )
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt: must be > 0 [s], got {self.dt}")
+            raise ParameterError(f"dt: must be > 0 [s], got {self.dt}")
         if not 0 <= self.margin < 1:
-            raise ValueError(f"margin: must be in [0, 1), got {self.margin}")
+            raise ParameterError(f"margin: must be in [0, 1), got {self.margin}")
         if importlib.util.find_spec("toppra") is None:
-            raise ValueError(
+            raise ParameterError(
                 "timed trajectories need toppra, an optional extra: pip install 'vanet[timing]'"
             )
 
@@ -96,14 +98,16 @@ class TimingConfig:
                 urdf = getattr(arm, "velocity_limits", None)
                 lim = None if urdf is None else urdf()  # (m, 2) (min, max)
                 if lim is None or not bool(torch.isfinite(lim).all()):
-                    raise ValueError(
+                    raise ParameterError(
                         "velocity: this arm's URDF gives no <limit velocity> for every joint: "
                         "give timing.velocity [rad/s]"
                     )
                 out.append(lim.to(torch.float64))
                 continue
             if len(_values(values)) not in (1, m):
-                raise ValueError(f"{name}: expected 1 or {m} values, got {len(_values(values))}")
+                raise ParameterError(
+                    f"{name}: expected 1 or {m} values, got {len(_values(values))}"
+                )
             out.append(torch.tensor(_values(values), dtype=torch.float64).expand(m))
         return out[0], out[1]
 
@@ -122,12 +126,12 @@ def check(cfg: Any, arm: Any) -> None:
                 if spatial
                 else ("planar", "circle, capsule, box")
             )
-            raise ValueError(
+            raise ParameterError(
                 f"generation.obstacles[{i}]: a {ob.type!r} obstacle does not fit this {space} "
                 f"arm (use {use})"
             )
     if isinstance(gen.link_radius, tuple) and len(gen.link_radius) not in (1, arm.n_joints):
-        raise ValueError(
+        raise ParameterError(
             f"generation.link_radius: expected 1 or {arm.n_joints} values (one per link), got "
             f"{len(gen.link_radius)}"
         )
@@ -136,30 +140,32 @@ def check(cfg: Any, arm: Any) -> None:
         try:
             required.append(build_planner(pc, dim, gen.obstacles, gen.field).required)
         except (ValueError, ArgumentError) as exc:
-            raise ValueError(f"generation.planners[{i}].{exc}") from exc
+            raise ParameterError(f"generation.planners[{i}].{exc}") from exc
     if gen.retry is not None and dim != POSE_DIM:
-        raise ValueError(
+        raise ParameterError(
             "generation.retry: it turns the orientation weights: pose coordinates only (a "
             "spatial URDF arm with orientation: true)"
         )
     if gen.retry is not None and gen.obstacles:
-        raise ValueError(
+        raise ParameterError(
             "generation.retry: not with obstacles (its measure q sees the pose, not the clearance)"
         )
     if gen.retry is not None and not any(required):
-        raise ValueError("generation.retry: no required point (a pose goal) for its measure q")
+        raise ParameterError("generation.retry: no required point (a pose goal) for its measure q")
     if dim == POSE_DIM and gen.network != "exact":
-        raise ValueError(
+        raise ParameterError(
             "generation.network: pose coordinates use the exact kinematics (a structured network "
             "holds the links' orientations fixed: nothing to learn, docs/spatial.md)"
         )
     if cfg.timing is not None:
         if gen.goals or gen.random_goals:
-            raise ValueError("timing: a timed trajectory is of one motion, not of a batch of goals")
+            raise ParameterError(
+                "timing: a timed trajectory is of one motion, not of a batch of goals"
+            )
         try:
             cfg.timing.limits(arm)
         except ValueError as exc:
-            raise ValueError(f"timing.{exc}") from exc
+            raise ParameterError(f"timing.{exc}") from exc
 
 
 def joint_names(arm: Any) -> tuple[str, ...]:

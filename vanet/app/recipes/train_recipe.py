@@ -19,7 +19,7 @@ from typing import Any, Literal
 import matplotlib.pyplot as plt
 
 from vanet.app.config import SceneConfig, check_scene
-from vanet.errors import CheckpointError
+from vanet.errors import CheckpointError, ParameterError
 from vanet.io import open_run, run_directory, save_npz, to_dict
 from vanet.limits import MAX_COUNT
 from vanet.training.backprop import History, TrainOptions, TrainResult
@@ -57,19 +57,19 @@ class TrainConfig(SceneConfig):
         """Points on the chain, Fig. 5 networks on planar position arms, postures within limits."""
         check_scene(self)
         if len(set(self.compare)) != len(self.compare):
-            raise ValueError(f"compare: network kinds repeat, got {list(self.compare)}")
+            raise ParameterError(f"compare: network kinds repeat, got {list(self.compare)}")
         planar = self.arm.backend == "analytic" and not self.arm.orientation
         fig5 = [k for k in (self.compare or (self.network.kind,)) if k != "mlp"]
         if fig5 and not planar:
             key = "compare" if self.compare else "network.kind"
-            raise ValueError(
+            raise ParameterError(
                 f"{key}: {fig5[0]!r} (Fig. 5) needs a planar arm with position coordinates "
                 "(arm.backend: analytic, arm.orientation: false)"
             )
         d = self.data
         span = {"grid": d.grid, "random": d.range or ()}[d.sampling]
         if d.sampling == "grid" and len(d.grid) ** self.arm.n_joints > MAX_COUNT:
-            raise ValueError(
+            raise ParameterError(
                 f"data.grid: {len(d.grid)}^{self.arm.n_joints} postures exceed {MAX_COUNT:.0e}"
             )
         for j, lk in enumerate(self.arm.links, start=1):
@@ -77,7 +77,7 @@ class TrainConfig(SceneConfig):
             for v in span:
                 if not lo <= v <= hi:
                     key = "data.grid" if d.sampling == "grid" else "data.range"
-                    raise ValueError(
+                    raise ParameterError(
                         f"{key}: {v:g} rad is outside joint {j}'s limits [{lo:g}, {hi:g}]"
                     )
 
