@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 import torch
 
+from vanet.app.config import ArmConfig, load_config
 from vanet.arms import Link, PlanarArm
+from vanet.arms.chain import ChainArm
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -59,3 +61,11 @@ def kernel_cache(tmp_path_factory) -> Path:
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv(ENV, str(path))
         yield path
+
+
+@pytest.fixture(scope="session")
+def iiwa_pose() -> ChainArm:
+    """The iiwa14 with pose task coordinates (x, y, z, φ), l = 6, from its shipped arm config."""
+    arm = load_config(CONFIGS / "arms" / "iiwa14_pose.yaml", ArmConfig).build()
+    assert isinstance(arm, ChainArm) and arm.orientation and not arm.planar
+    return arm

@@ -9,10 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import torch
+from chain_cases import CHAINS, VERTICAL, random_state
 from conftest import TABLE1, TABLE2
 
 from vanet.arms import PlanarArm
-from vanet.arms.chain import ASSETS
 from vanet.arms.chain_model import parse_chain_model, read_chain_model
 from vanet.dynamics.chain_dynamics import ChainDynamics
 from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
@@ -20,8 +20,6 @@ from vanet.errors import ArmError
 from vanet.integrators import Dopri5
 
 F64 = torch.float64
-VERTICAL = (0.0, -STANDARD_GRAVITY, 0.0)  # the planar arms move in the vertical x-y plane
-DOWN = (0.0, 0.0, -STANDARD_GRAVITY)
 
 
 def _origin(rng: np.random.Generator, scale: float = 0.3) -> str:
@@ -88,27 +86,12 @@ def random_file(tmp_path_factory) -> str:
     return str(path)
 
 
-#: name -> (URDF file, gravity in its base frame)
-CHAINS = {
-    "table1": (str(ASSETS / "planar3_table1.urdf"), VERTICAL),
-    "planar5": (str(ASSETS / "planar5.urdf"), VERTICAL),
-    "iiwa14": (str(ASSETS / "iiwa14.urdf"), DOWN),
-    "random": (None, (1.0, -2.0, -9.0)),
-}
-
-
 def chain(name: str, random_file: str) -> tuple[ChainDynamics, pin.Model]:
     path, gravity = CHAINS[name]
     path = path or random_file
     model = pin.buildModelFromUrdf(path)
     model.gravity.linear = np.array(gravity)  # pinocchio defaults to (0, 0, -9.81)
     return ChainDynamics.from_urdf(path, gravity=gravity), model
-
-
-def random_state(gen: torch.Generator, b: int, m: int) -> tuple[torch.Tensor, torch.Tensor]:
-    theta = (torch.rand(b, m, generator=gen, dtype=F64) * 2 - 1) * math.pi
-    dtheta = torch.randn(b, m, generator=gen, dtype=F64) * 2
-    return theta, dtheta
 
 
 @pytest.mark.parametrize("name", CHAINS)

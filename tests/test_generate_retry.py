@@ -18,10 +18,8 @@ import numpy as np
 import pytest
 import yaml
 from conftest import CONFIGS
+from iiwa_reference import benchmark_goals, reference_frames, urdf_limits
 from scipy.spatial.transform import Rotation
-from test_pose import benchmark_goals, iiwa  # noqa: F401 - the iiwa fixture
-from test_spatial import reference_frames
-from test_spatial_runs import urdf_limits
 
 from vanet.app.cli import main
 from vanet.app.config import load_config
@@ -84,8 +82,8 @@ def q_by_fk(theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def test_retry_keeps_the_better_of_two_independent_runs(iiwa, tmp_path, capsys, monkeypatch):  # noqa: F811
-    p_t, r_t = benchmark_goals(iiwa, GOALS)
+def test_retry_keeps_the_better_of_two_independent_runs(iiwa_pose, tmp_path, capsys, monkeypatch):
+    p_t, r_t = benchmark_goals(iiwa_pose, GOALS)
     goals, p, r, tmp = pose_goals(p_t, r_t).tolist(), p_t.numpy(), r_t.numpy(), tmp_path
     monkeypatch.setattr(
         "vanet.app.recipes.generate_spatial.pictures", lambda *a, **k: None

@@ -6,8 +6,8 @@ import math
 
 import pytest
 import torch
+from chain_cases import CHAINS, random_state
 from conftest import TABLE1
-from test_chain_dynamics import CHAINS, random_state
 
 from vanet.arms import PlanarArm
 from vanet.dynamics.chain_dynamics import ChainDynamics

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import CONFIGS
-from scipy.spatial.transform import Rotation
+from iiwa_reference import AXES, FLANGE, LIMITS_DEG, Z_OFFSETS, reference_frames, within_limits
 
 from vanet.app.cli import main
 from vanet.app.config import ArmConfig, load_config
@@ -22,12 +22,6 @@ from vanet.planning.fixed_targets import GoalPlanner
 from vanet.training.backprop import TrainOptions, iterate, rmse
 from vanet.training.teaching_data import DataConfig, make_data
 
-# The iiwa 14 R820 as written in vanet/assets/iiwa14.urdf: per joint, the origin's offset along z
-# from the previous joint [m] and the axis; then the flange 0.045 m above joint 7.
-Z_OFFSETS = [0.1575, 0.2025, 0.2045, 0.2155, 0.1845, 0.2155, 0.081]
-FLANGE = 0.045
-AXES = [(0, 0, 1), (0, 1, 0), (0, 0, 1), (0, -1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1)]
-LIMITS_DEG = [170, 120, 170, 120, 170, 120, 175]
 JOINTS = tuple(VirtualPoint(k) for k in range(1, 8))  # joints 2..7 and the flange
 POINTS = JOINTS + (VirtualPoint.midpoint(3), VirtualPoint(7, 0.3), VirtualPoint(1, 0.25))
 
@@ -36,29 +30,6 @@ POINTS = JOINTS + (VirtualPoint.midpoint(3), VirtualPoint(7, 0.3), VirtualPoint(
 def iiwa() -> ChainArm:
     """The shipped 7-DOF arm, through its config."""
     return load_config(CONFIGS / "arms" / "iiwa14.yaml", ArmConfig).build()
-
-
-def within_limits(gen: torch.Generator, b: int, margin: float = 0.0) -> torch.Tensor:
-    """Random postures inside the iiwa's limits [rad], (b, 7)."""
-    hi = torch.tensor([math.radians(d) for d in LIMITS_DEG], dtype=torch.float64) - margin
-    return (torch.rand(b, 7, generator=gen, dtype=torch.float64) * 2 - 1) * hi
-
-
-def reference_frames(theta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-    """Independent FK: the product of the URDF's transforms, Trans(0, 0, z_k) Rot(a_k, θ_k).
-
-    Returns the 4x4 pose of each joint frame (after its rotation) and the flange position.
-    """
-    t = np.eye(4)
-    poses = []
-    for z, axis, th in zip(Z_OFFSETS, AXES, theta):
-        step = np.eye(4)
-        step[2, 3] = z
-        turn = np.eye(4)
-        turn[:3, :3] = Rotation.from_rotvec(np.array(axis, dtype=float) * th).as_matrix()
-        t = t @ step @ turn
-        poses.append(t)
-    return poses, t[:3, :3] @ np.array([0.0, 0.0, FLANGE]) + t[:3, 3]
 
 
 def reference_point(theta: np.ndarray, p: VirtualPoint) -> np.ndarray:

@@ -18,8 +18,8 @@ import pytest
 import torch
 import yaml
 from conftest import CONFIGS
+from iiwa_reference import reference_frames, urdf_limits
 from scipy.spatial.transform import Rotation
-from test_spatial import reference_frames
 
 from vanet.app.cli import main
 from vanet.app.config import load_config, parse_config
@@ -41,14 +41,6 @@ def urdf_names() -> tuple[str, ...]:
     """The revolute joints' names in the URDF, base outwards."""
     root = ET.parse(ASSETS / "iiwa14.urdf").getroot()
     return tuple(j.get("name") for j in root.iter("joint") if j.get("type") == "revolute")
-
-
-def urdf_limits() -> tuple[np.ndarray, np.ndarray]:
-    """(7, 2) position limits [rad] and (7,) velocity limits [rad/s], read from the URDF itself."""
-    root = ET.parse(ASSETS / "iiwa14.urdf").getroot()
-    tags = [j.find("limit") for j in root.iter("joint") if j.get("type") == "revolute"]
-    pos = np.array([[float(t.get("lower")), float(t.get("upper"))] for t in tags])
-    return pos, np.array([float(t.get("velocity")) for t in tags])
 
 
 @pytest.fixture(scope="module")

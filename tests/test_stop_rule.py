@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import CONFIGS
-from test_generation import (
+from generation_cases import (
     EE,
     NINE,
     THETA0,

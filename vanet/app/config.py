@@ -191,12 +191,14 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         check = getattr(obj, "check", None)
         if check is not None:
             check()
+    except ArmError as exc:  # an arm's own message names its part: "key: message"
+        raise ValueError(f"{key or 'config'}: {exc}") from exc
     except ArgumentError as exc:
         field = re.split(r"[.\[]", exc.argument, maxsplit=1)[0]
         if field in fields:  # the record names its field: "key.field[.sub]: reason"
             raise ValueError(f"{prefix}{exc.argument}: {exc.reason}") from exc
         raise ValueError(f"{key or 'config'}: {exc}") from exc
-    except (ArmError, ValueError) as exc:
+    except ValueError as exc:
         raise ValueError(f"{key or 'config'}: {exc}") from exc
     return obj
 
