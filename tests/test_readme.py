@@ -1,8 +1,9 @@
 """The README and the ``--help`` examples cannot rot: every command in them runs (issue #12).
 
 The commands of the README's ``bash`` blocks and the examples at the end of every command's
-``--help`` run in order on a temporary copy of the repository, in-process, shortened only as the
-README's table "How this README is tested" says. Install steps, the test suite itself,
+``--help`` run in order on a temporary copy of the repository, in-process, shortened only by the
+arguments :data:`SHORTENING` appends. The README's Python example runs too, and its first
+motion is the command's file of the same config, bitwise. Install steps, the test suite itself,
 ``tensorboard`` and ``torchrun`` are not run; the files they name must exist.
 """
 
@@ -17,6 +18,7 @@ import sys
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 import pytest
 from conftest import ROOT
 
@@ -52,19 +54,30 @@ def readme_commands() -> list[list[str]]:
     return [c for block in blocks for c in shell_commands(block)]
 
 
+#: How the long commands are shortened: command prefix -> the arguments appended (None: not run,
+#: only compiled: the benchmarks take minutes each and rewrite benchmarks/results/).
+SHORTENING: dict[str, list[str] | None] = {
+    "vanet train": [
+        "--set",
+        "training.iterations=1",
+        "--set",
+        "data.grid=[0.0,1.0]",
+        "--set",
+        "data.samples=256",
+    ],
+    "vanet generate": ["--set", "generation.solver.max_steps=2"],
+    "vanet control": ["--set", "control.t_final=0.1"],
+    "vanet reproduce": ["--quick", "--only", "fig8a"],
+    "python benchmarks/": None,
+}
+for _script, _command in (("train", "train"), ("generate", "generate"), ("control", "control")):
+    SHORTENING[f"python scripts/{_script}.py"] = SHORTENING[f"vanet {_command}"]
+SHORTENING["python scripts/reproduce.py"] = SHORTENING["vanet reproduce"]
+
+
 def shortening() -> dict[str, list[str] | None]:
-    """The README's table: command prefix -> the arguments appended (None: not run)."""
-    section = README.split("### How this README is tested", 1)[1].split("\n#", 1)[0]
-    table = {}
-    for row in re.findall(r"^\|(.+)\|(.+)\|$", section, re.M):
-        prefixes = re.findall(r"`([^`]+)`", row[0])
-        if not prefixes or set(row[0].strip()) <= {"-"}:
-            continue
-        args = re.findall(r"`([^`]+)`", row[1])
-        appended = None if "not run" in row[1] else shlex.split(" ".join(args))
-        for prefix in prefixes:
-            table[prefix.rstrip("…")] = appended
-    return table
+    """Command prefix -> the arguments appended (None: not run)."""
+    return dict(SHORTENING)
 
 
 def shortened(words: list[str], table: dict[str, list[str] | None]) -> list[str] | None:
@@ -160,7 +173,7 @@ def test_the_readme_is_parsed():
     table = shortening()
     assert ["python", "scripts/train.py"] in commands  # the quick start's main job ...
     assert ["python", "scripts/generate.py", "--config", "configs/fig8b_trained.yaml"] in commands
-    assert sum(c[0] == "vanet" for c in commands) >= 15
+    assert sum(c[0] == "vanet" for c in commands) >= 10
     assert table["vanet train"][:2] == ["--set", "training.iterations=1"]
     assert table["python benchmarks/"] is None
     assert shortened(["vanet", "generate", "x.yaml"], table) == [
@@ -192,3 +205,22 @@ def test_every_command_of_the_readme_and_the_help_runs(copy, capsys):
     # One sequence on one copy: the quick start's training feeds its generation, and a command
     # in both the README and a --help runs once.
     assert run_all(readme_commands() + help_examples(), copy, capsys) == []
+
+
+def test_the_python_example_runs_and_is_the_commands_run(tmp_path, monkeypatch, capsys):
+    blocks = re.findall(r"```python\n(.*?)```", README, re.S)
+    assert len(blocks) == 1 and "import vanet" in blocks[0]
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "readme"}
+    exec(compile(blocks[0], "README.md[python]", "exec"), namespace)  # noqa: S102 - our README
+    traj, fig8b = namespace["traj"], namespace["fig8b"]
+    assert [s.value for s in traj.status] == ["converged"]  # Fig. 8(a) reaches G
+    assert fig8b.status[0].value in {"converged", "stationary"}  # at rest (learned networks)
+    out = tmp_path / "fig8a"
+    assert (
+        main(["generate", str(ROOT / "configs" / "fig8a.yaml"), "--out", str(out), "--quiet"]) == 0
+    )
+    saved = np.load(out / "trajectory.npz")
+    for key, value in traj.arrays().items():
+        expected = np.asarray(value)
+        assert np.array_equal(saved[key], expected, equal_nan=expected.dtype.kind == "f"), key

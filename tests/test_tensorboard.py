@@ -7,6 +7,9 @@ float32, at every step and with no step twice.
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 import pytest
 import torch
@@ -83,6 +86,10 @@ def test_a_resumed_training_logs_every_iteration_once(trained, tmp_path, monkeyp
     with pytest.raises(KeyboardInterrupt):
         train(train_config("data.validation=50"), out, progress=False)
     monkeypatch.setattr(training, "iterate", iterate)
+    # TensorBoard reads a directory's event files in name order, and a name starts with the
+    # second it was made in, then a per-process counter compared as text ("10" < "9"): a resume
+    # within the same second as its interruption (only a test is that fast) could be read first.
+    time.sleep(max(0.0, math.ceil(time.time()) - time.time()) + 0.01)
     train(train_config("data.validation=50"), out, resume=True, progress=False)
     acc = events(out / "tb")
     for tag in acc.Tags()["scalars"]:

@@ -312,15 +312,20 @@ def built(factory: Callable[..., T], *args: Any, key: str = "", **kwargs: Any) -
         raise ParameterError(f"{where}: {exc.reason}") from exc
 
 
+def _link_default(name: str) -> Any:
+    """The default of :class:`~vanet.arms.Link`'s argument ``name``."""
+    return next(f.default for f in dataclasses.fields(Link) if f.name == name)
+
+
 @dataclasses.dataclass(frozen=True)
 class LinkConfig:
     """One link: length [m], mass [kg], centre of mass [m], inertia [kg m^2], limits [rad]."""
 
     length: float
-    mass: float = 1.0
-    com: float | None = None
-    inertia: float | None = None
-    limits: tuple[float, float] = (-math.pi, math.pi)
+    mass: float = _link_default("mass")  # the library's defaults, not a copy of them
+    com: float | None = _link_default("com")
+    inertia: float | None = _link_default("inertia")
+    limits: tuple[float, float] = _link_default("limits")
 
     def check(self) -> None:
         """The :class:`~vanet.arms.Link` checks its parameters."""
