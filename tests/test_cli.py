@@ -7,7 +7,7 @@ import yaml
 from conftest import CONFIGS, ROOT
 
 from vanet.app.cli import available_commands, main
-from vanet.io import run_directory
+from vanet.app.run_directory import run_directory
 
 BAD_SCENE = {
     "arm": {"links": [{"length": 0.4} for _ in range(3)]},

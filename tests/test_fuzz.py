@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 from vanet.app.cli import main
 from vanet.app.config import apply_overrides
-from vanet.io import MARKER
+from vanet.app.run_directory import MARKER
 
 #: Every shipped config but the arms (included by the others), with its arm file inlined.
 SHIPPED = sorted(p for p in CONFIGS.glob("*.yaml"))

@@ -24,7 +24,7 @@ from vanet import parallel
 from vanet.app.cli import main
 from vanet.app.config import SceneConfig, load_config
 from vanet.errors import OutputError, ParameterError, VanetError
-from vanet.io import MARKER, open_run, run_directory, seal_run
+from vanet.app.run_directory import MARKER, run_directory, run_in_place
 from vanet.planning.field import FieldConfig
 from vanet.planning.planners import PotentialFieldPlanner
 
@@ -168,7 +168,7 @@ def test_a_rerun_replaces_only_what_vanet_wrote(home, capsys):
     # A batch of random goals has its own default directory: the single run stays as it was.
     single = tree(out)
     assert main(["generate", FIG8A, *SHORT, "--set", "generation.random_goals=3"]) == 0
-    assert capsys.readouterr().out.splitlines()[-1] == "run in runs/fig8a-random3/"
+    assert capsys.readouterr().out.splitlines()[-1] == f"run in {home}/runs/fig8a-random3/"
     assert tree(out) == single
     assert (home / "runs" / "fig8a-random3" / "trajectory.npz").is_file()
 
@@ -210,21 +210,33 @@ def test_a_users_file_under_a_run_files_name_is_never_overwritten(tmp_path):
     assert len(kept) == 1 and (kept[0] / "b.txt").read_text() == "new"  # the run is not lost
 
 
-def test_a_run_in_place_owns_what_appeared_even_if_killed(tmp_path):
+def test_a_run_in_place_lists_only_what_it_claimed(tmp_path):
     out = tmp_path / "train"
-    seal_run(open_run(out))  # a finished (empty) run
-    (out / "mine.txt").write_text("mine")  # the user's, added later
-    open_run(out)
-    (out / "checkpoint.pt").write_text("x")  # ... and the process is killed here: no seal
-    assert json.loads((out / MARKER).read_text())["foreign"] == ["mine.txt"]
-    open_run(out)  # a fresh rerun deletes the killed run's files, not the user's
-    assert sorted(p.name for p in out.iterdir()) == [MARKER, "mine.txt"]
-    (out / "history.npz").write_text("y")
-    seal_run(out)
+    with run_in_place(out) as run:
+        run.claim("checkpoint.pt").write_text("x")
+        (out / "mine.txt").write_text("mine")  # the user's, added while the run writes
+        run.claim("history.npz").write_text("y")
     assert json.loads((out / MARKER).read_text()) == {
         "vanet": "run directory",
-        "entries": ["history.npz"],
+        "entries": ["checkpoint.pt", "history.npz"],
     }
+    with run_in_place(out):  # a fresh rerun deletes the run's files, not the user's
+        pass
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "mine.txt"]
+
+
+def test_a_run_in_place_refuses_the_users_file_under_a_name_it_writes(tmp_path):
+    out = tmp_path / "train"
+    with run_in_place(out):
+        pass
+    (out / "history.npz").write_text("the user's")
+    with pytest.raises(OutputError, match="history.npz there were not written by vanet"):
+        with run_in_place(out, names=["history.npz"]):
+            pass
+    with run_in_place(out) as run:  # or when it comes to write it
+        with pytest.raises(OutputError, match="history.npz there were not written by vanet"):
+            run.claim("history.npz")
+    assert (out / "history.npz").read_text() == "the user's"
 
 
 def test_training_reruns_keep_the_users_files(home, capsys):
@@ -233,7 +245,7 @@ def test_training_reruns_keep_the_users_files(home, capsys):
     out = home / "runs" / "train"
     (out / "notes.txt").write_text("mine")
     before = tree(home, skip=out)
-    assert main(args) == 0
+    assert main([*args, "--overwrite"]) == 0
     assert (out / "notes.txt").read_text() == "mine"
     assert tree(home, skip=out) == before
 
@@ -242,7 +254,7 @@ def test_a_comparison_run_is_one_vanet_run(home, capsys):
     args = ["train", str(CONFIGS / "fig6.yaml"), *TRAIN_SHORT]
     assert main([*args, "--out", "fig6"]) == 0
     (home / "fig6" / "recursive" / "notes.txt").write_text("mine")
-    assert main([*args, "--out", "fig6"]) == 0  # the rerun replaces it, except the notes
+    assert main([*args, "--out", "fig6", "--overwrite"]) == 0  # replaced, except the notes
     assert (home / "fig6" / "recursive" / "notes.txt").read_text() == "mine"
     marker = json.loads((home / "fig6" / MARKER).read_text())
     assert marker["entries"] == ["config.yaml", "cumulative", "learning_curves.png", "recursive"]

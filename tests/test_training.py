@@ -17,7 +17,7 @@ from vanet.app.recipes.train_recipe import TrainConfig, load_network, train
 from vanet.arms import Link, PlanarArm
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import CheckpointError
-from vanet.io import MARKER
+from vanet.app.run_directory import MARKER
 from vanet.training import backprop as training
 from vanet.training.checkpoint import FILE, read_checkpoint
 

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
 
+from vanet.app import signals
 from vanet.errors import ConfigError, VanetError
 
 #: Command name -> module. Modules not present (yet) are left out of the parser.
@@ -133,7 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="vanet",
         description=__doc__.splitlines()[0],
-        epilog="exit status: 0 done, 2 refused (one line on stderr says why), 130 interrupted",
+        epilog="exit status: 0 done, 2 refused or failed (one line on stderr says why), 130 "
+        "interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up (SIGHUP)",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, module in available_commands().items():
@@ -157,14 +159,48 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or an invalid flag (2, the one line printed)
         return exc.code if isinstance(exc.code, int) else 2
     module = importlib.import_module(COMMANDS[args.command])
+    signals.install()  # SIGTERM and SIGHUP unwind as Ctrl-C does: staging is removed
     try:
         return int(module.run(args))
     except VanetError as exc:
-        print(f"vanet: error: {one_line(str(exc))}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("vanet: interrupted", file=sys.stderr)
-        return 130
+        return fail(str(exc))
+    except KeyboardInterrupt as exc:
+        what = "interrupted" if signals.exit_status(exc) == 130 else f"terminated ({exc})"
+        print(f"vanet: {what}", file=sys.stderr)
+        return signals.exit_status(exc)
+    except MemoryError:
+        return fail(OUT_OF_MEMORY)
+    except RuntimeError as exc:
+        if not out_of_memory(exc):
+            raise
+        return fail(f"{OUT_OF_MEMORY} ({_first_line(exc)})")
+    except OSError as exc:  # the machine, not vanet: a file that cannot be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        return fail(f"{where}{exc.strerror or exc}")
+
+
+#: The line for an allocation that failed.
+OUT_OF_MEMORY = (
+    "out of memory: the run needs more memory than this machine has free; ask for fewer goals, "
+    "postures or samples"
+)
+
+
+def fail(message: str) -> int:
+    """Print ``vanet: error: <message>`` as one line on stderr; the exit status 2."""
+    print(f"vanet: error: {one_line(message)}", file=sys.stderr)
+    return 2
+
+
+def out_of_memory(exc: BaseException) -> bool:
+    """Whether ``exc`` is torch's (or the C++ runtime's) failure to allocate memory."""
+    text = str(exc)
+    return "can't allocate memory" in text or "bad_alloc" in text or "not enough memory" in text
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0][:200] if lines else type(exc).__name__
 
 
 if __name__ == "__main__":

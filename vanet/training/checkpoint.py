@@ -37,12 +37,22 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     buffer = io.BytesIO()
     torch.save(payload, buffer)
     body = buffer.getvalue()
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(MAGIC + hashlib.sha256(body).hexdigest().encode() + b"\n" + body)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    tmp = temporary(path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(MAGIC + hashlib.sha256(body).hexdigest().encode() + b"\n" + body)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # e.g. the disk is full: the previous checkpoint stays, whole
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def temporary(path: str | Path) -> Path:
+    """The temporary file :func:`save_checkpoint` writes before renaming it to ``path``."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.tmp")
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -127,4 +137,4 @@ def _check_arm(path: Path, trained, arm) -> None:
         )
 
 
-__all__ = ["FILE", "KEYS", "read_checkpoint", "save_checkpoint", "verify"]
+__all__ = ["FILE", "KEYS", "read_checkpoint", "save_checkpoint", "temporary", "verify"]

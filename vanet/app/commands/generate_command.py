@@ -26,9 +26,9 @@ from vanet.app.recipes.generate_recipe import (
     position_errors,
 )
 from vanet.app.recipes.generate_recipe import run as run_generation
+from vanet.app.run_directory import out_directory, shown
 from vanet.errors import UsageError
 from vanet.generation import Status, Trajectory
-from vanet.io import out_directory
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
 #: Batches up to this size get one summary line per element; larger ones a table.
@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"[{b}] {o.value}: {msg}")
     for line in notes(cfg, answers, LINES):
         print(line)
-    print(f"run in {out}/")
+    print(f"run in {shown(out)}")
     return 0
 
 

@@ -39,6 +39,7 @@ from vanet.app.recipes.control_schema import (
     plant,
 )
 from vanet.app.recipes.named_network import subsystem_network
+from vanet.app.run_directory import run_directory
 from vanet.arms.virtual import VirtualPoint
 from vanet.control import (
     ControlBatch,
@@ -53,7 +54,7 @@ from vanet.control import (
 )
 from vanet.control.potentials import POTENTIALS
 from vanet.errors import ConfigError
-from vanet.io import run_directory, save_npz
+from vanet.io import save_npz
 from vanet.networks import ExactNetwork, KinematicsNetwork
 from vanet.viz import planar_plots as viz
 

@@ -23,13 +23,14 @@ from vanet.app.config import SceneConfig, check_scene
 from vanet.app.recipes import generate_spatial as spatial
 from vanet.app.recipes.generate_spatial import TimingConfig
 from vanet.app.recipes.named_network import subsystem_network
+from vanet.app.run_directory import run_directory
 from vanet.arms.virtual import VirtualArmSet
 from vanet.errors import UsageError
 from vanet.generation import Generator, SolverConfig, SubsystemGroup, Trajectory
 from vanet.generation.exchange import Exchange
 from vanet.generation.pose import PoseGroup, pose_distance
 from vanet.generation.pose_solve import PoseRetry, Retried, retry_misses, stronger, stronger_pull
-from vanet.io import run_directory, save_npz
+from vanet.io import save_npz
 from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork
 from vanet.planning.field import Assessment, FieldConfig, assess, chord_clearance
@@ -459,16 +460,22 @@ def run(
 ) -> Retried | None:
     """:func:`generate` and write the run directory ``out`` (one writer under torchrun).
 
+    The run directory is locked, and its staging directory made, before the motion starts
+    (:func:`~vanet.app.run_directory.run_directory`); nothing is left in ``out`` when the run
+    fails or is interrupted.
+
     Returns:
         The answers (``.trajectory``), or None on a torchrun rank other than the writer.
     """
-    answers = generate(cfg, out, nproc, split, timeout, progress)
-    if answers is None or int(os.environ.get("RANK", "0")) != 0:
+    if int(os.environ.get("RANK", "0")) != 0:  # a torchrun rank that does not write
+        generate(cfg, out, nproc, split, timeout, progress)
         return None
     from vanet.viz import tb_events as tblog  # deferred: TensorBoard is slow to import
 
-    traj = answers.trajectory
     with run_directory(out, cfg) as stage:
+        answers = generate(cfg, out, nproc, split, timeout, progress)
+        assert answers is not None  # rank 0 holds the whole run's trajectory
+        traj = answers.trajectory
         write_outputs(stage, cfg, answers)
         tblog.generation(stage / "tb", traj, cfg.virtual_points(), cfg.arm.n_joints)
     return answers

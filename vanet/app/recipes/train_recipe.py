@@ -20,14 +20,15 @@ import matplotlib.pyplot as plt
 import torch
 
 from vanet.app.config import SceneConfig, check_scene, parse_config
+from vanet.app.run_directory import InPlaceRun, run_in_place, write_failure
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import CheckpointError, VanetError
-from vanet.io import open_run, run_directory, save_npz, to_dict
+from vanet.io import save_npz, to_dict
 from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork, build
 from vanet.training import backprop as training
 from vanet.training.backprop import History, Recorder, TrainResult
-from vanet.training.checkpoint import FILE, read_checkpoint, save_checkpoint, verify
+from vanet.training.checkpoint import FILE, read_checkpoint, save_checkpoint, temporary, verify
 from vanet.training.teaching_data import DataConfig, make_data
 from vanet.viz import planar_plots as viz
 
@@ -297,35 +298,31 @@ def train(
             scheduler.load_state_dict(payload["scheduler"])
         generator.set_state(payload["rng"])
     start = payload["iteration"] if payload is not None else 0
-    writer = None
-    run: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
-    if out is not None:
-        from torch.utils.tensorboard import SummaryWriter  # deferred: slow to import, runs only
-
-        open_run(out, fresh=not resume)
-        # A session start in every events file: TensorBoard purges the steps a resumed run redoes
-        # when it meets a second one (the first only marks the beginning).
-        writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if resume else 0)
-        run = run_directory(out, cfg, keep=True, fresh=False)  # opened (and cleared) above
-    rows = None if payload is None else {k: list(v) for k, v in payload["history"].items()}
-    rec = Recorder(net, arm, data, validation, writer, rows)
-    if payload is None:
-        if writer is not None:
-            writer.add_custom_scalars(rec.layout())
-        rec.record(0)
     saved = start if resume else None
-    checkpoint = None
-    if out is not None:
-        run_dir = out
-
-        def checkpoint(k: int) -> None:
-            nonlocal saved
-            state = checkpoint_payload(cfg, net, optimizer, scheduler, k, generator, rec.state())
-            save_checkpoint(run_dir / FILE, state)
-            saved = k
-
     try:
-        with run:
+        with contextlib.ExitStack() as stack:
+            run = None
+            if out is not None:
+                run = stack.enter_context(run_in_place(out, cfg, not resume, OUTPUTS))
+            writer = None if run is None else _writer(run, payload, stack)
+            rows = None if payload is None else {k: list(v) for k, v in payload["history"].items()}
+            rec = Recorder(net, arm, data, validation, writer, rows)
+            if payload is None:
+                if writer is not None:
+                    writer.add_custom_scalars(rec.layout())
+                rec.record(0)
+            checkpoint = None
+            if run is not None:
+                place = run
+
+                def checkpoint(k: int) -> None:
+                    nonlocal saved
+                    state = checkpoint_payload(
+                        cfg, net, optimizer, scheduler, k, generator, rec.state()
+                    )
+                    save_checkpoint(place.claim(FILE, temporary(FILE).name), state)
+                    saved = k
+
             training.fit(
                 net,
                 optimizer,
@@ -338,20 +335,49 @@ def train(
                 checkpoint,
                 progress,
             )
-            if out is not None:
-                _write_outputs(out, cfg, net, rec.history(), rec.targets)
+            if run is not None:
+                _write_outputs(run, cfg, net, rec.history(), rec.targets)
     except KeyboardInterrupt:
         if out is not None:
-            held = "no checkpoint yet" if saved is None else f"the checkpoint of iteration {saved}"
-            print(f"interrupted: {out} keeps {held} (continue with --resume)", file=sys.stderr)
+            print(
+                f"interrupted: {out} keeps {_held(saved)} (continue with --resume)", file=sys.stderr
+            )
         raise
-    finally:
-        if writer is not None:
-            writer.close()
+    except OSError as exc:
+        if out is None:
+            raise
+        raise write_failure(out, exc, f"{out} keeps {_held(saved)}") from None
     return TrainResult(net, rec.history(), rec.targets, out)
 
 
-def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
+#: What a training run writes into its run directory (besides ``config.yaml``).
+OUTPUTS = (
+    FILE,
+    temporary(FILE).name,
+    "tb",
+    "history.npz",
+    "history.json",
+    "learning_curve.png",
+)
+
+
+def _held(saved: int | None) -> str:
+    return "no checkpoint yet" if saved is None else f"the checkpoint of iteration {saved}"
+
+
+def _writer(run: InPlaceRun, payload: dict | None, stack: contextlib.ExitStack) -> Any:
+    """The run's TensorBoard writer in ``tb/``, closed with ``stack``."""
+    from torch.utils.tensorboard import SummaryWriter  # deferred: slow to import, runs only
+
+    # A session start in every events file: TensorBoard purges the steps a resumed run redoes
+    # when it meets a second one (the first only marks the beginning).
+    purge = 0 if payload is None else payload["iteration"] + 1
+    writer = SummaryWriter(str(run.claim("tb")), purge_step=purge)
+    stack.callback(writer.close)
+    return writer
+
+
+def _write_outputs(run: InPlaceRun, cfg, net, history: History, targets) -> None:
     """history.npz (+ .json) and learning_curve.png of a finished run."""
     arrays = {k: v for k, v in history._asdict().items() if v is not None}
     meta = {
@@ -362,7 +388,7 @@ def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
     if targets is not None:
         arrays["targets"] = targets
         meta["weight_names"] = list(net.weight_names)
-    save_npz(out / "history.npz", arrays, meta)
+    save_npz(run.claim("history.npz", "history.json"), arrays, meta)
     series = {"E_v [m²]": history.loss, "E_v^i [m²]": history.subsystem_loss}
     if targets is not None:
         series["max |w − w*| [m]"] = (history.weights - targets).abs().max(dim=-1).values
@@ -374,7 +400,7 @@ def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
         xlabel="learning iterations",
         log=tuple(series),
         title=f"{net.figure} learning history ({cfg.name})",
-        path=out / "learning_curve.png",
+        path=run.claim("learning_curve.png"),
     )
     plt.close(fig)
 
@@ -388,16 +414,17 @@ def train_comparison(
     """
     out = None if out is None else Path(out)
     results: dict[str, TrainResult] = {}
-    claim: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
-    if out is not None:  # one run holding the nested runs of every kind
-        claim = run_directory(out, cfg, True, not resume)
-    with claim:
+    with contextlib.ExitStack() as stack:
+        run = None
+        if out is not None:  # one run holding the nested runs of every kind
+            names = (*cfg.compare, "learning_curves.png")
+            run = stack.enter_context(run_in_place(out, cfg, not resume, names))
         for kind in cfg.compare:
             sub = dataclasses.replace(
                 cfg, network=dataclasses.replace(cfg.network, kind=kind), compare=()
             )
-            results[kind] = train(sub, None if out is None else out / kind, resume, progress)
-        if out is not None:
+            results[kind] = train(sub, None if run is None else run.claim(kind), resume, progress)
+        if run is not None:
             curves = {
                 f"{r.network.figure} ({k})": (r.history.iteration, r.history.loss)
                 for k, r in results.items()
@@ -405,7 +432,7 @@ def train_comparison(
             fig = viz.learning_curves(
                 curves,
                 title=f"Learning history ({cfg.name}, as Fig. 6)",
-                path=out / "learning_curves.png",
+                path=run.claim("learning_curves.png"),
             )
             plt.close(fig)
     return results

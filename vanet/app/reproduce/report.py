@@ -13,9 +13,9 @@ from pathlib import Path
 from vanet.app.reproduce.deviations import DEVIATIONS, RULES
 from vanet.app.reproduce.results import DIGITS, Result, fmt
 from vanet.app.reproduce.thresholds import THRESHOLDS
+from vanet.app.run_directory import check_destination, run_directory
+from vanet.app.run_directory import check_out as io_check_out
 from vanet.errors import OutputError
-from vanet.io import check_destination, run_directory
-from vanet.io import check_out as io_check_out
 
 #: Where the images go, relative to the report.
 IMAGES = Path("images") / "reproduction"

@@ -1,0 +1,70 @@
+"""SIGTERM and SIGHUP end a command as Ctrl-C does: the exception unwinds, staging is removed.
+
+``kill``, ``timeout``, CI cancellation and ``docker stop`` send SIGTERM; closing a terminal sends
+SIGHUP. Python's default for both is to die on the spot, which leaves a run's staging directory
+and an unfinished marker behind. :func:`install` makes both raise :class:`Terminated`, a
+:class:`KeyboardInterrupt`, so every ``finally`` and ``except BaseException`` that cleans up after
+Ctrl-C cleans up after them too. :func:`deferred` holds the three signals back for a few lines
+that must not be cut in half (moving a finished run into place).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from types import FrameType
+
+#: The signals that end a command cleanly.
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Terminated(KeyboardInterrupt):
+    """A command was ended by a signal; :attr:`signum` says which (the exit status is 128 + it)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+_state: dict[str, list[int] | None] = {"pending": None}  # None: not deferring
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    pending = _state["pending"]
+    if pending is not None:
+        pending.append(signum)
+        return
+    raise Terminated(signum)
+
+
+def install() -> None:
+    """Make SIGINT, SIGTERM and SIGHUP raise :class:`Terminated` (main thread only; else no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in SIGNALS:
+        signal.signal(signum, _handler)
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """Hold the signals of :func:`install` until the block ends, then raise for the first."""
+    if _state["pending"] is not None:  # nested: the outer block raises
+        yield
+        return
+    _state["pending"] = []
+    try:
+        yield
+    finally:
+        pending, _state["pending"] = _state["pending"], None
+    if pending:
+        raise Terminated(pending[0])
+
+
+def exit_status(exc: KeyboardInterrupt) -> int:
+    """128 + the signal's number, as a shell reports a process a signal ended (Ctrl-C: 130)."""
+    return 128 + getattr(exc, "signum", signal.SIGINT)
+
+
+__all__ = ["SIGNALS", "Terminated", "deferred", "exit_status", "install"]
