@@ -7,7 +7,7 @@ arm: arms/planar5.yaml
 points: [{joint: 3}, end-effector]
 theta0: [0.3, 0.3, 0.3, 0.3, 0.3]
 generation:
-  network: runs/train/checkpoint.pt
+  network: ../runs/train/checkpoint.pt   # relative to this file: runs/ of the repository
   planners:
     - {kind: goal, goal: [-0.2, 0.6], weight: 1.0, schedule: inverse-distance}
     - {kind: goal, goal: [-0.2, 0.6], weight: 1.0, schedule: inverse-distance}

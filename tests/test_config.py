@@ -13,11 +13,11 @@ from conftest import CONFIGS
 from vanet.app.config import (
     ArmConfig,
     SceneConfig,
-    apply_overrides,
     dump_yaml,
     load_config,
     parse_config,
 )
+from vanet.app.config_sources import apply_overrides
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ConfigError
 

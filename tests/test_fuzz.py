@@ -29,7 +29,7 @@ from hypothesis import HealthCheck, Phase, event, given, settings
 from hypothesis import strategies as st
 
 from vanet.app.cli import main
-from vanet.app.config import apply_overrides
+from vanet.app.config_sources import apply_overrides
 from vanet.app.run_directory import MARKER
 
 #: Every shipped config but the arms (included by the others), with its arm file inlined.

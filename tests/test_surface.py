@@ -23,8 +23,8 @@ from conftest import CONFIGS, ROOT
 from vanet import parallel
 from vanet.app.cli import main
 from vanet.app.config import SceneConfig, load_config
-from vanet.errors import OutputError, ParameterError, VanetError
 from vanet.app.run_directory import MARKER, run_directory, run_in_place
+from vanet.errors import OutputError, ParameterError, VanetError
 from vanet.planning.field import FieldConfig
 from vanet.planning.planners import PotentialFieldPlanner
 
@@ -296,6 +296,7 @@ def test_yaml_syntax_error_inside_set(home, capsys, value):
         (["--nproc", "two"], "argument --nproc: expected an integer >= 1, got 'two'"),
         (["--nproc", "2", "--timeout", "0"], "argument --timeout: must be a finite number > 0"),
         (["--nproc", "2", "--timeout", "nan"], "argument --timeout: must be a finite number > 0"),
+        (["--nproc", "2", "--timeout", "0.001"], "argument --timeout: must be at least 1 s"),
     ],
 )
 def test_process_counts_are_checked_before_any_process_starts(

@@ -14,10 +14,10 @@ from conftest import CONFIGS, ROOT
 from vanet.app.cli import main
 from vanet.app.config import load_config
 from vanet.app.recipes.train_recipe import TrainConfig, load_network, train
+from vanet.app.run_directory import MARKER
 from vanet.arms import Link, PlanarArm
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import CheckpointError
-from vanet.app.run_directory import MARKER
 from vanet.training import backprop as training
 from vanet.training.checkpoint import FILE, read_checkpoint
 

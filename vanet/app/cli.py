@@ -76,6 +76,19 @@ def positive_float(text: str) -> float:
     return value
 
 
+def timeout_seconds(text: str) -> float:
+    """An argparse type: a process group's timeout [s], at least ``vanet.parallel``'s minimum."""
+    from vanet.parallel.group import MIN_TIMEOUT  # deferred: torch.distributed
+
+    value = positive_float(text)
+    if value < MIN_TIMEOUT:
+        raise argparse.ArgumentTypeError(
+            f"must be at least {MIN_TIMEOUT:g} s (a collective waits half of it; a shorter wait "
+            f"takes a busy process for a lost one), got {text}"
+        )
+    return value
+
+
 def add_config_arguments(
     p: argparse.ArgumentParser,
     out: bool = True,

@@ -3,9 +3,9 @@
 Every config file is a mapping checked against a dataclass schema: unknown keys, missing keys, wrong
 types and invalid values are refused with one line naming the file, the key and the reason
 (:class:`~vanet.errors.ConfigError`). Floats may be written as expressions of ``pi`` (``pi/6``,
-``-pi``). A section may name another YAML file instead of a mapping (``arm: arms/planar5.yaml``),
-resolved relative to the including file. Command-line overrides are ``key.sub=value`` strings whose
-value is read as YAML.
+``-pi``). Where the values come from — YAML read strictly, included files, ``--set`` overrides
+(``key.sub=value``, the value read as YAML), and paths relative to the file that gives them — is
+:mod:`vanet.app.config_sources`.
 
 The shared sections live here (:class:`ArmConfig`, :class:`PointConfig`, :class:`SceneConfig`); each
 command's run (:mod:`vanet.app.recipes`) defines its own top-level schema from them. A section converts;
@@ -23,11 +23,11 @@ import types
 import typing
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, Literal, TypeVar, Union
+from typing import Any, ClassVar, Literal, TypeVar, Union
 
 import torch
-import yaml
 
+from vanet.app.config_sources import PathKey, apply_overrides, included, read_yaml
 from vanet.arms.link import Link
 from vanet.arms.planar import PlanarArm
 from vanet.arms.virtual import VirtualArmSet, VirtualPoint
@@ -39,8 +39,6 @@ T = TypeVar("T")
 _PI_EXPR = re.compile(r"^[-+*/ ().0-9e]*(pi)?[-+*/ ().0-9e]*$")
 #: Integers in configs are counts, seeds and indices: they must fit in a signed 64-bit integer.
 _INT_BOUND = 2**63
-#: libyaml's safe loader where PyYAML has it (same documents, ~10x faster), else PyYAML's.
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: What a run name may be: it names the directory ``runs/<name>/``.
 _NAME = re.compile(r"[^/\\\x00-\x1f.][^/\\\x00-\x1f]*")
 
@@ -122,7 +120,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
         if value not in args:
             choices = ", ".join(repr(a) for a in args)
             raise ValueError(f"{key}: must be one of {choices}, got {value!r}")
-        return value
+        return args[args.index(value)]  # the schema's own value (not a Located string)
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return _build(tp, value, key, base)
     if tp is float:
@@ -140,7 +138,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
     if tp is str:
         if not isinstance(value, str):
             raise ValueError(f"{key}: expected a string, got {value!r}")
-        return value
+        return str(value)
     if origin in (tuple, list):
         if not isinstance(value, (list, tuple)):
             raise ValueError(f"{key}: expected a list, got {value!r}")
@@ -167,11 +165,11 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
     """Build dataclass ``cls`` from a mapping (or an included YAML file's mapping)."""
     if isinstance(value, str) and hasattr(cls, "from_string"):
         value = cls.from_string(value, key)  # type: ignore[attr-defined]
-    elif isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
-        path = (base / value).resolve()
+    elif (path := included(value, base)) is not None:
         if not path.is_file():
-            raise ValueError(f"{key}: included file {value!r} not found (looked in {base})")
-        value = read_yaml(path)
+            where = getattr(value, "base", base)
+            raise ValueError(f"{key}: included file {value!r} not found (looked in {where})")
+        value, base = read_yaml(path), path.parent  # its paths are relative to it
     if not isinstance(value, Mapping):
         raise ValueError(f"{key or 'config'}: expected a mapping, got {value!r}")
     hints = typing.get_type_hints(cls)
@@ -181,9 +179,13 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         if k not in fields:
             raise ValueError(f"{prefix}{k}: unknown key (expected one of: {', '.join(fields)})")
     kwargs = {}
+    paths: dict[str, PathKey] = getattr(cls, "PATHS", {})
     for name, f in fields.items():
         if name in value:
-            kwargs[name] = _convert(hints[name], value[name], f"{prefix}{name}", base)
+            item = value[name]
+            if name in paths and isinstance(item, str):
+                item = paths[name].resolve(item, f"{prefix}{name}", base)
+            kwargs[name] = _convert(hints[name], item, f"{prefix}{name}", base)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ValueError(f"{prefix}{name}: missing required key")
     try:
@@ -200,69 +202,6 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
             raise ValueError(f"{prefix}{msg}") from exc
         raise ValueError(f"{key or 'config'}: {msg}") from exc
     return obj
-
-
-def read_yaml(path: Path) -> Any:
-    """The YAML document at ``path``; ConfigError (one line) if unreadable or not YAML."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return yaml.load(fh, Loader=_LOADER)  # noqa: S506 - a safe loader
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file (YAML must be UTF-8)") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}:{where} not valid YAML") from exc
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
-
-
-def _inline(node: Any, key: str, base: Path | None) -> Any:
-    """Replace an included YAML file name at ``node[key]`` by its mapping, so overrides reach it."""
-    value = node[key]
-    if isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
-        path = (base / value).resolve()
-        if path.is_file():
-            node[key] = read_yaml(path)
-    return node[key]
-
-
-def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = None) -> dict:
-    """Apply ``a.b.c=value`` overrides (value parsed as YAML) to a nested mapping, in place.
-
-    Sections given as included files (relative to ``base``) are inlined first.
-    """
-    for item in overrides:
-        if "=" not in item:
-            raise ConfigError(f"--set {item}: expected key=value")
-        path, raw = item.split("=", 1)
-        keys = path.strip().split(".")
-        node = data
-        for k in keys[:-1]:
-            if isinstance(node, list) and k.isdigit() and int(k) < len(node):
-                node = node[int(k)]
-            elif (
-                isinstance(node, dict)
-                and k in node
-                and isinstance(_inline(node, k, base), (dict, list))
-            ):
-                node = node[k]
-            elif isinstance(node, dict) and k not in node:
-                node = node.setdefault(k, {})
-            else:
-                raise ConfigError(f"--set {item}: {k!r} is not a section")
-        last = keys[-1]
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            raise ConfigError(f"--set {item}: the value {raw!r} is not valid YAML") from None
-        if isinstance(node, list):
-            if not (last.isdigit() and int(last) < len(node)):
-                raise ConfigError(f"--set {item}: {last!r} is not an index of the list")
-            node[int(last)] = value
-        else:
-            node[last] = value
-    return data
 
 
 def load_config(path: str | Path, cls: type[T], overrides: Iterable[str] = ()) -> T:
@@ -343,6 +282,9 @@ class ArmConfig:
         end: The URDF frame that ends the chain (default ``end_effector``).
         orientation: Task coordinates include the link angle (l = 3) instead of position only.
     """
+
+    #: ``urdf`` names a file relative to the config that gives it, or a bundled URDF.
+    PATHS: ClassVar[dict[str, PathKey]] = {"urdf": PathKey(bundled=True)}
 
     links: tuple[LinkConfig, ...] = ()
     name: str = "arm"

@@ -35,11 +35,15 @@ ASSETS = Path(__file__).resolve().parents[1] / "assets"
 
 
 def _resolve(urdf: str | Path, base: Path | None) -> Path:
-    """Find a URDF: as given, relative to ``base``, or among the package's bundled assets."""
+    """Find a URDF: as given, relative to ``base``, or (a bare file name) a bundled asset.
+
+    A path with a directory part is that file or an error: never a bundled file of its name.
+    """
     candidates = [Path(urdf)]
     if base is not None:
         candidates.append(base / urdf)
-    candidates.append(ASSETS / Path(urdf).name)
+    if Path(urdf).name == str(urdf):
+        candidates.append(ASSETS / str(urdf))
     for c in candidates:
         if c.is_file():
             return c

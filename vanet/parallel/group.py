@@ -136,14 +136,22 @@ class Group:
     timeout: float
 
 
+#: The shortest group timeout T [s]. A collective waits T/2: below half a second, a process that
+#: a loaded machine leaves unscheduled for a moment would be taken for lost (gloo's waits are
+#: whole milliseconds: T = 0.001 s waited 0 ms and failed every run).
+MIN_TIMEOUT = 1.0
+
+
 def check_timeout(timeout: float) -> float:
-    """``timeout`` [s] if it is a finite number > 0 that torch's timeouts can hold.
+    """``timeout`` [s] if it is a finite number >= :data:`MIN_TIMEOUT` that torch's timeouts hold.
 
     Raises:
-        ConfigError: Not > 0, not finite, or too large for a ``datetime.timedelta``.
+        ConfigError: Below :data:`MIN_TIMEOUT`, not finite, or too large for a ``timedelta``.
     """
-    if not 0 < timeout < math.inf:
-        raise ConfigError(f"timeout: must be a finite number of seconds > 0, got {timeout}")
+    if not MIN_TIMEOUT <= timeout < math.inf:
+        raise ConfigError(
+            f"timeout: must be a finite number of seconds >= {MIN_TIMEOUT:g}, got {timeout}"
+        )
     try:
         datetime.timedelta(seconds=max(STARTUP, timeout))
     except OverflowError:

@@ -70,7 +70,7 @@ def summary(traj: Trajectory, labels: list[str], err: torch.Tensor | None = None
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``, ``--nproc``, ``--split``."""
-    from vanet.app.cli import add_config_arguments, positive_float, positive_int
+    from vanet.app.cli import add_config_arguments, positive_int, timeout_seconds
 
     add_config_arguments(p, example="generation.solver.max_steps=500")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -89,9 +89,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=30.0,
-        help="with --nproc: a lost process ends the run [s]",
+        help="with --nproc: a process silent this long [s] ends the run (at least 1 s)",
     )
 
 

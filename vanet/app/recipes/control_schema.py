@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import torch
 
 from vanet.app.config import SceneConfig, built, check_scene
+from vanet.app.config_sources import PathKey
 from vanet.control import Multiplier, Plant
 from vanet.control.potentials import POTENTIALS
 from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
@@ -153,6 +154,9 @@ class ControlSettings:
             (reported on its own), then a faster step; the trajectories equal the eager loop's to
             rounding. Off by default.
     """
+
+    #: ``kinematics`` names a checkpoint relative to the config that gives it (or is a word).
+    PATHS: ClassVar[dict[str, PathKey]] = {"kinematics": PathKey(words=("exact", "exact-network"))}
 
     subsystems: tuple[SubsystemConfig, ...] = ()
     potential: PotentialConfig = PotentialConfig()

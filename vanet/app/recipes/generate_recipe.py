@@ -15,11 +15,12 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 
 from vanet.app.config import SceneConfig, check_scene
+from vanet.app.config_sources import PathKey
 from vanet.app.recipes import generate_spatial as spatial
 from vanet.app.recipes.generate_spatial import TimingConfig
 from vanet.app.recipes.named_network import subsystem_network
@@ -69,6 +70,9 @@ class GenerationConfig:
             from the same θ(0) with every orientation weight and λ(0) times ``factor``, and keep
             the better answer (:func:`vanet.generation.pose_solve.retry_misses`); None (default): no retry.
     """
+
+    #: ``network`` names a checkpoint relative to the config that gives it (or is ``exact``).
+    PATHS: ClassVar[dict[str, PathKey]] = {"network": PathKey(words=("exact",))}
 
     network: str = "exact"
     planners: tuple[PlannerConfig, ...] = ()

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vanet.app.config import SceneConfig, read_yaml
+from vanet.app.config import SceneConfig
+from vanet.app.config_sources import read_yaml
 from vanet.app.recipes import control_recipe as control
 from vanet.app.recipes import generate_recipe as generate
 from vanet.app.recipes import train_recipe as train
