@@ -58,9 +58,9 @@ def test_iterating_counts_each_item_and_disabled_prints_only_messages():
     out = io.StringIO()
     assert list(progress.Lines(range(3), desc="fig", file=out, period=0.0)) == [0, 1, 2]
     assert [line.split(" [")[0] for line in out.getvalue().splitlines()] == [
-        "fig: 1 it",
-        "fig: 2 it",
-        "fig: 3 it",
+        "fig: 1/3 it (33%)",  # the iterable's length is the total: a share done, a time left
+        "fig: 2/3 it (67%)",
+        "fig: 3/3 it (100%)",
     ]
     quiet = io.StringIO()
     bar = progress.Lines(desc="x", total=2, file=quiet, enabled=False, period=0.0)
@@ -105,3 +105,31 @@ def test_a_generation_run_in_a_log_prints_its_end(tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "\r" not in err
     assert err.startswith("generation: ") and err.endswith(" running=0\n")  # all elements done
+
+
+def test_a_block_that_ends_early_ends_the_bar_at_its_total(monkeypatch):
+    # A simulation at rest at t = 10.8 s of t_final = 30 s is done: 100 %, not 36 %.
+    clock, out = Clock(), io.StringIO()
+    with progress.Lines(desc="control", total=30.0, unit="s", file=out, clock=clock) as bar:
+        bar.update(10.8)
+    assert out.getvalue().startswith("control: 30/30 s (100%)")
+    out = io.StringIO()
+    with pytest.raises(KeyboardInterrupt):  # interrupted: the count where it stopped
+        with progress.Lines(desc="control", total=30.0, unit="s", file=out, clock=clock) as bar:
+            bar.update(10.8)
+            raise KeyboardInterrupt
+    assert out.getvalue().startswith("control: 10.8/30 s (36%)")
+    monkeypatch.setattr("sys.stderr", Terminal())
+    with progress.bar(desc="control", total=30.0) as live:
+        live.update(10.8)
+    assert isinstance(live, tqdm) and live.n == 30.0
+
+
+def test_a_batched_generation_counts_its_goals(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(progress, "PERIOD", 1e9)  # no periodic line: only the end
+    args = ["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(tmp_path / "g")]
+    sets = ["--set", "generation.random_goals=3", "--set", "generation.solver.max_steps=3"]
+    monkeypatch.setattr("vanet.app.recipes.generate_recipe.viz.animation", lambda *a, **k: None)
+    assert main([*args, *sets]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("generation: 3/3 goal (100%) [") and err.endswith(" running=0\n")

@@ -5,6 +5,11 @@ job, CI) keeps as one long line of ~120 updates. :func:`bar` therefore gives a t
 stderr is a terminal (or a Jupyter kernel, where tqdm draws a widget), and otherwise a
 :class:`Lines` progress that prints one newline-terminated line every :data:`PERIOD` seconds and
 one at the end. Disabled (``--quiet``), nothing is drawn but :meth:`Lines.write` still prints.
+
+Either way a bar used as a context manager whose block ends normally ends at its total: a run that
+stops early (a simulation at rest before ``t_final``) is done, at 100 %, not at 36 %. A bar over
+an iterable of known length (the figures of ``vanet reproduce``) has that length as its total, so
+its lines show the share done and the time left.
 """
 
 from __future__ import annotations
@@ -52,6 +57,8 @@ class Lines:
         period: float | None = None,
         clock: Callable[[], float] = time.monotonic,
     ):
+        if total is None and hasattr(iterable, "__len__"):
+            total = len(iterable)  # type: ignore[arg-type]
         self.iterable, self.desc, self.total, self.unit = iterable, desc, total, unit
         self.n, self.initial, self.decimals = initial, initial, decimals
         self.file = sys.stderr if file is None else file
@@ -126,8 +133,25 @@ class Lines:
     def __enter__(self) -> Lines:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, kind: object, *exc: object) -> None:
+        if kind is None:
+            _finish(self)
         self.close()
+
+
+def _finish(bar: Any) -> None:
+    """Count a bar up to its total (its block ended normally: the loop is done)."""
+    if bar.total is not None and bar.n < bar.total:
+        bar.update(bar.total - bar.n)
+
+
+class _Finishing:
+    """A tqdm bar that ends at its total when its ``with`` block ends normally."""
+
+    def __exit__(self, kind: Any, value: Any, traceback: Any) -> Any:
+        if kind is None:
+            _finish(self)
+        return super().__exit__(kind, value, traceback)  # type: ignore[misc]
 
 
 def _terminal(file: IO[str]) -> bool:
@@ -184,6 +208,7 @@ def bar(
         from tqdm.auto import tqdm as auto  # a widget where ipywidgets is installed
 
         cls = auto
+    cls = type("Bar", (_Finishing, cls), {})
     return cls(
         iterable,
         desc=desc,

@@ -193,9 +193,7 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         check = getattr(obj, "check", None)
         if check is not None:
             check()
-    except ArmError as exc:
-        raise ValueError(f"{key or 'config'}: {exc}") from exc
-    except ValueError as exc:
+    except (ArmError, ValueError) as exc:
         msg = str(exc)
         head = re.split(r"[.\[:]", msg, maxsplit=1)[0]
         if head in fields:  # "field: reason" -> "key.field: reason"

@@ -155,6 +155,12 @@ class ChainArm:
         self._tree = (fixed[:-1, None], basis, fixed[-1])  # X_j = Trans(o_{j-1}) R_{j-1}, the end's
         lo, hi = self.chain.get_joint_limits()
         self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
+        for j, (low, high) in enumerate(self._limits.tolist()):
+            if not low <= high:
+                raise ArmError(
+                    f"{name}: joint {j + 1} ({self._frames[j]}) has limits lower {low:g} > upper "
+                    f"{high:g} rad"
+                )
         self._check_structure()
         lo, hi = self.chain.get_joint_velocity_limits()
         self._velocity = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()

@@ -191,11 +191,15 @@ class Generator:
         planning = _Planning(self.groups, batch)
         record = Recorder(self.solver.record, b)
         codes, steps = batch.code.clone(), batch.steps.clone()
-        bar = progress_bar(desc="generation", enabled=progress)
+        # A batch counts its goals done (a total, hence the time left); one motion its steps.
+        bar = progress_bar(
+            desc="generation", total=b if b > 1 else None, unit="goal" if b > 1 else "it",
+            enabled=progress,
+        )  # fmt: skip
         try:
             while True:
                 running = self._iterate(batch, planning, optional, record)
-                bar.update(1)
+                bar.update(1 if b == 1 else b - running - bar.n)
                 if progress:
                     bar.set_postfix(running=running)
                 if running == 0:
@@ -235,7 +239,8 @@ class Generator:
                 )
         lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
         if lam.ndim == 1 and lam.numel() not in (1, self.n):
-            raise ArmError(f"lambda0: expected 1 or {self.n} values, got {lam.numel()}")
+            each = "" if self.n == 1 else f", or one per subsystem ({self.n})"
+            raise ArmError(f"lambda0: expected one value{each}, got {lam.numel()}")
         lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
         local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
         y = torch.cat((self.motion.output.inverse(theta0), local), -1)

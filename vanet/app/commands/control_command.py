@@ -11,6 +11,7 @@ import sys
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import SCHEMA, SECTION, ControlConfig, summary
 from vanet.app.recipes.control_recipe import run as run_control
+from vanet.app.recipes.memory import check_control
 from vanet.app.run_directory import out_directory, shown
 
 HELP = "simulate the distributed PTP control of Sec. IV and draw it (Figs. 12-14)"
@@ -43,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)
+    check_control(cfg)  # a batch this machine cannot hold, before any allocation
     out = out_directory(args.out, default_name(cfg))
     batch = run_control(cfg, out, progress=not args.quiet)
     for line in summary(batch):

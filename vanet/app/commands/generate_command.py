@@ -26,6 +26,7 @@ from vanet.app.recipes.generate_recipe import (
     position_errors,
 )
 from vanet.app.recipes.generate_recipe import run as run_generation
+from vanet.app.recipes.memory import check_generation
 from vanet.app.run_directory import out_directory, shown
 from vanet.errors import UsageError
 from vanet.generation import Status, Trajectory
@@ -124,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     path = config_path(args)
     cfg = load_config(path, GenerateConfig, args.overrides)
     check_processes(cfg, args, path)
+    check_generation(cfg)  # a batch this machine cannot hold, before any allocation
     out = out_directory(args.out, default_name(cfg))
     answers = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
     if answers is None:  # a torchrun rank that does not write

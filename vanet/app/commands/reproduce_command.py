@@ -69,10 +69,21 @@ def configs_dir(value: str | None) -> Path:
     return path
 
 
+def check_runnable(figures, configs: Path) -> None:
+    """Refuse a run in which no figure has its config: the report would hold nothing."""
+    wanted = sorted({f.config for f in figures if f.config is not None})
+    if wanted and not any((configs / name).is_file() for name in wanted):
+        raise ConfigError(
+            f"--configs {configs}: holds none of the figures' configs ({', '.join(wanted[:3])}"
+            f"{' ...' if len(wanted) > 3 else ''}); name the configs/ of a vanet checkout"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the selected figures, write the report, print one line per figure."""
     figures = rp.select(args.only)
     configs = configs_dir(args.configs)
+    check_runnable(figures, configs)
     out = Path(args.out) if args.out else default_out(args.quick, bool(args.only))
     rp.check_out(out, parents=args.out is None)  # before any figure runs
     start = time.perf_counter()

@@ -134,8 +134,8 @@ class ControlSettings:
         kinematics: Where each subsystem gets X_v^i and J_v^i: ``exact`` (the analytic kinematics;
             on a spatial URDF arm read off the plant's joint frames, :class:`vanet.dynamics.chain_points.ChainPoints`),
             ``exact-network`` (the exact kinematics as a network, J_v^i by autograd: the path a
-            trained network takes) or the path of a training checkpoint (``runs/<name>/checkpoint.pt``)
-            holding every point (its outputs, J_v^i = its input gradient by autograd).
+            trained network takes) or the path of a training checkpoint (relative to the config's
+            file) holding every point (its outputs, J_v^i = its input gradient by autograd).
         integrator: The ODE integrator.
         t_final: Final time [s] (the time cap of every run).
         record_dt: Sampling interval of the outputs [s].
@@ -155,7 +155,6 @@ class ControlSettings:
             rounding. Off by default.
     """
 
-    #: ``kinematics`` names a checkpoint relative to the config that gives it (or is a word).
     PATHS: ClassVar[dict[str, PathKey]] = {"kinematics": PathKey(words=("exact", "exact-network"))}
 
     subsystems: tuple[SubsystemConfig, ...] = ()

@@ -49,7 +49,7 @@ class GenerationConfig:
 
     Attributes:
         network: ``exact`` (the kinematics as a network: the paper's choice, Sec. III-C.2) or the
-            path of a training checkpoint (``runs/<name>/checkpoint.pt``) holding every point.
+            path of a training checkpoint holding every point (relative to the config's file).
         planners: One planner per virtual end-point, in the order of ``points``.
         fixed: Joints (1-based) clamped by (26), e.g. failed joints.
         goals: A batch: each goal replaces the goal of every ``goal`` planner (one element each).
@@ -71,7 +71,6 @@ class GenerationConfig:
             the better answer (:func:`vanet.generation.pose_solve.retry_misses`); None (default): no retry.
     """
 
-    #: ``network`` names a checkpoint relative to the config that gives it (or is ``exact``).
     PATHS: ClassVar[dict[str, PathKey]] = {"network": PathKey(words=("exact",))}
 
     network: str = "exact"
@@ -140,9 +139,8 @@ class GenerateConfig(SceneConfig):
                 )
         lam = gen.solver.lambda0
         if isinstance(lam, tuple) and len(lam) not in (1, len(self.points)):
-            raise ValueError(
-                f"generation.solver.lambda0: expected 1 or {len(self.points)} values, got {len(lam)}"
-            )
+            each = f", or one per subsystem ({len(self.points)})" if len(self.points) > 1 else ""
+            raise ValueError(f"generation.solver.lambda0: expected one value{each}, got {len(lam)}")
         arm = self.arm.build()
         dim = arm.task_dim
         what = " (x, y, z [m] and a rotation vector [rad])" if dim == POSE_DIM else ""
@@ -464,10 +462,6 @@ def run(
 ) -> Retried | None:
     """:func:`generate` and write the run directory ``out`` (one writer under torchrun).
 
-    The run directory is locked, and its staging directory made, before the motion starts
-    (:func:`~vanet.app.run_directory.run_directory`); nothing is left in ``out`` when the run
-    fails or is interrupted.
-
     Returns:
         The answers (``.trajectory``), or None on a torchrun rank other than the writer.
     """
@@ -479,9 +473,9 @@ def run(
     with run_directory(out, cfg) as stage:
         answers = generate(cfg, out, nproc, split, timeout, progress)
         assert answers is not None  # rank 0 holds the whole run's trajectory
-        traj = answers.trajectory
         write_outputs(stage, cfg, answers)
-        tblog.generation(stage / "tb", traj, cfg.virtual_points(), cfg.arm.n_joints)
+        points = cfg.virtual_points()
+        tblog.generation(stage / "tb", answers.trajectory, points, cfg.arm.n_joints)
     return answers
 
 
