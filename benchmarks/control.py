@@ -2,7 +2,7 @@
 
 Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer repeats,
 ``--plant`` for the plant's tables only, ``--before DIR`` to add the headline speeds of another
-checkout, measured in the same run); writes ``benchmarks/results/control.md``. The real-time
+checkout, measured in the same run); writes ``--out`` (the committed table: ``benchmarks/results/control.md``). The real-time
 factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
 and the rest test switched off so that every run covers its whole horizon; times are the
 process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
@@ -18,7 +18,6 @@ per sample from Python on numpy arrays, the same states for all three.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -31,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 import torch
-from _common import RESULTS, ROOT, emit, machine
+from _common import ROOT, emit, machine, need, parser, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import (
@@ -526,13 +525,14 @@ def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
-    parser.add_argument("--plant", action="store_true", help="only the plant's tables")
-    parser.add_argument(
+    args_parser = parser("control", __doc__, extra="test")
+    args_parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
+    args_parser.add_argument("--plant", action="store_true", help="only the plant's tables")
+    args_parser.add_argument(
         "--before", type=Path, help="another checkout of vanet to measure the headline speeds of"
     )
-    args = parser.parse_args()
+    args = args_parser.parse_args()
+    need("pinocchio", "test", "control")
     torch.set_num_threads(1)
     horizon = 3.0 if args.quick or args.plant else 30.0
     command = "python benchmarks/control.py" + " --quick" * args.quick + " --plant" * args.plant
@@ -577,10 +577,7 @@ def main() -> None:
     lines += compiled_lines(quick)
     if args.before is not None:
         lines += before_after(args.before, quick)
-    out = RESULTS / "control.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}")
+    write_results("control", lines, args.out)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/generation.py`` (about 15 minutes on 2 shared cores; ``--compile`` adds
 the torch.compile section, several minutes of compilation). Writes
-``benchmarks/results/generation.md``.
+``--out`` (the committed table: ``benchmarks/results/generation.md``).
 
 1. Headline: the planar 5-link arm (configs/fig8a.yaml, ``random_goals=1024``), the iiwa 14
    (configs/iiwa14_random.yaml, ``random_goals=1024``) and one Fig. 8(a) solve, each from its
@@ -24,7 +24,6 @@ the torch.compile section, several minutes of compilation). Writes
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
@@ -35,7 +34,7 @@ import time
 import types
 
 import torch
-from _common import ROOT, emit, machine, write_results
+from _common import ROOT, emit, machine, parser, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes.generate_recipe import GenerateConfig, build
@@ -540,13 +539,15 @@ def compiled() -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", default=BASE, help="git revision of the 'before' generator")
-    parser.add_argument("--compile", action="store_true", help="add the torch.compile section")
-    parser.add_argument(
+    args_parser = parser("generation", __doc__)
+    args_parser.add_argument(
+        "--before", default=BASE, help="git revision of the 'before' generator"
+    )
+    args_parser.add_argument("--compile", action="store_true", help="add the torch.compile section")
+    args_parser.add_argument(
         "--growth", action="store_true", help="only the cost-growth tables (a minute), to stdout"
     )
-    args = parser.parse_args()
+    args = args_parser.parse_args()
     torch.set_num_threads(1)
     if args.growth:
         growth()
@@ -590,7 +591,7 @@ def main() -> None:
     if args.compile:
         body += ["", "## torch.compile (closed-form kinematics)", ""]
         body += compiled()
-    write_results("generation", head + body)
+    write_results("generation", head + body, args.out)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ mode for the Fig. 3 MLP); :meth:`KinematicsNetwork.points_and_jacobian` is the g
 backward pass through ``forward`` on n·l copies of θ). Both give the same numbers to 1e-12
 (``tests/test_network_jacobians.py``); this measures their cost.
 
-    python benchmarks/jacobians.py     # writes benchmarks/results/jacobians.md
+    python benchmarks/jacobians.py     # writes runs/benchmarks/jacobians.md (--out)
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import torch
+from _common import parser, write_results
 
 from vanet.app.config import ArmConfig, load_config
 from vanet.arms import PlanarArm
@@ -35,7 +36,6 @@ from vanet.networks import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "results" / "jacobians.md"
 BATCHES = (1, 1024)
 
 
@@ -74,6 +74,7 @@ def paired(first, second, budget: float = 0.4) -> tuple[float, float]:
 
 
 def main() -> int:
+    args = parser("jacobians", __doc__).parse_args()
     torch.set_num_threads(1)
     load = os.getloadavg()[0]
     rows = [
@@ -106,8 +107,7 @@ def main() -> int:
         "n points on the chain's end (joints 2 .. m and the end-effector when n = m).",
         "",
     ]
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text("\n".join(head + rows) + "\n")
+    write_results("jacobians", head + rows, args.out)
     return 0
 
 

@@ -1,7 +1,7 @@
 """Distributed subsystems and sharded goals vs in-process generation (docs/parallel.md).
 
 Run: ``python benchmarks/parallel.py`` (a few minutes on 2 shared cores). Writes
-``benchmarks/results/parallel.md``.
+``--out`` (the committed table: ``benchmarks/results/parallel.md``).
 
 1. Per-step time of Fig. 8(c) (ten subsystems, exact networks) in-process and with its
    subsystems on 2 and 4 ranks, and the exchange's share of each step (time in collectives,
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import torch
-from _common import ROOT, write_results
+from _common import ROOT, parser, write_results
 
 from vanet import parallel
 from vanet.app.config import PointConfig, load_config
@@ -121,6 +121,7 @@ def per_step(results: list[parallel.RankResult]) -> tuple[float, float]:
 
 
 def main() -> int:
+    args = parser("parallel", __doc__).parse_args()
     tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"vanet-bench-parallel-{os.getpid()}"
     tmp.mkdir(parents=True, exist_ok=True)
     fig8c = load_config(FIG8C, command.GenerateConfig)
@@ -200,7 +201,7 @@ def main() -> int:
         *[f"| {k} | {startup[k]:.1f} |" for k in RANKS],
     ]
     print("\n".join(lines))
-    write_results("parallel", lines)
+    write_results("parallel", lines, args.out)
     return 0
 
 

@@ -24,7 +24,7 @@ claims to have solved. Then the issue's targets as ratios from the same run, the
 Fig. 8(a) solve after warm-up and the peak memory of 10,000 goals (the cost growth with the
 batch and the links: ``benchmarks/generation.py``).
 
-    python benchmarks/peers.py                 # writes benchmarks/results/peers.md
+    python benchmarks/peers.py                 # writes runs/benchmarks/peers.md (--out)
     python benchmarks/peers.py --quick --out /tmp/peers.md   # small batches, seconds
 """
 
@@ -49,6 +49,8 @@ import pytorch_kinematics as pk
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import need, write_results  # noqa: E402
+from _common import parser as bench_parser  # noqa: E402
 from floor import solve as floor_solve  # noqa: E402
 
 from vanet.app.config import ArmConfig, load_config  # noqa: E402
@@ -60,7 +62,6 @@ from vanet.networks.exact import ExactNetwork  # noqa: E402
 from vanet.planning.planners import GoalPlanner  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "benchmarks" / "results" / "peers.md"
 TOL = 1e-3  # [m], every solver
 SEED = 2026
 #: Per arm: its arm config, the config whose θ(0) is the common start, and unreachable goals'
@@ -496,12 +497,12 @@ def targets(results, fig8a: dict[str, float], mem: tuple[float, float], n_mem: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Measure and write the results (``--quick``: small batches, only to ``--out``)."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """Measure and write the results to ``--out`` (``--quick``: small batches)."""
+    parser = bench_parser("peers", __doc__, extra="bench")
     parser.add_argument("--quick", action="store_true", help="small batches (seconds)")
-    parser.add_argument("--out", type=Path, help=f"results file (default {OUT}; quick: none)")
     parser.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    need("roboticstoolbox", "bench", "peers")
     torch.set_num_threads(1)
     if args.memory_child:
         memory_child(args.memory_child)
@@ -566,12 +567,8 @@ def main(argv: list[str] | None = None) -> int:
         "`benchmarks/results/generation.md` (`python benchmarks/generation.py --growth`).",
         "",
     ]
-    text = "\n".join(head + sections + tail)
-    print(text)
-    out = args.out or (None if quick else OUT)
-    if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
+    print("\n".join(head + sections + tail))
+    write_results("peers", head + sections + tail, args.out)
     return 0
 
 

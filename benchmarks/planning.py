@@ -1,7 +1,7 @@
 """Obstacle avoidance over random scenes (Fig. 10): virtual arms against the end-effector alone.
 
 Run ``python benchmarks/planning.py`` (``--scenes 20`` for a quick look); writes
-``benchmarks/results/planning.md``.
+``--out`` (the committed table: ``benchmarks/results/planning.md``).
 
 Scenes: the 5-link arm of Fig. 1 from θ(0) = 0.3 rad at every joint (the figures' start), three
 circles (radius 0.1-0.2 m, centres 0.45-1.8 m from the base, clear of the base, of each other and of
@@ -21,7 +21,6 @@ obstacle (exact segment distances at every accepted step).
 
 from __future__ import annotations
 
-import argparse
 import math
 import platform
 import sys
@@ -29,6 +28,7 @@ import time
 from pathlib import Path
 
 import torch
+from _common import parser, write_results
 
 from vanet.arms import PlanarArm
 from vanet.arms.virtual import VirtualPoint
@@ -113,11 +113,10 @@ def run(arm, method: str, centers, radii, goal, fixed: int) -> tuple[float, obje
 
 def main(argv=None) -> int:
     """Run the benchmark and write the table."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser("planning", __doc__)
     p.add_argument("--scenes", type=int, default=200)
     p.add_argument("--chunk", type=int, default=50, help="scenes generated together")
     p.add_argument("--seed", type=int, default=1997)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "planning.md"))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     arm = PlanarArm.uniform(5, 0.4)
@@ -168,7 +167,7 @@ def main(argv=None) -> int:
         "|---|---|---|---|---|---|---|---|---|",
         *rows,
     ]
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    write_results("planning", lines, args.out)
     print("\n".join(lines))
     return 0
 

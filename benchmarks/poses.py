@@ -22,7 +22,7 @@ judged by vanet's own forward kinematics: success is the flange within 1 mm and 
   joint limits on, up to 100 searches from random starts after a failure: random restarts), one
   goal at a time.
 
-    python benchmarks/poses.py [B]       # B = 1024 by default; writes benchmarks/results/poses.md
+    python benchmarks/poses.py [B]       # B = 1024 by default; writes runs/benchmarks/poses.md
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _common import need, parser, write_results
 
 from vanet.arms import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
@@ -45,7 +46,6 @@ from vanet.generation.pose_solve import PoseRetry, pose_goals, retry_misses, sol
 from vanet.generation.trajectory import Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
-OUT = Path(os.environ.get("POSES_OUT", ROOT / "benchmarks" / "results" / "poses.md"))
 SEED, HELD_OUT = 2026, (13, 99, 4242, 31337)
 THETA0 = (0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0)
 POS_TOL, ROT_TOL = 1e-3, math.radians(1.0)
@@ -171,8 +171,13 @@ def left_short(sol, ok: torch.Tensor) -> str:
     )
 
 
-def main(b: int = 1024) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Measure every solver on the same B goals and write the results file."""
+    p = parser("poses", __doc__, extra="bench")
+    p.add_argument("b", nargs="?", type=int, default=1024, help="goals (default 1024)")
+    args = p.parse_args(argv)
+    need("roboticstoolbox", "bench", "poses")
+    b = args.b
     torch.set_num_threads(1)
     arm = ChainArm.from_urdf("iiwa14.urdf", planar=False, orientation=True)
     lim = arm.limits()
@@ -271,11 +276,12 @@ def main(b: int = 1024) -> int:
         "included); success by vanet's FK. vanet's iterations: accepted steps of the longest "
         "motion.\n\n"
     )
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(note + "\n".join(lines) + "\n\n" + extra + held_out + tables)
-    print(OUT.read_text())
+    out = write_results(
+        "poses", [note + "\n".join(lines) + "\n", extra + held_out + tables], args.out
+    )
+    print(out.read_text())
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 1024))
+    sys.exit(main())

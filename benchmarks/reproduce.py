@@ -2,7 +2,7 @@
 
 Run ``python benchmarks/reproduce.py`` (``--quick-only`` to skip the full mode; ``--report DIR`` to
 also write the full run's report there, as ``vanet reproduce --out DIR`` does); writes
-``benchmarks/results/reproduce.md``. Targets: the quick mode well under 2 minutes on 2 cores, the
+``--out`` (the committed table: ``benchmarks/results/reproduce.md``). Targets: the quick mode well under 2 minutes on 2 cores, the
 full run under 15. The figures run in order in one run, as the command runs them (a figure's time
 includes its scene family, sweeps and learned-network runs; Fig. 8(a)'s includes training the
 learned networks once). The machine is shared, so beside the wall time the table gives the
@@ -11,7 +11,6 @@ process's CPU time (one thread: what the run costs on an idle core) and the load
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import tempfile
@@ -19,7 +18,7 @@ import time
 from pathlib import Path
 
 import torch
-from _common import ROOT, write_results
+from _common import ROOT, parser, write_results
 
 from vanet.app import reproduce as rp
 
@@ -45,10 +44,10 @@ def timings(quick: bool, out: Path) -> list[tuple[str, float, float, float]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick-only", action="store_true", help="skip the full mode")
-    parser.add_argument("--report", default=None, help="write the full run's report here")
-    args = parser.parse_args()
+    args_parser = parser("reproduce", __doc__)
+    args_parser.add_argument("--quick-only", action="store_true", help="skip the full mode")
+    args_parser.add_argument("--report", default=None, help="write the full run's report here")
+    args = args_parser.parse_args()
     modes = (True,) if args.quick_only else (True, False)
     load = os.getloadavg()[0]
     table = {}
@@ -80,7 +79,7 @@ def main() -> None:
         for q in modes
     ]
     lines.append("| all | " + " | ".join(totals) + " |")
-    write_results("reproduce", lines)
+    write_results("reproduce", lines, args.out)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Obstacle avoidance over random 3-D scenes (Fig. 10 in space): virtual arms vs the end-effector.
 
 Run ``python benchmarks/scenes3d.py`` (``--scenes 20`` for a quick look); writes
-``benchmarks/results/scenes3d.md``.
+``--out`` (the committed table: ``benchmarks/results/scenes3d.md``).
 
 Scenes: the KUKA iiwa 14 (``iiwa14.urdf``, position coordinates l = 3) from θ(0) = [0, 0.5, 0,
 -1.2, 0, 0.8, 0] rad (configs/iiwa14_generate.yaml's start), links modelled as capsules of radius
@@ -33,7 +33,6 @@ table gives the median and the largest duration.
 
 from __future__ import annotations
 
-import argparse
 import math
 import platform
 import sys
@@ -41,6 +40,7 @@ import time
 from pathlib import Path
 
 import torch
+from _common import parser, write_results
 
 from vanet.arms.chain import ChainArm
 from vanet.arms.virtual import VirtualPoint
@@ -173,11 +173,10 @@ def run(arm: ChainArm, method: str, centers, radii, goal):
 
 def main(argv=None) -> int:
     """Run the benchmark and write the table."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser("scenes3d", __doc__)
     p.add_argument("--scenes", type=int, default=200)
     p.add_argument("--chunk", type=int, default=50, help="scenes generated together")
     p.add_argument("--seed", type=int, default=1997)
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "scenes3d.md"))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     arm = ChainArm.from_urdf("iiwa14.urdf", planar=False)
@@ -250,7 +249,7 @@ def main(argv=None) -> int:
         "",
         *notes,
     ]
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    write_results("scenes3d", lines, args.out)
     print("\n".join(lines))
     return 0
 

@@ -1,8 +1,9 @@
 """Training-mode timings and the learning-rate readings of Sec. III-C.1 (docs/training.md).
 
 Run: ``python benchmarks/training.py`` (about 15 minutes on 2 idle cores; the per-pattern readings
-take most of it). Writes ``benchmarks/results/training.md``. ``--speed-only`` re-measures the
-timings and replaces only that section (the other tables are deterministic, not timings).
+take most of it). Writes ``--out`` (``runs/benchmarks/training.md``; the committed table is
+``benchmarks/results/training.md``). ``--speed-only`` re-measures the timings and replaces only
+that section of the existing ``--out`` (the other tables are deterministic, not timings).
 
 1. Time per iteration over the 3125 postures and wall time to reach a 1e-3 m weight error (Fig. 5)
    with the default config; Fig. 3 time per iteration and validation error.
@@ -20,13 +21,13 @@ import time
 from pathlib import Path
 
 import torch
+from _common import parser, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes.train_recipe import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "configs" / "train.yaml"
-RESULTS = ROOT / "benchmarks" / "results" / "training.md"
 MLP = [
     "network.kind=mlp",
     "training.optimizer=adam",
@@ -135,14 +136,19 @@ def seeds_table(seeds: int = 10) -> list[str]:
 SPEED = "## Speed (target: Fig. 5(b) to 1e-3 m weight error in under 2 s)"
 
 
-def main(argv: list[str]) -> None:
+def main(argv: list[str] | None = None) -> None:
+    p = parser("training", __doc__)
+    p.add_argument("--speed-only", action="store_true", help="replace only the timings of --out")
+    args = p.parse_args(argv)
+    if args.speed_only and not (args.out.is_file() and SPEED in args.out.read_text()):
+        p.error(f"--speed-only: {args.out} is not a results file of this benchmark")
     torch.set_num_threads(1)
     speed = [SPEED, ""] + speed_table()
-    if "--speed-only" in argv:
-        text = RESULTS.read_text()
+    if args.speed_only:
+        text = args.out.read_text()
         start = text.index(SPEED)
         end = text.index("\n## ", start + len(SPEED))
-        RESULTS.write_text(text[:start] + "\n".join(speed) + "\n" + text[end:])
+        args.out.write_text(text[:start] + "\n".join(speed) + "\n" + text[end:])
         print("\n".join(speed))
         return
     header = [
@@ -158,9 +164,9 @@ def main(argv: list[str]) -> None:
     lines = header + speed
     lines += ["", "## The printed settings under each reading (seed 0)", ""] + readings_table()
     lines += ["", "## The default across initial-weight seeds 0-9", ""] + seeds_table()
-    RESULTS.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    write_results("training", lines, args.out)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()
