@@ -12,6 +12,24 @@ from vanet.arms import Link, PlanarArm
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 
+
+def tree(root: Path, skip: Path | None = None) -> dict[str, bytes | None]:
+    """Every entry under ``root`` (but ``skip``): file -> its bytes, directory -> None.
+
+    Symbolic links are entries of their own (their target is not followed).
+    """
+    found: dict[str, bytes | None] = {}
+    for path in sorted(root.rglob("*")):
+        if skip is not None and (path == skip or skip in path.parents):
+            continue
+        rel = str(path.relative_to(root))
+        if path.is_symlink():
+            found[rel] = f"-> {path.readlink()}".encode()
+        else:
+            found[rel] = None if path.is_dir() else path.read_bytes()
+    return found
+
+
 TABLE1 = [
     Link(0.8, 1.0, 0.4, 0.053333),
     Link(1.5, 1.2, 0.75, 0.225),

@@ -73,12 +73,24 @@ def _imported(module: str) -> set[str]:
 GRAPH = {m: _imported(m) for m in MODULES}
 
 
+#: The application's base, under the recipes: configs and where their values come from, run
+#: directories and the signals that end a run.
+CONFIG_LAYER = {
+    "vanet.app.config",
+    "vanet.app.config_sources",
+    "vanet.app.strict_yaml",
+    "vanet.app.run_directory",
+    "vanet.app.run_lock",
+    "vanet.app.signals",
+}
+
+
 def _layer(module: str) -> str:
     if module == "vanet.app.cli" or module.startswith("vanet.app.commands"):
         return "interface"
     if module.startswith(("vanet.app.recipes", "vanet.app.reproduce")):
         return "composition"
-    if module == "vanet.app.config":
+    if module in CONFIG_LAYER:
         return "config"
     return "library"
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import CONFIGS, ROOT
+from conftest import CONFIGS, ROOT, tree
 
 from vanet import parallel
 from vanet.app.cli import main
@@ -33,17 +33,6 @@ FIG8A = str(CONFIGS / "fig8a.yaml")
 SHORT = ["--set", "generation.solver.max_steps=2", "--quiet"]
 #: One iteration over the 2^5 postures of a two-value grid.
 TRAIN_SHORT = ["--set", "training.iterations=1", "--set", "data.grid=[0.0, 1.0]", "--quiet"]
-
-
-def tree(root: Path, skip: Path | None = None) -> dict[str, bytes | None]:
-    """Every entry under ``root`` (but ``skip``): file -> its bytes, directory -> None."""
-    found: dict[str, bytes | None] = {}
-    for path in sorted(root.rglob("*")):
-        if skip is not None and (path == skip or skip in path.parents):
-            continue
-        rel = str(path.relative_to(root))
-        found[rel] = None if path.is_dir() else path.read_bytes()
-    return found
 
 
 @pytest.fixture

@@ -172,9 +172,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or an invalid flag (2, the one line printed)
         return exc.code if isinstance(exc.code, int) else 2
     module = importlib.import_module(COMMANDS[args.command])
-    signals.install()  # SIGTERM and SIGHUP unwind as Ctrl-C does: staging is removed
     try:
-        return int(module.run(args))
+        with signals.installed():  # SIGTERM and SIGHUP unwind as Ctrl-C does: staging is removed
+            return int(module.run(args))
     except VanetError as exc:
         return fail(str(exc))
     except KeyboardInterrupt as exc:

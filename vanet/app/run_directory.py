@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import fcntl
 import json
 import os
 import shutil
@@ -39,6 +38,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from vanet.app.run_lock import free, locked
 from vanet.app.signals import deferred
 from vanet.errors import OutputError
 from vanet.io import dump_yaml
@@ -271,58 +271,7 @@ def _probe(directory: Path, given: str) -> None:
         raise OutputError(f"--out {given}: cannot write in {directory} ({exc.strerror})") from None
 
 
-# -- one writer at a time -----------------------------------------------------------------------
-
-_held: dict[Path, list[int]] = {}  # directory -> [fd, depth]: this process's locks
-
-
-@contextlib.contextmanager
-def _locked(path: Path, given: str | Path) -> Iterator[None]:
-    """Hold the lock of directory ``path`` (re-entrant in a process; refused if another holds it)."""
-    if path in _held:
-        _held[path][1] += 1
-        try:
-            yield
-        finally:
-            _held[path][1] -= 1
-        return
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    except OSError as exc:
-        raise OutputError(f"--out {given}: cannot open {path} ({exc.strerror})") from None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        raise OutputError(
-            f"--out {given}: another vanet process is writing there; wait for it to end or "
-            "name another directory"
-        ) from None
-    _held[path] = [fd, 1]
-    try:
-        yield
-    finally:
-        _held[path][1] -= 1
-        if not _held[path][1]:
-            del _held[path]
-            os.close(fd)  # releases the lock
-
-
-def _free(path: Path) -> bool:
-    """Whether no process holds the lock of directory ``path``."""
-    if path in _held:
-        return False
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    except OSError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return False
-    finally:
-        os.close(fd)
-    return True
+# -- staging left by killed runs ---------------------------------------------------------------
 
 
 def _stale_staging(out: Path) -> list[Path]:
@@ -336,7 +285,7 @@ def _stale_staging(out: Path) -> list[Path]:
             data = json.loads(marker.read_text())
         except (OSError, ValueError):
             continue
-        if data == {"vanet": "staging", "entries": [out.name]} and _free(p):
+        if data == {"vanet": "staging", "entries": [out.name]} and free(p):
             stale.append(p)
     return stale
 
@@ -394,7 +343,7 @@ def run_directory(out: str | Path, cfg: Any = None) -> Iterator[Path]:
             the staging directory the message names).
     """
     path, made = _prepared(out)
-    with _locked(path, out):
+    with locked(path, out):
         try:
             for stale in _stale_staging(path):
                 shutil.rmtree(stale, ignore_errors=True)
@@ -423,7 +372,7 @@ def _staging(out: Path, given: str | Path) -> Iterator[Path]:
     """A new staging directory for a run into ``out``, locked, removed when the block ends."""
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name[:_SHORT]}.", suffix=STAGING, dir=out.parent))
     try:
-        with _locked(stage, given):
+        with locked(stage, given):
             _write_marker(stage, [out.name], kind="staging")
             umask = os.umask(0)
             os.umask(umask)
@@ -507,7 +456,7 @@ def run_in_place(
             ``config.yaml``) is there and vanet did not write it.
     """
     path, _ = _prepared(out)
-    with _locked(path, out):
+    with locked(path, out):
         run = InPlaceRun(path, out)
         mine = owned(path) or set()
         clash = sorted(n for n in {"config.yaml", *names} if (path / n).exists() and n not in mine)

@@ -2,7 +2,7 @@
 
 ``kill``, ``timeout``, CI cancellation and ``docker stop`` send SIGTERM; closing a terminal sends
 SIGHUP. Python's default for both is to die on the spot, which leaves a run's staging directory
-and an unfinished marker behind. :func:`install` makes both raise :class:`Terminated`, a
+and an unfinished marker behind. :func:`installed` makes both raise :class:`Terminated`, a
 :class:`KeyboardInterrupt`, so every ``finally`` and ``except BaseException`` that cleans up after
 Ctrl-C cleans up after them too. :func:`deferred` holds the three signals back for a few lines
 that must not be cut in half (moving a finished run into place).
@@ -39,17 +39,27 @@ def _handler(signum: int, frame: FrameType | None) -> None:
     raise Terminated(signum)
 
 
-def install() -> None:
-    """Make SIGINT, SIGTERM and SIGHUP raise :class:`Terminated` (main thread only; else no-op)."""
+@contextlib.contextmanager
+def installed() -> Iterator[None]:
+    """Make SIGINT, SIGTERM and SIGHUP raise :class:`Terminated` in the block (main thread only).
+
+    The previous handlers are restored when the block ends (``vanet.app.cli.main`` may run
+    inside another program: a test, a notebook).
+    """
     if threading.current_thread() is not threading.main_thread():
+        yield
         return
-    for signum in SIGNALS:
-        signal.signal(signum, _handler)
+    previous = {signum: signal.signal(signum, _handler) for signum in SIGNALS}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
-    """Hold the signals of :func:`install` until the block ends, then raise for the first."""
+    """Hold the signals of :func:`installed` until the block ends, then raise for the first."""
     if _state["pending"] is not None:  # nested: the outer block raises
         yield
         return
@@ -67,4 +77,4 @@ def exit_status(exc: KeyboardInterrupt) -> int:
     return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
-__all__ = ["SIGNALS", "Terminated", "deferred", "exit_status", "install"]
+__all__ = ["SIGNALS", "Terminated", "deferred", "exit_status", "installed"]

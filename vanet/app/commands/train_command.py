@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import torch
+
 from vanet.app.cli import config_path
 from vanet.app.config import load_config
 from vanet.app.recipes.train_recipe import SCHEMA, SECTION, TrainConfig, train, train_comparison
@@ -83,6 +85,19 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(path, TrainConfig, args.overrides)
     out = out_directory(args.out, cfg.name)
     check_fresh(out, cfg, args)
+    threads = torch.get_num_threads()
+    # One intra-op thread: on small tensors a second one only spins (configs/iiwa14_train.yaml:
+    # 8 s of CPU per iteration with two threads on two cores, 0.5 s with one, the weights
+    # bitwise the same; docs/training.md).
+    torch.set_num_threads(1)
+    try:
+        return _train(cfg, out, args)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(cfg: TrainConfig, out: Path, args: argparse.Namespace) -> int:
+    """Train and print the summary lines."""
     if cfg.compare:
         results = train_comparison(cfg, out, args.resume, progress=not args.quiet)
         for kind, result in results.items():

@@ -21,6 +21,7 @@ import torch
 
 from vanet.app.config import SceneConfig, check_scene, parse_config
 from vanet.app.run_directory import InPlaceRun, run_in_place, write_failure
+from vanet.app.signals import deferred
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import CheckpointError, VanetError
 from vanet.io import save_npz, to_dict
@@ -320,8 +321,9 @@ def train(
                     state = checkpoint_payload(
                         cfg, net, optimizer, scheduler, k, generator, rec.state()
                     )
-                    save_checkpoint(place.claim(FILE, temporary(FILE).name), state)
-                    saved = k
+                    with deferred():  # a signal now: the message names this checkpoint
+                        save_checkpoint(place.claim(FILE, temporary(FILE).name), state)
+                        saved = k
 
             training.fit(
                 net,
