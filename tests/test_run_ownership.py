@@ -100,8 +100,9 @@ def entries(out: Path) -> list[str]:
 
 
 @pytest.fixture
-def home(tmp_path) -> Path:
-    """A user's working directory with files of their own."""
+def home(tmp_path, monkeypatch) -> Path:
+    """A user's working directory (the current one) with files of their own."""
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "thesis").mkdir()
     (tmp_path / "thesis" / "thesis.tex").write_text("\\documentclass{article}\n")
     (tmp_path / "notes.txt").write_text("do not lose me\n")
@@ -265,7 +266,7 @@ def test_a_signal_while_the_run_moves_into_place_waits_for_the_move(home):
 
 
 @pytest.mark.slow
-def test_a_staging_directory_of_a_killed_run_is_removed_by_the_next_run_only(home, monkeypatch):
+def test_a_staging_directory_of_a_killed_run_is_removed_by_the_next_run_only(home):
     phase = {"PHASE": "vanet.app.recipes.generate_recipe:save_npz", "WHEN": "after"}
     killed = vanet(["generate", FIG8A, *GEN_SHORT], home, **phase, SIGNAL="SIGKILL")
     assert killed.returncode == -signal.SIGKILL
@@ -276,7 +277,6 @@ def test_a_staging_directory_of_a_killed_run_is_removed_by_the_next_run_only(hom
     (other / MARKER).write_text(json.dumps({"vanet": "staging", "entries": ["fig8a-b"]}))
     (runs / f".fig8a.mine{STAGING}").mkdir()  # the user's: no marker of vanet's
     (runs / f".fig8a.mine{STAGING}" / "keep.txt").write_text("mine\n")
-    monkeypatch.chdir(home)
     assert main(["generate", FIG8A, *GEN_SHORT]) == 0
     assert not (home / left).exists()
     assert staging(home) == [f"runs/.fig8a-b.abcd1234{STAGING}", f"runs/.fig8a.mine{STAGING}"]
