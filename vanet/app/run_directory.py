@@ -190,9 +190,16 @@ def _resolved(path: Path, given: str) -> Path:
         raise OutputError(f"--out {given}: {exc.strerror}") from None
 
 
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except OSError:  # ENAMETOOLONG: not there either
+        return False
+
+
 def _check_length(real: Path, given: str) -> None:
     """Refuse a path whose names or length the filesystem cannot hold (ENAMETOOLONG)."""
-    existing = next(p for p in (real, *real.parents) if p.exists())
+    existing = next((p for p in (real, *real.parents) if _exists(p)), Path(real.anchor))
     try:
         name_max = os.pathconf(existing, "PC_NAME_MAX")
         path_max = os.pathconf(existing, "PC_PATH_MAX")
@@ -311,16 +318,17 @@ def write_failure(out: str | Path, exc: OSError, kept: str) -> OutputError:
     return OutputError(f"--out {out}: cannot write the run: {reason}{where}; {kept}")
 
 
-def _prepared(out: str | Path) -> tuple[Path, bool]:
-    """``out`` checked, resolved and created (with its parents); whether it was created here."""
+def _prepared(out: str | Path) -> tuple[Path, list[Path]]:
+    """``out`` checked, resolved and created (with its parents); the directories created here."""
     check_out(out, parents=True)
     path = Path(os.path.abspath(out)).resolve()
+    made = [p for p in (path, *path.parents) if not p.exists()]
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         path.mkdir()
     except FileExistsError:
-        return path, False
-    return path, True
+        return path, [p for p in made if p != path]
+    return path, made
 
 
 @contextlib.contextmanager
@@ -354,17 +362,18 @@ def run_directory(out: str | Path, cfg: Any = None) -> Iterator[Path]:
                 with deferred():  # a signal now would leave half of the run moved
                     _commit(stage, path, out)
         except OSError as exc:
-            _remove_if_empty(path, made)
+            _remove_if_empty(made)
             raise write_failure(out, exc, f"nothing was kept ({out} is as it was)") from None
         except BaseException:
-            _remove_if_empty(path, made)
+            _remove_if_empty(made)
             raise
 
 
-def _remove_if_empty(path: Path, made: bool) -> None:
-    """Remove the run directory a failed run created, unless someone put something there."""
-    if made and path.is_dir() and not any(path.iterdir()):
-        path.rmdir()
+def _remove_if_empty(made: list[Path]) -> None:
+    """Remove the directories a failed run created (innermost first), unless someone filled them."""
+    for directory in made:
+        if directory.is_dir() and not any(directory.iterdir()):
+            directory.rmdir()
 
 
 @contextlib.contextmanager
