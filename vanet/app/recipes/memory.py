@@ -7,14 +7,15 @@ died in ``can't allocate memory`` or ``std::bad_alloc``, or was killed by the ke
 :func:`check_batch` refuses a batch whose estimate exceeds the memory this machine has available,
 naming the key, the estimate and the most goals that fit.
 
-The estimates are the peak resident memory per goal, measured (peak RSS of batches of 10⁴ and 6·10⁴
-goals, the difference over the goals; docs/troubleshooting.md) and fitted to the sizes of the
+The estimates are the peak resident memory per goal, measured (the difference of the peak RSS of
+two batch sizes, over the goals between them; docs/troubleshooting.md) and fitted to the sizes of the
 config: for generation 188 + (4.5 + 2.3 r) R floats of 8 bytes per goal, R the floats of one
 recorded sample (s, θ, δ, the points, targets and weights, E, λ, V, A) and r = 2 samples (the
 first and the last, the fewest any run records: a lower bound for ``record: full``), plus 65 m
-floats for a URDF arm (its joint frames); for control, per goal, the per-run gains and the samples,
-measured the same way. They are lower bounds in the sense that matters: a batch refused would not
-have fitted.
+floats for a URDF arm (its joint frames); for control 20 + 231 n floats per goal (the per-run
+gains, targets and the first and last samples; fig12a and fig14a), plus 2830 m for a URDF plant
+(its frames, inertias and the step's Jacobian; iiwa14_control). A batch refused would not have
+fitted; one accepted may still need more (a ``record: full`` run records every step).
 """
 
 from __future__ import annotations
@@ -70,11 +71,10 @@ def generation_bytes(cfg: Any) -> int:
 
 def control_bytes(cfg: Any) -> int:
     """Estimated peak memory per goal of a control batch of ``cfg`` [bytes]."""
-    arm = cfg.arm.build()
-    m, n = arm.n_joints, len(cfg.points)
-    floats = 20 + 231 * n
+    m, n = cfg.arm.n_joints, len(cfg.points)
+    floats = 20 + 231 * n  # the per-run gains, targets and samples
     if cfg.arm.backend == "urdf":
-        floats += 0 * m
+        floats += 2830 * m  # the chain's frames, inertias and the step's Jacobian
     return int(floats * _F64)
 
 
