@@ -26,6 +26,7 @@ from conftest import CONFIGS, ROOT, tree
 from vanet.app.cli import main
 from vanet.app.recipes import memory
 from vanet.app.run_directory import STAGING
+from vanet.networks import persistence
 from vanet.training import checkpoint
 
 FIG8A = str(CONFIGS / "fig8a.yaml")
@@ -108,7 +109,7 @@ def test_a_full_disk_at_a_checkpoint_keeps_the_last_complete_one(home, capsys, m
             _no_space()
         fsync(fd)
 
-    monkeypatch.setattr(checkpoint.os, "fsync", full_on_the_second)
+    monkeypatch.setattr(persistence.os, "fsync", full_on_the_second)
     args = ["train", *SHORT["train"], "--set", "training.checkpoint_every=1"]
     line = refused(args, capsys)
     assert line == (
@@ -117,7 +118,7 @@ def test_a_full_disk_at_a_checkpoint_keeps_the_last_complete_one(home, capsys, m
     )
     out = home / "runs" / "train"
     assert checkpoint.read_checkpoint(out / checkpoint.FILE)["iteration"] == 1  # whole
-    assert not checkpoint.temporary(out / checkpoint.FILE).exists()
+    assert not persistence.temporary(out / checkpoint.FILE).exists()
 
 
 def test_a_permission_refused_while_writing_is_one_line(home, capsys, monkeypatch):
