@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import glob
 import json
 import os
 import shutil
@@ -284,7 +285,7 @@ def _probe(directory: Path, given: str) -> None:
 def _stale_staging(out: Path) -> list[Path]:
     """The staging directories of runs into ``out`` whose process is gone."""
     stale = []
-    for p in out.parent.glob(f".{glob_escape(out.name[:_SHORT])}.*{STAGING}"):
+    for p in out.parent.glob(f".{glob.escape(out.name[:_SHORT])}.*{STAGING}"):
         marker = p / MARKER
         if p.is_symlink() or not marker.is_file():
             continue
@@ -295,11 +296,6 @@ def _stale_staging(out: Path) -> list[Path]:
         if data == {"vanet": "staging", "entries": [out.name]} and free(p):
             stale.append(p)
     return stale
-
-
-def glob_escape(text: str) -> str:
-    """``text`` with the glob patterns' special characters taken literally."""
-    return "".join(f"[{c}]" if c in "*?[" else c for c in text)
 
 
 # -- writing a run ------------------------------------------------------------------------------
@@ -491,7 +487,6 @@ __all__ = [
     "check_out",
     "default_out",
     "default_root",
-    "glob_escape",
     "out_directory",
     "owned",
     "run_directory",
