@@ -281,3 +281,33 @@ def test_a_staging_directory_of_a_killed_run_is_removed_by_the_next_run_only(hom
     assert not (home / left).exists()
     assert staging(home) == [f"runs/.fig8a-b.abcd1234{STAGING}", f"runs/.fig8a.mine{STAGING}"]
     assert (runs / f".fig8a.mine{STAGING}" / "keep.txt").read_text() == "mine\n"
+
+
+def _children(pid: int) -> list[int]:
+    """The live child processes of ``pid`` (Linux /proc)."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        found += [int(c) for c in (task / "children").read_text().split()]
+    return found
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_signal_to_a_run_over_processes_ends_them_all_and_leaves_no_staging(home):
+    args = ["generate", str(CONFIGS / "fig8c.yaml"), "--quiet", "--nproc", "2"]
+    proc = started([*args, "--set", "generation.random_goals=3000", "--split", "goals"], home)
+    wait_for(home / "runs" / "fig8c-random3000", proc)
+    while len(_children(proc.pid)) < 2:  # the two ranks run
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+    ranks = _children(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=120) == 143
+    assert proc.stderr is not None and proc.stderr.read().splitlines()[-1] == (
+        "vanet: terminated (SIGTERM)"
+    )
+    assert staging(home) == [] and not (home / "runs" / "fig8c-random3000").exists()
+    for pid in ranks:  # no rank outlives the run
+        assert (
+            not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
+        )
