@@ -237,7 +237,7 @@ SHORT = {"generate": GEN_SHORT, "control": CTL_SHORT, "train": TRAIN_SHORT}
 @pytest.mark.parametrize("phase", sorted(PHASES))
 def test_a_signal_at_any_phase_leaves_no_staging_and_the_tree_unchanged(home, phase, signum):
     command, config, where, when = PHASES[phase]
-    out = home / "runs" / "prev"
+    out = home / "prev"
     args = [command, config, *SHORT[command], "--out", str(out)]
     assert vanet(args, home).returncode == 0  # a previous run, which must stay as it was
     (out / "mine.txt").write_text("the user's\n")

@@ -407,7 +407,8 @@ def _commit(stage: Path, out: Path, given: str | Path) -> None:
     _clear(out, mine)
     for name in sorted(new):
         os.replace(stage / name, out / name)
-    _write_marker(out, new | (owned(out) or set()))
+    with contextlib.suppress(OSError):  # the marker above stays right (it lists a little more)
+        _write_marker(out, new | (owned(out) or set()))
 
 
 class InPlaceRun:
@@ -428,7 +429,7 @@ class InPlaceRun:
             OutputError: One of them is there and vanet did not write it.
         """
         mine = owned(self.path) or set()
-        clash = sorted(n for n in names if (self.path / n).exists() and n not in mine)
+        clash = sorted(n for n in names if os.path.lexists(self.path / n) and n not in mine)
         if clash:
             raise OutputError(
                 f"--out {self.given}: {_listing(clash)} there were not written by vanet; move "
@@ -464,7 +465,8 @@ def run_in_place(
     with locked(path, out):
         run = InPlaceRun(path, out)
         mine = owned(path) or set()
-        clash = sorted(n for n in {"config.yaml", *names} if (path / n).exists() and n not in mine)
+        wanted = {"config.yaml", *names}
+        clash = sorted(n for n in wanted if os.path.lexists(path / n) and n not in mine)
         if clash:
             raise OutputError(
                 f"--out {out}: {_listing(clash)} there were not written by vanet; move them or "
