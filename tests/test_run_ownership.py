@@ -132,7 +132,7 @@ def test_a_note_written_while_training_survives_the_rerun(home):
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGHUP"])
 def test_a_file_added_after_a_signal_survives_the_rerun(home, signum):
-    phase = {"PHASE": "vanet.app.recipes.train_recipe:save_checkpoint", "WHEN": "after"}
+    phase = {"PHASE": "vanet.training.trainer:save_checkpoint", "WHEN": "after"}
     result = vanet(["train", TRAIN, *TRAIN_SHORT], home, **phase, SIGNAL=signum)
     status = 128 + getattr(signal, signum)
     assert result.returncode == status, result.stderr
@@ -207,14 +207,18 @@ def test_a_second_run_into_a_directory_being_written_is_refused(home, command, a
     first = started([command, *args, *long, "--out", "race"], home)
     out = home / "race"
     wait_for(out, first)
-    before = tree(home, skip=out)
+
+    def outside() -> dict:  # the tree but the first run's directory and its staging
+        return {k: v for k, v in tree(home, skip=out).items() if STAGING not in k}
+
+    before = outside()
     second = vanet([command, *args, "--out", "race"], home)
     assert second.returncode == 2
     assert second.stderr.splitlines() == [
         "vanet: error: --out race: another vanet process is writing there; wait for it to end "
         "or name another directory"
     ]
-    assert tree(home, skip=out) == before
+    assert outside() == before
     first.send_signal(signal.SIGTERM)
     assert first.wait(timeout=300) == 143
     assert staging(home) == []

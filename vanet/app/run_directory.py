@@ -40,9 +40,9 @@ from pathlib import Path
 from typing import Any
 
 from vanet.app.run_lock import free, locked
-from vanet.app.signals import deferred
 from vanet.errors import OutputError
 from vanet.io import dump_yaml
+from vanet.uninterruptible import uninterruptible
 
 #: The marker of a vanet run directory: JSON with the entries vanet wrote there.
 MARKER = ".vanet-run"
@@ -355,7 +355,7 @@ def run_directory(out: str | Path, cfg: Any = None) -> Iterator[Path]:
                 if cfg is not None:
                     (stage / "config.yaml").write_text(dump_yaml(cfg))
                 yield stage
-                with deferred():  # a signal now would leave half of the run moved
+                with uninterruptible():  # a signal now would leave half of the run moved
                     _commit(stage, path, out)
         except OSError as exc:
             _remove_if_empty(made)

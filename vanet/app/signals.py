@@ -4,8 +4,8 @@
 SIGHUP. Python's default for both is to die on the spot, which leaves a run's staging directory
 and an unfinished marker behind. :func:`installed` makes both raise :class:`Terminated`, a
 :class:`KeyboardInterrupt`, so every ``finally`` and ``except BaseException`` that cleans up after
-Ctrl-C cleans up after them too. :func:`deferred` holds the three signals back for a few lines
-that must not be cut in half (moving a finished run into place).
+Ctrl-C cleans up after them too. Lines that must not be cut in half run inside
+:func:`vanet.uninterruptible.uninterruptible`, which holds all three back.
 """
 
 from __future__ import annotations
@@ -16,8 +16,7 @@ import threading
 from collections.abc import Iterator
 from types import FrameType
 
-#: The signals that end a command cleanly.
-SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+from vanet.uninterruptible import SIGNALS
 
 
 class Terminated(KeyboardInterrupt):
@@ -28,14 +27,7 @@ class Terminated(KeyboardInterrupt):
         self.signum = signum
 
 
-_state: dict[str, list[int] | None] = {"pending": None}  # None: not deferring
-
-
 def _handler(signum: int, frame: FrameType | None) -> None:
-    pending = _state["pending"]
-    if pending is not None:
-        pending.append(signum)
-        return
     raise Terminated(signum)
 
 
@@ -57,24 +49,9 @@ def installed() -> Iterator[None]:
             signal.signal(signum, handler)
 
 
-@contextlib.contextmanager
-def deferred() -> Iterator[None]:
-    """Hold the signals of :func:`installed` until the block ends, then raise for the first."""
-    if _state["pending"] is not None:  # nested: the outer block raises
-        yield
-        return
-    _state["pending"] = []
-    try:
-        yield
-    finally:
-        pending, _state["pending"] = _state["pending"], None
-    if pending:
-        raise Terminated(pending[0])
-
-
 def exit_status(exc: KeyboardInterrupt) -> int:
     """128 + the signal's number, as a shell reports a process a signal ended (Ctrl-C: 130)."""
     return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
-__all__ = ["SIGNALS", "Terminated", "deferred", "exit_status", "installed"]
+__all__ = ["Terminated", "exit_status", "installed"]

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from vanet.errors import ConfigError, ExchangeError, VanetError
 from vanet.parallel.group import STARTUP, check_timeout
+from vanet.uninterruptible import uninterruptible
 
 
 def spawn(
@@ -86,9 +87,11 @@ def spawn(
                 name=f"vanet-rank{r}",
                 daemon=True,
             )
-            p.start()
+            # a rank started is a rank killed below, however this process ends
+            with uninterruptible():
+                p.start()
+                procs.append(p)
             send.close()
-            procs.append(p)
             pipes.append(recv)
         return _supervise(procs, pipes, timeout)
     finally:
