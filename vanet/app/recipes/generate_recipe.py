@@ -141,12 +141,10 @@ class GenerateConfig(SceneConfig):
                     f"theta0[{j}]: {t:g} rad is at joint {j + 1}'s limit, where ḡ' = 0 (24): "
                     "the joint could never move; start inside the limits or fix it"
                 )
-        lam = gen.solver.lambda0
-        if isinstance(lam, tuple) and len(lam) not in (1, len(self.points)):
-            each = f", or one per subsystem ({len(self.points)})" if len(self.points) > 1 else ""
-            raise ParameterError(
-                f"generation.solver.lambda0: expected one value{each}, got {len(lam)}"
-            )
+        lam, n = gen.solver.lambda0, len(self.points)
+        if isinstance(lam, tuple) and len(lam) not in (1, n):
+            want = f"one value, or one per subsystem ({n})" if n > 1 else "one value"
+            raise ParameterError(f"generation.solver.lambda0: expected {want}, got {len(lam)}")
         arm = self.arm.build()
         dim = arm.task_dim
         what = " (x, y, z [m] and a rotation vector [rad])" if dim == POSE_DIM else ""
