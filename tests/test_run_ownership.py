@@ -22,6 +22,7 @@ from conftest import CONFIGS, ROOT, tree
 
 from vanet.app.cli import main
 from vanet.app.run_directory import MARKER, STAGING
+from vanet.uninterruptible import uninterruptible
 
 FIG8A = str(CONFIGS / "fig8a.yaml")
 FIG12A = str(CONFIGS / "fig12a.yaml")
@@ -255,6 +256,25 @@ def test_a_signal_at_any_phase_leaves_no_staging_and_the_tree_unchanged(home, ph
     assert staging(home) == []
     assert tree(home, skip=out if command == "train" else None) == before
     assert (out / "mine.txt").read_text() == "the user's\n"
+
+
+def test_a_signal_in_an_uninterruptible_block_is_delivered_at_its_end():
+    got: list[int] = []
+
+    def handler(signum, frame):
+        got.append(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        with uninterruptible():
+            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)  # room for the handler to run, were it not held
+            assert got == []
+        assert got == [signal.SIGTERM]  # once, to the handler the block found
+        assert signal.getsignal(signal.SIGTERM) is handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @pytest.mark.slow
