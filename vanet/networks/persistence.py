@@ -83,12 +83,22 @@ def write_payload(path: str | Path, payload: dict[str, Any]) -> None:
     buffer = io.BytesIO()
     torch.save(payload, buffer)
     body = buffer.getvalue()
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(MAGIC + hashlib.sha256(body).hexdigest().encode() + b"\n" + body)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    tmp = temporary(path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(MAGIC + hashlib.sha256(body).hexdigest().encode() + b"\n" + body)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # e.g. the disk is full: the previous file stays, whole
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def temporary(path: str | Path) -> Path:
+    """The temporary file :func:`write_payload` writes before renaming it to ``path``."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.tmp")
 
 
 def read_payload(path: str | Path) -> dict[str, Any]:
@@ -244,6 +254,7 @@ __all__ = [
     "network_record",
     "read_payload",
     "save_network",
+    "temporary",
     "verify",
     "write_payload",
 ]

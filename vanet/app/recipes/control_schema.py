@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import torch
 
 from vanet.app.config import SceneConfig, built, check_scene
+from vanet.app.config_sources import PathKey
 from vanet.control import Multiplier, Plant
 from vanet.control.potentials import POTENTIALS
 from vanet.dynamics.planar_dynamics import STANDARD_GRAVITY, JointStops, PlanarDynamics
@@ -134,8 +135,8 @@ class ControlSettings:
         kinematics: Where each subsystem gets X_v^i and J_v^i: ``exact`` (the analytic kinematics;
             on a spatial URDF arm read off the plant's joint frames, :class:`vanet.dynamics.chain_points.ChainPoints`),
             ``exact-network`` (the exact kinematics as a network, J_v^i by autograd: the path a
-            trained network takes) or the path of a training checkpoint (``runs/<name>/checkpoint.pt``)
-            holding every point (its outputs, J_v^i = its input gradient by autograd).
+            trained network takes) or the path of a training checkpoint (relative to the config's
+            file) holding every point (its outputs, J_v^i = its input gradient by autograd).
         integrator: The ODE integrator.
         t_final: Final time [s] (the time cap of every run).
         record_dt: Sampling interval of the outputs [s].
@@ -154,6 +155,8 @@ class ControlSettings:
             (reported on its own), then a faster step; the trajectories equal the eager loop's to
             rounding. Off by default.
     """
+
+    PATHS: ClassVar[dict[str, PathKey]] = {"kinematics": PathKey(words=("exact", "exact-network"))}
 
     subsystems: tuple[SubsystemConfig, ...] = ()
     potential: PotentialConfig = PotentialConfig()

@@ -14,14 +14,16 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 
 from vanet.app.config import SceneConfig, check_scene
+from vanet.app.config_sources import PathKey
 from vanet.app.recipes import generate_spatial as spatial
 from vanet.app.recipes.generate_spatial import TimingConfig
 from vanet.app.recipes.named_network import subsystem_network
+from vanet.app.run_directory import run_directory
 from vanet.arms.virtual import VirtualArmSet
 from vanet.errors import ParameterError, UsageError
 from vanet.generation import Generator, SolverConfig, Trajectory
@@ -29,7 +31,7 @@ from vanet.generation.compose import compose
 from vanet.generation.exchange import Exchange
 from vanet.generation.pose import pose_distance
 from vanet.generation.pose_solve import PoseRetry, Retried, retry_misses, stronger, stronger_pull
-from vanet.io import run_directory, save_npz
+from vanet.io import save_npz
 from vanet.limits import MAX_COUNT
 from vanet.networks import KinematicsNetwork
 from vanet.parallel.group import Rank
@@ -49,7 +51,7 @@ class GenerationConfig:
 
     Attributes:
         network: ``exact`` (the kinematics as a network: the paper's choice, Sec. III-C.2) or the
-            path of a training checkpoint (``runs/<name>/checkpoint.pt``) holding every point.
+            path of a training checkpoint holding every point (relative to the config's file).
         planners: One planner per virtual end-point, in the order of ``points``.
         fixed: Joints (1-based) clamped by (26), e.g. failed joints.
         goals: A batch: each goal replaces the goal of every ``goal`` planner (one element each).
@@ -70,6 +72,8 @@ class GenerationConfig:
             from the same θ(0) with every orientation weight and λ(0) times ``factor``, and keep
             the better answer (:func:`vanet.generation.pose_solve.retry_misses`); None (default): no retry.
     """
+
+    PATHS: ClassVar[dict[str, PathKey]] = {"network": PathKey(words=("exact",))}
 
     network: str = "exact"
     planners: tuple[PlannerConfig, ...] = ()
@@ -137,11 +141,10 @@ class GenerateConfig(SceneConfig):
                     f"theta0[{j}]: {t:g} rad is at joint {j + 1}'s limit, where ḡ' = 0 (24): "
                     "the joint could never move; start inside the limits or fix it"
                 )
-        lam = gen.solver.lambda0
-        if isinstance(lam, tuple) and len(lam) not in (1, len(self.points)):
-            raise ParameterError(
-                f"generation.solver.lambda0: expected 1 or {len(self.points)} values, got {len(lam)}"
-            )
+        lam, n = gen.solver.lambda0, len(self.points)
+        if isinstance(lam, tuple) and len(lam) not in (1, n):
+            want = f"one value, or one per subsystem ({n})" if n > 1 else "one value"
+            raise ParameterError(f"generation.solver.lambda0: expected {want}, got {len(lam)}")
         arm = self.arm.build()
         dim = arm.task_dim
         what = " (x, y, z [m] and a rotation vector [rad])" if dim == POSE_DIM else ""
@@ -461,15 +464,17 @@ def run(
     Returns:
         The answers (``.trajectory``), or None on a torchrun rank other than the writer.
     """
-    answers = generate(cfg, out, nproc, split, timeout, progress)
-    if answers is None or Rank.from_env().rank != 0:
+    if Rank.from_env().rank != 0:  # a torchrun rank that does not write
+        generate(cfg, out, nproc, split, timeout, progress)
         return None
     from vanet.viz import tb_events as tblog  # deferred: TensorBoard is slow to import
 
-    traj = answers.trajectory
     with run_directory(out, cfg) as stage:
+        answers = generate(cfg, out, nproc, split, timeout, progress)
+        assert answers is not None  # rank 0 holds the whole run's trajectory
         write_outputs(stage, cfg, answers)
-        tblog.generation(stage / "tb", traj, cfg.virtual_points(), cfg.arm.n_joints)
+        points = cfg.virtual_points()
+        tblog.generation(stage / "tb", answers.trajectory, points, cfg.arm.n_joints)
     return answers
 
 

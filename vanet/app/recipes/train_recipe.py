@@ -14,14 +14,16 @@ import contextlib
 import dataclasses
 import sys
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import matplotlib.pyplot as plt
 
 from vanet.app.config import SceneConfig, check_scene
+from vanet.app.run_directory import InPlaceRun, run_in_place, write_failure
 from vanet.errors import CheckpointError, ParameterError
-from vanet.io import open_run, run_directory, save_npz, to_dict
+from vanet.io import save_npz, to_dict
 from vanet.limits import MAX_COUNT
+from vanet.networks.persistence import temporary
 from vanet.training.backprop import History, TrainOptions, TrainResult
 from vanet.training.checkpoint import FILE, read_checkpoint
 from vanet.training.teaching_data import DataConfig
@@ -142,25 +144,41 @@ def train(
         resume=resume,
         record=to_dict(cfg),
     )
-    run: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
-    if out is not None:
-        open_run(out, fresh=not resume)
-        run = run_directory(out, cfg, keep=True, fresh=False)  # opened (and cleared) above
     try:
-        with run:
-            result = job.run(None if out is None else out / "tb", progress)
+        with contextlib.ExitStack() as stack:
+            run = None
             if out is not None:
-                _write_outputs(out, cfg, result.network, result.history, result.targets)
+                run = stack.enter_context(run_in_place(out, cfg, not resume, OUTPUTS))
+                run.claim(FILE, temporary(FILE).name, "tb")  # the trainer writes them
+            result = job.run(None if run is None else run.path / "tb", progress)
+            if run is not None:
+                _write_outputs(run, cfg, result.network, result.history, result.targets)
     except KeyboardInterrupt:
         if out is not None:
-            saved = job.saved
-            held = "no checkpoint yet" if saved is None else f"the checkpoint of iteration {saved}"
-            print(f"interrupted: {out} keeps {held} (continue with --resume)", file=sys.stderr)
+            print(
+                f"interrupted: {out} keeps {_kept(out)} (continue with --resume)", file=sys.stderr
+            )
         raise
+    except OSError as exc:  # e.g. the disk is full
+        if out is None:
+            raise
+        raise write_failure(out, exc, f"{out} keeps {_kept(out)}") from None
     return result._replace(out=out)
 
 
-def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
+#: What a training run writes into its run directory (besides ``config.yaml``).
+OUTPUTS = (FILE, temporary(FILE).name, "tb", "history.npz", "history.json", "learning_curve.png")
+
+
+def _kept(out: Path) -> str:
+    """Which checkpoint the run directory ``out`` holds, read from the file itself."""
+    try:
+        return f"the checkpoint of iteration {read_checkpoint(out / FILE)['iteration']}"
+    except CheckpointError:
+        return "no checkpoint yet"
+
+
+def _write_outputs(run: InPlaceRun, cfg, net, history: History, targets) -> None:
     """history.npz (+ .json) and learning_curve.png of a finished run."""
     arrays = {k: v for k, v in history._asdict().items() if v is not None}
     meta = {
@@ -171,7 +189,7 @@ def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
     if targets is not None:
         arrays["targets"] = targets
         meta["weight_names"] = list(net.weight_names)
-    save_npz(out / "history.npz", arrays, meta)
+    save_npz(run.claim("history.npz", "history.json"), arrays, meta)
     series = {"E_v [m²]": history.loss, "E_v^i [m²]": history.subsystem_loss}
     if targets is not None:
         series["max |w − w*| [m]"] = (history.weights - targets).abs().max(dim=-1).values
@@ -183,7 +201,7 @@ def _write_outputs(out: Path, cfg, net, history: History, targets) -> None:
         xlabel="learning iterations",
         log=tuple(series),
         title=f"{net.figure} learning history ({cfg.name})",
-        path=out / "learning_curve.png",
+        path=run.claim("learning_curve.png"),
     )
     plt.close(fig)
 
@@ -197,16 +215,17 @@ def train_comparison(
     """
     out = None if out is None else Path(out)
     results: dict[str, TrainResult] = {}
-    claim: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
-    if out is not None:  # one run holding the nested runs of every kind
-        claim = run_directory(out, cfg, True, not resume)
-    with claim:
+    with contextlib.ExitStack() as stack:
+        run = None
+        if out is not None:  # one run holding the nested runs of every kind
+            names = (*cfg.compare, "learning_curves.png")
+            run = stack.enter_context(run_in_place(out, cfg, not resume, names))
         for kind in cfg.compare:
             sub = dataclasses.replace(
                 cfg, network=dataclasses.replace(cfg.network, kind=kind), compare=()
             )
-            results[kind] = train(sub, None if out is None else out / kind, resume, progress)
-        if out is not None:
+            results[kind] = train(sub, None if run is None else run.claim(kind), resume, progress)
+        if run is not None:
             curves = {
                 f"{r.network.figure} ({k})": (r.history.iteration, r.history.loss)
                 for k, r in results.items()
@@ -214,7 +233,7 @@ def train_comparison(
             fig = viz.learning_curves(
                 curves,
                 title=f"Learning history ({cfg.name}, as Fig. 6)",
-                path=out / "learning_curves.png",
+                path=run.claim("learning_curves.png"),
             )
             plt.close(fig)
     return results
