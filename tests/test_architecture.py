@@ -41,15 +41,35 @@ def _type_checking(node: ast.If) -> bool:
     )
 
 
-def _imported(module: str) -> set[str]:
-    """The package's modules ``module`` imports, at any depth (functions included), except under
-    ``if TYPE_CHECKING:`` (annotations only)."""
+#: The calls that import the module their first argument names.
+IMPORTERS = {"import_module", "__import__"}
+
+
+def _name_of(func: ast.expr) -> str:
+    return func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+
+
+def _strings(node: ast.expr) -> list[str]:
+    """The string constants in ``node`` (a name, or a tuple of names)."""
+    return [
+        n.value for n in ast.walk(node) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+    ]
+
+
+def _imported(module: str, annotations: bool = False) -> set[str]:
+    """The package's modules ``module`` imports, at any depth (functions included).
+
+    Counted: ``import`` statements, ``importlib.import_module("...")``, and the module names
+    in a module-level table (a lazy ``__getattr__``'s map, the command registry), which are
+    imported by name. With ``annotations``, also the imports under ``if TYPE_CHECKING:``.
+    """
     tree = ast.parse(MODULES[module].read_text())
     package = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
     found: set[str] = set()
+    tables = {n.value for n in tree.body if isinstance(n, (ast.Assign, ast.AnnAssign))}
 
     def visit(node: ast.AST) -> None:
-        if isinstance(node, ast.If) and _type_checking(node):
+        if isinstance(node, ast.If) and _type_checking(node) and not annotations:
             for child in node.orelse:
                 visit(child)
             return
@@ -63,6 +83,10 @@ def _imported(module: str) -> set[str]:
             for alias in node.names:
                 sub = f"{base}.{alias.name}"
                 found.add(sub if sub in MODULES else base)
+        elif isinstance(node, ast.Call) and _name_of(node.func) in IMPORTERS and node.args:
+            found.update(_strings(node.args[0]))
+        elif isinstance(node, ast.Dict) and node in tables:
+            found.update(s for v in node.values if v is not None for s in _strings(v))
         for child in ast.iter_child_nodes(node):
             visit(child)
 
@@ -70,29 +94,21 @@ def _imported(module: str) -> set[str]:
     return {m for m in found if m in MODULES and m != module}
 
 
+#: What runs: the graph that must have no cycle.
 GRAPH = {m: _imported(m) for m in MODULES}
-
-
-#: The application's base, under the recipes: configs and where their values come from, run
-#: directories and the signals that end a run.
-CONFIG_LAYER = {
-    "vanet.app.config",
-    "vanet.app.config_sources",
-    "vanet.app.strict_yaml",
-    "vanet.app.run_directory",
-    "vanet.app.run_lock",
-    "vanet.app.signals",
-}
+#: What a module depends on, annotations included: the graph whose arrows must point down.
+DEPENDS = {m: _imported(m, annotations=True) for m in MODULES}
 
 
 def _layer(module: str) -> str:
-    if module == "vanet.app.cli" or module.startswith("vanet.app.commands"):
+    """Every module of ``vanet.app`` is in one of its three layers; the rest is the library."""
+    if module != "vanet.app" and not module.startswith("vanet.app."):
+        return "library"
+    if module in ("vanet.app", "vanet.app.cli") or module.startswith("vanet.app.commands"):
         return "interface"
     if module.startswith(("vanet.app.recipes", "vanet.app.reproduce")):
         return "composition"
-    if module in CONFIG_LAYER:
-        return "config"
-    return "library"
+    return "config"  # the application's base: configs, where values come from, run directories
 
 
 def test_the_import_graph_has_no_cycle():
@@ -126,7 +142,7 @@ def test_imports_point_down_the_layers():
     }
     wrong = [
         f"{m} ({_layer(m)}) imports {n} ({_layer(n)})"
-        for m, deps in sorted(GRAPH.items())
+        for m, deps in sorted(DEPENDS.items())
         for n in sorted(deps)
         if _layer(n) not in allowed[_layer(m)]
     ]
@@ -140,6 +156,26 @@ def test_the_layers_exist_as_described():
     assert "vanet.generation" in GRAPH["vanet.app.recipes.generate_recipe"]
     assert "vanet.app.recipes.generate_recipe" in GRAPH["vanet.app.commands.generate_command"]
     assert "vanet.networks.base" in GRAPH["vanet.networks.exact"]  # `from a.b import c` resolved
+    assert "vanet.training.trainer" in GRAPH["vanet"]  # a lazy name, imported by importlib
+    assert "vanet.app.commands.train_command" in GRAPH["vanet.app.cli"]  # the command registry
+    assert (
+        "vanet.generation" in DEPENDS["vanet.viz.tb_events"] - GRAPH["vanet.viz.tb_events"]
+    )  # typing
+
+
+def test_a_library_module_that_imports_the_application_is_caught(tmp_path, monkeypatch):
+    """The walk sees an application import hidden in a string or under ``TYPE_CHECKING``."""
+    fake = tmp_path / "vanet" / "arms" / "hidden.py"
+    fake.parent.mkdir(parents=True)
+    fake.write_text(
+        "import importlib\nfrom typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n    from vanet.app.config import ArmConfig\n"
+        "def later():\n    return importlib.import_module('vanet.app.cli')\n"
+    )
+    monkeypatch.setitem(MODULES, "vanet.arms.hidden", fake)
+    assert _imported("vanet.arms.hidden") == {"vanet.app.cli"}
+    assert _imported("vanet.arms.hidden", annotations=True) == {"vanet.app.cli", "vanet.app.config"}
+    assert _layer("vanet.arms.hidden") == "library" and _layer("vanet.app.cli") == "interface"
 
 
 def test_no_module_is_longer_than_the_limit():

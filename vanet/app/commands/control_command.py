@@ -26,7 +26,7 @@ EXAMPLES = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (or ``--config``), ``--set`` overrides, ``--out`` and ``--quiet``."""
-    from vanet.app.cli import add_config_arguments
+    from vanet.app.commands.flags import add_config_arguments
 
     add_config_arguments(p, example="control.t_final=5")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -40,7 +40,7 @@ def default_name(cfg: ControlConfig) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Load the config, simulate, and write the run directory."""
-    from vanet.app.cli import config_path
+    from vanet.app.commands.flags import config_path
 
     path = config_path(args)
     cfg = load_config(path, ControlConfig, args.overrides)

@@ -14,7 +14,7 @@ from collections import Counter
 
 import torch
 
-from vanet.app.cli import config_path
+from vanet.app.commands.flags import config_path
 from vanet.app.config import load_config
 from vanet.app.recipes.generate_recipe import (
     SCHEMA,
@@ -75,7 +75,7 @@ def summary(traj: Trajectory, labels: list[str], err: torch.Tensor | None = None
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``, ``--nproc``, ``--split``."""
-    from vanet.app.cli import add_config_arguments, positive_int, timeout_seconds
+    from vanet.app.commands.flags import add_config_arguments, positive_int, timeout_seconds
 
     add_config_arguments(p, example="generation.solver.max_steps=500")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

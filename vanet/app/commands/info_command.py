@@ -17,7 +17,7 @@ EXAMPLES = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG and ``--set`` (info writes nothing)."""
-    from vanet.app.cli import add_config_arguments
+    from vanet.app.commands.flags import add_config_arguments
 
     add_config_arguments(p, out=False, example="theta0=[0.1,0.2,0.3,0.4,0.5]")
 
@@ -49,7 +49,7 @@ def describe(cfg) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Load the config with its command's schema and print :func:`describe`."""
-    from vanet.app.cli import config_path
+    from vanet.app.commands.flags import config_path
 
     path = config_path(args)
     cfg = load_config(path, schema_for(path), args.overrides)

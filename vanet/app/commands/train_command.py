@@ -10,7 +10,7 @@ from pathlib import Path
 
 import torch
 
-from vanet.app.cli import config_path
+from vanet.app.commands.flags import config_path
 from vanet.app.config import load_config
 from vanet.app.recipes.train_recipe import SCHEMA, SECTION, TrainConfig, train, train_comparison
 from vanet.app.run_directory import out_directory, shown, wrote
@@ -31,7 +31,7 @@ EXAMPLES = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (optional), ``--set``, ``--out``, ``--resume`` or ``--overwrite``, ``--quiet``."""
-    from vanet.app.cli import add_config_arguments
+    from vanet.app.commands.flags import add_config_arguments
 
     add_config_arguments(p, default=DEFAULT_CONFIG, example="training.iterations=20")
     again = p.add_mutually_exclusive_group()
