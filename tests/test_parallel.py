@@ -11,7 +11,6 @@ import json
 import math
 import os
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -22,6 +21,7 @@ import pytest
 import torch
 import torch.distributed as dist
 from conftest import CONFIGS, ROOT
+from parallel_cases import FIG8C, TIMEOUT, lost_rank, subsystem_labels
 
 from vanet import parallel
 from vanet.app.cli import main
@@ -29,20 +29,14 @@ from vanet.app.config import load_config
 from vanet.app.recipes import generate_recipe as command
 from vanet.errors import ConfigError
 from vanet.generation import FIELDS
-from vanet.networks.base import KinematicsNetwork
 from vanet.networks.persistence import save_network
 from vanet.training.trainer import NetworkOptions
 
-FIG8C = CONFIGS / "fig8c.yaml"
 #: float64 trajectories of ~30 steps whose sums are added in another order across ranks: the
 #: difference is a few ulp per step (~1e-14 seen), the issue's bound is 1e-10. (Fig. 8(c)'s first
 #: arrival, ``stop: goal``; the run on to its rest takes 291 steps into the singular end A → ∞,
 #: which amplifies the rounding: there the ranks must agree on the statuses, steps and arrival.)
 TOL = 1e-10
-#: A rank's network fails at this call: mid-run (Fig. 8(c) calls it ~100 times).
-FAULT_AT = 30
-#: The group timeout T of the fault tests [s]: long enough for a loaded 2-core machine.
-TIMEOUT = 6.0
 TENSORS = [*FIELDS, "steps"]
 
 
@@ -100,14 +94,10 @@ def fig8c(checkpoint):
     return cfg, gen.run(theta0)
 
 
-def _labels(cfg) -> list[str]:
-    return [p.label(cfg.arm.n_joints) for p in cfg.virtual_points()]
-
-
 @pytest.mark.parametrize("nproc", [2, 3])
 def test_distributed_equals_in_process_and_ranks_hold_their_own(fig8c, nproc):
     cfg, ref = fig8c
-    labels = _labels(cfg)
+    labels = subsystem_labels(cfg)
     results = parallel.spawn(
         parallel.generate, nproc, (command.build, (cfg,), labels, 1), timeout=60.0
     )
@@ -137,7 +127,7 @@ def test_distributed_run_to_rest_ends_as_in_process(checkpoint):
     gen, theta0 = command.build(cfg)
     ref = gen.run(theta0)
     results = parallel.spawn(
-        parallel.generate, 2, (command.build, (cfg,), _labels(cfg), 1), timeout=60.0
+        parallel.generate, 2, (command.build, (cfg,), subsystem_labels(cfg), 1), timeout=60.0
     )
     for r in results:
         traj = r.trajectory
@@ -147,57 +137,11 @@ def test_distributed_run_to_rest_ends_as_in_process(checkpoint):
             assert torch.equal(getattr(traj, name), getattr(results[0].trajectory, name)), name
 
 
-class Faulty(KinematicsNetwork):
-    """A subsystem network that dies (SIGKILL) or stalls (SIGSTOP) at its ``at``-th call."""
-
-    def __init__(self, inner: KinematicsNetwork, how: str, at: int, note: Path):
-        super().__init__(inner.points, inner.n_joints, inner.task_dim)
-        self.inner, self.how, self.at, self.note, self.calls = inner, how, at, note, 0
-
-    def _call(self) -> None:
-        self.calls += 1
-        if self.calls == self.at:
-            self.note.write_text(str(time.time()))
-            os.kill(os.getpid(), signal.SIGKILL if self.how == "die" else signal.SIGSTOP)
-
-    def forward(self, theta: torch.Tensor) -> torch.Tensor:
-        self._call()
-        return self.inner(theta)
-
-    def points_and_jacobian(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        # The inner network's own (closed-form) call, as the other rank makes it: the generic
-        # autograd path's first use imports sympy (seconds on a loaded machine), which would skew
-        # this rank against the other by more than the T/2 of the first collective.
-        self._call()
-        return self.inner.points_and_jacobian(theta)
-
-
-def build_faulty(cfg, how: str, note: Path, subsystems=None, goals=None, exchange=None):
-    """The command's build, with rank 1's network made :class:`Faulty`."""
-    gen, theta0 = command.build(cfg, subsystems=subsystems, goals=goals, exchange=exchange)
-    if parallel.Rank.from_env().rank == 1:
-        group = gen.groups[0]
-        group.network = Faulty(group.network, how, FAULT_AT, note)
-    return gen, theta0
-
-
-def lost_rank(checkpoint: str, how: str, partial: str) -> dict:
-    """Fig. 8(c) on 2 ranks with rank 1 :class:`Faulty`: the error and when spawn raised it."""
-    cfg = load_config(FIG8C, command.GenerateConfig, [f"generation.network={checkpoint}"])
-    note = Path(partial).with_name("fault")
-    args = (build_faulty, (cfg, how, note), _labels(cfg), 1, "subsystems", TIMEOUT, partial)
-    try:
-        parallel.spawn(parallel.generate, 2, args, timeout=TIMEOUT)
-    except Exception as exc:  # noqa: BLE001 - the test checks the type
-        return {"error": type(exc).__name__, "message": str(exc), "ended": time.time()}
-    return {"error": None, "message": "", "ended": time.time()}
-
-
 #: :func:`lost_rank` in a fresh interpreter, as ``vanet generate --nproc 2`` runs, so that what
 #: reaches its stderr (the resource tracker's warnings at exit included) can be read.
 LOST_RANK = """
 import json, sys
-import test_parallel as t
+import parallel_cases as t
 
 print(json.dumps(t.lost_rank(*sys.argv[1:])))
 """
@@ -208,7 +152,7 @@ def test_lost_rank_ends_the_others_with_the_error_and_a_partial_trajectory(
     fig8c, checkpoint, tmp_path, how
 ):
     cfg, ref = fig8c
-    labels = _labels(cfg)
+    labels = subsystem_labels(cfg)
     partial = tmp_path / "partial"
     if how == "die":
         out = lost_rank(str(checkpoint), how, str(partial))
