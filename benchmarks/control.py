@@ -3,7 +3,7 @@
 Run ``python benchmarks/control.py`` (``--quick`` for shorter horizons and fewer repeats,
 ``--plant`` for the plant's tables only, ``--kernels`` for the compiled kernels' section only (the
 file's other sections kept), ``--before DIR`` to add the headline speeds of another checkout,
-measured in the same run); writes ``benchmarks/results/control.md``. The real-time
+measured in the same run); writes ``--out`` (the committed table: ``benchmarks/results/control.md``). The real-time
 factor is simulated seconds per CPU second, with the configs' own integrator (dopri5, rtol 1e-6)
 and the rest test switched off so that every run covers its whole horizon; times are the
 process's CPU time (the machine is shared). Target: >= 10x real time for the 3-link arm of
@@ -23,7 +23,6 @@ per sample from Python on numpy arrays, the same states for all three.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -39,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 import torch
-from _common import RESULTS, ROOT, emit, machine
+from _common import ROOT, emit, machine, need, parser, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes import control_recipe
@@ -689,9 +688,9 @@ def before_after(before: Path, quick: bool, rounds: int = 3) -> list[str]:
     return lines
 
 
-def replace_kernel_section(section: list[str], quick: bool) -> None:
-    """Put ``section`` in place of the results file's compiled-kernel section (the rest kept)."""
-    out = RESULTS / "control.md"
+def replace_kernel_section(section: list[str], quick: bool, out: Path) -> None:
+    """Put ``section`` in place of the compiled-kernel section of the results file ``out`` (the
+    rest kept)."""
     old = out.read_text().split("\n") if out.is_file() else ["# Control benchmark (Sec. IV)"]
     heads = ("## Compiled kernels", "## `control.compile")
     start = next((i for i, ln in enumerate(old) if ln.startswith(heads)), len(old))
@@ -709,17 +708,20 @@ def replace_kernel_section(section: list[str], quick: bool) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
-    parser.add_argument("--plant", action="store_true", help="only the plant's tables")
-    parser.add_argument("--kernels", action="store_true", help="only the compiled kernels' section")
-    parser.add_argument(
+    args_parser = parser("control", __doc__, extra="test")
+    args_parser.add_argument("--quick", action="store_true", help="3 s horizons instead of 30 s")
+    args_parser.add_argument("--plant", action="store_true", help="only the plant's tables")
+    args_parser.add_argument(
+        "--kernels", action="store_true", help="only the compiled kernels' section"
+    )
+    args_parser.add_argument(
         "--before", type=Path, help="another checkout of vanet to measure the headline speeds of"
     )
-    args = parser.parse_args()
+    args = args_parser.parse_args()
+    need("pinocchio", "test", "control")
     torch.set_num_threads(1)
     if args.kernels:
-        replace_kernel_section(kernel_lines(args.quick), args.quick)
+        replace_kernel_section(kernel_lines(args.quick), args.quick, args.out)
         return
     horizon = 3.0 if args.quick or args.plant else 30.0
     flags = " --quick" * args.quick + " --plant" * args.plant + " --kernels" * args.kernels
@@ -769,10 +771,7 @@ def main() -> None:
         f" Load average {os.getloadavg()[0]:.1f} at the end; on a shared machine under load the"
         " numbers are provisional."
     )
-    out = RESULTS / "control.md"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}")
+    write_results("control", lines, args.out)
 
 
 if __name__ == "__main__":

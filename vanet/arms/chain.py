@@ -35,11 +35,15 @@ ASSETS = Path(__file__).resolve().parents[1] / "assets"
 
 
 def _resolve(urdf: str | Path, base: Path | None) -> Path:
-    """Find a URDF: as given, relative to ``base``, or among the package's bundled assets."""
+    """Find a URDF: as given, relative to ``base``, or (a bare file name) a bundled asset.
+
+    A path with a directory part is that file or an error: never a bundled file of its name.
+    """
     candidates = [Path(urdf)]
     if base is not None:
         candidates.append(base / urdf)
-    candidates.append(ASSETS / Path(urdf).name)
+    if Path(urdf).name == str(urdf):
+        candidates.append(ASSETS / str(urdf))
     for c in candidates:
         if c.is_file():
             return c
@@ -159,6 +163,12 @@ class ChainArm:
         self._tree = (fixed[:-1, None], basis, fixed[-1])  # X_j = Trans(o_{j-1}) R_{j-1}, the end's
         lo, hi = self.chain.get_joint_limits()
         self._limits = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
+        for j, (low, high) in enumerate(self._limits.tolist()):
+            if not low <= high:
+                raise ArmError(
+                    f"{name}: joint {j + 1} ({self._frames[j]}) has limits lower {low:g} > upper "
+                    f"{high:g} rad"
+                )
         self._check_structure()
         lo, hi = self.chain.get_joint_velocity_limits()
         self._velocity = torch.tensor([lo, hi], dtype=torch.float64).T.contiguous()
