@@ -33,6 +33,11 @@ CTL_SHORT = ["--set", "control.t_final=0.05", "--quiet"]
 #: Iterations over the 2^5 postures of a two-value grid, a checkpoint every one.
 TRAIN_SHORT = ["--set", "data.grid=[0.0, 1.0]", "--set", "training.checkpoint_every=1", "--quiet"]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+#: The refusal of a run into a directory another process is writing.
+BUSY = (
+    "vanet: error: --out race: another vanet process is writing there; wait for it to end or "
+    "name another directory"
+)
 
 #: Runs ``vanet ARGS``; with PHASE=module:function, that function sends SIGNAL to this process
 #: (after doing its work if WHEN=after) the first time it is called.
@@ -215,14 +220,23 @@ def test_a_second_run_into_a_directory_being_written_is_refused(home, command, a
     before = outside()
     second = vanet([command, *args, "--out", "race"], home)
     assert second.returncode == 2
-    assert second.stderr.splitlines() == [
-        "vanet: error: --out race: another vanet process is writing there; wait for it to end "
-        "or name another directory"
-    ]
+    assert second.stderr.splitlines() == [BUSY]
     assert outside() == before
     first.send_signal(signal.SIGTERM)
     assert first.wait(timeout=300) == 143
     assert staging(home) == []
+
+
+@pytest.mark.slow
+def test_a_training_being_written_is_refused_for_that_not_for_its_model(home):
+    long = ["--set", "training.iterations=1000000", "--out", "race"]
+    first = started(["train", TRAIN, *TRAIN_SHORT, *long], home)
+    wait_for(home / "race" / "checkpoint.pt", first)  # a trained model, still being trained
+    for flag in ([], ["--resume"]):  # neither "continue it with --resume" nor a lost model
+        second = vanet(["train", TRAIN, *TRAIN_SHORT, "--out", "race", *flag], home)
+        assert (second.returncode, second.stderr.splitlines()) == (2, [BUSY])
+    first.send_signal(signal.SIGTERM)
+    assert first.wait(timeout=300) == 143
 
 
 # -- signals at each phase -----------------------------------------------------------------------

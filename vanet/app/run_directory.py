@@ -39,7 +39,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from vanet.app.run_lock import free, locked
+from vanet.app.run_lock import check_unlocked, free, locked
 from vanet.errors import OutputError
 from vanet.io import dump_yaml
 from vanet.uninterruptible import uninterruptible
@@ -171,6 +171,7 @@ def check_out(out: str | Path, parents: bool = False) -> None:
     """
     real = check_destination(out, parents)
     if real.is_dir():
+        check_unlocked(real, out)  # the real cause of a refusal below, were it not first
         present = _present(real)
         if owned(real) is None and present:
             raise OutputError(

@@ -45,10 +45,7 @@ def locked(path: Path, given: str | Path) -> Iterator[None]:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise OutputError(
-            f"--out {given}: another vanet process is writing there; wait for it to end or "
-            "name another directory"
-        ) from None
+        raise _busy(given) from None
     _held[path] = [fd, 1]
     try:
         yield
@@ -59,21 +56,41 @@ def locked(path: Path, given: str | Path) -> Iterator[None]:
             os.close(fd)  # releases the lock
 
 
-def free(path: Path) -> bool:
-    """Whether no process holds the lock of directory ``path``."""
-    if path in _held:
-        return False
+def _busy(given: str | Path) -> OutputError:
+    return OutputError(
+        f"--out {given}: another vanet process is writing there; wait for it to end or name "
+        "another directory"
+    )
+
+
+def _taken(path: Path) -> bool | None:
+    """Whether another process holds the lock of directory ``path`` (None: cannot open it)."""
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError:
-        return False
+        return None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
-        return False
+        return True
     finally:
         os.close(fd)
-    return True
+    return False
 
 
-__all__ = ["free", "locked"]
+def free(path: Path) -> bool:
+    """Whether no process, this one included, holds the lock of directory ``path``."""
+    return path not in _held and _taken(path) is False
+
+
+def check_unlocked(path: Path, given: str | Path) -> None:
+    """Refuse, up front, a directory that another process holds the lock of.
+
+    Raises:
+        OutputError: Another process holds it.
+    """
+    if path not in _held and _taken(path):
+        raise _busy(given)
+
+
+__all__ = ["check_unlocked", "free", "locked"]
