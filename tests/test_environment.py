@@ -343,7 +343,8 @@ def test_a_missing_urdf_path_is_an_error_not_the_bundled_file(home, capsys):
         ],
         capsys,
     )
-    assert line.endswith("arm.urdf: file '/nonexistent/dir/planar5.urdf' not found")
+    # the arm's own message under the section's key (vanet.app.config._build)
+    assert line.endswith("arm: urdf: file '/nonexistent/dir/planar5.urdf' not found")
     line = refused(
         ["info", FIG8A, "--set", "arm.backend=urdf", "--set", "arm.urdf=nosuch.urdf"], capsys
     )
