@@ -321,11 +321,20 @@ def test_a_staging_directory_of_a_killed_run_is_removed_by_the_next_run_only(hom
     assert (runs / f".fig8a.mine{STAGING}" / "keep.txt").read_text() == "mine\n"
 
 
-def _children(pid: int) -> list[int]:
-    """The live child processes of ``pid`` (Linux /proc)."""
+def _ranks(pid: int) -> list[int]:
+    """The live rank processes of ``pid`` (Linux /proc): its children that multiprocessing spawned.
+
+    Not its other children: multiprocessing's resource tracker, which ends by itself once its
+    parent is gone, a moment after it.
+    """
     found = []
     for task in Path(f"/proc/{pid}/task").iterdir():
-        found += [int(c) for c in (task / "children").read_text().split()]
+        for child in (task / "children").read_text().split():
+            try:
+                if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    found.append(int(child))
+            except OSError:  # ended meanwhile
+                pass
     return found
 
 
@@ -335,10 +344,10 @@ def test_a_signal_to_a_run_over_processes_ends_them_all_and_leaves_no_staging(ho
     args = ["generate", str(CONFIGS / "fig8c.yaml"), "--quiet", "--nproc", "2"]
     proc = started([*args, "--set", "generation.random_goals=3000", "--split", "goals"], home)
     wait_for(home / "runs" / "fig8c-random3000", proc)
-    while len(_children(proc.pid)) < 2:  # the two ranks run
+    while len(_ranks(proc.pid)) < 2:  # the two ranks run
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.1)
-    ranks = _children(proc.pid)
+    ranks = _ranks(proc.pid)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=120) == 143
     assert proc.stderr is not None and proc.stderr.read().splitlines()[-1] == (
