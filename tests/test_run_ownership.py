@@ -33,6 +33,11 @@ CTL_SHORT = ["--set", "control.t_final=0.05", "--quiet"]
 #: Iterations over the 2^5 postures of a two-value grid, a checkpoint every one.
 TRAIN_SHORT = ["--set", "data.grid=[0.0, 1.0]", "--set", "training.checkpoint_every=1", "--quiet"]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+#: The refusal of a run into a directory another process is writing.
+BUSY = (
+    "vanet: error: --out race: another vanet process is writing there; wait for it to end or "
+    "name another directory"
+)
 
 #: Runs ``vanet ARGS``; with PHASE=module:function, that function sends SIGNAL to this process
 #: (after doing its work if WHEN=after) the first time it is called.
@@ -215,14 +220,23 @@ def test_a_second_run_into_a_directory_being_written_is_refused(home, command, a
     before = outside()
     second = vanet([command, *args, "--out", "race"], home)
     assert second.returncode == 2
-    assert second.stderr.splitlines() == [
-        "vanet: error: --out race: another vanet process is writing there; wait for it to end "
-        "or name another directory"
-    ]
+    assert second.stderr.splitlines() == [BUSY]
     assert outside() == before
     first.send_signal(signal.SIGTERM)
     assert first.wait(timeout=300) == 143
     assert staging(home) == []
+
+
+@pytest.mark.slow
+def test_a_training_being_written_is_refused_for_that_not_for_its_model(home):
+    long = ["--set", "training.iterations=1000000", "--out", "race"]
+    first = started(["train", TRAIN, *TRAIN_SHORT, *long], home)
+    wait_for(home / "race" / "checkpoint.pt", first)  # a trained model, still being trained
+    for flag in ([], ["--resume"]):  # neither "continue it with --resume" nor a lost model
+        second = vanet(["train", TRAIN, *TRAIN_SHORT, "--out", "race", *flag], home)
+        assert (second.returncode, second.stderr.splitlines()) == (2, [BUSY])
+    first.send_signal(signal.SIGTERM)
+    assert first.wait(timeout=300) == 143
 
 
 # -- signals at each phase -----------------------------------------------------------------------
@@ -307,11 +321,20 @@ def test_a_staging_directory_of_a_killed_run_is_removed_by_the_next_run_only(hom
     assert (runs / f".fig8a.mine{STAGING}" / "keep.txt").read_text() == "mine\n"
 
 
-def _children(pid: int) -> list[int]:
-    """The live child processes of ``pid`` (Linux /proc)."""
+def _ranks(pid: int) -> list[int]:
+    """The live rank processes of ``pid`` (Linux /proc): its children that multiprocessing spawned.
+
+    Not its other children: multiprocessing's resource tracker, which ends by itself once its
+    parent is gone, a moment after it.
+    """
     found = []
     for task in Path(f"/proc/{pid}/task").iterdir():
-        found += [int(c) for c in (task / "children").read_text().split()]
+        for child in (task / "children").read_text().split():
+            try:
+                if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                    found.append(int(child))
+            except OSError:  # ended meanwhile
+                pass
     return found
 
 
@@ -321,10 +344,10 @@ def test_a_signal_to_a_run_over_processes_ends_them_all_and_leaves_no_staging(ho
     args = ["generate", str(CONFIGS / "fig8c.yaml"), "--quiet", "--nproc", "2"]
     proc = started([*args, "--set", "generation.random_goals=3000", "--split", "goals"], home)
     wait_for(home / "runs" / "fig8c-random3000", proc)
-    while len(_children(proc.pid)) < 2:  # the two ranks run
+    while len(_ranks(proc.pid)) < 2:  # the two ranks run
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.1)
-    ranks = _children(proc.pid)
+    ranks = _ranks(proc.pid)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=120) == 143
     assert proc.stderr is not None and proc.stderr.read().splitlines()[-1] == (
