@@ -253,8 +253,9 @@ def solve(
     rows = [theta.clone()]
     running = torch.ones(theta.shape[0], dtype=torch.bool)
     lo, hi = limits[:, 0], limits[:, 1]
-    it = 0
-    for it in range(1, loop.max_iterations + 1):
+    iterations = 0
+    while iterations < loop.max_iterations:
+        iterations += 1
         e1, J1, e2, J2, gap = task(theta)
         at_goal = e1.norm(dim=-1) <= loop.tol
         step = Step(theta, limits, J1, clamp_norm(e1, loop.reach), J2, e2, gap)
@@ -277,7 +278,7 @@ def solve(
         rows.append(theta.clone())
         if not running.any():
             break
-    return Run(torch.stack(rows, 1), time.process_time() - start, it)
+    return Run(torch.stack(rows, 1), time.process_time() - start, iterations)
 
 
 def escape_rows(

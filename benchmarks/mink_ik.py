@@ -18,7 +18,6 @@ import mink
 import mujoco
 import numpy as np
 import torch
-
 from classic_ik import LoopConfig, Run
 
 

@@ -10,6 +10,9 @@ priority, weighted damped least squares with Chan-Dubey weights, a differential-
 ``benchmarks/mink_ik.py`` (mink). Extras: the ``[bench]`` extra (mink, with qpsolvers and DAQP) and
 scipy (the ``[test]`` extra: SLSQP for the best achievable).
 
+vanet's tuned rows ask for the goal tolerance ``tol`` = 10 µm (the classic loop runs until its steps
+fall below 1e-5 rad, see ``classic_ik.LoopConfig``); its defaults row keeps ``SolverConfig()``'s.
+
 Every method, vanet included, is tuned on one goal set (``--tune-goals``, seed ``--seed``) over
 the small grid written next to it (:data:`GRIDS`) by one rule: the highest success; among the
 settings within one percentage point of it, the smallest mean final secondary error (hold tasks)
@@ -66,7 +69,15 @@ def _grid(**axes) -> list[dict]:
 #: Per method and task kind: the settings tried on the tuning set.
 GRIDS: dict[str, dict[str, list[dict]]] = {
     "hold": {
-        "vanet (paper)": _grid(hold=[0.1, 0.3, 1.0], lambda0=[10.0, 100.0], required=[False, True]),
+        "vanet (paper)": _grid(
+            hold=[0.1, 0.3, 1.0], lambda0=[10.0, 100.0], required=[False, True], tol=[1e-5]
+        ),
+        "vanet (priority)": _grid(
+            hold=[1.0, 3.0, 10.0, 30.0],
+            schedule=["constant", "inverse-distance"],
+            composition=["priority"],
+            tol=[1e-5],
+        ),
         "GP": _grid(k1=[1.0], k2=[0.1, 0.3, 1.0], eps=[1e-3, 1e-2, 5e-2]),
         "TP": _grid(k1=[1.0], k2=[0.1, 0.3, 1.0], eps=[1e-3, 1e-2, 5e-2]),
         "SR-TP": _grid(k1=[1.0], k2=[0.1, 0.3, 1.0], eps=[1e-3, 1e-2, 5e-2]),
@@ -78,11 +89,19 @@ GRIDS: dict[str, dict[str, list[dict]]] = {
         "vanet (paper)": _grid(influence=[0.1, 0.15, 0.2], gain=[1.0, 3.0]),
         "GP": _grid(k1=[1.0], k2=[1.0], eps=[1e-2], influence=[0.1, 0.2], escape=[0.01, 0.03]),
         "TP": _grid(
-            k1=[1.0], k2=[1.0], eps=[1e-2], influence=[0.1, 0.2], escape=[0.01, 0.03],
+            k1=[1.0],
+            k2=[1.0],
+            eps=[1e-2],
+            influence=[0.1, 0.2],
+            escape=[0.01, 0.03],
             first=["goal", "avoidance"],
         ),
         "SR-TP": _grid(
-            k1=[1.0], k2=[1.0], eps=[1e-2], influence=[0.1, 0.2], escape=[0.01, 0.03],
+            k1=[1.0],
+            k2=[1.0],
+            eps=[1e-2],
+            influence=[0.1, 0.2],
+            escape=[0.01, 0.03],
             first=["goal", "avoidance"],
         ),
         "WDLS": _grid(
@@ -114,9 +133,17 @@ class Result:
 
 def vanet_hold(s: rt.Setup, gs: rt.GoalSet, p: dict) -> Result:
     """The paper's composition: the held point's hold planner, the end-effector's goal planner."""
-    hold = HoldPlanner(weight=tuple((p["hold"] * s.axes).tolist()), required=p["required"])
+    hold = HoldPlanner(
+        weight=tuple((p["hold"] * s.axes).tolist()),
+        schedule=p.get("schedule", "constant"),
+        required=p.get("required"),
+    )
     goal = GoalPlanner(gs.goals, weight=1.0, schedule="inverse-distance")
-    solver = SolverConfig(lambda0=p["lambda0"], **p.get("solver", {}))
+    solver = SolverConfig(
+        lambda0=p.get("lambda0", 10.0),
+        composition=p.get("composition", "sum"),
+        tol=p.get("tol", SolverConfig.tol),
+    )
     net = ExactNetwork(s.arm, [s.secondary, s.end])
     gen = Generator.from_network(net, [hold, goal], s.limits, solver)
     start = time.process_time()
@@ -191,7 +218,7 @@ def classic(s: rt.Setup, gs: rt.GoalSet, method: str, p: dict) -> Result:
 def solve(s: rt.Setup, gs: rt.GoalSet, method: str, p: dict) -> Result:
     """Any method by its label."""
     if method.startswith("vanet"):
-        return (vanet_clutter if s.clutter else vanet_hold)(s, gs, p)
+        return (vanet_clutter if s.clutter else vanet_hold)(s, gs, p)  # the grid says which
     return classic(s, gs, method, p)
 
 
@@ -215,7 +242,9 @@ def measure(s: rt.Setup, gs: rt.GoalSet, r: Result) -> dict[str, torch.Tensor]:
         out["final"] = err[:, -1]
         mid = 0.5 * (err[:, 1:] + err[:, :-1])
         total = seg.sum(-1)
-        out["along"] = torch.where(total > 0, (mid * seg).sum(-1) / total.clamp_min(1e-300), err[:, 0])
+        out["along"] = torch.where(
+            total > 0, (mid * seg).sum(-1) / total.clamp_min(1e-300), err[:, 0]
+        )
         out["along_max"] = err.amax(-1)
     else:
         joints = s.arm.joint_positions(flat).reshape(b, t, m + 1, -1)
@@ -224,7 +253,9 @@ def measure(s: rt.Setup, gs: rt.GoalSet, r: Result) -> dict[str, torch.Tensor]:
         for i in range(b):
             obs = gs.obstacles(i)
             rows = clearance(joints[i], obs, s.link_radius).amin()
-            chords = chord_clearance(path[i : i + 1], s.arm.joint_positions, reach, obs, s.link_radius)
+            chords = chord_clearance(
+                path[i : i + 1], s.arm.joint_positions, reach, obs, s.link_radius
+            )
             low[i] = torch.minimum(rows, chords.amin()) if chords.numel() else rows
         out["clearance"] = low
         out["collision"] = low <= 0
@@ -320,7 +351,7 @@ def run_task(name: str, args, log) -> list[str]:
         log(f"  {name}: best achievable on {int((~test_set.exact).sum())} free goals computed")
     lines = [f"## {name}", "", *(HOLD_HEAD if kind == "hold" else CLUTTER_HEAD)]
     for method, p in rows:
-        r = solve(s, test_set, "vanet (paper)" if method == label else method, p)
+        r = solve(s, test_set, method, p)
         meas = measure(s, test_set, r)
         line = (
             hold_row(method, p, test_set, meas, best, r.cpu)

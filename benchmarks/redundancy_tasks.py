@@ -262,18 +262,19 @@ def best_achievable(s: Setup, gs: GoalSet, starts: int = 3, seed: int = 0) -> to
             t = torch.from_numpy(th)[None]
             return s.arm.points(t, pts)[0], s.arm.jacobian(t, pts)[0]
 
-        def f(th):
+        def f(th, target=target):
             x, J = kin(th)
             e = x[1][sel] - target
             return 0.5 * float(e @ e), (J[1][sel].T @ e).numpy()
 
-        cons = {
-            "type": "eq",
-            "fun": lambda th: (kin(th)[0][0] - goal).numpy(),
-            "jac": lambda th: kin(th)[1][0].numpy(),
-        }
+        def gap(th, goal=goal):
+            return (kin(th)[0][0] - goal).numpy()
+
+        cons = {"type": "eq", "fun": gap, "jac": lambda th: kin(th)[1][0].numpy()}
         tries = [gs.theta0[b].numpy(), gs.goal_posture[b].numpy()]
-        tries += [lims[:, 0] + (lims[:, 1] - lims[:, 0]) * rng.random(len(lims)) for _ in range(starts)]
+        tries += [
+            lims[:, 0] + (lims[:, 1] - lims[:, 0]) * rng.random(len(lims)) for _ in range(starts)
+        ]
         best = math.inf
         for x0 in tries:
             res = minimize(f, x0, jac=True, method="SLSQP", bounds=lims, constraints=[cons],

@@ -16,6 +16,7 @@ import torch
 
 from vanet.generation.exchange import Exchange
 from vanet.generation.output_function import OutputFunction
+from vanet.generation.priority import compose
 from vanet.generation.solver import SolverConfig
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 
@@ -103,6 +104,8 @@ class Motion:
     def _equations(self, y, kins, theta0, free, plans, full: bool) -> Slope:
         """:meth:`flow` (``full``: a :class:`Flow`) or :meth:`slope`."""
         opt = self.solver
+        if opt.composition == "priority":
+            return self._priority(y, kins, theta0, free, plans, full)
         m = theta0.shape[-1]
         u, lam = y[:, :m], y[:, m:]
         parts = [
@@ -154,6 +157,19 @@ class Motion:
             E=energy,
             error=error,
         )
+
+    def _priority(self, y, kins, theta0, free, plans, full: bool) -> Slope:
+        """:meth:`_equations` with ``solver.composition: priority`` (:mod:`~vanet.generation.priority`)."""
+        c = compose(self, y, kins, theta0, free, plans, full)
+        theta = self.output(y[:, : theta0.shape[-1]])
+        if not full:
+            return Slope(kins, theta, c.ydot, c.merit, c.sum_e)
+        zero = torch.zeros_like(c.sum_e)
+        return Flow(
+            kins, theta, c.ydot, c.merit, c.sum_e, stiff=c.stiff, grad=torch.zeros_like(theta),
+            A=zero + 1.0, at_rest=c.at_rest, blocked=c.blocked, delta=c.size, E=c.E,
+            error=c.error,
+        )  # fmt: skip
 
     def eye(self, m: int, like: torch.Tensor) -> torch.Tensor:
         """The (m, m) identity in ``like``'s dtype and device (kept)."""

@@ -50,6 +50,11 @@ class SolverConfig:
             state of each element only).
         compile: Compile the step with ``torch.compile`` (in-process exchange only); the first
             run of each batch size and dtype pays the compilation.
+        composition: How the subsystems' pulls make the motion: ``sum`` (the paper's weighted sum
+            (4), the default) or ``priority`` (beyond the paper: the required subsystems first,
+            the preferences in what they leave free, the posture term last, so that a held
+            point reaches its constrained optimum: :mod:`vanet.generation.priority`; implicit
+            integrators only).
     """
 
     eta: float = 1.0
@@ -68,6 +73,7 @@ class SolverConfig:
     mode: Literal["path", "equilibrium"] = "path"
     record: Literal["full", "final"] = "full"
     compile: bool = False
+    composition: Literal["sum", "priority"] = "sum"
 
     def check(self) -> None:
         """Positive constants, a known integrator, mode, record and stop rule."""
@@ -89,10 +95,16 @@ class SolverConfig:
                 "mode: equilibrium takes the Newton limit of the implicit-euler step, got "
                 f"integrator {self.integrator!r}"
             )
+        if self.composition == "priority" and self.integrator not in ("implicit-euler", "ros34pw2"):
+            raise ValueError(
+                "composition: priority steps with the Gauss-Newton stiffness of the composed "
+                f"field (implicit-euler or ros34pw2), got integrator {self.integrator!r}"
+            )
         for name, allowed in (
             ("mode", ("path", "equilibrium")),
             ("record", ("full", "final")),
             ("stop", ("rest", "goal")),
+            ("composition", ("sum", "priority")),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(
