@@ -162,13 +162,13 @@ class Motion:
         """:meth:`_equations` with ``solver.composition: priority`` (:mod:`~vanet.generation.priority`)."""
         c = compose(self, y, kins, theta0, free, plans, full)
         theta = self.output(y[:, : theta0.shape[-1]])
-        if not full:
+        if c.verdicts is None:
             return Slope(kins, theta, c.ydot, c.merit, c.sum_e)
-        zero = torch.zeros_like(c.sum_e)
+        v = c.verdicts
         return Flow(
-            kins, theta, c.ydot, c.merit, c.sum_e, stiff=c.stiff, grad=torch.zeros_like(theta),
-            A=zero + 1.0, at_rest=c.at_rest, blocked=c.blocked, delta=c.size, E=c.E,
-            error=c.error,
+            kins, theta, c.ydot, c.merit, c.sum_e, stiff=v.stiff, grad=torch.zeros_like(theta),
+            A=torch.ones_like(c.sum_e), at_rest=v.at_rest, blocked=v.blocked, delta=v.size,
+            E=v.E, error=v.error,
         )  # fmt: skip
 
     def eye(self, m: int, like: torch.Tensor) -> torch.Tensor:

@@ -63,29 +63,40 @@ REST = 0.1
 TIE = 1e-9
 
 
+class Verdicts(NamedTuple):
+    """What the step and the verdict need beyond the slope (B elements).
+
+    Attributes:
+        stiff: (B, m, m) the Gauss-Newton ∂u̇/∂u of the composed field.
+        at_rest: (B,) bool: its Gauss-Newton step would move no point by :data:`REST` ``tol``.
+        blocked: (B,) bool: a moving joint at a limit while a required point is off.
+        size: (B,) |du/ds| / η (recorded as ``delta``).
+        E: (B, n) weighted squared errors (7).
+        error: (B, n) each point's distance from its target in its weighted coordinates [m].
+    """
+
+    stiff: torch.Tensor
+    at_rest: torch.Tensor
+    blocked: torch.Tensor
+    size: torch.Tensor
+    E: torch.Tensor
+    error: torch.Tensor
+
+
 class Composed(NamedTuple):
-    """The priority composition at one state (B elements; the fields of a flow evaluation).
+    """The priority composition at one state (B elements).
 
     Attributes:
         ydot: (B, m + n_local) (du/ds, dΛ/ds = 0).
         merit: (B,) the acceptance merit (recorded as ``V``).
         sum_e: (B,) Σ_k E^k.
-        stiff: (B, m, m) the Gauss-Newton ∂u̇/∂u of the composed field (None for a slope).
-        at_rest: (B,) bool: the Gauss-Newton step would move no point by REST tol.
-        blocked: (B,) bool: a moving joint at a limit while a required point is off.
-        size: (B,) |du/ds| / η, recorded as ``delta``.
-        E: (B, n) weighted squared errors (7); error: (B, n) distances from the targets [m].
+        verdicts: The rest of a full evaluation (None for a step's proposal).
     """
 
     ydot: torch.Tensor
     merit: torch.Tensor
     sum_e: torch.Tensor
-    stiff: torch.Tensor | None = None
-    at_rest: torch.Tensor | None = None
-    blocked: torch.Tensor | None = None
-    size: torch.Tensor | None = None
-    E: torch.Tensor | None = None
-    error: torch.Tensor | None = None
+    verdicts: Verdicts | None = None
 
 
 def _projector(k: torch.Tensor, eye: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -177,4 +188,6 @@ def compose(motion, y, kins, theta0, free, plans, full: bool) -> Composed:
     at_rest = reach <= REST * opt.tol
     at_limit = ((torch.cos(u).abs() < AT_LIMIT) & (free > 0)).any(-1)
     off = (torch.where(required, error, torch.zeros_like(error)) > opt.tol).any(-1)
-    return Composed(ydot, merit, sum_e, stiff, at_rest, at_limit & off, size, energy, error)
+    return Composed(
+        ydot, merit, sum_e, Verdicts(stiff, at_rest, at_limit & off, size, energy, error)
+    )
