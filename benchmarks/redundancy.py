@@ -87,6 +87,9 @@ GRIDS: dict[str, dict[str, list[dict]]] = {
     },
     "clutter": {
         "vanet (paper)": _grid(influence=[0.1, 0.15, 0.2], gain=[1.0, 3.0]),
+        "vanet (priority)": _grid(
+            influence=[0.1, 0.15, 0.2], gain=[1.0, 3.0], composition=["priority"]
+        ),
         "GP": _grid(k1=[1.0], k2=[1.0], eps=[1e-2], influence=[0.1, 0.2], escape=[0.01, 0.03]),
         "TP": _grid(
             k1=[1.0],
@@ -164,7 +167,7 @@ def vanet_clutter(s: rt.Setup, gs: rt.GoalSet, p: dict) -> Result:
     planners = [PotentialFieldPlanner(obs, None, field) for _ in points]
     planners.append(PotentialFieldPlanner(obs, gs.goals, field))
     lam = 10.0 if s.clutter == "planar" else 100.0
-    solver = SolverConfig(lambda0=lam, max_steps=2000, **p.get("solver", {}))
+    solver = SolverConfig(lambda0=lam, max_steps=2000, composition=p.get("composition", "sum"))
     gen = Generator.from_network(ExactNetwork(s.arm, [*points, s.end]), planners, s.limits, solver)
     start = time.process_time()
     traj = gen.run(gs.theta0.clone())

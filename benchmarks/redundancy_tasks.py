@@ -179,7 +179,7 @@ def _uniform(lims: torch.Tensor, b: int, middle: float, rng: torch.Generator) ->
     return lo + (hi - lo) * (0.5 - middle / 2 + middle * u)
 
 
-def starts(s: Setup, b: int, rng: torch.Generator) -> torch.Tensor:
+def start_postures(s: Setup, b: int, rng: torch.Generator) -> torch.Tensor:
     """(b, m) the configs' start plus a uniform perturbation of at most :data:`SPREAD` [rad]."""
     base = PLANAR_START if s.arm.n_joints == 5 else IIWA_START
     return base + SPREAD * (2 * torch.rand(b, base.shape[0], generator=rng, dtype=F64) - 1)
@@ -192,7 +192,7 @@ def goal_set(s: Setup, b: int, seed: int) -> GoalSet:
         return _planar_scenes(s, b, rng)
     if s.clutter == "iiwa":
         return _iiwa_scenes(s, b, rng)
-    theta0 = starts(s, b, rng)
+    theta0 = start_postures(s, b, rng)
     posture = _uniform(s.limits, b, 0.8, rng)
     exact = torch.arange(b) % 2 == 0
     for j in s.kept:
@@ -204,7 +204,7 @@ def _planar_scenes(s: Setup, b: int, rng: torch.Generator) -> GoalSet:
     arm = s.arm
     starts, postures, centers, radii = [], [], [], []
     while len(starts) < b:
-        th0 = starts(s, 1, rng)
+        th0 = start_postures(s, 1, rng)
         post = _uniform(s.limits, 1, 0.8, rng)
         x0, g = s.ends(th0)[0], s.ends(post)[0]
         line = g - x0

@@ -4,45 +4,56 @@ The paper composes the subsystems by a weighted sum, p = Σ_k λ^k δ^k + [θ(0)
 equilibrium is a compromise in which every preference (a ``hold`` or ``base`` planner) and the
 posture term pull against each other, so a held point stays off its target by ∝ 1/(λ w) even
 where the goal would let it stay exactly (``docs/redundancy.md``). The priority composition keeps
-the paper's subsystems, their δ^k (12) and the sums they exchange, and orders them in three
-levels: the required subsystems (goals) first, the preferences second, the posture term last.
-Each level acts in what the levels above leave free:
+the paper's subsystems, their δ^k (12) and the sums they exchange, and orders them in four
+levels (:func:`levels`): the keep-off subsystems (virtual end-points of a potential-field planner
+without a goal, which only push away from obstacles) first, the required subsystems (goals)
+second, the preferences third, the posture term last. Each level acts in what the levels above
+leave free:
 
 .. math::
     q_ℓ = ḡ' \sum_{k ∈ ℓ} λ^k δ^k, \quad K_ℓ = ḡ' \Big(\sum_{k ∈ ℓ} λ^k J^{kT} W^k J^k\Big) ḡ',
     \quad q_3 = ḡ' [θ(0) − θ], \quad K_3 = ḡ'^2,
 
-    Π_1 = (I + K_1/ε_1)^{-1}, \quad Π_{12} = (I + K_1/ε_1 + K_2/ε_2)^{-1}, \quad
-    ε_ℓ = ε \, \mathrm{tr}(K_ℓ)/m,
+    Π_{<ℓ} = \Big(I + \sum_{j<ℓ} K_j/ε_j\Big)^{-1}, \quad ε_j = ε \, \mathrm{tr}(K_j)/m,
 
-    du/ds = η (q_1 + Π_1 q_2 + Π_{12} q_3), \qquad dλ^k/ds = 0,
+    du/ds = η \Big(q_0 + \sum_{ℓ=1}^{3} Π_{<ℓ} q_ℓ\Big), \qquad dλ^k/ds = 0,
 
 in the input units' coordinates u (ḡ' = the output function's slope (24), zero for a fixed joint
 (26)), so that the motion θ̇ = ḡ' u̇ of a lower level leaves the higher levels' points where they
-are to first order: Π_1 is the damped projector onto the null space of the required points'
-Jacobians (K_1's), Π_12 onto that of every point's. ε (:data:`DAMPING`) damps each projector
-relative to its own level's scale: directions where a level's Jacobian has singular values below
-√ε of its typical ones count as free (a singularity-robust priority, as Chiaverini 1997).
+are to first order: Π_{<ℓ} is the damped projector onto the null space of the Jacobians of every
+level above ℓ. The keep-off level's block K_0 is restricted to each point's pull direction n
+(λ^k W^k (J^{kT} n)(J^{kT} n)^T, :func:`_normal_block`): what it holds is the point's distance
+from the obstacle, so the lower levels may move the point across its pull but not toward the
+obstacle (a point outside every obstacle's influence pulls by 0 and blocks nothing). ε
+(:data:`DAMPING`) damps each projector relative to its own level's scale: directions where a
+level's Jacobian has singular values below √ε of its typical ones count as free (a
+singularity-robust priority, as Chiaverini 1997).
 
-Equilibrium (q̃ = 0, exact projectors): the components of q̃ in the three mutually orthogonal
-subspaces vanish separately, so q_1 = 0 (the required points at their targets), Π_1 q_2 = 0 (the
-preferences at their constrained optimum: no motion that keeps the required points lowers
-Σ λ^k E^k of the preferences) and Π_12 q_3 = 0 (the posture closest to θ(0) among those) — the
-lexicographic optimum, reached where the paper's composition leaves a compromise.
+Equilibrium (q̃ = 0, exact projectors, no keep-off pull): the components of q̃ in the mutually
+orthogonal subspaces vanish separately, so q_1 = 0 (the required points at their targets),
+Π_{<2} q_2 = 0 (the preferences at their constrained optimum: no motion that keeps the required
+points lowers Σ λ^k E^k of the preferences) and Π_{<3} q_3 = 0 (the posture closest to θ(0) among
+those) — the lexicographic optimum, reached where the paper's composition leaves a compromise.
 
 What replaces the paper's Lyapunov function: V (9) does not decrease along this flow (a lower
 level may raise it). A step is accepted where the local error is within the path tolerance (as in
 the paper's composition) and the *merit* does not increase: the largest required point's error,
 floored at half the goal tolerance (so that the required points may wander within half their
-tolerance while the lower levels move). The merit is what the trajectory's ``V`` records in this
-mode. The gain is A = 1 (the pulls themselves set the speed: the inverse-distance schedule makes a
-goal's pull constant, Sec. III-C.2), and the multipliers stay at λ(0) (their law (6) makes the
-paper's penalties exact as Σ E → 0; here the projection does that).
+tolerance while the lower levels move), plus :data:`TIE` times the preferences' Σ λ^k E^k once
+every required point is within half the tolerance. Where keep-off subsystems are present the
+error term is also capped at the tolerance: around an obstacle a required point may have to
+recede from its goal before it can reach it, so there only the keep-off level and the local
+error decide. The merit is what the trajectory's ``V`` records in this mode. The gain is A = 1
+(the pulls themselves set the speed: the inverse-distance schedule makes a goal's pull constant,
+Sec. III-C.2), and the multipliers stay at λ(0) (their law (6) makes the paper's penalties exact
+as Σ E → 0; here the projection does that).
 
-The verdicts are the paper's (:mod:`vanet.generation.stop_rule`) with the composed pull in place of
-p: at rest when |q̃| falls below 1/√``trap_gain`` of |q_1| + |q_2| + |q_3| (the scale-free Â of the
-paper's composition) or the step collapses; held by the joint limits when some moving joint's
-output-function slope has vanished (cos u < :data:`AT_LIMIT`) while a required point is off.
+The verdicts (:mod:`vanet.generation.stop_rule`): at rest when the Gauss-Newton step of the
+composed field, which points at its equilibrium, would move no point farther than :data:`REST`
+of the goal tolerance, or when the step collapses; held by the joint limits when some moving
+joint's output-function slope has vanished (cos u < :data:`AT_LIMIT`) while a required point is
+off. At rest with every required point within the tolerance is ``converged``; at rest short of it
+is ``stationary`` (or ``trap`` when held by the limits), never ``converged``.
 """
 
 from __future__ import annotations
@@ -99,12 +110,34 @@ class Composed(NamedTuple):
     verdicts: Verdicts | None = None
 
 
-def _projector(k: torch.Tensor, eye: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """K/ε with ε = DAMPING tr(K)/m (0 where K = 0), for (B, m, m) K: and the scale ε (B,)."""
+def _scaled(k: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
+    """K/ε with ε = DAMPING tr(K)/m (0 where K = 0), for (B, m, m) K."""
     m = k.shape[-1]
     eps = DAMPING * k.diagonal(dim1=-2, dim2=-1).sum(-1) / m
     safe = torch.where(eps > 0, eps, torch.ones_like(eps))
-    return torch.where((eps > 0)[:, None, None], k / safe[:, None, None], 0 * eye), eps
+    return torch.where((eps > 0)[:, None, None], k / safe[:, None, None], 0 * eye)
+
+
+def levels(group) -> torch.Tensor:
+    """(n_h,) each subsystem's level: 0 keeps off obstacles, 1 required, 2 a preference."""
+    return torch.tensor(
+        [0 if pl.avoids else (1 if pl.required else 2) for pl in group.planners], dtype=torch.long
+    )
+
+
+def _normal_block(group, kin, lam, targets, weights, mask) -> torch.Tensor:
+    """Σ_k λ^k δ^k δ^kᵀ / (2 E^k) over the masked subsystems, (B, m, m): λ^k W^k (J^kᵀ n)(J^kᵀ n)ᵀ.
+
+    For a point pulled along a unit vector n with isotropic W this is its Gauss-Newton block
+    restricted to the pull's direction: a lower level may move the point across its pull, not
+    along it (the distance to an obstacle, not the point, is what a keep-off subsystem holds).
+    """
+    e = targets - kin.points  # (B, n_h, l)
+    we = weights * e
+    delta = torch.einsum("bklm,bkl->bkm", kin.jacobian, we)  # δ^k, (B, n_h, m)
+    energy = 0.5 * (we * e).sum(-1)
+    scale = torch.where(energy > 0, lam * mask / (2 * energy.clamp_min(1e-300)), 0.0)
+    return torch.einsum("bk,bkm,bkn->bmn", scale, delta, delta)
 
 
 def compose(motion, y, kins, theta0, free, plans, full: bool) -> Composed:
@@ -123,57 +156,65 @@ def compose(motion, y, kins, theta0, free, plans, full: bool) -> Composed:
     opt = motion.solver
     m = theta0.shape[-1]
     u, lam = y[:, :m], y[:, m:]
-    parts = []
+    blocks, energies, errors = [], [], []
     for g, kin, sl, (targets, weights) in zip(motion.groups, kins, motion.slices, plans):
-        req = g.required.to(device=y.device, dtype=y.dtype)  # (n_h,)
-        first = g.contribution(kin, lam[:, sl] * req, targets, weights)
-        second = g.contribution(kin, lam[:, sl] * (1 - req), targets, weights)
-        parts.append((first, second))
-    width = parts[0][0].sums.shape[-1]
-    sums, energy, error = motion.exchange.sum_and_gather(
-        [torch.cat((a.sums, b.sums), -1) for a, b in parts],
-        [a.E for a, _ in parts],
-        [a.error for a, _ in parts],
-    )
-    one, two = sums[:, :width], sums[:, width:]
-    sum_e = one[:, 2 * m]
+        lv = levels(g).to(y.device)
+        mine = []
+        for ell in range(3):
+            mask = (lv == ell).to(y.dtype)
+            part = g.contribution(kin, lam[:, sl] * mask, targets, weights)
+            mine.append(part.sums)
+        mask0 = (lv == 0).to(y.dtype)
+        normal = _normal_block(g, kin, lam[:, sl], targets, weights, mask0)
+        blocks.append(torch.cat((*mine, normal.flatten(1)), -1))
+        energies.append(part.E)
+        errors.append(part.error)
+    sums, energy, error = motion.exchange.sum_and_gather(blocks, energies, errors)
+    width = (sums.shape[-1] - m * m) // 3
     theta = motion.output(u)
-    slope = motion.output.slope(u)
-    scaled = slope * free  # ḡ' with the fixed joints' ḡ'_j = 0 (26)
+    scaled = motion.output.slope(u) * free  # ḡ' with the fixed joints' ḡ'_j = 0 (26)
     eye = motion.eye(m, y)
-
-    def level(block: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        q = scaled * block[:, :m]
-        gn = block[:, 2 * m + 2 :].reshape(-1, m, m)
-        return q, scaled[:, :, None] * gn * scaled[:, None, :]
-
-    q1, k1 = level(one)
-    q2, k2 = level(two)
-    q3 = scaled * (theta0 - theta)
-    r1, _ = _projector(k1, eye)
-    r2, _ = _projector(k2, eye)
-    lu1 = torch.linalg.lu_factor_ex(eye + r1)[:2]
-    lu12 = torch.linalg.lu_factor_ex(eye + r1 + r2)[:2]
-    p2 = torch.linalg.lu_solve(*lu1, q2[..., None])[..., 0]  # Π_1 q_2
-    p3 = torch.linalg.lu_solve(*lu12, q3[..., None])[..., 0]  # Π_12 q_3
-    composed = q1 + p2 + p3
+    sandwich = scaled[:, :, None] * scaled[:, None, :]
+    pulls, gns = [], []
+    for ell in range(3):
+        block = sums[:, ell * width : (ell + 1) * width]
+        pulls.append(scaled * block[:, :m])
+        gn = sums[:, 3 * width :] if ell == 0 else block[:, 2 * m + 2 :]
+        gns.append(sandwich * gn.reshape(-1, m, m))
+    pulls.append(scaled * (theta0 - theta))  # the posture term, last
+    gns.append(torch.diag_embed(scaled * scaled))
+    sum_e = sums[:, 2 * m]
+    # Π_<ℓ = (I + Σ_{j<ℓ} K_j/ε_j)^{-1}: each level in what the levels above leave free.
+    composed = pulls[0]
+    above = torch.zeros_like(eye.expand_as(gns[0]))
+    projectors = []
+    for ell in range(1, 4):
+        above = above + _scaled(gns[ell - 1], eye)
+        lu = torch.linalg.lu_factor_ex(eye + above)[:2]
+        composed = composed + torch.linalg.lu_solve(*lu, pulls[ell][..., None])[..., 0]
+        projectors.append(lu)
     ydot = torch.cat((composed, torch.zeros_like(lam)), -1)
     if opt.eta != 1.0:
         ydot = opt.eta * ydot
-    required = motion.exchange.gather([g.required[None] for g in motion.groups])[0]
-    required = required.to(error.device)
+    gathered = motion.exchange.gather([levels(g)[None] for g in motion.groups])[0]
+    gathered = gathered.to(error.device)
+    required = gathered == 1
     if not bool(required.any()):
-        required = torch.ones_like(required)
+        required = gathered >= 1
     worst = torch.where(required, error, torch.zeros_like(error)).amax(-1)
-    preferred = (torch.where(required, torch.zeros_like(energy), energy) * lam).sum(-1)
-    merit = worst.clamp_min(0.5 * opt.tol) + TIE * preferred
+    preferred = (torch.where(gathered == 2, energy, torch.zeros_like(energy)) * lam).sum(-1)
+    if bool((gathered == 0).any()):  # around obstacles a required point may have to recede
+        merit = worst.clamp(0.5 * opt.tol, opt.tol)
+    else:
+        merit = worst.clamp_min(0.5 * opt.tol)
+    merit = merit + TIE * preferred * (worst <= 0.5 * opt.tol)
     if not full:
         return Composed(ydot, merit, sum_e)
     # Gauss-Newton of the composed field: each level's block restricted to where it acts.
-    proj1 = torch.linalg.lu_solve(*lu1, eye.expand_as(k1))
-    proj12 = torch.linalg.lu_solve(*lu12, eye.expand_as(k1))
-    k3 = torch.diag_embed(scaled * scaled)
-    gauss_newton = k1 + proj1 @ k2 @ proj1 + proj12 @ k3 @ proj12
+    gauss_newton = gns[0]
+    for ell in range(1, 4):
+        proj = torch.linalg.lu_solve(*projectors[ell - 1], eye.expand_as(gns[0]))
+        gauss_newton = gauss_newton + proj @ gns[ell] @ proj
     stiff = -(opt.eta * gauss_newton)
     size = torch.linalg.vector_norm(composed, dim=-1)
     # At rest: the Gauss-Newton step of the composed field, which points at its equilibrium,

@@ -89,6 +89,11 @@ class Planner(ABC):
     #: Whether points of this planner must reach their targets for the motion to converge.
     required: bool = True
 
+    @property
+    def avoids(self) -> bool:
+        """Whether the point only keeps off obstacles (the first level of ``composition: priority``)."""
+        return False
+
     def __init__(
         self,
         weight: float | tuple[float, ...] = 1.0,

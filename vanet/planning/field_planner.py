@@ -79,6 +79,11 @@ class PotentialFieldPlanner(Planner):
         self.orientation = orientation
         self.field = field
 
+    @property
+    def avoids(self) -> bool:
+        """A virtual end-point without a goal only keeps off the obstacles."""
+        return self.goal is None
+
     def target(self, x: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         """X^{k*} (B, l) [m], as :meth:`plan`."""
         return self.plan(x, s).target
