@@ -13,7 +13,9 @@ from vanet.errors import ConfigError
 from vanet.generation import Generator, SolverConfig, Status
 from vanet.generation.priority import DAMPING
 from vanet.networks import ExactNetwork
-from vanet.planning.planners import GoalPlanner, HoldPlanner
+from vanet.planning.field import FieldConfig, Outcome, assess, chord_clearance
+from vanet.planning.obstacles import Circle
+from vanet.planning.planners import GoalPlanner, HoldPlanner, PotentialFieldPlanner
 
 F64 = torch.float64
 THETA0 = torch.full((5,), 0.3, dtype=F64)
@@ -80,6 +82,24 @@ def test_where_the_point_cannot_stay_the_end_is_the_constrained_optimum(planar5)
     assert abs(float(held_error(planar5, traj, THETA0[None])[0]) - best) <= 2 * tol
 
 
+@pytest.mark.slow
+def test_the_held_error_is_no_worse_than_the_weighted_sums_where_both_reach_the_goal(planar5):
+    # The case above: its constrained optimum is best = |G - p3(0)| - 1.2 in closed form.
+    goal = torch.tensor([[-1.0, 0.3]], dtype=F64)
+    tol = 1e-4
+    traj = generator(planar5, goal, "priority", tol).run(THETA0[None])
+    assert float(traj.error[0, 1]) <= tol
+    # No posture within tol of G holds the point better than best - tol, so the weighted sum,
+    # wherever its end-effector is within tol of G too, cannot beat the priority by more than
+    # 3 tol: checked at the shipped hold weight (0.1) and at 1.0 (both reach G; the sum's hold
+    # of 3.0 would outweigh the goal and stop 0.2 m short of it).
+    mine = float(held_error(planar5, traj, THETA0[None])[0])
+    for weight in (0.1, 1.0):
+        paper = generator(planar5, goal, "sum", tol, hold=weight).run(THETA0[None])
+        assert float(paper.error[0, 1]) <= tol
+        assert mine <= float(held_error(planar5, paper, THETA0[None])[0]) + 3 * tol
+
+
 def test_after_its_arrival_the_end_effector_stays_within_tol_while_the_hold_moves(planar5):
     theta0, goals = exact_goals(planar5)
     tol = 1e-4
@@ -118,3 +138,53 @@ def test_priority_needs_an_implicit_integrator_and_the_sum_stays_the_default(pla
             SolverConfig(composition="lexicographic"),  # type: ignore[arg-type]
         )  # fmt: skip
     assert math.isfinite(DAMPING)
+
+
+#: Fig. 8(c)'s nine virtual end-points, which keep off the obstacles.
+KEEP_OFF = [VirtualPoint.midpoint(1)] + [
+    p for j in range(2, 6) for p in (VirtualPoint.joint(j), VirtualPoint.midpoint(j))
+]
+
+
+def among_obstacles(arm, offset: float, max_steps: int):
+    """A run from θ(0) = 0.3 rad to G = (-0.2, 1.6) with a 0.1 m circle at the straight path's
+    middle moved ``offset`` [m] along its normal; the field's influence 0.15 m: (run, assessment)."""
+    theta0 = THETA0[None]
+    x0 = arm.points(theta0, [EE])[0, 0]
+    goal = torch.tensor([-0.2, 1.6], dtype=F64)
+    line = goal - x0
+    normal = torch.stack((-line[1], line[0])) / line.norm()
+    obs = [Circle(tuple(map(float, 0.5 * (x0 + goal) + offset * normal)), 0.1)]
+    field = FieldConfig(influence=0.15, gain=3.0, step=0.05)
+    planners = [PotentialFieldPlanner(obs, None, field) for _ in KEEP_OFF]
+    planners.append(PotentialFieldPlanner(obs, goal[None], field))
+    solver = SolverConfig(lambda0=10.0, max_steps=max_steps, composition="priority")
+    net = ExactNetwork(arm, [*KEEP_OFF, EE])
+    traj = Generator.from_network(net, planners, arm.limits(), solver).run(theta0)
+    path = traj.theta  # (1, T, 5)
+    joints = arm.joint_positions(path[0])[None]
+    reach = arm.lengths().to(F64).flip(0).cumsum(0).flip(0)
+    between = chord_clearance(path, arm.joint_positions, reach, obs, 0.0)
+    verdict = assess(joints, traj.s, obs, goal, between=between, status=traj.status)
+    return traj, verdict
+
+
+def test_among_obstacles_the_keep_off_points_come_first_and_nothing_collides(planar5):
+    # The circle beside the path (0.2 m off it) comes within the field's influence of the arm:
+    # the keep-off level acts, and the end-effector still reaches G.
+    traj, verdict = among_obstacles(planar5, -0.2, 2000)
+    assert traj.status[0] is Status.CONVERGED
+    assert verdict.outcome[0] is Outcome.REACHED
+    assert 0 < float(verdict.min_clearance[0]) < 0.15
+    assert float(verdict.between.min()) > 0
+
+
+def test_a_circle_across_the_path_is_never_reported_as_reached(planar5):
+    # The circle on the straight path: the potential field has its local minimum in front of it.
+    # Whatever the run does within its steps, no link enters the circle (rows and the certified
+    # chords between them) and a run that ends short of G is not called converged.
+    traj, verdict = among_obstacles(planar5, 0.0, 300)
+    assert float(verdict.min_clearance[0]) > 0 and float(verdict.between.min()) > 0
+    reached = float(verdict.goal_error[0]) <= SolverConfig().tol
+    assert (traj.status[0] is Status.CONVERGED) == reached
+    assert (verdict.outcome[0] is Outcome.REACHED) == reached
