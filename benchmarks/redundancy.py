@@ -404,9 +404,9 @@ def main(argv: list[str] | None = None) -> int:
         f"average at the start {load[0]:.1f}.",
         "",
     ]
-    for name in args.tasks:
+    for name in args.tasks:  # written after every task: a stopped run keeps the tasks it did
         lines += run_task(name, args, log)
-    target.write_text("\n".join(lines) + "\n")
+        target.write_text("\n".join(lines) + "\n")
     print(f"wrote {target}")
     return 0
 
