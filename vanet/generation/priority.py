@@ -53,7 +53,7 @@ composed field, which points at its equilibrium, would move no point farther tha
 of the goal tolerance, or when the step collapses; held by the joint limits when some moving
 joint's output-function slope has vanished (cos u < :data:`AT_LIMIT`) while a required point is
 off. At rest with every required point within the tolerance is ``converged``; at rest short of it
-is ``stationary`` (or ``trap`` when held by the limits), never ``converged``.
+is ``stationary`` (or ``local_minimum`` when held by the limits), never ``converged``.
 """
 
 from __future__ import annotations
