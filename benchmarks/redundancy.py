@@ -396,12 +396,17 @@ def main(argv: list[str] | None = None) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     load = os.getloadavg()
+    chosen = (
+        "".join(f" '{m}'" if " " in m else f" {m}" for m in ["--methods", *args.methods])
+        if args.methods
+        else ""
+    )
     lines = [
         "# Redundancy resolution: vanet beside the classic methods",
         "",
-        f"`python benchmarks/redundancy.py --goals {args.goals} --tune-goals {args.tune_goals} "
-        f"--seed {args.seed}` on {machine()}, torch {torch.__version__}, 1 thread, float64; load "
-        f"average at the start {load[0]:.1f}.",
+        f"`python benchmarks/redundancy.py --tasks {' '.join(args.tasks)}{chosen} --goals "
+        f"{args.goals} --tune-goals {args.tune_goals} --seed {args.seed}` on {machine()}, torch "
+        f"{torch.__version__}, 1 thread, float64; load average at the start {load[0]:.1f}.",
         "",
     ]
     for name in args.tasks:  # written after every task: a stopped run keeps the tasks it did
