@@ -7,10 +7,30 @@ from pathlib import Path
 import pytest
 import torch
 
+from vanet.app.config import ArmConfig, load_config
 from vanet.arms import Link, PlanarArm
+from vanet.arms.chain import ChainArm
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
+
+
+def tree(root: Path, skip: Path | None = None) -> dict[str, bytes | None]:
+    """Every entry under ``root`` (but ``skip``): file -> its bytes, directory -> None.
+
+    Symbolic links are entries of their own (their target is not followed).
+    """
+    found: dict[str, bytes | None] = {}
+    for path in sorted(root.rglob("*")):
+        if skip is not None and (path == skip or skip in path.parents):
+            continue
+        rel = str(path.relative_to(root))
+        if path.is_symlink():
+            found[rel] = f"-> {path.readlink()}".encode()
+        else:
+            found[rel] = None if path.is_dir() else path.read_bytes()
+    return found
+
 
 TABLE1 = [
     Link(0.8, 1.0, 0.4, 0.053333),
@@ -59,3 +79,11 @@ def kernel_cache(tmp_path_factory) -> Path:
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv(ENV, str(path))
         yield path
+
+
+@pytest.fixture(scope="session")
+def iiwa_pose() -> ChainArm:
+    """The iiwa14 with pose task coordinates (x, y, z, φ), l = 6, from its shipped arm config."""
+    arm = load_config(CONFIGS / "arms" / "iiwa14_pose.yaml", ArmConfig).build()
+    assert isinstance(arm, ChainArm) and arm.orientation and not arm.planar
+    return arm

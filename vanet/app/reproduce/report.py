@@ -13,9 +13,9 @@ from pathlib import Path
 from vanet.app.reproduce.deviations import DEVIATIONS, RULES
 from vanet.app.reproduce.results import DIGITS, Result, fmt
 from vanet.app.reproduce.thresholds import THRESHOLDS
+from vanet.app.run_directory import check_destination, run_directory
+from vanet.app.run_directory import check_out as io_check_out
 from vanet.errors import OutputError
-from vanet.io import check_destination, run_directory
-from vanet.io import check_out as io_check_out
 
 #: Where the images go, relative to the report.
 IMAGES = Path("images") / "reproduction"
@@ -214,7 +214,7 @@ def check_out(out: str | Path, parents: bool = False) -> None:
 def staged_report(out: str | Path) -> Iterator[Stage]:
     """Yield where to write the report of a run into ``out``; replace the previous one on success.
 
-    The images go to ``out/images/reproduction/`` through :func:`vanet.io.run_directory` (staged,
+    The images go to ``out/images/reproduction/`` through :func:`vanet.app.run_directory.run_directory` (staged,
     replacing only what vanet wrote there), then the report replaces ``out/reproduction.md``; on an
     error nothing in ``out`` changes.
     """
