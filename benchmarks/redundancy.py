@@ -1,8 +1,7 @@
 """Redundancy resolution: vanet beside the classic methods on the same tasks, tuned, then held out.
 
-    python benchmarks/redundancy.py                      # every task; writes runs/redundancy-<time>/
-    python benchmarks/redundancy.py --tasks hold-planar --goals 40 --tune-goals 20 --out /tmp/r
-    python benchmarks/redundancy.py --out benchmarks/results/redundancy.md   # the committed table
+    python benchmarks/redundancy.py                      # every task; writes runs/benchmarks/redundancy.md
+    python benchmarks/redundancy.py --tasks hold-planar --goals 40 --tune-goals 20 --out /tmp/r.md
 
 Tasks, goal sets and the best achievable answers: ``benchmarks/redundancy_tasks.py``; the classic
 methods: ``benchmarks/classic_ik.py`` (gradient projection, task priority, singularity-robust task
@@ -32,7 +31,6 @@ B: vanet and the torch methods solve the batch at once, QP and mink one goal aft
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 import math
@@ -46,7 +44,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import classic_ik  # noqa: E402
 import redundancy_tasks as rt  # noqa: E402
-from _common import machine  # noqa: E402
+from _common import machine, need, parser, write_results  # noqa: E402
 
 from vanet.arms.virtual import VirtualPoint  # noqa: E402
 from vanet.generation import Generator, SolverConfig  # noqa: E402
@@ -374,23 +372,19 @@ def run_task(name: str, args, log) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and write the table."""
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="\n".join(__doc__.splitlines()[1:6]),
-    )  # fmt: skip
+    p = parser("redundancy", __doc__, extra="bench")
     p.add_argument("--tasks", nargs="+", choices=rt.TASKS, default=list(rt.TASKS))
     p.add_argument("--methods", nargs="+", help="only these methods (labels of GRIDS)")
     p.add_argument("--goals", type=int, default=120, help="held-out goals per task")
     p.add_argument("--tune-goals", type=int, default=40, help="tuning goals per task")
     p.add_argument("--seed", type=int, default=2024, help="the tuning set's seed (+1: held out)")
-    p.add_argument(
-        "--out", help="results file (.md) or run directory (default: runs/redundancy-<time>/)"
-    )
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    out = Path(args.out) if args.out else Path("runs") / time.strftime("redundancy-%Y%m%d-%H%M%S")
-    target = out if out.suffix == ".md" else out / "redundancy.md"
-    target.parent.mkdir(parents=True, exist_ok=True)
+    need("scipy", "test", "redundancy")  # SLSQP: the best achievable
+    if "mink" in (args.methods or GRIDS["hold"]) and any(
+        not t.startswith("clutter") for t in args.tasks
+    ):
+        need("mink", "bench", "redundancy")
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
@@ -411,8 +405,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for name in args.tasks:  # written after every task: a stopped run keeps the tasks it did
         lines += run_task(name, args, log)
-        target.write_text("\n".join(lines) + "\n")
-    print(f"wrote {target}")
+        write_results("redundancy", lines, args.out)
     return 0
 
 
