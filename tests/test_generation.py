@@ -707,7 +707,17 @@ class Remote(Exchange):
         return InProcessExchange().gather(parts)
 
 
-def test_compile_needs_the_in_process_exchange(planar5):
+def test_a_compiled_kernel_needs_the_in_process_exchange(planar5):
     group = SubsystemGroup(ExactNetwork(planar5, [EE]), [goal_planner()])
-    with pytest.raises(ConfigError, match="solver.compile: only with the in-process exchange"):
-        Generator([group], planar5.limits(), SolverConfig(compile=True), exchange=Remote())
+    solver = SolverConfig(backend="compiled")
+    gen = Generator([group], planar5.limits(), solver, exchange=Remote())
+    with pytest.raises(ConfigError, match="no kernel covers this run .the subsystems are exchanged"):
+        gen.run(torch.full((1, 5), 0.3, dtype=torch.float64))
+    auto = Generator([group], planar5.limits(), SolverConfig(), exchange=Remote())
+    assert auto.run(torch.full((1, 5), 0.3, dtype=torch.float64)).backend == "eager"
+
+
+def test_the_retired_compile_option_is_refused_with_a_hint(planar5):
+    group = SubsystemGroup(ExactNetwork(planar5, [EE]), [goal_planner()])
+    with pytest.raises(ConfigError, match="solver.compile: replaced by solver.backend"):
+        Generator([group], planar5.limits(), SolverConfig(compile=True))

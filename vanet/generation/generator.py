@@ -18,9 +18,11 @@ from collections.abc import Sequence
 import torch
 
 from vanet.errors import ArmError, ConfigError
+from vanet.generation import kernel_loop
 from vanet.generation.equilibrium import EquilibriumSteps
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.generation.flow import Flow, Motion, Problem
+from vanet.generation.flow_backend import Choice, choose
 from vanet.generation.solver import CODES, RUNNING, SolverConfig, Status
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.generation.trajectory import Recorder, Trajectory
@@ -124,11 +126,8 @@ class Generator:
         steps = EquilibriumSteps if solver.mode == "equilibrium" else INTEGRATORS[solver.integrator]
         self.integrator = steps(atol=solver.atol, rtol=solver.rtol)
         self._assess, self._advance = self._assess_eager, self._advance_eager
-        if solver.compile:
-            if not isinstance(self.exchange, InProcessExchange):
-                raise ConfigError("solver.compile: only with the in-process exchange")
-            self._assess = torch.compile(self._assess_eager)
-            self._advance = torch.compile(self._advance_eager)
+        #: The loop the last run took (:func:`vanet.generation.flow_backend.choose`).
+        self.choice = Choice("eager")
         #: The whole system's number of subsystems and the index of the first one held here.
         self.n, self.first = self.exchange.layout(self.motion.slices[-1].stop)
 
@@ -176,9 +175,18 @@ class Generator:
         """
         # The loop runs in inference mode (no autograd bookkeeping per op: a quarter of a small
         # batch's time); the trajectory is built outside it, as ordinary tensors.
+        theta0 = theta0.reshape(-1, theta0.shape[-1])
+        self.choice = choose(self, theta0)
         with torch.inference_mode():
-            record, steps, codes = self._loop(theta0, lambda0, progress)
-        return record.trajectory(steps, codes)
+            if self.choice.kernel is None:
+                record, steps, codes = self._loop(theta0, lambda0, progress)
+            else:
+                assert self.choice.spec is not None
+                lam = self.solver.lambda0 if lambda0 is None else lambda0
+                record, steps, codes = kernel_loop.run(
+                    self, self.choice.kernel, self.choice.spec, theta0, lam, progress, COMPACT
+                )
+        return record.trajectory(steps, codes, self.choice.backend)
 
     def _loop(self, theta0: torch.Tensor, lambda0, progress: bool):
         """:meth:`run`'s loop: the recorder, the accepted steps and the status codes."""
@@ -216,13 +224,32 @@ class Generator:
         codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
         return record, steps, codes
 
-    def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
-        """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
+    def initial(self, theta0: torch.Tensor, lambda0) -> tuple[torch.Tensor, torch.Tensor]:
+        """y(0) = (u(0), Λ(0)) (B, m + n_local) and the fixed joints (B, m) of θ(0) (B, m).
+
+        Raises:
+            ArmError: θ(0) outside the limits, a free joint exactly at one, or a bad λ(0).
+        """
         b, m = theta0.shape
         limits = self.limits.to(theta0)
         fixed = torch.zeros(m, dtype=torch.bool) if self.fixed is None else self.fixed
         fixed = fixed.to(theta0.device).expand(b, m)
         lo, hi = limits[:, 0], limits[:, 1]
+        inside = (theta0 > lo) & (theta0 < hi)
+        if self.fixed is not None:  # a fixed joint may sit at a limit (26)
+            inside = inside | (fixed & (theta0 >= lo) & (theta0 <= hi))
+        if not bool(inside.all()):
+            self._refuse(theta0, lo, hi, fixed)
+        lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
+        if lam.ndim == 1 and lam.numel() not in (1, self.n):
+            raise ArmError(f"lambda0: expected 1 or {self.n} values, got {lam.numel()}")
+        lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
+        local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
+        return torch.cat((self.motion.output.inverse(theta0), local), -1), fixed
+
+    @staticmethod
+    def _refuse(theta0, lo, hi, fixed) -> None:
+        """Raise for the first element of θ(0) outside the limits or at one of a free joint."""
         outside = (theta0 < lo) | (theta0 > hi)
         at_limit = ((theta0 == lo) | (theta0 == hi)) & ~fixed
         for bad, why in ((outside, "outside"), (at_limit, "exactly at")):
@@ -233,12 +260,11 @@ class Generator:
                     f"theta0[{i}][{j}] = {float(theta0[i, j]):g} rad is {why} joint {j + 1}'s "
                     f"limits [{float(lo[j]):g}, {float(hi[j]):g}]{hint}"
                 )
-        lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
-        if lam.ndim == 1 and lam.numel() not in (1, self.n):
-            raise ArmError(f"lambda0: expected 1 or {self.n} values, got {lam.numel()}")
-        lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
-        local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
-        y = torch.cat((self.motion.output.inverse(theta0), local), -1)
+
+    def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
+        """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
+        b, m = theta0.shape
+        y, fixed = self.initial(theta0, lambda0)
         kins = self.kinematics(y[:, :m])
         for g, kin in zip(self.groups, kins):
             g.reset(kin.points)

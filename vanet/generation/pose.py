@@ -38,7 +38,7 @@ import torch
 from vanet.arms import rotations
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ArmError
-from vanet.generation import Kinematics, SubsystemGroup
+from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.networks.exact import ExactNetwork
 from vanet.planning.planners import Planner
 

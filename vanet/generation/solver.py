@@ -44,8 +44,16 @@ class SolverConfig:
             :mod:`vanet.generation.equilibrium`).
         record: ``full`` (every accepted step's state) or ``final`` (the initial and the final
             state of each element only).
-        compile: Compile the step with ``torch.compile`` (in-process exchange only); the first
-            run of each batch size and dtype pays the compilation.
+        backend: How the loop's iterations are computed: ``eager`` (the reference: the
+            library's torch calls, op by op), ``compiled`` (a compiled kernel of the whole
+            iteration, :mod:`vanet.kernels.flow_kernel`, loaded from the per-user cache or
+            compiled first: tens of seconds of CPU, once per structure and dtype) or ``auto``
+            (the default: the kernel when the cache holds one for this structure and dtype, or
+            when the batch is large enough that compiling pays; else eager). Runs the kernels do
+            not cover (obstacles, failing joints, the multilayer network, several holders, the
+            distributed exchange) are eager under ``auto`` and refused under ``compiled``
+            (:mod:`vanet.generation.kernel_spec`).
+        compile: Replaced by ``backend``; refused with a hint.
     """
 
     eta: float = 1.0
@@ -62,7 +70,8 @@ class SolverConfig:
     min_step: float = 1e-12
     mode: Literal["path", "equilibrium"] = "path"
     record: Literal["full", "final"] = "full"
-    compile: bool = False
+    backend: Literal["eager", "compiled", "auto"] = "auto"
+    compile: bool | None = None
 
     def check(self) -> None:
         """Positive constants, a known integrator, mode and record."""
@@ -84,7 +93,16 @@ class SolverConfig:
                 "mode: equilibrium takes the Newton limit of the implicit-euler step, got "
                 f"integrator {self.integrator!r}"
             )
-        for name, allowed in (("mode", ("path", "equilibrium")), ("record", ("full", "final"))):
+        if self.compile is not None:
+            raise ValueError(
+                "compile: replaced by solver.backend (eager | compiled | auto): write backend: "
+                f"{'compiled' if self.compile else 'eager'}"
+            )
+        for name, allowed in (
+            ("mode", ("path", "equilibrium")),
+            ("record", ("full", "final")),
+            ("backend", ("eager", "compiled", "auto")),
+        ):
             if getattr(self, name) not in allowed:
                 raise ValueError(
                     f"{name}: must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"

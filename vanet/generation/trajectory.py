@@ -49,12 +49,16 @@ class Trajectory:
         counts: (B,) rows of each element.
         steps: (B,) accepted steps of each element.
         status: How each element ended.
+        backend: Which loop computed the motion: ``eager`` or ``compiled``
+            (:attr:`~vanet.generation.solver.SolverConfig.backend`); the blocks of
+            :meth:`cat` that differ are joined by ``+``.
     """
 
     data: Mapping[str, torch.Tensor]
     counts: torch.Tensor
     steps: torch.Tensor
     status: tuple[Status, ...]
+    backend: str = "eager"
 
     @property
     def offsets(self) -> torch.Tensor:
@@ -104,10 +108,13 @@ class Trajectory:
             self.counts[b : b + 1],
             self.steps[b : b + 1],
             (self.status[b],),
+            self.backend,
         )
 
     def arrays(self, layout: Literal["padded", "ragged"] = "padded") -> dict[str, object]:
-        """The arrays of ``trajectory.npz``: every field, ``steps``, and ``status`` as strings.
+        """The arrays of ``trajectory.npz``: the fields, steps, statuses and backend.
+
+        Every field, ``steps``, ``status`` as strings and ``backend`` (:attr:`backend`).
 
         ``padded``: the (B, T, ...) views. ``ragged``: the rows (R, ...) and ``counts`` (B,).
         ``lam`` is written ``lambda``.
@@ -119,6 +126,7 @@ class Trajectory:
         out["lambda"] = out.pop("lam")
         out["steps"] = self.steps
         out["status"] = [st.value for st in self.status]
+        out["backend"] = self.backend
         return out
 
     def to(self, device: torch.device | str) -> Trajectory:
@@ -128,6 +136,7 @@ class Trajectory:
             self.counts.to(device),
             self.steps.to(device),
             self.status,
+            self.backend,
         )
 
     @classmethod
@@ -138,6 +147,7 @@ class Trajectory:
             torch.cat([p.counts for p in parts]),
             torch.cat([p.steps for p in parts]),
             tuple(st for p in parts for st in p.status),
+            "+".join(dict.fromkeys(p.backend for p in parts)),
         )
 
 
@@ -165,8 +175,12 @@ class Recorder:
     def add(self, ids: torch.Tensor, new: torch.Tensor, row: Mapping[str, torch.Tensor]) -> None:
         """Record ``row`` (each (W, ...)) of elements ``ids`` (W,) where ``new`` (W,) is set."""
         if not self.shapes:
-            self._allocate(row, ids)
+            self.allocate({k: tuple(v.shape[1:]) for k, v in row.items()}, next(iter(row.values())))
         packed = torch.cat([row[k].reshape(len(ids), -1) for k in self.shapes], -1)  # (W, F)
+        self.add_packed(ids, new, packed)
+
+    def add_packed(self, ids: torch.Tensor, new: torch.Tensor, packed: torch.Tensor) -> None:
+        """Record rows already packed (W, F) in the order of :attr:`shapes` (see :meth:`add`)."""
         packed, ids = packed[new], ids[new]
         if self.mode == "full":
             end = self.used + len(ids)
@@ -184,18 +198,25 @@ class Recorder:
             self.rows.view(self.size, 2, -1)[ids, slot] = packed
             self.count.index_add_(0, ids, torch.ones_like(ids))
 
-    def _allocate(self, row: Mapping[str, torch.Tensor], ids: torch.Tensor) -> None:
-        """Buffers in the rows' dtype and device; room for a few rows per element to begin."""
-        self.shapes = {k: tuple(v.shape[1:]) for k, v in row.items()}
-        like = next(iter(row.values()))
+    def allocate(self, shapes: Mapping[str, tuple[int, ...]], like: torch.Tensor) -> None:
+        """Buffers for rows of these fields (their shapes) in ``like``'s dtype and device.
+
+        There is room for a few rows per element to begin with.
+        """
+        self.shapes = dict(shapes)
         self.width = sum(math.prod(s) for s in self.shapes.values())
         rows = 2 * self.size if self.mode == "final" else 8 * self.size
         self.rows = like.new_empty(rows, self.width)
-        self.ids = torch.empty(rows, dtype=torch.long, device=ids.device)
-        self.count = self.count.to(ids.device)
+        self.ids = torch.empty(rows, dtype=torch.long, device=like.device)
+        self.count = self.count.to(like.device)
 
-    def trajectory(self, steps: torch.Tensor, codes: torch.Tensor) -> Trajectory:
-        """The rows so far as a :class:`Trajectory`, elements ending with status codes ``codes``."""
+    def trajectory(
+        self, steps: torch.Tensor, codes: torch.Tensor, backend: str = "eager"
+    ) -> Trajectory:
+        """The rows so far as a :class:`Trajectory` computed by ``backend``.
+
+        Its elements end with the status codes ``codes``.
+        """
         status = tuple(CODES[c] for c in codes.tolist())
         steps = steps.clone()  # an ordinary tensor, also after a loop in inference mode
         if self.mode == "full":
@@ -212,4 +233,4 @@ class Recorder:
             width = math.prod(shape)
             data[name] = take(self.rows[:, at : at + width]).reshape(-1, *shape)
             at += width
-        return Trajectory(data, counts, steps, status)
+        return Trajectory(data, counts, steps, status, backend)
