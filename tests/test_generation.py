@@ -711,7 +711,9 @@ def test_a_compiled_kernel_needs_the_in_process_exchange(planar5):
     group = SubsystemGroup(ExactNetwork(planar5, [EE]), [goal_planner()])
     solver = SolverConfig(backend="compiled")
     gen = Generator([group], planar5.limits(), solver, exchange=Remote())
-    with pytest.raises(ConfigError, match="no kernel covers this run .the subsystems are exchanged"):
+    with pytest.raises(
+        ConfigError, match="no kernel covers this run .the subsystems are exchanged"
+    ):
         gen.run(torch.full((1, 5), 0.3, dtype=torch.float64))
     auto = Generator([group], planar5.limits(), SolverConfig(), exchange=Remote())
     assert auto.run(torch.full((1, 5), 0.3, dtype=torch.float64)).backend == "eager"

@@ -38,8 +38,8 @@ MODULES = (
     "vanet.kernels.flow_spec",
     "vanet.kernels.flow_steps",
 )
-#: inductor options: one fused loop for the whole iteration (far fewer buffers at small batches).
-OPTIONS = {"max_fusion_size": 4096}
+#: inductor options: large fused loops (fewer buffers at small batches; measured faster at B = 1 and 1024 than the default 64).
+OPTIONS = {"max_fusion_size": 512}
 #: Every input of the kernel has the batch on its first axis (dynamic).
 BATCHED = (True,) * 11
 
@@ -131,7 +131,7 @@ def examples(spec: FlowSpec, like: torch.Tensor) -> list[torch.Tensor]:
         torch.ones(2, dtype=torch.bool, device=like.device),
         like.new_zeros(2, m),
         like.new_ones(2, m),
-        like.new_zeros(2, n, l),
+        like.new_zeros(2, n, spec.anchor_width),
         like.new_ones(2, n, l),
         like.new_ones(2, n),
     ]

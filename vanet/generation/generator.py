@@ -186,7 +186,8 @@ class Generator:
                 record, steps, codes = kernel_loop.run(
                     self, self.choice.kernel, self.choice.spec, theta0, lam, progress, COMPACT
                 )
-        return record.trajectory(steps, codes, self.choice.backend)
+        traj = record.trajectory(steps, codes, self.choice.backend)
+        return dataclasses.replace(traj, backend_reason=self.choice.reason)
 
     def _loop(self, theta0: torch.Tensor, lambda0, progress: bool):
         """:meth:`run`'s loop: the recorder, the accepted steps and the status codes."""

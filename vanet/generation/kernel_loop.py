@@ -14,6 +14,7 @@ from typing import Any
 
 import torch
 
+from vanet.arms import rotations
 from vanet.generation.kernel_spec import inputs
 from vanet.generation.solver import CODES, RUNNING
 from vanet.generation.trajectory import Trajectory
@@ -23,12 +24,12 @@ from vanet.progress import bar as progress_bar
 
 
 def shapes(spec: FlowSpec) -> dict[str, tuple[int, ...]]:
-    """The record's fields and their shapes (the kernel's row layout)."""
+    """The kernel's row: the record's fields and their shapes (points: :attr:`FlowSpec.point_width`)."""
     n, l = spec.n, spec.l
     return {
         "s": (),
         "theta": (spec.m,),
-        "points": (n, l),
+        "points": (n, spec.point_width),
         "V": (),
         "E": (n,),
         "lam": (n,),
@@ -67,7 +68,7 @@ def run(generator: Any, kernel, spec: FlowSpec, theta0, lambda0, progress: bool,
     state.append(torch.ones(b, dtype=torch.bool, device=theta0.device))
     fixed_inputs = [theta0, (~fixed).to(theta0.dtype).contiguous(), *inputs(group, b, theta0)]
     codes, steps = state[4].clone(), steps.clone()
-    rows = Rows(generator.solver.record, b, shapes(spec))
+    rows = Rows(generator.solver.record, b, spec)
     bar = progress_bar(desc="generation", enabled=progress)
     try:
         while True:
@@ -98,11 +99,11 @@ class Rows:
     Args:
         mode: ``full`` (every recorded row) or ``final`` (each element's first and last).
         size: B.
-        shapes: The fields and their shapes, in the row's order.
+        spec: The kernel's structure (its row: :func:`shapes`).
     """
 
-    def __init__(self, mode: str, size: int, shapes: dict[str, tuple[int, ...]]):
-        self.mode, self.size, self.shapes = mode, size, shapes
+    def __init__(self, mode: str, size: int, spec: FlowSpec):
+        self.mode, self.size, self.spec, self.shapes = mode, size, spec, shapes(spec)
         self.parts: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
 
     def add(self, ids: torch.Tensor, recorded: torch.Tensor, rows: torch.Tensor) -> None:
@@ -134,5 +135,18 @@ class Rows:
                 width *= d
             data[name] = rows[:, at_col : at_col + width].reshape(-1, *shape)
             at_col += width
+        if self.spec.kinematics == "pose":
+            data.update(_pose_coordinates(self.spec, data["points"], data["targets"]))
         status = tuple(CODES[c] for c in codes.tolist())
         return Trajectory(data, counts, steps.clone(), status, backend)
+
+
+def _pose_coordinates(spec: FlowSpec, points: torch.Tensor, targets: torch.Tensor) -> dict:
+    """The recorded pose coordinates: (p, R) (R, n, 12) rows as (p, φ = log R) (R, n, 6); a
+    free orientation's target φ* is the point's own φ (as its planner plans it)."""
+    phi = rotations.log(points[..., 3:].unflatten(-1, (3, 3)))
+    targets = targets.clone()
+    for i, fixed in enumerate(spec.anchored):
+        if not fixed[3]:
+            targets[:, i, 3:] = phi[:, i]
+    return {"points": torch.cat((points[..., :3], phi), -1), "targets": targets}

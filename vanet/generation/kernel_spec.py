@@ -18,6 +18,7 @@ from typing import Any
 
 import torch
 
+from vanet.arms import rotations
 from vanet.arms.planar import PlanarArm
 from vanet.generation.equilibrium import GROWTH, EquilibriumSteps
 from vanet.generation.exchange import InProcessExchange
@@ -29,7 +30,14 @@ from vanet.kernels.flow_spec import ChainGeometry, FlowSpec
 from vanet.networks.cumulative import SinusoidalNetwork
 from vanet.networks.exact import ExactNetwork
 from vanet.networks.spatial import SpatialNetwork
-from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner, Planner, PosePlanner
+from vanet.planning.planners import (
+    POSE_DIM,
+    BasePlanner,
+    GoalPlanner,
+    HoldPlanner,
+    Planner,
+    PosePlanner,
+)
 
 #: The largest arm a kernel is generated for: its m × m factorisation is unrolled (m³/6 terms).
 MAX_JOINTS = 16
@@ -187,10 +195,10 @@ def _anchored(pl: Planner, l: int) -> tuple[bool, ...]:
 
 
 def inputs(group: SubsystemGroup, b: int, like: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """The planners' anchors and weights (B, n, l) and floors (B, n), after their reset.
+    """The planners' anchors (B, n, w) and weights (B, n, l) and floors (B, n), after their reset.
 
     The anchor is the fixed target: a goal (one or one per element), the initial point (hold),
-    the origin (base).
+    the origin (base); on pose coordinates followed by R* = exp φ* row by row (w = l + 9).
     """
     l = group.network.task_dim
     anchors, weights, floors = [], [], []
@@ -206,8 +214,11 @@ def inputs(group: SubsystemGroup, b: int, like: torch.Tensor) -> tuple[torch.Ten
         w = torch.as_tensor(pl.weight, dtype=like.dtype, device=like.device)
         weights.append(w.expand(b, l))
         floors.append(like.new_full((b,), float(pl.min_distance)))
+    anchor = torch.stack(anchors, 1)
+    if l == POSE_DIM:
+        anchor = torch.cat((anchor, rotations.exp(anchor[..., 3:]).flatten(-2)), -1)
     return (
-        torch.stack(anchors, 1).contiguous(),
+        anchor.contiguous(),
         torch.stack(weights, 1).contiguous(),
         torch.stack(floors, 1).contiguous(),
     )

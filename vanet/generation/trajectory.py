@@ -52,6 +52,7 @@ class Trajectory:
         backend: Which loop computed the motion: ``eager`` or ``compiled``
             (:attr:`~vanet.generation.solver.SolverConfig.backend`); the blocks of
             :meth:`cat` that differ are joined by ``+``.
+        backend_reason: Why (one line, for a run's summary).
     """
 
     data: Mapping[str, torch.Tensor]
@@ -59,6 +60,7 @@ class Trajectory:
     steps: torch.Tensor
     status: tuple[Status, ...]
     backend: str = "eager"
+    backend_reason: str = ""
 
     @property
     def offsets(self) -> torch.Tensor:
@@ -109,6 +111,7 @@ class Trajectory:
             self.steps[b : b + 1],
             (self.status[b],),
             self.backend,
+            self.backend_reason,
         )
 
     def arrays(self, layout: Literal["padded", "ragged"] = "padded") -> dict[str, object]:
@@ -137,6 +140,7 @@ class Trajectory:
             self.steps.to(device),
             self.status,
             self.backend,
+            self.backend_reason,
         )
 
     @classmethod
@@ -148,6 +152,7 @@ class Trajectory:
             torch.cat([p.steps for p in parts]),
             tuple(st for p in parts for st in p.status),
             "+".join(dict.fromkeys(p.backend for p in parts)),
+            "; ".join(dict.fromkeys(p.backend_reason for p in parts if p.backend_reason)),
         )
 
 

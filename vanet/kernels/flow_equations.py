@@ -14,7 +14,7 @@ Every quantity is a list of (W,) columns (:mod:`vanet.kernels.flow_columns`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import torch
@@ -26,7 +26,7 @@ from vanet.kernels.flow_spec import FlowSpec
 
 
 class Plan(NamedTuple):
-    """The step's plan: targets and weights (n, l) and, on pose coordinates, R* = exp φ* (n)."""
+    """The step's plan: targets (n, l) and weights (n, l) and, on pose coordinates, R* (n)."""
 
     targets: list
     weights: list
@@ -63,58 +63,90 @@ def output(spec: FlowSpec, u: Sequence[torch.Tensor]) -> list[torch.Tensor]:
 
 
 def points(spec: FlowSpec, kin: Kin) -> list:
-    """The recorded coordinates (n, l): X, or (p, log R) on pose coordinates."""
+    """The recorded coordinates: X (n, l), or on pose coordinates (p, R) (n, 12), R row by row
+    (its logarithm, the rotation vector of the record, is taken once after the run)."""
     if spec.kinematics != "pose":
         return kin.x
-    return [list(x) + col.log(r) for x, r in zip(kin.x, kin.rot)]
+    return [list(x) + [v for row in r for v in row] for x, r in zip(kin.x, kin.rot)]
 
 
-def plan(spec: FlowSpec, x: list, kin: Kin, anchors: list, weights: list, floors: list) -> Plan:
+def plan(spec: FlowSpec, kin: Kin, anchors: list, weights: list, floors: list) -> Plan:
     """Each planner's target and weights from its own point (:mod:`vanet.planning.planners`).
 
+    A coordinate the planner does not fix is the point's own (a pose planner's free part); on
+    pose coordinates a free orientation's R* is the point's R (its recorded φ* is filled in after
+    the run), a fixed one's comes with the anchors.
+
     Args:
-        x: (n, l) the points' coordinates (:func:`points`).
-        kin: Their kinematics (pose: the frames).
-        anchors: (n, l) columns: the planners' fixed targets (goal, initial point, origin).
+        kin: The points' kinematics.
+        anchors: (n, l) columns, the planners' fixed targets (goal, initial point, origin); on
+            pose coordinates (n, l + 9), R* = exp φ* row by row after them.
         weights: (n, l) columns: w of W = diag(w).
         floors: (n,) columns: the inverse-distance schedule's floor.
     """
-    targets = [[a if fixed else xc for a, xc, fixed in zip(anc, xi, row)]
-               for anc, xi, row in zip(anchors, x, spec.anchored)]  # fmt: skip
-    out_w = []
-    goal_rot = []
-    for i, (t, xi, w) in enumerate(zip(targets, x, weights)):
-        if spec.kinematics == "pose":
-            goal = col.exp(t[3:])
-            goal_rot.append(goal)
+    pose = spec.kinematics == "pose"
+    targets, out_w, goal_rot = [], [], []
+    for i, (anc, xi, w, fixed) in enumerate(zip(anchors, kin.x, weights, spec.anchored)):
+        own = list(xi) + [0.0] * (spec.l - len(xi))  # pose: φ of a free part comes after the run
+        t = [a if f else c for a, c, f in zip(anc, own, fixed)]
+        targets.append(t)
+        if pose:
+            goal_rot.append(_rows3(anc[spec.l :]) if fixed[3] else kin.rot[i])
         if not spec.inverse[i]:
             out_w.append(list(w))
             continue
-        if spec.kinematics != "pose":
-            dist = col.tensor(col.norm([sub(a, b) for a, b in zip(t, xi)])).clamp_min(floors[i])
+        dist = col.tensor(col.norm([sub(a, b) for a, b in zip(t[:3], xi[:3])] if pose else
+                                   [sub(a, b) for a, b in zip(t, xi)]))  # fmt: skip
+        dist = dist.clamp_min(floors[i])
+        if not pose:
             out_w.append([c / dist for c in w])
             continue
-        dist = col.tensor(col.norm([sub(a, b) for a, b in zip(t[:3], xi[:3])]))
-        dist = dist.clamp_min(floors[i])
-        turn = torch.clamp_min(col.angle(col.matmul(col.transpose(kin.rot[i]), goal)), floors[i])
+        rel = col.matmul(col.transpose(kin.rot[i]), goal_rot[i])
+        turn = col.angle(rel).clamp_min(floors[i])
         out_w.append([c / dist for c in w[:3]] + [c / turn for c in w[3:]])
     return Plan(targets, out_w, goal_rot)
 
 
-def residual(spec: FlowSpec, kin: Kin, pl: Plan) -> tuple[list, list]:
-    """Each point's e (n, l) and J̃ (n, l, m): X* − X and J_v, or the pose error and J̃."""
+def _rows3(flat: list) -> list:
+    return [flat[0:3], flat[3:6], flat[6:9]]
+
+
+class Residual(NamedTuple):
+    """A point's error e (l,) and its Jacobian J̃ = −∂e/∂θ: rows (l, m) where asked for, and
+    ``project(v)`` = J̃ᵀ v (m,) (without forming J̃ on pose coordinates)."""
+
+    e: list
+    rows: list | None
+    project: Callable[[list], list]
+
+
+def residual(spec: FlowSpec, kin: Kin, pl: Plan, i: int, full: bool) -> Residual:
+    """Point ``i``'s residual: X* − X and J_v, or the pose error and J̃ (:mod:`vanet.generation.pose`).
+
+    On pose coordinates J̃ = (J_p; J_l(e_R)^{-1} Rᵀ J_ω), so J̃ᵀ v = J_pᵀ v_p + J_ωᵀ R J_l^{-ᵀ} v_R:
+    a product with the joint axes, no Rᵀ J_ω needed for the slope.
+    """
+    m = spec.m
     if spec.kinematics != "pose":
-        e = [[sub(t, x) for t, x in zip(ti, xi)] for ti, xi in zip(pl.targets, kin.x)]
-        return e, kin.jac
-    es, jts = [], []
-    for t, p, rot, jp, body, goal in zip(
-        pl.targets, kin.x, kin.rot, kin.jac, kin.body, pl.goal_rot
-    ):
-        e_r = col.log(col.matmul(col.transpose(rot), goal))
-        turn = col.matmul(col.left_jacobian_inverse(e_r), body)
-        es.append([sub(a, b) for a, b in zip(t[:3], p)] + e_r)
-        jts.append(list(jp) + turn)
-    return es, jts
+        e = [sub(t, x) for t, x in zip(pl.targets[i], kin.x[i])]
+        jac = kin.jac[i]
+        return Residual(e, jac, lambda v: [dot(v, [r[j] for r in jac]) for j in range(m)])
+    rot, jp, link = kin.rot[i], kin.jac[i], spec.links[i]
+    e_r = col.log(col.matmul(col.transpose(rot), pl.goal_rot[i]))
+    inv = col.left_jacobian_inverse(e_r)
+    e = [sub(a, b) for a, b in zip(pl.targets[i][:3], kin.x[i])] + e_r
+
+    def project(v: list) -> list:
+        turn = col.matvec(rot, col.matvec(col.transpose(inv), v[3:]))  # R J_l^{-ᵀ} v_R
+        lin = [dot(v[:3], [r[j] for r in jp]) for j in range(m)]
+        return [add(a, dot(kin.omega[j], turn)) if j <= link else a for j, a in enumerate(lin)]
+
+    rows = None
+    if full:
+        back = col.transpose(rot)
+        body = [col.matvec(back, kin.omega[j]) if j <= link else [0.0] * 3 for j in range(m)]
+        rows = list(jp) + col.matmul(inv, [[body[j][r] for j in range(m)] for r in range(3)])
+    return Residual(e, rows, project)
 
 
 def flow(
@@ -134,26 +166,25 @@ def flow(
     """
     m = spec.m
     eta, quadratic = spec.option("eta"), spec.option("gain") == "quadratic"
-    e, jt = residual(spec, kin, pl)
     lam_delta: list[Num] = [0.0] * m
     delta: list[Num] = [0.0] * m
     gn: list[list[Num]] = [[0.0] * m for _ in range(m)]
     energy, errors = [], []
-    for ei, ji, wi, li in zip(e, jt, pl.weights, lam):
-        we = [mul(w, x) for w, x in zip(wi, ei)]
-        energy.append(mul(0.5, dot(we, ei)))
-        lam_w = [mul(li, w) for w in wi]
-        lam_we = [mul(a, x) for a, x in zip(lam_w, ei)]
-        for j in range(m):
-            rows = [r[j] for r in ji]
-            lam_delta[j] = add(lam_delta[j], dot(lam_we, rows))
-            delta[j] = add(delta[j], dot(we, rows))
+    for i, (wi, li) in enumerate(zip(pl.weights, lam)):
+        res = residual(spec, kin, pl, i, full)
+        we = [mul(w, x) for w, x in zip(wi, res.e)]
+        energy.append(mul(0.5, dot(we, res.e)))
+        own = res.project(we)  # δ^k (12)
+        lam_delta = [add(a, mul(li, b)) for a, b in zip(lam_delta, own)]
+        delta = [add(a, b) for a, b in zip(delta, own)]
         if full:
+            assert res.rows is not None
+            lam_w = [mul(li, w) for w in wi]
             for a in range(m):
-                scaled_rows = [mul(lw, r[a]) for lw, r in zip(lam_w, ji)]
+                scaled_rows = [mul(lw, r[a]) for lw, r in zip(lam_w, res.rows)]
                 for b in range(a + 1):
-                    gn[a][b] = add(gn[a][b], dot(scaled_rows, [r[b] for r in ji]))
-            errors.append(col.norm([torch.where(w > 0, x, 0.0) for w, x in zip(wi, ei)]))
+                    gn[a][b] = add(gn[a][b], dot(scaled_rows, [r[b] for r in res.rows]))
+            errors.append(col.norm([torch.where(w > 0, x, 0.0) for w, x in zip(wi, res.e)]))
     sum_e = total(energy)
     lam_e = total([mul(li, ek) for li, ek in zip(lam, energy)])
     theta = output(spec, u)

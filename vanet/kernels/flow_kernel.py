@@ -73,14 +73,14 @@ def _fixed(spec: FlowSpec, theta0, free, anchors, weights, floors) -> _Fixed:
     return _Fixed(
         col.columns(theta0),
         col.columns(free),
-        [[anchors[:, i, c] for c in range(l)] for i in range(n)],
+        [[anchors[:, i, c] for c in range(anchors.shape[-1])] for i in range(n)],
         [[weights[:, i, c] for c in range(l)] for i in range(n)],
         col.columns(floors),
     )
 
 
-def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh):
-    """One iteration (module docstring).
+def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh, last: bool):
+    """One iteration (module docstring); ``last``: the chunk's last (its kinematics not kept).
 
     Returns:
         The new (kin, ys, s, h, steps, code, fresh), the record row (W, F) of the state it started
@@ -88,7 +88,7 @@ def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh):
     """
     m = spec.m
     x = eq.points(spec, kin)
-    pl = eq.plan(spec, x, kin, fx.anchors, fx.weights, fx.floors)
+    pl = eq.plan(spec, kin, fx.anchors, fx.weights, fx.floors)
     fl = eq.flow(spec, ys[:m], ys[m:], kin, pl, fx.theta0, fx.free)
     assert isinstance(fl, Flow)
     sl = fl.slope
@@ -121,7 +121,7 @@ def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh):
     for v in change[m:]:
         ok = ok & (v >= 0)
     return (
-        select(ok, at.kin, kin),
+        kin if last else select(ok, at.kin, kin),
         [torch.where(ok, a, b) for a, b in zip(y_new, ys)],
         torch.where(ok, s + h, s),
         torch.where(act, steps_.resize(spec, h, err, ok), h),
@@ -142,10 +142,10 @@ def build(spec: FlowSpec) -> Callable[..., tuple[torch.Tensor, ...]]:
         ys = col.columns(y)
         kin = kinematics(spec, eq.output(spec, ys[:m]))
         rows, recorded, act = [], [], fresh
-        for _ in range(spec.chunk):
+        for k in range(spec.chunk):
             recorded.append(fresh)
             kin, ys, s, h, steps, code, fresh, row, act = _iterate(
-                spec, fx, kin, ys, s, h, steps, code, fresh
+                spec, fx, kin, ys, s, h, steps, code, fresh, k == spec.chunk - 1
             )
             rows.append(row)
         return (

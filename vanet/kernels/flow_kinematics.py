@@ -6,7 +6,7 @@
 - ``chain``: :func:`vanet.networks.spatial.chain_kinematics`: R_j = R_{j-1} R̄_{j-1} Rot(a_j, θ_j),
   x^{j+1} = x^j + R_j o_j, a point x^k + a R_k o_k, Jacobian column j <= k: ω_j × (X − x^j).
 - ``pose``: the chain's frames for :class:`vanet.generation.pose.PoseGroup`: position p, rotation
-  R (the link's frame, the end frame for the end-effector), J_p and the body Jacobian Rᵀ J_ω.
+  R (the link's frame, the end frame for the end-effector), J_p and the joint axes ω_j (J_ω).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 
 import torch
 
-from vanet.kernels.flow_columns import Num, add, cross, matmul, matvec, mul, sub, total, transpose
+from vanet.kernels.flow_columns import Num, add, cross, matmul, matvec, mul, sub, total
 from vanet.kernels.flow_spec import FlowSpec
 
 
@@ -27,13 +27,14 @@ class Kin(NamedTuple):
         x: (n, l) or, for ``pose``, (n, 3) positions.
         jac: (n, l, m) or (n, 3, m) ∂x/∂θ.
         rot: ``pose``: (n, 3, 3) the points' frames R; else empty.
-        body: ``pose``: (n, 3, m) Rᵀ J_ω; else empty.
+        omega: ``pose``: (m, 3) the joint axes ω_j in the base frame (column j of a point on
+            link k's J_ω for j <= k); else empty.
     """
 
     x: list
     jac: list
     rot: list
-    body: list
+    omega: list
 
 
 def kinematics(spec: FlowSpec, theta: Sequence[torch.Tensor]) -> Kin:
@@ -91,7 +92,7 @@ def _chain(spec: FlowSpec, theta: Sequence[torch.Tensor]) -> Kin:
         origins.append(origin)
         reach.append(step)
         origin = [add(o, r) for o, r in zip(origin, step)]
-    xs, jacs, rots, bodies = [], [], [], []
+    xs, jacs, rots = [], [], []
     for i, (k, a) in enumerate(zip(spec.links, spec.at)):
         x = [add(o, mul(a, r)) for o, r in zip(origins[k], reach[k])]
         cols = [cross(omega[j], [sub(xi, oi) for xi, oi in zip(x, origins[j])]) if j <= k
@@ -102,13 +103,10 @@ def _chain(spec: FlowSpec, theta: Sequence[torch.Tensor]) -> Kin:
             jacs.append(jac[: spec.l])
             continue
         frame = matmul(frames[m - 1], [list(r) for r in geo.end]) if spec.ends[i] else frames[k]
-        back = transpose(frame)
-        body_cols = [matvec(back, omega[j]) if j <= k else [0.0, 0.0, 0.0] for j in range(m)]
         xs.append(x)
         jacs.append(jac)
         rots.append(frame)
-        bodies.append([[body_cols[j][r] for j in range(m)] for r in range(3)])
-    return Kin(xs, jacs, rots, bodies)
+    return Kin(xs, jacs, rots, omega if spec.kinematics == "pose" else [])
 
 
 def tree_map(fn: Callable[..., Any], *trees: Any) -> Any:

@@ -102,7 +102,11 @@ class FlowSpec:
         return dataclasses.asdict(self)
 
     @property
-    def row_width(self) -> int:
-        """F, the floats of one record row (s, θ, points, V, E, λ, A, |δ|, targets, weights)."""
-        m, n, l = self.m, self.n, self.l
-        return 1 + m + n * l + 1 + n + n + 1 + 1 + 2 * n * l
+    def point_width(self) -> int:
+        """The recorded floats of a point in a kernel's row: l, or (p, R) = 12 on pose coordinates."""
+        return 12 if self.kinematics == "pose" else self.l
+
+    @property
+    def anchor_width(self) -> int:
+        """The floats of a point's anchor input: l, and on pose coordinates R* (9) after them."""
+        return self.l + 9 if self.kinematics == "pose" else self.l

@@ -352,9 +352,10 @@ def position_errors(cfg: GenerateConfig, traj: Trajectory) -> torch.Tensor:
 
 
 def notes(cfg: GenerateConfig, answers: Retried, lines: int = 16) -> list[str]:
-    """Beyond the summary: pose errors (pose coordinates), the retry's record and the timing."""
+    """Beyond the summary: the backend, pose errors, the retry's record and the timing."""
     arm, traj, retry = cfg.arm.build(), answers.trajectory, cfg.generation.retry
-    out = []
+    why = f" ({traj.backend_reason})" if traj.backend_reason else ""
+    out = [f"backend: {traj.backend}{why}"]
     if arm.task_dim == POSE_DIM and judge(cfg, traj) is None:  # a verdict gives the angle too
         dist, angle = pose_errors(traj)
         names = labels(cfg)
