@@ -1,7 +1,7 @@
 """Trajectory-generation speed, steps and storage (issue #14), before and after, in one run.
 
-Run: ``python benchmarks/generation.py`` (about 15 minutes on 2 shared cores; ``--compile`` adds
-the torch.compile section, several minutes of compilation). Writes
+Run: ``python benchmarks/generation.py`` (about half an hour on 2 shared cores, the kernels'
+compiles included; ``--kernels``: only the compiled kernels' sections). Writes
 ``benchmarks/results/generation.md``.
 
 1. Headline: the planar 5-link arm (configs/fig8a.yaml, ``random_goals=1024``), the iiwa 14
@@ -18,8 +18,10 @@ the torch.compile section, several minutes of compilation). Writes
 5. Cost growth: time per goal against the batch size (1 … 16,384; 5 links) and against the
    links (5 … 50; B = 256) on random planar goals (``--growth``: only these tables, to stdout,
    about a minute).
-6. (``--compile``) ``solver.compile: true`` with closed-form kinematics (the arm's analytic
-   Jacobian, as the structured networks provide): compile time and time per run.
+6. The compiled kernels (``solver.backend: compiled``, ``benchmarks/generation_kernels.py``):
+   cold compiles per structure and mode, a second process's start, warm runs beside the eager
+   loop, the tail (time with under 10 % of the goals moving), where a compiled solve's time goes,
+   the cost growth with the kernel.
 """
 
 from __future__ import annotations
@@ -34,12 +36,13 @@ import sys
 import time
 import types
 
+import generation_kernels
 import torch
 from _common import ROOT, emit, machine, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes.generate_recipe import GenerateConfig, build
-from vanet.generation import Generator, SubsystemGroup
+from vanet.generation import Generator
 from vanet.networks import ExactNetwork
 
 BASE = "64bbaa8"  # the base this branch merged onto: vanet/generation.py as one module
@@ -170,6 +173,8 @@ def headline(before) -> list[str]:
         solvers = {
             "this branch (path, default)": gen,
             "equilibrium mode": variant(gen, mode="equilibrium"),
+            "path, compiled": variant(gen, backend="compiled"),
+            "equilibrium, compiled": variant(gen, mode="equilibrium", backend="compiled"),
         }
         if before is not None:
             solvers = {f"before ({BASE})": before_generator(before, gen), **solvers}
@@ -442,7 +447,9 @@ GROWTH_LINKS = (5, 10, 20, 50)
 GROWTH_B_LINKS = 256
 
 
-def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, float]:
+def growth_run(
+    m: int, b: int, seed: int, backend: str = "eager"
+) -> tuple[float, int, torch.Tensor, float]:
     """(CPU seconds, iterations, accepted steps (b,), fraction within 1 mm) of b random goals of
     a planar m-link arm of 2 m reach from θ(0) = 1.5/m rad at every joint (the 0.3-rad arc of
     configs/fig8a.yaml for m = 5), with fig8a's solver (λ(0) = 10, the end-effector's subsystem,
@@ -461,7 +468,7 @@ def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, flo
     )
     goals = arm.points(draw, [end])[:, 0]
     theta0 = torch.full((b, m), 1.5 / m, dtype=torch.float64)
-    solver = SolverConfig(lambda0=10.0, tol=1e-3)
+    solver = SolverConfig(lambda0=10.0, tol=1e-3, backend=backend)
     network = ExactNetwork(arm, [end])
     make = lambda x: Generator.from_network(  # noqa: E731
         network, [GoalPlanner(x, schedule="inverse-distance")], lim, solver
@@ -502,47 +509,12 @@ def growth() -> list[str]:
     return rows
 
 
-# -- compilation ---------------------------------------------------------------------------------
-
-
-class ClosedForm(ExactNetwork):
-    """The exact network with the arm's analytic Jacobian (what closed-form networks provide)."""
-
-    def points_and_jacobian(self, theta):
-        return self.arm.points(theta, self.points), self.arm.jacobian(theta, self.points)
-
-
-def compiled() -> list[str]:
-    rows = [
-        "| work | eager [ms] | compiled [ms] | first compiled run (compilation) [s] | "
-        "max \\|Δθ_end\\| [rad] |",
-        "|---|---:|---:|---:|---:|",
-    ]
-    for work, (name, overrides) in list(WORK.items())[::2]:
-        cfg, gen, theta0 = config(name, overrides)
-        groups = [
-            SubsystemGroup(ClosedForm(g.network.arm, g.network.points), g.planners)
-            for g in gen.groups
-        ]
-        eager = Generator(groups, gen.limits, gen.solver, gen.fixed, None, gen.failures)
-        comp = variant(eager, compile=True)
-        w = time.perf_counter()
-        comp.run(theta0)
-        first = time.perf_counter() - w
-        ref, t_eager = cpu_time(lambda eager=eager, t=theta0: eager.run(t))
-        traj, t_comp = cpu_time(lambda comp=comp, t=theta0: comp.run(t))
-        diff = float((traj.final("theta") - ref.final("theta")).abs().max())
-        emit(
-            rows,
-            f"| {work} | {1e3 * t_eager:.1f} | {1e3 * t_comp:.1f} | {first:.0f} | {diff:.1e} |",
-        )
-    return rows
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BASE, help="git revision of the 'before' generator")
-    parser.add_argument("--compile", action="store_true", help="add the torch.compile section")
+    parser.add_argument(
+        "--kernels", action="store_true", help="only the compiled kernels' sections"
+    )
     parser.add_argument(
         "--growth", action="store_true", help="only the cost-growth tables (a minute), to stdout"
     )
@@ -551,12 +523,15 @@ def main() -> None:
     if args.growth:
         growth()
         return
+    if args.kernels:
+        write_results("generation_kernels", generation_kernels.sections(growth_run))
+        return
     before = load_before(args.before) if args.before != "none" else None
     load = os.getloadavg()[0]
     head = [
         "# Generation benchmarks",
         "",
-        f"`python benchmarks/generation.py{' --compile' if args.compile else ''}` on "
+        f"`python benchmarks/generation.py` on "
         f"{machine()}, {os.cpu_count()} cores shared with other "
         f"work (load average {load:.1f} at the start; wall times inflate with it), torch {torch.__version__}, one thread, "
         "float64, CPU (no GPU was available: the code is device-agnostic, CUDA is untested). CPU "
@@ -587,9 +562,7 @@ def main() -> None:
         "",
     ]
     body += growth()
-    if args.compile:
-        body += ["", "## torch.compile (closed-form kinematics)", ""]
-        body += compiled()
+    body += generation_kernels.sections(growth_run)
     write_results("generation", head + body)
 
 

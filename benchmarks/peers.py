@@ -75,9 +75,27 @@ ARMS = {
         (1.2, 1.6),
     ),
 }
-VANET = "vanet (defaults)"
-FLOOR = "floor (same flow, minimal eager)"
-LOOSE = "vanet (loosened: λ(0) = 100, atol = rtol = 1e-2)"
+VANET = "vanet (defaults: eager, stop rest)"
+COMPILED = "vanet (compiled, stop rest)"
+EARLY = "vanet (eager, stop goal: the floor's rule)"
+EQUILIBRIUM = "vanet equilibrium mode (eager, stop rest)"
+EQUILIBRIUM_COMPILED = "vanet equilibrium mode (compiled, stop rest)"
+FLOOR = "floor (same flow, minimal eager, stops at the goal)"
+LOOSE = "vanet (loosened: λ(0) = 100, atol = rtol = 1e-2, eager)"
+MINK = "mink solve_ik loop (daqp QP, one goal at a time)"
+#: Every solver config of vanet, by label (the common 1 mm goal tolerance).
+VANET_SOLVERS = {
+    VANET: SolverConfig(tol=TOL, backend="eager"),
+    COMPILED: SolverConfig(tol=TOL, backend="compiled"),
+    EARLY: SolverConfig(tol=TOL, backend="eager", stop="goal"),
+    EQUILIBRIUM: SolverConfig(tol=TOL, backend="eager", mode="equilibrium"),
+    EQUILIBRIUM_COMPILED: SolverConfig(tol=TOL, backend="compiled", mode="equilibrium"),
+    LOOSE: SolverConfig(tol=TOL, lambda0=100.0, atol=1e-2, rtol=1e-2, backend="eager"),
+}
+#: Where the end-effector sits on the last link of each arm's URDF (mink's site) [m].
+TIPS = {"planar5": ("link5", (0.4, 0.0, 0.0)), "iiwa14": ("link7", (0.0, 0.0, 0.045))}
+#: mink's loop: full steps (dt = 1 s of its velocity), at most this many.
+MINK_ITERATIONS = 200
 PK_MODES = {  # label: (enforce_joint_limits, clamp_to_limits)
     "PK PseudoInverseIK (default: wrap, clamp, refine)": (True, False),
     "PK PseudoInverseIK (clamp every step)": (False, True),
@@ -256,6 +274,55 @@ def rtb_solve(s: Setup, goals, starts, searches: int) -> Outcome:
 
 
 @functools.cache
+def mink_model(name: str):
+    """The arm's URDF in MuJoCo with a site at its end-effector (mink's frame)."""
+    import mujoco
+
+    arm_cfg = load_config(ROOT / ARMS[name][0], ArmConfig)
+    spec = mujoco.MjSpec.from_file(str(ROOT / "vanet" / "assets" / Path(arm_cfg.urdf).name))
+    body, pos = TIPS[name]
+    spec.body(body).add_site(name="tip", pos=list(pos))
+    return spec.compile()
+
+
+def mink_solve(s: Setup, goals, starts) -> Outcome:
+    """mink's differential IK, one goal at a time: a position ``FrameTask`` on the tip's site and
+    the joint limits (``ConfigurationLimit``), one QP (daqp) per step of dt = 1, from the start
+    until the tip is within 1 mm (at most :data:`MINK_ITERATIONS` steps)."""
+    import mink
+
+    model = mink_model(s.name)
+    config = mink.Configuration(model)
+    task = mink.FrameTask("tip", "site", position_cost=1.0, orientation_cost=0.0)
+    limits = [mink.ConfigurationLimit(model)]
+    goal3 = goals if goals.shape[-1] == 3 else torch.nn.functional.pad(goals, (0, 1))
+    targets = goal3.numpy()
+    q0 = starts.numpy()
+
+    def run():
+        out, its, jumps, ok = [], 0, [], []
+        for target, q in zip(targets, q0):
+            config.update(q)
+            task.set_target(mink.SE3.from_translation(target))
+            last, jump = q, 0.0
+            for k in range(MINK_ITERATIONS + 1):
+                reached = np.linalg.norm(config.data.site("tip").xpos - target) <= TOL
+                if reached or k == MINK_ITERATIONS:
+                    break
+                vel = mink.solve_ik(config, [task], 1.0, "daqp", limits=limits)
+                config.integrate_inplace(vel, 1.0)
+                jump = max(jump, float(np.abs(config.q - last).max()))
+                last = config.q.copy()
+            out.append(config.q.copy())
+            its, ok = max(its, k), [*ok, reached]
+            jumps.append(jump)
+        return np.stack(out), its, jumps, ok
+
+    (theta, its, jumps, ok), cpu, wall = clock(run)
+    return Outcome(torch.tensor(theta), torch.tensor(ok), torch.tensor(jumps), cpu, wall, its)
+
+
+@functools.cache
 def setup(name: str) -> Setup:
     """Arm ``name`` for every solver (built once)."""
     arm_path, start_path = ARMS[name][:2]
@@ -293,13 +360,12 @@ def unreachable_goals(s: Setup, u: int) -> torch.Tensor:
 
 def solvers(s: Setup, goals, starts) -> dict[str, Callable[[], Outcome]]:
     """Every solver on one problem, as thunks (same goals and starts)."""
-    out = {
-        VANET: lambda: vanet_solve(s, goals, starts, SolverConfig(tol=TOL)),
-        FLOOR: lambda: floor_run(s, goals, starts, SolverConfig(tol=TOL)),
-        LOOSE: lambda: vanet_solve(
-            s, goals, starts, SolverConfig(tol=TOL, lambda0=100.0, atol=1e-2, rtol=1e-2)
-        ),
+    out: dict[str, Callable[[], Outcome]] = {
+        label: lambda o=opt: vanet_solve(s, goals, starts, o)
+        for label, opt in VANET_SOLVERS.items()
     }
+    out[FLOOR] = lambda: floor_run(s, goals, starts, SolverConfig(tol=TOL))
+    out[MINK] = lambda: mink_solve(s, goals, starts)
     for label, (enforce, clamp) in PK_MODES.items():
         out[label] = lambda e=enforce, c=clamp: pk_solve(s, goals, starts, e, c)
     for label, searches in RTB_MODES.items():
@@ -380,31 +446,66 @@ def unreachable(s: Setup, u: int) -> list[str]:
     return lines
 
 
+#: One Fig. 8(a) solve: configs/fig8a.yaml with these overrides, by label.
+ONE_SOLVE = {
+    "vanet path, stop rest (fig8a as configured), eager": ["generation.solver.backend=eager"],
+    "vanet path, stop rest, compiled": ["generation.solver.backend=compiled"],
+    "vanet path, stop goal, eager": [
+        "generation.solver.backend=eager", "generation.solver.stop=goal"
+    ],
+    "vanet path, stop goal, compiled": [
+        "generation.solver.backend=compiled", "generation.solver.stop=goal"
+    ],
+    "vanet equilibrium, stop rest, eager": [
+        "generation.solver.backend=eager", "generation.solver.mode=equilibrium"
+    ],
+    "vanet equilibrium, stop rest, compiled": [
+        "generation.solver.backend=compiled", "generation.solver.mode=equilibrium"
+    ],
+    "vanet equilibrium, stop goal, compiled": [
+        "generation.solver.backend=compiled", "generation.solver.mode=equilibrium",
+        "generation.solver.stop=goal",
+    ],
+}  # fmt: skip
+
+
 def one_solve(repeats: int) -> tuple[list[str], dict[str, float]]:
-    """Fig. 8(a) as configured (one goal, B = 1) after a warm-up: median CPU [ms] per solver."""
-    cfg = load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig)
-    gen, theta0 = build(cfg)
+    """Fig. 8(a) (one goal, B = 1) after a warm-up: median CPU [ms] and steps per solver."""
     s = setup("planar5")
+    cfg = load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig)
     goal = torch.tensor([cfg.generation.planners[0].goal], dtype=torch.float64)
-    thunks = {
-        "vanet (configs/fig8a.yaml as configured)": lambda: clock(lambda: gen.run(theta0))[1],
-        "floor (same solver)": lambda: clock(
-            lambda: floor_solve(
-                ExactNetwork(s.arm, [s.end]), goal, theta0, s.limits, cfg.generation.solver
-            )
-        )[1],
-        "PK PseudoInverseIK (default)": lambda: pk_solve(s, goal, theta0, True, False).cpu,
-        "RTB ik_LM C++ (one search)": lambda: rtb_solve(s, goal, theta0, 1).cpu,
+    theta0 = cfg.initial_posture()[None]
+    steps: dict[str, str] = {}
+
+    def vanet(overrides):
+        gen, start = build(load_config(ROOT / "configs" / "fig8a.yaml", GenerateConfig, overrides))
+        return lambda: clock(lambda: gen.run(start))
+
+    thunks = {label: vanet(ov) for label, ov in ONE_SOLVE.items()}
+    thunks["floor (same solver, stops at the goal)"] = lambda: clock(
+        lambda: floor_solve(
+            ExactNetwork(s.arm, [s.end]), goal, theta0, s.limits, cfg.generation.solver
+        )
+    )
+    peers = {
+        "PK PseudoInverseIK (default)": lambda: pk_solve(s, goal, theta0, True, False),
+        "RTB ik_LM C++ (one search)": lambda: rtb_solve(s, goal, theta0, 1),
+        MINK: lambda: mink_solve(s, goal, theta0),
     }
-    for fn in thunks.values():
-        fn()  # warm-up
-    times = {k: [] for k in thunks}
+    for label, fn in thunks.items():
+        traj = fn()[0]  # warm-up (compiles or loads a kernel)
+        steps[label] = str(int(traj.steps[0])) if hasattr(traj, "steps") else "–"
+    for label, fn in peers.items():
+        steps[label] = str(fn().iterations)
+    times: dict[str, list[float]] = {k: [] for k in (*thunks, *peers)}
     for _ in range(repeats):
         for label, fn in thunks.items():
-            times[label].append(fn())
+            times[label].append(fn()[1])
+        for label, fn in peers.items():
+            times[label].append(fn().cpu)
     med = {k: 1000 * statistics.median(v) for k, v in times.items()}
-    lines = ["| solver | CPU ms (median) |", "|---|---:|"]
-    lines += [f"| {k} | {v:.3f} |" for k, v in med.items()]
+    lines = ["| solver | CPU ms (median) | steps / iterations |", "|---|---:|---:|"]
+    lines += [f"| {k} | {v:.3f} | {steps[k]} |" for k, v in med.items()]
     return lines, med
 
 
@@ -451,48 +552,68 @@ def memory(b: int) -> tuple[float, float]:
 
 
 def agreement(rows: dict[str, dict]) -> float:
-    """Largest |θ_vanet − θ_floor| over the goals [rad]: the floor follows the same flow."""
-    return float((rows[VANET]["theta"] - rows[FLOOR]["theta"]).abs().max())
+    """Largest |θ_vanet − θ_floor| over the goals [rad] with the floor's stop rule (the same flow)."""
+    return float((rows[EARLY]["theta"] - rows[FLOOR]["theta"]).abs().max())
 
 
-def targets(results, fig8a: dict[str, float], mem: tuple[float, float], n_mem: int) -> list[str]:
-    """The issue's targets, each as measured in this run."""
+def targets(results, one: dict[str, float], mem: tuple[float, float], n_mem: int) -> list[str]:
+    """The issue's targets (27; 14's kept), each as measured in this run (eager beside)."""
     pk_default = next(iter(PK_MODES))
     rtb_one = next(iter(RTB_MODES))
-    lines = ["| target | measured | met |", "|---|---|---|"]
+    lines = ["| target | measured (compiled) | eager | met |", "|---|---|---|---|"]
 
-    def row(what, value, met):
-        lines.append(f"| {what} | {value} | {'yes' if met else 'no'} |")
+    def row(what, value, eager, met):
+        lines.append(f"| {what} | {value} | {eager} | {'yes' if met else 'no'} |")
 
-    for name, limit in (("planar5", 0.5), ("iiwa14", 1.0)):
+    for name, limit in (("planar5", 0.5), ("iiwa14", 0.3)):
         r = results[(name, "config θ(0)")]
-        v, p, f = r[VANET], r[pk_default], r[FLOOR]
-        ratio = v["cpu"] / p["cpu"]
-        row(f"{name}: vanet time ≤ {limit:g}× PK's (default mode)", f"{ratio:.2f}×", ratio <= limit)
-        row(
-            f"{name}: vanet ≥ 99.5 % within 1 mm",
-            f"{100 * v['success']:.1f}%",
-            v["success"] >= 0.995,
-        )
-        row(f"{name}: vanet 0 limit violations", str(v["outside"]), v["outside"] == 0)
-        ratio_rtb = v["cpu"] / r[rtb_one]["cpu"]
-        row(f"{name}: vanet time / RTB C++ (aim ≤ 3×)", f"{ratio_rtb:.1f}×", ratio_rtb <= 3)
-        ratio_floor = v["cpu"] / f["cpu"]
-        row(
-            f"{name}: vanet per-iteration cost / floor's (≤ 1.5×; same iterations)",
-            f"{ratio_floor:.2f}×",
-            ratio_floor <= 1.5,
-        )
-    one = fig8a["vanet (configs/fig8a.yaml as configured)"]
-    row("one Fig. 8(a) solve ≤ 10 ms after warm-up", f"{one:.1f} ms", one <= 10)
+        pk_, rtb = r[pk_default]["cpu"], r[rtb_one]["cpu"]
+        c, e = r[COMPILED]["cpu"] / pk_, r[VANET]["cpu"] / pk_
+        row(f"{name}, {len(r[VANET]['theta'])} goals: path mode ≤ {limit:g}× PK's time", f"{c:.2f}×",
+            f"{e:.2f}×", c <= limit)  # fmt: skip
+        c = r[EQUILIBRIUM_COMPILED]["cpu"] / rtb
+        e = r[EQUILIBRIUM]["cpu"] / rtb
+        row(f"{name}: equilibrium mode within 2× of RTB ik_LM (one search)", f"{c:.2f}×",
+            f"{e:.2f}×", c <= 2)  # fmt: skip
+        v = r[COMPILED]
+        row(f"{name}: ≥ 99.5 % within 1 mm (path mode)", f"{100 * v['success']:.1f}%",
+            f"{100 * r[VANET]['success']:.1f}%", v["success"] >= 0.995)  # fmt: skip
+        row(f"{name}: 0 limit violations", str(v["outside"]), str(r[VANET]["outside"]),
+            v["outside"] == 0)  # fmt: skip
+    path, eq = one["vanet path, stop rest, compiled"], one["vanet equilibrium, stop rest, compiled"]
+    path_e = one["vanet path, stop rest (fig8a as configured), eager"]
+    eq_e = one["vanet equilibrium, stop rest, eager"]
+    row(
+        "one Fig. 8(a) solve, path mode ≤ 0.5 ms", f"{path:.3f} ms", f"{path_e:.1f} ms", path <= 0.5
+    )
+    ratio = path / one[MINK]
+    row("one Fig. 8(a) solve, path mode ≤ 1.5× mink's loop", f"{ratio:.2f}×",
+        f"{path_e / one[MINK]:.0f}×", ratio <= 1.5)  # fmt: skip
+    row(
+        "one Fig. 8(a) solve, equilibrium mode ≤ 0.2 ms",
+        f"{eq:.3f} ms",
+        f"{eq_e:.1f} ms",
+        eq <= 0.2,
+    )
     grown = mem[1] - mem[0]
     row(
         f"{n_mem:,} goals in < 500 MB (peak resident memory less the {mem[0]:.0f} MB the "
-        "process held before the run)",
+        "process held before the run; eager)",
+        "–",
         f"{grown:.0f} MB",
         grown < 500,
     )
     return lines
+
+
+def warm() -> None:
+    """Compile (or load) the kernels the measurements use, before any is timed."""
+    for name in ARMS:
+        s = setup(name)
+        goals = reachable_goals(s, 2)
+        for opt in VANET_SOLVERS.values():
+            if opt.backend == "compiled":
+                vanet_solve(s, goals, s.theta0.expand(2, -1), opt)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -508,6 +629,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     quick = args.quick
     b, u, repeats = (8, 2, 1) if quick else (1024, 64, 3)
+    warm()
     loads = [os.getloadavg()[0]]
     results, sections = {}, []
     for name in ARMS:
@@ -550,7 +672,7 @@ def main(argv: list[str] | None = None) -> int:
         "returns no path: |θ − θ(0)|∞); PK's default mode wraps revolute joints by 2π after "
         "solving, the same kinematics but a 6.283 rad step of the joints.",
         "",
-        "## Targets (issue 14), from this run",
+        "## Targets (issues 27 and 14), from this run",
         "",
         *targets(results, fig8a, mem, n_mem),
         "",

@@ -27,6 +27,7 @@ judged by vanet's own forward kinematics: success is the flange within 1 mm and 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import platform
@@ -41,7 +42,13 @@ import torch
 from vanet.arms import rotations as so3
 from vanet.arms.chain import ASSETS, ChainArm
 from vanet.arms.virtual import VirtualPoint
-from vanet.generation.pose_solve import PoseRetry, pose_goals, retry_misses, solve_poses
+from vanet.generation.pose_solve import (
+    POSE_SOLVER,
+    PoseRetry,
+    pose_goals,
+    retry_misses,
+    solve_poses,
+)
 from vanet.generation.trajectory import Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,6 +142,46 @@ def rtb_solve(robot, p, r, theta0):
     return torch.tensor(np.array(out), dtype=torch.float64), iters, None
 
 
+#: The flange on the URDF's last link (mink's site) [m].
+FLANGE = ("link7", (0.0, 0.0, 0.045))
+#: mink's loop: full steps (dt = 1 s of its velocity), at most this many per goal.
+MINK_ITERATIONS = 200
+
+
+def mink_solve(p, r, theta0):
+    """mink's differential IK goal by goal: a ``FrameTask`` on the flange's site with position
+    cost 1 and orientation cost 0.1 (vanet's w_p and w_R), the joint limits, one QP (daqp) per
+    step of dt = 1 from θ(0) until within 1 mm and 1° (at most :data:`MINK_ITERATIONS` steps)."""
+    import mink
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(str(ASSETS / "iiwa14.urdf"))
+    spec.body(FLANGE[0]).add_site(name="tip", pos=list(FLANGE[1]))
+    model = spec.compile()
+    config = mink.Configuration(model)
+    task = mink.FrameTask("tip", "site", position_cost=1.0, orientation_cost=0.1)
+    limits = [mink.ConfigurationLimit(model)]
+    out, iters = [], 0
+    for pi, ri in zip(p.numpy(), r.numpy()):
+        config.update(theta0.numpy())
+        goal = np.eye(4)
+        goal[:3, :3], goal[:3, 3] = ri, pi
+        task.set_target(mink.SE3.from_matrix(goal))
+        for k in range(MINK_ITERATIONS + 1):
+            site = config.data.site("tip")
+            rel = site.xmat.reshape(3, 3).T @ ri
+            angle = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
+            if (
+                np.linalg.norm(site.xpos - pi) <= POS_TOL and angle <= ROT_TOL
+            ) or k == MINK_ITERATIONS:
+                break
+            vel = mink.solve_ik(config, [task], 1.0, "daqp", limits=limits)
+            config.integrate_inplace(vel, 1.0)
+        out.append(config.q.copy())
+        iters = max(iters, k)
+    return torch.tensor(np.array(out), dtype=torch.float64), iters, None
+
+
 def statuses(traj: Trajectory) -> dict[str, int]:
     """How many motions ended with each status."""
     return {s.value: traj.status.count(s) for s in sorted(set(traj.status))}
@@ -183,8 +230,13 @@ def main(b: int = 1024) -> int:
         "vanet `solve_poses`, defaults (w_R = 0.1 N·m/rad, one retry from θ(0) at 3× w_R and "
         "3× λ(0))"
     )
+    compiled = dataclasses.replace(POSE_SOLVER, backend="compiled")
+    vanet_solve(arm, p[:2], r[:2], theta0, solver=compiled)  # compiles (or loads) its kernel
     solvers = {
         head: lambda: vanet_solve(arm, p, r, theta0),
+        "vanet `solve_poses`, defaults, compiled (solver.backend: compiled)": lambda: vanet_solve(
+            arm, p, r, theta0, solver=compiled
+        ),
         "vanet, the earlier retry (3× w_R only)": lambda: earlier_retry(arm, p, r, theta0),
         "vanet, no retry (w_R = 0.1)": lambda: vanet_solve(arm, p, r, theta0, retry=None),
         "vanet, no retry, w_R = 0.3": lambda: vanet_solve(
@@ -197,6 +249,7 @@ def main(b: int = 1024) -> int:
         "roboticstoolbox ik_LM (pose; random restarts after a miss)": lambda: rtb_solve(
             robot, p, r, theta0
         ),
+        "mink solve_ik loop (pose; daqp QP, one goal at a time)": lambda: mink_solve(p, r, theta0),
     }
     loads, rows, extra, tables = [os.getloadavg()[0]], [], "", ""
     for label, solve in solvers.items():

@@ -12,11 +12,14 @@ every step, propagated by the flow. How far the flow carries a rounding-sized ch
 not assumed: the eager run is repeated from θ(0) moved by a few roundings (:data:`PROBE`) up and
 down, and the largest change of each recorded quantity, times 10 (rounding enters at every step,
 not once), plus 1e-12 relative (a quantity the probe happens not to move) is the bound for that
-quantity.
+quantity. Where the probes move the eager motion's step count (a run that ends at the flow's rest
+can end a step earlier or later when the last steps are stiff), the kernel's count must lie within
+the probes' and its final posture within their spread (times 10, plus 1e-12).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -36,6 +39,7 @@ from vanet.generation import (
 )
 from vanet.generation.generator import COMPACT
 from vanet.generation.kernel_spec import spec_of
+from vanet.generation.stop_rule import verdict
 from vanet.kernels.flow_kernel import build as build_kernel
 from vanet.networks import RecursiveNetwork
 from vanet.planning.planners import GoalPlanner
@@ -78,10 +82,10 @@ def kernel_run(gen: Generator, theta0: torch.Tensor, chunk: int = 1) -> Trajecto
     spec = spec_of(gen, chunk)
     assert not isinstance(spec, str), spec
     with torch.inference_mode():
-        rows, steps, codes = kernel_loop.run(
-            gen, build_kernel(spec), spec, theta0, gen.solver.lambda0, False, COMPACT
+        rows, steps, codes, arrival = kernel_loop.run(
+            gen, build_kernel(spec, verdict), spec, theta0, gen.solver.lambda0, False, COMPACT
         )
-    return rows.trajectory(steps, codes, "kernel")
+    return rows.trajectory(steps, codes, arrival, "kernel")
 
 
 #: The relative change of θ(0) that probes the flow's conditioning: a few roundings (the machine
@@ -95,38 +99,92 @@ def moved(theta0: torch.Tensor, up: bool) -> torch.Tensor:
     return theta0 * (1 + (eps if up else -eps))
 
 
-def bounds(name: str, overrides, ref: Trajectory) -> dict[str, float]:
-    """Per field, the bound of the module docstring for a config's eager motion ``ref``."""
+@dataclasses.dataclass
+class Probe:
+    """What rounding-sized changes do to an eager motion (module docstring).
+
+    Attributes:
+        rows: Per field, the bound on a row-by-row difference.
+        stable: The probes kept every status and step count: compare row by row.
+        steps: (2, B) the fewest and the most steps of the eager motion and its probes.
+        statuses: The statuses the eager motion and its probes ended with, per element.
+        final: The bound on the final posture's difference (also where the steps moved).
+        arrival: The bound on the arrival's difference.
+    """
+
+    rows: dict[str, float]
+    stable: bool = True
+    steps: torch.Tensor | None = None
+    statuses: list | None = None
+    final: float = 0.0
+    arrival: float = 0.0
+
+
+def bounds(name: str, overrides, ref: Trajectory) -> Probe:
+    """The :class:`Probe` of a config's eager motion ``ref``."""
     return spread(lambda: generator(name, overrides), ref)
 
 
-def spread(make, ref: Trajectory) -> dict[str, float]:
-    """The bound of the module docstring: ``make()`` gives a fresh (generator, θ(0))."""
+def spread(make, ref: Trajectory) -> Probe:
+    """The :class:`Probe` of ``ref``: ``make()`` gives a fresh (generator, θ(0))."""
     out = dict.fromkeys(FIELDS, 0.0)
+    stable, final, arrival = True, 0.0, 0.0
+    steps = [ref.steps]
+    statuses = [{st} for st in ref.status]
     for up in (True, False):
         gen, theta0 = make()
         other = gen.run(moved(theta0, up))
-        if other.data["s"].shape != ref.data["s"].shape:
-            continue  # the step count moved too: no row-by-row comparison
+        steps.append(other.steps)
+        for seen, st in zip(statuses, other.status):
+            seen.add(st)
+        final = max(final, relative(ref.final("theta"), other.final("theta")))
+        arrival = max(arrival, relative(ref.arrival, other.arrival))
+        if other.status != ref.status or not torch.equal(other.steps, ref.steps):
+            stable = False  # the step count moved too: no row-by-row comparison
+            continue
         for k in FIELDS:
             out[k] = max(out[k], relative(ref.data[k], other.data[k]))
-    return {k: 10 * v + 1e-12 for k, v in out.items()}
+    counts = torch.stack(steps)
+    return Probe(
+        {k: 10 * v + 1e-12 for k, v in out.items()},
+        stable,
+        torch.stack((counts.amin(0), counts.amax(0))),
+        statuses,
+        10 * final + 1e-12,
+        10 * arrival + 1e-12,
+    )
+
+
+def exact() -> Probe:
+    """No difference at all (the same arithmetic)."""
+    return Probe(dict.fromkeys(FIELDS, 0.0))
 
 
 def relative(a: torch.Tensor, b: torch.Tensor) -> float:
-    """max |a − b| / max(1, |a|), infinities equal where both are."""
+    """max |a − b| / max(1, |a|), infinities and nans equal where both are."""
     same = (a == b) | (torch.isnan(a) & torch.isnan(b))
     diff = torch.where(same, 0.0, (a - b).abs() / a.abs().clamp_min(1.0))
     return float(diff.max()) if diff.numel() else 0.0
 
 
-def assert_same_motion(ref: Trajectory, got: Trajectory, tol: dict[str, float]) -> None:
+def assert_same_motion(ref: Trajectory, got: Trajectory, probe: Probe) -> None:
+    """The same motion, or where rounding-sized changes move the eager one's step count too,
+    an end within what they move it (:class:`Probe`)."""
+    for k in FIELDS:
+        assert got.data[k].dtype == ref.data[k].dtype
+    if not probe.stable:
+        assert probe.steps is not None and probe.statuses is not None
+        assert all(st in seen for st, seen in zip(got.status, probe.statuses))
+        assert bool(((probe.steps[0] <= got.steps) & (got.steps <= probe.steps[1])).all())
+        assert relative(ref.final("theta"), got.final("theta")) <= probe.final
+        assert relative(ref.arrival, got.arrival) <= probe.arrival
+        return
     assert got.status == ref.status
     assert torch.equal(got.steps, ref.steps)
     assert torch.equal(got.counts, ref.counts)
+    assert relative(ref.arrival, got.arrival) <= probe.rows["s"]
     for k in FIELDS:
-        assert got.data[k].dtype == ref.data[k].dtype
-        assert relative(ref.data[k], got.data[k]) <= tol[k], k
+        assert relative(ref.data[k], got.data[k]) <= probe.rows[k], k
 
 
 @pytest.mark.parametrize("name", sorted(COVERED))
@@ -152,10 +210,10 @@ def test_configs_the_kernels_do_not_cover_run_eager_under_auto_and_say_why(name)
 @pytest.mark.parametrize("integrator", ["euler", "heun", "rkf45", "ros34pw2"])
 def test_every_integrator_of_the_kernel_equals_the_eager_one(integrator):
     overrides = [f"generation.solver.integrator={integrator}"]
-    gen, theta0 = generator("fig8c", overrides)
+    gen, theta0 = generator("fig8a", overrides)
     ref = gen.run(theta0)
-    gen, theta0 = generator("fig8c", overrides)
-    assert_same_motion(ref, kernel_run(gen, theta0), bounds("fig8c", overrides, ref))
+    gen, theta0 = generator("fig8a", overrides)
+    assert_same_motion(ref, kernel_run(gen, theta0), bounds("fig8a", overrides, ref))
 
 
 def test_chunks_of_iterations_equal_single_iterations():
@@ -163,7 +221,7 @@ def test_chunks_of_iterations_equal_single_iterations():
     one = kernel_run(gen, theta0, chunk=1)
     gen, theta0 = generator("fig8b")
     three = kernel_run(gen, theta0, chunk=3)  # 3 does not divide the iterations: an idle tail
-    assert_same_motion(one, three, dict.fromkeys(FIELDS, 0.0))  # the same arithmetic, bitwise
+    assert_same_motion(one, three, exact())  # the same arithmetic, bitwise
 
 
 def test_record_final_keeps_each_elements_first_and_last_row():
@@ -237,3 +295,35 @@ def test_a_kernel_structure_is_data_that_names_what_it_was_generated_for():
     other, _ = generator("fig8a")
     assert spec_of(other) != spec  # fig9's joint limits are constants of its kernel
     assert json.loads(json.dumps(spec.describe())) == json.loads(json.dumps(spec.describe()))
+
+
+def _uncompiled(choice, like, why):
+    """flow_backend.compile_now without a compiler: the kernel function itself."""
+    return dataclasses.replace(
+        choice, backend="compiled", kernel=build_kernel(choice.spec, verdict), reason=why
+    )
+
+
+@pytest.mark.parametrize("record", ["full", "final"])
+def test_auto_hands_a_long_eager_run_over_to_the_kernel_where_it_stands(monkeypatch, record):
+    from vanet.generation import flow_backend
+    from vanet.generation import generator as generator_module
+
+    overrides = ["generation.random_goals=3", f"generation.solver.record={record}"]
+    gen, theta0 = generator("fig8a", overrides)
+    ref = gen.run(theta0)
+    monkeypatch.setattr(flow_backend, "compile_now", _uncompiled)
+    monkeypatch.setattr(generator_module, "SWITCH_AFTER", -1.0)  # hand over after one iteration
+    gen, theta0 = generator("fig8a", overrides, backend="auto")
+    got = gen.run(theta0)
+    assert got.backend == "compiled" and "after" in got.backend_reason
+    assert_same_motion(ref, got, bounds("fig8a", overrides, ref))
+    again = gen.run(theta0)  # the generator keeps its kernel: compiled from the start now
+    assert again.backend == "compiled" and "from the cache" in again.backend_reason
+
+
+def test_auto_runs_eager_without_a_cached_kernel_and_says_so():
+    gen, theta0 = generator("fig9", backend="auto")  # no test compiles fig9's kernel
+    traj = gen.run(theta0)  # far shorter than a compile: never handed over
+    assert traj.backend == "eager"
+    assert "no kernel of this structure in the cache" in traj.backend_reason

@@ -6,13 +6,16 @@ until fewer than :data:`COMPACT` of the working set still run, when the set is c
 running ones. So the loop gathers and scatters the set O(log B) times, not every step.
 
 One iteration: plan (each subsystem's X^{k*}, W^k from its own point), the flow at the current
-state with that plan, a record of the state if it is new, the verdict, and one try of a step
-(accepted where V (9) does not increase and the local error is within the path tolerance).
+state with that plan, a record of the state if it is new, the verdict
+(:func:`vanet.generation.stop_rule.verdict`: the flow's rest, or with ``solver.stop: goal`` the
+first arrival), and one try of a step (accepted where V (9) does not increase and the local error
+is within the path tolerance).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Sequence
 
 import torch
@@ -22,8 +25,9 @@ from vanet.generation import kernel_loop
 from vanet.generation.equilibrium import EquilibriumSteps
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.generation.flow import Flow, Motion, Problem
-from vanet.generation.flow_backend import Choice, choose
-from vanet.generation.solver import CODES, RUNNING, SolverConfig, Status
+from vanet.generation.flow_backend import SWITCH_AFTER, Choice, choose, remember, switched
+from vanet.generation.solver import RUNNING, SolverConfig
+from vanet.generation.stop_rule import verdict
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.generation.trajectory import Recorder, Trajectory
 from vanet.integrators import INTEGRATORS
@@ -35,11 +39,6 @@ from vanet.progress import bar as progress_bar
 DEFAULT = SolverConfig()
 #: The working set is compacted to its running elements when fewer than this fraction still run.
 COMPACT = 0.5
-
-_CONVERGED, _STATIONARY, _TRAP, _LIMIT = (
-    CODES.index(st)
-    for st in (Status.CONVERGED, Status.STATIONARY, Status.LOCAL_MINIMUM, Status.MAX_STEPS)
-)
 
 
 @dataclasses.dataclass
@@ -54,6 +53,8 @@ class _Batch:
         h: (W,) next step size (0 before the first step).
         steps: (W,) accepted steps.
         code: (W,) status code (:data:`RUNNING` while the element runs).
+        arrival: (W,) first s at which every required point was within the goal tolerance (nan:
+            not yet).
         fresh: (W,) the state is new (not yet recorded).
         theta0: (W, m) θ(0).
         free: (W, m) 1 for the joints that move, 0 for the fixed ones (26).
@@ -68,6 +69,7 @@ class _Batch:
     h: torch.Tensor
     steps: torch.Tensor
     code: torch.Tensor
+    arrival: torch.Tensor
     fresh: torch.Tensor
     theta0: torch.Tensor
     free: torch.Tensor
@@ -87,6 +89,29 @@ class _Batch:
                 else v.index_select(0, keep)
             )
         return _Batch(**fields)
+
+
+@dataclasses.dataclass
+class _Run:
+    """An eager run in progress.
+
+    The working set, its plans and record, and the whole batch's accepted steps, status codes
+    and arrivals (written where elements leave the set).
+    """
+
+    batch: _Batch
+    planning: _Planning
+    optional: torch.Tensor
+    record: Recorder
+    codes: torch.Tensor
+    steps: torch.Tensor
+    arrival: torch.Tensor
+
+    def keep(self) -> None:
+        """Write the working set's codes, steps and arrivals into the whole batch's."""
+        ids = self.batch.ids
+        self.codes[ids], self.steps[ids] = self.batch.code, self.batch.steps
+        self.arrival[ids] = self.batch.arrival
 
 
 class Generator:
@@ -125,7 +150,6 @@ class Generator:
         self._failing = failures is not None and bool(torch.isfinite(failures).any())
         steps = EquilibriumSteps if solver.mode == "equilibrium" else INTEGRATORS[solver.integrator]
         self.integrator = steps(atol=solver.atol, rtol=solver.rtol)
-        self._assess, self._advance = self._assess_eager, self._advance_eager
         #: The loop the last run took (:func:`vanet.generation.flow_backend.choose`).
         self.choice = Choice("eager")
         #: The whole system's number of subsystems and the index of the first one held here.
@@ -176,54 +200,82 @@ class Generator:
         # The loop runs in inference mode (no autograd bookkeeping per op: a quarter of a small
         # batch's time); the trajectory is built outside it, as ordinary tensors.
         theta0 = theta0.reshape(-1, theta0.shape[-1])
+        lambda0 = self.solver.lambda0 if lambda0 is None else lambda0
         self.choice = choose(self, theta0)
         with torch.inference_mode():
             if self.choice.kernel is None:
-                record, steps, codes = self._loop(theta0, lambda0, progress)
+                record, steps, codes, arrival = self._eager(theta0, lambda0, progress)
             else:
                 assert self.choice.spec is not None
-                lam = self.solver.lambda0 if lambda0 is None else lambda0
-                record, steps, codes = kernel_loop.run(
-                    self, self.choice.kernel, self.choice.spec, theta0, lam, progress, COMPACT
+                record, steps, codes, arrival = kernel_loop.run(
+                    self, self.choice.kernel, self.choice.spec, theta0, lambda0, progress, COMPACT
                 )
-        traj = record.trajectory(steps, codes, self.choice.backend)
+        traj = record.trajectory(steps, codes, arrival, self.choice.backend)
         return dataclasses.replace(traj, backend_reason=self.choice.reason)
 
-    def _loop(self, theta0: torch.Tensor, lambda0, progress: bool):
-        """:meth:`run`'s loop: the recorder, the accepted steps and the status codes."""
-        theta0 = theta0.reshape(-1, theta0.shape[-1])
-        lambda0 = self.solver.lambda0 if lambda0 is None else lambda0
+    def _eager(self, theta0: torch.Tensor, lambda0, progress: bool):
+        """The eager loop, handing the rest over to a kernel where ``auto`` says so."""
+        run = self._begin(theta0, lambda0)
+        due = time.process_time() + SWITCH_AFTER if self.choice.switch else None
+        if self._loop(run, progress, due):  # the eager loop ran long: compile, go on compiled
+            self.choice = switched(self.choice, theta0)
+            if self.choice.kernel is not None:
+                remember(self, self.choice, theta0)
+                assert self.choice.spec is not None
+                return kernel_loop.resume(
+                    self, self.choice.kernel, self.choice.spec, run, progress, COMPACT
+                )
+            self._loop(run, progress, None)
+        return run.record, run.steps, run.codes, run.arrival
+
+    def _begin(self, theta0: torch.Tensor, lambda0) -> _Run:
+        """An eager run at s = 0."""
         batch = self._start(theta0, lambda0)
-        b = theta0.shape[0]
         required = self.exchange.gather([g.required[None] for g in self.groups])[0]
         optional = ~(required if required.any() else ~required).to(theta0.device)
-        planning = _Planning(self.groups, batch)
-        record = Recorder(self.solver.record, b)
-        codes, steps = batch.code.clone(), batch.steps.clone()
+        return _Run(
+            batch,
+            _Planning(self.groups, batch),
+            optional,
+            Recorder(self.solver.record, theta0.shape[0]),
+            batch.code.clone(),
+            batch.steps.clone(),
+            batch.arrival.clone(),
+        )
+
+    def _loop(self, run: _Run, progress: bool, due: float | None) -> bool:
+        """:meth:`run`'s eager loop on ``run``; whether it stopped to hand the run over.
+
+        It runs until every element has stopped (False) or, with ``due``, the process's CPU time
+        has passed it (True: the run is handed over).
+        """
         bar = progress_bar(desc="generation", enabled=progress)
         try:
             while True:
-                running = self._iterate(batch, planning, optional, record)
+                running = self._iterate(run.batch, run.planning, run.optional, run.record)
                 bar.update(1)
                 if progress:
                     bar.set_postfix(running=running)
                 if running == 0:
                     break
-                if running < COMPACT * len(batch.ids):
-                    codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
-                    batch = batch.select((batch.code == RUNNING).nonzero()[:, 0])
-                    planning.compacted = True
+                if running < COMPACT * len(run.batch.ids):
+                    run.keep()
+                    run.batch = run.batch.select((run.batch.code == RUNNING).nonzero()[:, 0])
+                    run.planning.compacted = True
+                if due is not None and time.process_time() > due:
+                    run.keep()
+                    return True
         except Exception as exc:  # the motion up to the failure, e.g. for a lost rank's file
-            codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
-            if record.shapes:
+            run.keep()
+            if run.record.shapes:
                 with torch.inference_mode(False):
-                    partial = record.trajectory(steps, codes)
+                    partial = run.record.trajectory(run.steps, run.codes, run.arrival)
                 exc.partial = partial  # type: ignore[attr-defined]
             raise
         finally:
             bar.close()
-        codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
-        return record, steps, codes
+        run.keep()
+        return False
 
     def initial(self, theta0: torch.Tensor, lambda0) -> tuple[torch.Tensor, torch.Tensor]:
         """y(0) = (u(0), Λ(0)) (B, m + n_local) and the fixed joints (B, m) of θ(0) (B, m).
@@ -282,6 +334,7 @@ class Generator:
             h=torch.zeros_like(s),
             steps=steps,
             code=torch.full_like(steps, RUNNING),
+            arrival=torch.full_like(s, torch.nan),
             fresh=torch.ones(b, dtype=torch.bool, device=theta0.device),
             theta0=theta0,
             free=(~fixed).to(theta0.dtype),
@@ -297,10 +350,7 @@ class Generator:
         else:
             pending = batch.fail > batch.s[:, None] * (1 + 1e-12)  # joints not failed yet
             free = batch.free * pending
-        fl, row, batch.code, act = self._assess(
-            batch.y, batch.kins, batch.theta0, free, plans, batch.s, batch.h, batch.steps,
-            batch.code, optional,
-        )  # fmt: skip
+        fl, row, act = self._assess(batch, free, plans, optional)
         record.add(batch.ids, batch.fresh, row)
         count = int(act.sum())
         if not count:
@@ -312,19 +362,22 @@ class Generator:
             batch.started = True
         if pending is not None:  # a step ends where a joint fails
             h = h.minimum(torch.where(pending, batch.fail - batch.s[:, None], torch.inf).amin(-1))
-        batch.y, batch.kins, batch.s, batch.steps, batch.h, batch.fresh = self._advance(
-            batch.y, batch.kins, batch.s, batch.steps, h, act, batch.theta0, free, plans, fl
-        )
+        self._advance(batch, h, act, free, plans, fl)
         return count
 
-    def _assess_eager(self, y, kins, theta0, free, plans, s, h, steps, code, optional):
-        """The flow at the state, its record row, the new status codes, the elements that step."""
-        fl = self.motion.flow(y, kins, theta0, free, plans)
+    def _assess(self, batch: _Batch, free, plans, optional) -> tuple[Flow, dict, torch.Tensor]:
+        """The flow at the working set's state, its record row, and the elements that step.
+
+        The set's status codes and arrivals (the first s at which every required point is within
+        ``tol``) are updated.
+        """
+        y, kins, s = batch.y, batch.kins, batch.s
+        fl = self.motion.flow(y, kins, batch.theta0, free, plans)
         points, targets, weights, lam = self.exchange.gather_many(
             [k.points for k in kins],
             [t for t, _ in plans],
             [w for _, w in plans],
-            [y[:, theta0.shape[-1] :]],
+            [y[:, batch.theta0.shape[-1] :]],
         )
         row = {
             "s": s,
@@ -338,17 +391,21 @@ class Generator:
             "targets": targets,
             "weights": weights,
         }
-        running = code == RUNNING
-        done = self._verdict(fl, optional, steps, h, s)
-        return fl, row, torch.where(running & (done >= 0), done, code), running & (done < 0)
+        running = batch.code == RUNNING
+        done, arrived = self._verdict(fl, optional, batch.steps, batch.h, s)
+        batch.arrival = torch.where(running & arrived & batch.arrival.isnan(), s, batch.arrival)
+        batch.code = torch.where(running & (done >= 0), done, batch.code)
+        return fl, row, running & (done < 0)
 
-    def _advance_eager(self, y, kins, s, steps, h, act, theta0, free, plans, fl):
-        """One try of a step of size ``h`` for the elements ``act``.
+    def _advance(self, batch: _Batch, h, act, free, plans, fl: Flow) -> None:
+        """One try of a step of size ``h`` (W,) for the elements ``act``, on the working set.
 
-        Accepted where V and the error allow; returns the new (y, kins, s, steps, h, accepted).
+        Accepted where V and the error allow: the set's state, kinematics, s, steps, next step
+        sizes and ``fresh`` (the accepted ones) are updated.
         """
-        m = theta0.shape[-1]
-        problem = Problem(self.motion, theta0, free, plans)
+        y, kins, s = batch.y, batch.kins, batch.s
+        m = batch.theta0.shape[-1]
+        problem = Problem(self.motion, batch.theta0, free, plans)
         prop = self.integrator.step(problem, y, fl, torch.where(act, h, 0.0))
         err = torch.nan_to_num(prop.error, nan=torch.inf)
         change = prop.y - y  # every λ^k changes by the same amount (6)
@@ -373,32 +430,24 @@ class Generator:
             )
             for new, old in zip(prop.at.kins, kins)
         ]
-        return (
-            torch.where(ok[:, None], prop.y, y),
-            kins,
-            torch.where(ok, s + h, s),
-            steps + ok,
-            torch.where(act, self.integrator.resize(h, err, ok), h),
-            ok,
-        )
+        batch.y = torch.where(ok[:, None], prop.y, y)
+        batch.kins = kins
+        batch.s = torch.where(ok, s + h, s)
+        batch.steps = batch.steps + ok
+        batch.h = torch.where(act, self.integrator.resize(h, err, ok), h)
+        batch.fresh = ok
 
-    def _verdict(self, fl: Flow, optional, steps, h, s) -> torch.Tensor:
-        """The status code each element would stop with now (-1: keep going).
+    def _verdict(self, fl: Flow, optional, steps, h, s) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`vanet.generation.stop_rule.verdict` on the flow: (codes, arrived) (B,) each.
 
         ``optional`` (n,) marks the points that need not reach their targets for convergence.
-
-        Later tests win: converged over stationary over a trap over the step limit.
         """
         opt = self.solver
-        conv = ((fl.error <= opt.tol) | optional).all(-1)
-        zero = fl.delta <= opt.stationary_tol * fl.sum_e  # δ ≈ 0: A → 0
-        eta_h, eta_s = (h, s) if opt.eta == 1.0 else (opt.eta * h, opt.eta * s)
-        stuck = (h > 0) & (eta_h < opt.min_step * (1 + eta_s))
-        rest = fl.at_rest | stuck  # A → ∞ (or the step collapses): V cannot decrease
-        code = torch.where(steps >= opt.max_steps, _LIMIT, -1)
-        code = torch.where(rest & fl.blocked, _TRAP, code)
-        code = torch.where((rest & ~fl.blocked) | zero, _STATIONARY, code)
-        return torch.where(conv, _CONVERGED, code)
+        return verdict(
+            fl.error, optional, fl.delta, fl.sum_e, fl.at_rest, fl.blocked, steps, h, s,
+            stop=opt.stop, tol=opt.tol, stationary_tol=opt.stationary_tol,
+            min_step=opt.min_step, eta=opt.eta, max_steps=opt.max_steps,
+        )  # fmt: skip
 
 
 class _Planning:

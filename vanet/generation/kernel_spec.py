@@ -47,7 +47,7 @@ NOISE = 1e-14
 #: The solver options a kernel's arithmetic depends on (λ(0) is a state, ``record`` the host's).
 SOLVER_FIELDS = (
     "eta", "gain", "tol", "stationary_tol", "trap_gain", "max_steps", "first_step", "min_step",
-    "atol", "rtol",
+    "atol", "rtol", "stop",
 )  # fmt: skip
 _PLANNERS = (GoalPlanner, HoldPlanner, BasePlanner, PosePlanner)
 

@@ -49,6 +49,9 @@ class Trajectory:
         counts: (B,) rows of each element.
         steps: (B,) accepted steps of each element.
         status: How each element ended.
+        arrival: (B,) the first s at which every required point was within the goal tolerance
+            (``solver.tol``), nan if never; with ``solver.stop: rest`` the motion goes on from
+            there to the flow's rest, with ``goal`` it ends there.
         backend: Which loop computed the motion: ``eager`` or ``compiled``
             (:attr:`~vanet.generation.solver.SolverConfig.backend`); the blocks of
             :meth:`cat` that differ are joined by ``+``.
@@ -59,6 +62,7 @@ class Trajectory:
     counts: torch.Tensor
     steps: torch.Tensor
     status: tuple[Status, ...]
+    arrival: torch.Tensor
     backend: str = "eager"
     backend_reason: str = ""
 
@@ -110,6 +114,7 @@ class Trajectory:
             self.counts[b : b + 1],
             self.steps[b : b + 1],
             (self.status[b],),
+            self.arrival[b : b + 1],
             self.backend,
             self.backend_reason,
         )
@@ -117,7 +122,8 @@ class Trajectory:
     def arrays(self, layout: Literal["padded", "ragged"] = "padded") -> dict[str, object]:
         """The arrays of ``trajectory.npz``: the fields, steps, statuses and backend.
 
-        Every field, ``steps``, ``status`` as strings and ``backend`` (:attr:`backend`).
+        Every field, ``steps``, ``arrival``, ``status`` as strings and ``backend``
+        (:attr:`backend`).
 
         ``padded``: the (B, T, ...) views. ``ragged``: the rows (R, ...) and ``counts`` (B,).
         ``lam`` is written ``lambda``.
@@ -128,6 +134,7 @@ class Trajectory:
             out = {**self.data, "counts": self.counts}
         out["lambda"] = out.pop("lam")
         out["steps"] = self.steps
+        out["arrival"] = self.arrival
         out["status"] = [st.value for st in self.status]
         out["backend"] = self.backend
         return out
@@ -139,6 +146,7 @@ class Trajectory:
             self.counts.to(device),
             self.steps.to(device),
             self.status,
+            self.arrival.to(device),
             self.backend,
             self.backend_reason,
         )
@@ -151,6 +159,7 @@ class Trajectory:
             torch.cat([p.counts for p in parts]),
             torch.cat([p.steps for p in parts]),
             tuple(st for p in parts for st in p.status),
+            torch.cat([p.arrival for p in parts]),
             "+".join(dict.fromkeys(p.backend for p in parts)),
             "; ".join(dict.fromkeys(p.backend_reason for p in parts if p.backend_reason)),
         )
@@ -216,14 +225,20 @@ class Recorder:
         self.count = self.count.to(like.device)
 
     def trajectory(
-        self, steps: torch.Tensor, codes: torch.Tensor, backend: str = "eager"
+        self,
+        steps: torch.Tensor,
+        codes: torch.Tensor,
+        arrival: torch.Tensor,
+        backend: str = "eager",
     ) -> Trajectory:
         """The rows so far as a :class:`Trajectory` computed by ``backend``.
 
-        Its elements end with the status codes ``codes``.
+        Its elements end with the status codes ``codes``; ``arrival`` (B,): each element's first
+        s with every required point within the goal tolerance.
         """
         status = tuple(CODES[c] for c in codes.tolist())
-        steps = steps.clone()  # an ordinary tensor, also after a loop in inference mode
+        steps = steps.clone()  # ordinary tensors, also after a loop in inference mode
+        arrival = arrival.clone()
         if self.mode == "full":
             ids = self.ids[: self.used]
             order = torch.sort(ids, stable=True).indices  # by element, in time
@@ -238,4 +253,4 @@ class Recorder:
             width = math.prod(shape)
             data[name] = take(self.rows[:, at : at + width]).reshape(-1, *shape)
             at += width
-        return Trajectory(data, counts, steps, status, backend)
+        return Trajectory(data, counts, steps, status, arrival, backend)

@@ -63,8 +63,10 @@ def output(spec: FlowSpec, u: Sequence[torch.Tensor]) -> list[torch.Tensor]:
 
 
 def points(spec: FlowSpec, kin: Kin) -> list:
-    """The recorded coordinates: X (n, l), or on pose coordinates (p, R) (n, 12), R row by row
-    (its logarithm, the rotation vector of the record, is taken once after the run)."""
+    """The recorded coordinates: X (n, l), or on pose coordinates (p, R) (n, 12), R row by row.
+
+    The logarithm of R, the rotation vector of the record, is taken once after the run.
+    """
     if spec.kinematics != "pose":
         return kin.x
     return [list(x) + [v for row in r for v in row] for x, r in zip(kin.x, kin.rot)]
@@ -112,8 +114,11 @@ def _rows3(flat: list) -> list:
 
 
 class Residual(NamedTuple):
-    """A point's error e (l,) and its Jacobian J̃ = −∂e/∂θ: rows (l, m) where asked for, and
-    ``project(v)`` = J̃ᵀ v (m,) (without forming J̃ on pose coordinates)."""
+    """A point's error e (l,) and its Jacobian J̃ = −∂e/∂θ.
+
+    ``rows`` (l, m) where asked for, and ``project(v)`` = J̃ᵀ v (m,), without forming J̃ on pose
+    coordinates.
+    """
 
     e: list
     rows: list | None

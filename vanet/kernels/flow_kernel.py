@@ -1,19 +1,22 @@
 """The generation kernel: K iterations of the generator's loop as one pure function of tensors.
 
 One iteration is :meth:`vanet.generation.Generator`'s: the plan from each point, the flow at the
-state, the record row, the verdict, and one try of a step, accepted where V (9) does not increase
-(by the integrator's margin), the local error is within the path tolerance, the state is finite
-and no λ^k decreases. :func:`build` returns the function for one :class:`FlowSpec`:
+state, the record row, the verdict (the generator's own pure verdict function, handed to
+:func:`build`), and one try of a step, accepted where V (9) does not increase (by the
+integrator's margin), the local error is within the path tolerance, the state is finite and no
+λ^k decreases. :func:`build` returns the function for one :class:`FlowSpec`:
 
-``chunk(y, s, h, steps, code, fresh, theta0, free, anchors, weights, floors)`` ->
-``(y, s, h, steps, code, fresh, rows, recorded, moving)``
+``chunk(y, s, h, steps, code, fresh, arrival, theta0, free, anchors, weights, floors)`` ->
+``(y, s, h, steps, code, fresh, arrival, rows, recorded, moving)``
 
 with the working set's W elements: y (W, m + n) the state (u, Λ), s and h (W,), steps and code
-(W,) int64, fresh (W,) bool (the state is not recorded yet), θ(0) and free (W, m), the planners'
-anchors and weights (W, n, l) and floors (W, n). ``rows`` (K, W, F) are the record rows of the K
-iterations (:attr:`FlowSpec.row_width`, the fields of :data:`vanet.generation.FIELDS`), recorded
-where ``recorded`` (K, W); ``moving`` (W,) the elements that tried a step in the last iteration
-(none: every element has stopped and its last state is recorded).
+(W,) int64, fresh (W,) bool (the state is not recorded yet), arrival (W,) (the first s with every
+required point at its target, nan before), θ(0) and free (W, m), the planners' anchors
+(W, n, :attr:`FlowSpec.anchor_width`), weights (W, n, l) and floors (W, n). ``rows`` (K, W, F) are
+the record rows of the K iterations (the fields of :data:`vanet.generation.FIELDS`, the points
+:attr:`FlowSpec.point_width` wide), recorded where ``recorded`` (K, W); ``moving`` () the number of
+elements that tried a step in the last iteration (0: every element has stopped and its last state
+is recorded).
 
 An element that has stopped keeps its state (it tries steps of size 0, never accepted), so running
 a chunk past the end changes nothing. The kinematics are computed at the state once per chunk and
@@ -35,27 +38,11 @@ from vanet.kernels.flow_equations import Flow
 from vanet.kernels.flow_kinematics import kinematics, select
 from vanet.kernels.flow_spec import FlowSpec
 
-
-def verdict(spec: FlowSpec, fl: Flow, steps: torch.Tensor, h: torch.Tensor, s: torch.Tensor):
-    """The status code each element would stop with now (-1: keep going), as the eager verdict.
-
-    Later tests win: converged over stationary over a trap over the step limit.
-    """
-    conv_code, stat_code, trap_code, limit_code, _ = spec.codes
-    tol, eta = spec.option("tol"), spec.option("eta")
-    conv = None
-    for err, optional in zip(fl.error, spec.optional):
-        ok = (err <= tol) | optional if not optional else torch.ones_like(err, dtype=torch.bool)
-        conv = ok if conv is None else conv & ok
-    assert conv is not None
-    zero = fl.delta <= spec.option("stationary_tol") * col.as_column(fl.slope.sum_e, s)
-    eta_h, eta_s = (h, s) if eta == 1.0 else (eta * h, eta * s)
-    stuck = (h > 0) & (eta_h < spec.option("min_step") * (1 + eta_s))
-    rest = fl.at_rest | stuck
-    code = torch.where(steps >= spec.option("max_steps"), limit_code, -1)
-    code = torch.where(rest & fl.blocked, trap_code, code)
-    code = torch.where((rest & ~fl.blocked) | zero, stat_code, code)
-    return torch.where(conv, conv_code, code)
+#: The verdict: ``verdict(error, optional, delta, sum_e, at_rest, blocked, steps, h, s, **options)
+#: -> (code, arrived)`` (:func:`vanet.generation.stop_rule.verdict`).
+Verdict = Callable[..., tuple[torch.Tensor, torch.Tensor]]
+#: The solver options the verdict takes (keyword arguments, from the spec's solver constants).
+VERDICT_OPTIONS = ("stop", "tol", "stationary_tol", "min_step", "eta", "max_steps")
 
 
 class _Fixed(NamedTuple):
@@ -79,12 +66,25 @@ def _fixed(spec: FlowSpec, theta0, free, anchors, weights, floors) -> _Fixed:
     )
 
 
-def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh, last: bool):
+def _iterate(
+    spec: FlowSpec,
+    judge: Verdict,
+    fx: _Fixed,
+    kin,
+    ys,
+    s,
+    h,
+    steps,
+    code,
+    fresh,
+    arrival,
+    last: bool,
+):
     """One iteration (module docstring); ``last``: the chunk's last (its kinematics not kept).
 
     Returns:
-        The new (kin, ys, s, h, steps, code, fresh), the record row (W, F) of the state it started
-        from, and the elements that tried a step.
+        The new (kin, ys, s, h, steps, code, fresh, arrival), the record row (W, F) of the state
+        it started from, and the elements that tried a step.
     """
     m = spec.m
     x = eq.points(spec, kin)
@@ -95,7 +95,13 @@ def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh, last
     row = [s, *sl.theta, *_flat(x), sl.V, *fl.E, *ys[m:], fl.A, fl.delta,
            *_flat(pl.targets), *_flat(pl.weights)]  # fmt: skip
     running = code == spec.codes[4]
-    done = verdict(spec, fl, steps, h, s)
+    optional = torch.tensor(spec.optional, device=s.device)
+    done, arrived = judge(
+        torch.stack([col.as_column(e, s) for e in fl.error], -1), optional,
+        col.as_column(fl.delta, s), col.as_column(sl.sum_e, s), fl.at_rest, fl.blocked, steps, h,
+        s, **{k: spec.option(k) for k in VERDICT_OPTIONS},
+    )  # fmt: skip
+    arrival = torch.where(running & arrived & torch.isnan(arrival), s, arrival)
     code = torch.where(running & (done >= 0), done, code)
     act = running & (done < 0)
     speed = None
@@ -128,28 +134,29 @@ def _iterate(spec: FlowSpec, fx: _Fixed, kin, ys, s, h, steps, code, fresh, last
         steps + ok.to(steps.dtype),
         code,
         ok,
+        arrival,
         col.stack(row, s),
         act,
     )
 
 
-def build(spec: FlowSpec) -> Callable[..., tuple[torch.Tensor, ...]]:
-    """The chunk function of ``spec``: :attr:`FlowSpec.chunk` iterations unrolled."""
+def build(spec: FlowSpec, judge: Verdict) -> Callable[..., tuple[torch.Tensor, ...]]:
+    """The chunk function of ``spec`` (:attr:`FlowSpec.chunk` iterations) with the verdict ``judge``."""
     m = spec.m
 
-    def chunk(y, s, h, steps, code, fresh, theta0, free, anchors, weights, floors):
+    def chunk(y, s, h, steps, code, fresh, arrival, theta0, free, anchors, weights, floors):
         fx = _fixed(spec, theta0, free, anchors, weights, floors)
         ys = col.columns(y)
         kin = kinematics(spec, eq.output(spec, ys[:m]))
         rows, recorded, act = [], [], fresh
         for k in range(spec.chunk):
             recorded.append(fresh)
-            kin, ys, s, h, steps, code, fresh, row, act = _iterate(
-                spec, fx, kin, ys, s, h, steps, code, fresh, k == spec.chunk - 1
+            kin, ys, s, h, steps, code, fresh, arrival, row, act = _iterate(
+                spec, judge, fx, kin, ys, s, h, steps, code, fresh, arrival, k == spec.chunk - 1
             )
             rows.append(row)
         return (
-            torch.stack(ys, -1), s, h, steps, code, fresh, torch.stack(rows),
+            torch.stack(ys, -1), s, h, steps, code, fresh, arrival, torch.stack(rows),
             torch.stack(recorded), act.sum(),
         )  # fmt: skip
 
