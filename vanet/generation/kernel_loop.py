@@ -71,7 +71,7 @@ def run(generator: Any, kernel, spec: FlowSpec, theta0, lambda0, progress: bool,
     state = [y, s, torch.zeros_like(s), steps, torch.full_like(steps, RUNNING)]
     state.append(torch.ones(b, dtype=torch.bool, device=theta0.device))
     state.append(torch.full_like(s, torch.nan))  # arrival
-    fixed_inputs = [theta0, (~fixed).to(theta0.dtype).contiguous(), *inputs(group, b, theta0)]
+    fixed_inputs = [theta0, (~fixed).to(theta0.dtype), *inputs(group, b, theta0)]
     whole = [state[3].clone(), state[4].clone(), state[6].clone()]  # steps, codes, arrivals
     rows = Rows(generator.solver.record, b, spec)
     return _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compact)
@@ -89,7 +89,7 @@ def resume(generator: Any, kernel, spec: FlowSpec, eager: Any, progress: bool, c
     group = generator.groups[0]
     state = [batch.y, batch.s, batch.h, batch.steps, batch.code, batch.fresh, batch.arrival]
     planned = [t.index_select(0, batch.ids) for t in inputs(group, b, theta0)]
-    fixed_inputs = [theta0, batch.free.contiguous(), *planned]
+    fixed_inputs = [theta0, batch.free, *planned]
     rows = Rows(generator.solver.record, b, spec)
     rows.seed(eager.record)
     whole = [eager.steps, eager.codes, eager.arrival]
@@ -102,6 +102,10 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
     ``whole``: the batch's steps, codes and arrivals, written where the set's elements leave it.
     """
     steps, codes, arrival = whole
+    # The kernel reads its inputs as dense row-major arrays (no strides are checked): an
+    # expanded θ(0) (stride 0 over the batch) is copied out first.
+    state = [t.contiguous() for t in state]
+    fixed_inputs = [t.contiguous() for t in fixed_inputs]
     bar = progress_bar(desc="generation", enabled=progress)
     try:
         while True:
