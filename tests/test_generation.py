@@ -28,7 +28,7 @@ from vanet.generation import (
 )
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.networks import ExactNetwork
-from vanet.planning.planners import BasePlanner, GoalPlanner, HoldPlanner
+from vanet.planning.fixed_targets import BasePlanner, GoalPlanner, HoldPlanner
 
 THETA0 = torch.full((5,), 0.3, dtype=torch.float64)  # the figures' start (configs/fig8a.yaml)
 GOAL = (-0.2, 0.6)
@@ -310,7 +310,11 @@ SETS = {
 def least_squares_run(arm, points, d_x, weights, lambda0):
     x0 = arm.points(THETA0[None], points)[0]
     planners = [
-        GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+        GoalPlanner(
+            tuple((x0[k] + d_x[k]).tolist()),
+            weight=tuple(weights[k].tolist()),
+            schedule="constant",  # the least-squares point (19) of a constant W
+        )
         for k in range(len(points))
     ]
     return generate(arm, points, planners, lambda0=lambda0, tol=1e-10)
@@ -590,7 +594,11 @@ def test_equilibrium_mode_ends_at_the_least_squares_point_of_the_path_mode(plana
     runs = []
     for mode in ("path", "equilibrium"):
         planners = [
-            GoalPlanner(tuple((x0[k] + d_x[k]).tolist()), weight=tuple(weights[k].tolist()))
+            GoalPlanner(
+                tuple((x0[k] + d_x[k]).tolist()),
+                weight=tuple(weights[k].tolist()),
+                schedule="constant",  # the least-squares point (19) of a constant W
+            )
             for k in range(n)
         ]
         runs.append(generate(planar5, SETS[name], planners, lambda0=1e6, tol=1e-10, mode=mode))
