@@ -127,13 +127,22 @@ def bounds(name: str, overrides, ref: Trajectory) -> Probe:
 
 def spread(make, ref: Trajectory) -> Probe:
     """The :class:`Probe` of ``ref``: ``make()`` gives a fresh (generator, θ(0))."""
+
+    def run(up: bool) -> Trajectory:
+        gen, theta0 = make()
+        return gen.run(moved(theta0, up))
+
+    return spread_of(run, ref)
+
+
+def spread_of(run, ref: Trajectory) -> Probe:
+    """The :class:`Probe` of ``ref``: ``run(up)`` gives the motion from θ(0) :func:`moved`."""
     out = dict.fromkeys(FIELDS, 0.0)
     stable, final, arrival = True, 0.0, 0.0
     steps = [ref.steps]
     statuses = [{st} for st in ref.status]
     for up in (True, False):
-        gen, theta0 = make()
-        other = gen.run(moved(theta0, up))
+        other = run(up)
         steps.append(other.steps)
         for seen, st in zip(statuses, other.status):
             seen.add(st)
@@ -327,3 +336,35 @@ def test_auto_runs_eager_without_a_cached_kernel_and_says_so():
     traj = gen.run(theta0)  # far shorter than a compile: never handed over
     assert traj.backend == "eager"
     assert "no kernel of this structure in the cache" in traj.backend_reason
+
+
+def test_solve_poses_takes_the_backend_and_keeps_its_answers(monkeypatch):
+    """solve_poses through ``backend: compiled`` (the kernel run op by op): the same retries,
+    kept answers and successes, and the kept motions within the eager ones' probes."""
+    from vanet.app.config import ArmConfig
+    from vanet.arms.virtual import VirtualPoint
+    from vanet.generation import flow_backend
+    from vanet.generation.pose_solve import POSE_SOLVER, pose_goals, solve_poses
+
+    arm = load_config(CONFIGS / "arms" / "iiwa14_pose.yaml", ArmConfig).build()
+    lim = arm.limits()
+    draw = torch.rand(1024, 7, generator=torch.Generator().manual_seed(2026), dtype=torch.float64)
+    p, r = arm.frames(
+        lim[:, 0] + draw[[266, 545, 754]] * (lim[:, 1] - lim[:, 0]), [VirtualPoint(7)]
+    )
+    # goals 266, 545, 754 of tests/test_pose.py: one reached, one retry kept, one retry refused
+    goals = pose_goals(p[:, 0], r[:, 0])
+    ready = torch.tensor([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], dtype=torch.float64)
+    eager = dataclasses.replace(POSE_SOLVER, backend="eager")
+    ref = solve_poses(arm, goals, ready, solver=eager)
+    probe = spread_of(
+        lambda up: solve_poses(arm, goals, moved(ready, up), solver=eager).trajectory,
+        ref.trajectory,
+    )
+    monkeypatch.setattr(flow_backend, "compile_now", _uncompiled)
+    got = solve_poses(arm, goals, ready, solver=dataclasses.replace(eager, backend="compiled"))
+    assert got.trajectory.backend == "compiled" and ref.trajectory.backend == "eager"
+    assert bool(got.retried.any()) and bool(got.kept.any())  # both of the retry's branches
+    for k in ("retried", "kept", "success"):
+        assert torch.equal(getattr(got, k), getattr(ref, k)), k
+    assert_same_motion(ref.trajectory, got.trajectory, probe)
