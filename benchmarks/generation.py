@@ -66,7 +66,10 @@ def cpu_time(fn, repeats: int = 3):
 
 
 def config(name: str, overrides=()) -> tuple[GenerateConfig, Generator, torch.Tensor]:
-    cfg = load_config(ROOT / "configs" / f"{name}.yaml", GenerateConfig, list(overrides))
+    """The config's run, on the eager loop unless ``overrides`` say otherwise (``auto`` would take
+    a kernel another section put into the cache)."""
+    every = ["generation.solver.backend=eager", *overrides]
+    cfg = load_config(ROOT / "configs" / f"{name}.yaml", GenerateConfig, every)
     gen, theta0 = build(cfg)
     return cfg, gen, theta0
 
@@ -78,7 +81,8 @@ def variant(gen: Generator, **solver) -> Generator:
 
 
 def load_before(rev: str):
-    """``vanet/generation.py`` of revision ``rev`` as a module (None if it has no such file)."""
+    """``vanet/generation.py`` of revision ``rev`` as a module (None if it has no such file, or if
+    it no longer imports against today's package: the package was re-laid out since 64bbaa8)."""
     shown = subprocess.run(
         ["git", "show", f"{rev}:vanet/generation.py"], cwd=ROOT, capture_output=True, text=True
     )
@@ -86,7 +90,11 @@ def load_before(rev: str):
         return None
     module = types.ModuleType("vanet_generation_before")
     sys.modules[module.__name__] = module
-    exec(compile(shown.stdout, f"{rev}:vanet/generation.py", "exec"), module.__dict__)
+    try:
+        exec(compile(shown.stdout, f"{rev}:vanet/generation.py", "exec"), module.__dict__)
+    except ImportError as exc:
+        print(f"--before {rev}: left out, it does not import today ({exc})", file=sys.stderr)
+        return None
     return module
 
 
@@ -171,7 +179,7 @@ def headline(before) -> list[str]:
         cfg, gen, theta0 = config(name, overrides)
         b = theta0.shape[0]
         solvers = {
-            "this branch (path, default)": gen,
+            "this branch (path, default, eager)": gen,
             "equilibrium mode": variant(gen, mode="equilibrium"),
             "path, compiled": variant(gen, backend="compiled"),
             "equilibrium, compiled": variant(gen, mode="equilibrium", backend="compiled"),
@@ -204,20 +212,23 @@ def headline(before) -> list[str]:
                 theta, its, steps = res.solutions[:, 0], res.iterations, "-"
             else:
                 theta = res.theta[:, -1]
-                its = counts[label][0]
+                its = counts[label][0]  # 0 for the compiled loop (no eager iteration)
                 steps = f"{int(res.steps.median())} / {int(res.steps.max())}"
             ok, outside = success(cfg, theta)
+            per = f"{1e3 * seconds / its:.2f}" if its else "–"
             emit(
                 rows,
-                f"| {work} | {label} | {seconds:.3f} | {1e3 * seconds / b:.3f} | {its} | "
-                f"{1e3 * seconds / its:.2f} | {steps} | {ok:.1%} | {outside} |",
+                f"| {work} | {label} | {seconds:.3f} | {1e3 * seconds / b:.3f} | {its or '–'} | "
+                f"{per} | {steps} | {ok:.1%} | {outside} |",
             )
         line = f"- {work}: this branch / PseudoInverseIK "
         line += (
-            f"{med['this branch (path, default)'] / med['PseudoInverseIK']:.2f}x" if peer else "-"
+            f"{med['this branch (path, default, eager)'] / med['PseudoInverseIK']:.2f}x"
+            if peer
+            else "-"
         )
         if before is not None:
-            line += f"; this branch / before {med['this branch (path, default)'] / med[f'before ({BASE})']:.2f}x"
+            line += f"; this branch / before {med['this branch (path, default, eager)'] / med[f'before ({BASE})']:.2f}x"
         line += (
             f"; equilibrium mode / PseudoInverseIK {med['equilibrium mode'] / med['PseudoInverseIK']:.2f}x"
             if peer
@@ -399,7 +410,7 @@ torch.set_num_threads(1)
 from vanet.app.recipes.generate_recipe import GenerateConfig, build
 from vanet.app.config import load_config
 cfg = load_config(sys.argv[1], GenerateConfig, ["generation.random_goals=10000",
-                  "generation.solver.record=" + sys.argv[2]])
+                  "generation.solver.record=" + sys.argv[2], "generation.solver.backend=eager"])
 gen, theta0 = build(cfg)
 def kb(key):
     with open("/proc/self/status") as status:

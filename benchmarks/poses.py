@@ -82,6 +82,11 @@ def goals_of(arm: ChainArm, b: int, seed: int) -> tuple[torch.Tensor, torch.Tens
     return p[:, 0], r[:, 0]
 
 
+#: The compiled row's label (the rows after it run on the same kernel: weights, floors and λ(0)
+#: are inputs of the kernel).
+COMPILED = "vanet `solve_poses`, defaults, compiled (solver.backend: compiled)"
+
+
 def vanet_solve(arm, p, r, theta0, **options):
     """:func:`vanet.generation.pose_solve.solve_poses` on all goals in one batch."""
     sol = solve_poses(arm, pose_goals(p, r), theta0, **options)
@@ -91,14 +96,16 @@ def vanet_solve(arm, p, r, theta0, **options):
     return sol.theta, steps, sol
 
 
-def earlier_retry(arm, p, r, theta0):
+def earlier_retry(arm, p, r, theta0, solver=POSE_SOLVER):
     """The retry before 2026-12-22, by the library's rule with 3× w_R only: the better kept."""
     goals = pose_goals(p, r)
 
     def motion(factor: float, idx: torch.Tensor | None) -> Trajectory:
         which = slice(None) if idx is None else idx
         weight = (1.0, 0.1 * factor)  # λ(0) stays solve_poses' 100 in the retry
-        return solve_poses(arm, goals[which], theta0, weight=weight, retry=None).trajectory
+        return solve_poses(
+            arm, goals[which], theta0, weight=weight, solver=solver, retry=None
+        ).trajectory
 
     run = retry_misses(motion, PoseRetry())
     steps = max(int(t.steps.max()) for t in (run.first, run.retry) if t is not None)
@@ -228,22 +235,25 @@ def main(b: int = 1024) -> int:
     robot = rtb_robot()
     head = (
         "vanet `solve_poses`, defaults (w_R = 0.1 N·m/rad, one retry from θ(0) at 3× w_R and "
-        "3× λ(0))"
+        "3× λ(0)), eager (solver.backend: eager)"
     )
+    eager = dataclasses.replace(POSE_SOLVER, backend="eager")
     compiled = dataclasses.replace(POSE_SOLVER, backend="compiled")
     vanet_solve(arm, p[:2], r[:2], theta0, solver=compiled)  # compiles (or loads) its kernel
     solvers = {
-        head: lambda: vanet_solve(arm, p, r, theta0),
-        "vanet `solve_poses`, defaults, compiled (solver.backend: compiled)": lambda: vanet_solve(
-            arm, p, r, theta0, solver=compiled
+        head: lambda: vanet_solve(arm, p, r, theta0, solver=eager),
+        COMPILED: lambda: vanet_solve(arm, p, r, theta0, solver=compiled),
+        "vanet, the earlier retry (3× w_R only), compiled": lambda: earlier_retry(
+            arm, p, r, theta0, compiled
         ),
-        "vanet, the earlier retry (3× w_R only)": lambda: earlier_retry(arm, p, r, theta0),
-        "vanet, no retry (w_R = 0.1)": lambda: vanet_solve(arm, p, r, theta0, retry=None),
-        "vanet, no retry, w_R = 0.3": lambda: vanet_solve(
-            arm, p, r, theta0, retry=None, weight=(1.0, 0.3)
+        "vanet, no retry (w_R = 0.1), compiled": lambda: vanet_solve(
+            arm, p, r, theta0, solver=compiled, retry=None
         ),
-        "vanet, no retry, w_R = 0.1, schedule floor 1e-5 (the earlier default)": lambda: (
-            vanet_solve(arm, p, r, theta0, retry=None, min_distance=1e-5)
+        "vanet, no retry, w_R = 0.3, compiled": lambda: vanet_solve(
+            arm, p, r, theta0, solver=compiled, retry=None, weight=(1.0, 0.3)
+        ),
+        "vanet, no retry, w_R = 0.1, schedule floor 1e-5 (the earlier default), compiled": lambda: (
+            vanet_solve(arm, p, r, theta0, solver=compiled, retry=None, min_distance=1e-5)
         ),
         "pytorch-kinematics PseudoInverseIK (pose)": lambda: pk_solve(arm, p, r, theta0),
         "roboticstoolbox ik_LM (pose; random restarts after a miss)": lambda: rtb_solve(
@@ -282,7 +292,7 @@ def main(b: int = 1024) -> int:
                 f"kept for {int(sol.kept.sum())} (better by max(mm / 1, ° / 1)); the retry's "
                 f"statuses {statuses(sol.retry)}.\n"
             )
-        if label in (head, "vanet, no retry (w_R = 0.1)") and not bool(ok.all()):
+        if label in (head, "vanet, no retry (w_R = 0.1), compiled") and not bool(ok.all()):
             tables += f"\n### Failures: {label}\n\n" + "\n".join(failure_table(arm, sol, ok))
             tables += "\n"
     held_out = ""
@@ -290,12 +300,12 @@ def main(b: int = 1024) -> int:
         print(f"held out: seed {seed}", file=sys.stderr)
         hp, hr = goals_of(arm, b, seed)
         c = time.process_time()
-        theta, _, sol = vanet_solve(arm, hp, hr, theta0)
+        theta, _, sol = vanet_solve(arm, hp, hr, theta0, solver=compiled)
         cpu = time.process_time() - c
         dist, ang, outside = judge(arm, theta, hp, hr)
         ok = (dist <= POS_TOL) & (ang <= ROT_TOL) & ~outside
         held_out += (
-            f"- Held out (the retry's rule was chosen on seeds 2026, 2027, 7 and 11): {head} on "
+            f"- Held out (the retry's rule was chosen on seeds 2026, 2027, 7 and 11): {COMPILED} on "
             f"{len(hp)} goals of seed {seed}: {100 * float(ok.double().mean()):.1f}% within 1 mm "
             f"and 1° ({int(sol.retried.sum())} retried, {int(sol.kept.sum())} retry answers "
             f"kept), {int(outside.sum())} outside the limits, {1000 * cpu / len(hp):.1f} ms CPU "
@@ -322,7 +332,9 @@ def main(b: int = 1024) -> int:
         f"run). {b} goals: flange poses of postures uniform within the limits (seed {SEED}); "
         f"θ(0) = {list(THETA0)} rad for every solver and every vanet motion (the retry "
         "included); success by vanet's FK. vanet's iterations: accepted steps of the longest "
-        "motion.\n\n"
+        "motion. The first vanet row runs the eager loop, every other vanet row (and the "
+        "held-out seeds) the compiled kernel of the same structure, warm (its compile before "
+        "the timings); both end at the flow's rest (solver.stop: rest, the default).\n\n"
     )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(note + "\n".join(lines) + "\n\n" + extra + held_out + tables)
