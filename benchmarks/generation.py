@@ -535,7 +535,18 @@ def main() -> None:
         growth()
         return
     if args.kernels:
-        write_results("generation_kernels", generation_kernels.sections(growth_run))
+        head = [
+            "# Generation benchmarks: the compiled kernels",
+            "",
+            f"`python benchmarks/generation.py --kernels` on {machine()}, {os.cpu_count()} cores "
+            f"shared with other work (load average {os.getloadavg()[0]:.1f} at the start), torch "
+            f"{torch.__version__}, one thread, float64, CPU; CPU time of this process unless "
+            "said. Every run ends at the flow's rest (solver.stop: rest, the default) unless its "
+            "label says stop goal.",
+        ]
+        generation_kernels.sections(
+            growth_run, lambda lines: write_results("generation_kernels", head + lines)
+        )
         return
     before = load_before(args.before) if args.before != "none" else None
     load = os.getloadavg()[0]

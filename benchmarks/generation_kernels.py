@@ -78,7 +78,7 @@ def cold() -> list[str]:
     for label, name, overrides in COLD:
         gen, theta0 = generator(name, overrides, "compiled")
         before = {e.path for e in cache.entries()}
-        gen.run(theta0[:1])
+        gen.run(theta0)  # the config's batch (one kernel serves every size)
         new = [e for e in cache.entries() if e.path not in before]
         sidecar = json.loads(new[0].path.with_suffix(".json").read_text()) if new else {}
         emit(
@@ -285,31 +285,38 @@ def growth_compiled(growth_run) -> list[str]:
     return rows
 
 
-def sections(growth_run) -> list[str]:
-    """Every section of this module, measured now."""
+def sections(growth_run, done=None) -> list[str]:
+    """Every section of this module, measured now; ``done(lines)`` after each (partial results)."""
     use_temporary_cache()
-    out = ["", "## Compiled kernels: cold compile per structure and mode", ""]
-    out += [
-        "CPU time of this process and of the C++ compiler (the cache's record of the compile), "
-        "one thread; 'ops per iteration': the torch operations one iteration traces to (what "
-        "export and inductor process).",
-        "",
+    parts = [
+        ("Compiled kernels: warm runs beside the eager loop", [], warm),
+        (
+            "Compiled kernels: cold compile per structure and mode",
+            [
+                "CPU time of this process and of the C++ compiler (the cache's record of the "
+                "compile), one thread; 'ops per iteration': the torch operations one iteration "
+                "traces to (what export and inductor process).",
+                "",
+            ],
+            cold,
+        ),
+        (
+            "Compiled kernels: a second process",
+            [
+                "A fresh `python` running the command with the kernel in the cache: seconds from "
+                "the command's start to its first kernel call (interpreter, imports, config, "
+                "loading the kernel), and the whole command (pictures and files included).",
+                "",
+            ],
+            second_process,
+        ),
+        ("The tail: time with few goals still moving", [], tail),
+        ("Where a compiled Fig. 8(a) solve's time goes", [], where_time_goes),
+        ("Cost growth with the compiled kernel", [], lambda: growth_compiled(growth_run)),
     ]
-    out += cold()
-    out += ["", "## Compiled kernels: a second process", ""]
-    out += [
-        "A fresh `python` running the command with the kernel in the cache: seconds from the "
-        "command's start to its first kernel call (interpreter, imports, config, loading the "
-        "kernel), and the whole command (pictures and files included).",
-        "",
-    ]
-    out += second_process()
-    out += ["", "## Compiled kernels: warm runs beside the eager loop", ""]
-    out += warm()
-    out += ["", "## The tail: time with few goals still moving", ""]
-    out += tail()
-    out += ["", "## Where a compiled Fig. 8(a) solve's time goes", ""]
-    out += where_time_goes()
-    out += ["", "## Cost growth with the compiled kernel", ""]
-    out += growth_compiled(growth_run)
+    out: list[str] = []
+    for title, intro, measure in parts:
+        out += ["", f"## {title}", "", *intro, *measure()]
+        if done is not None:
+            done(out)
     return out

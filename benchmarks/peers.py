@@ -288,7 +288,8 @@ def mink_model(name: str):
 def mink_solve(s: Setup, goals, starts) -> Outcome:
     """mink's differential IK, one goal at a time: a position ``FrameTask`` on the tip's site and
     the joint limits (``ConfigurationLimit``), one QP (daqp) per step of dt = 1, from the start
-    until the tip is within 1 mm (at most :data:`MINK_ITERATIONS` steps)."""
+    until the tip is within 1 mm (at most :data:`MINK_ITERATIONS` steps, or until daqp finds the
+    QP infeasible: the goal's answer is where the loop stands)."""
     import mink
 
     model = mink_model(s.name)
@@ -309,7 +310,10 @@ def mink_solve(s: Setup, goals, starts) -> Outcome:
                 reached = np.linalg.norm(config.data.site("tip").xpos - target) <= TOL
                 if reached or k == MINK_ITERATIONS:
                     break
-                vel = mink.solve_ik(config, [task], 1.0, "daqp", limits=limits)
+                try:
+                    vel = mink.solve_ik(config, [task], 1.0, "daqp", limits=limits)
+                except mink.exceptions.NoSolutionFound:  # an infeasible QP ends mink's answer
+                    break
                 config.integrate_inplace(vel, 1.0)
                 jump = max(jump, float(np.abs(config.q - last).max()))
                 last = config.q.copy()

@@ -158,7 +158,8 @@ MINK_ITERATIONS = 200
 def mink_solve(p, r, theta0):
     """mink's differential IK goal by goal: a ``FrameTask`` on the flange's site with position
     cost 1 and orientation cost 0.1 (vanet's w_p and w_R), the joint limits, one QP (daqp) per
-    step of dt = 1 from θ(0) until within 1 mm and 1° (at most :data:`MINK_ITERATIONS` steps)."""
+    step of dt = 1 from θ(0) until within 1 mm and 1° (at most :data:`MINK_ITERATIONS` steps, or
+    until daqp finds the QP infeasible: the goal's answer is where the loop stands)."""
     import mink
     import mujoco
 
@@ -182,7 +183,10 @@ def mink_solve(p, r, theta0):
                 np.linalg.norm(site.xpos - pi) <= POS_TOL and angle <= ROT_TOL
             ) or k == MINK_ITERATIONS:
                 break
-            vel = mink.solve_ik(config, [task], 1.0, "daqp", limits=limits)
+            try:
+                vel = mink.solve_ik(config, [task], 1.0, "daqp", limits=limits)
+            except mink.exceptions.NoSolutionFound:  # the QP is infeasible: mink's answer ends
+                break
             config.integrate_inplace(vel, 1.0)
         out.append(config.q.copy())
         iters = max(iters, k)
