@@ -1,8 +1,9 @@
 """Trajectory-generation speed, steps and storage (issue #14), before and after, in one run.
 
 Run: ``python benchmarks/generation.py`` (about half an hour on 2 shared cores, the kernels'
-compiles included; ``--kernels``: only the compiled kernels' sections). Writes
-``benchmarks/results/generation.md``.
+compiles included; ``--kernels``: only the compiled kernels' sections, into
+``benchmarks/results/generation_kernels.md``). Writes ``--out`` (the committed table:
+``benchmarks/results/generation.md``).
 
 1. Headline: the planar 5-link arm (configs/fig8a.yaml, ``random_goals=1024``), the iiwa 14
    (configs/iiwa14_random.yaml, ``random_goals=1024``) and one Fig. 8(a) solve, each from its
@@ -26,7 +27,6 @@ compiles included; ``--kernels``: only the compiled kernels' sections). Writes
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
@@ -38,7 +38,7 @@ import types
 
 import generation_kernels
 import torch
-from _common import ROOT, emit, machine, write_results
+from _common import ROOT, emit, machine, parser, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes.generate_recipe import GenerateConfig, build
@@ -521,15 +521,17 @@ def growth() -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", default=BASE, help="git revision of the 'before' generator")
-    parser.add_argument(
+    args_parser = parser("generation", __doc__)
+    args_parser.add_argument(
+        "--before", default=BASE, help="git revision of the 'before' generator"
+    )
+    args_parser.add_argument(
         "--kernels", action="store_true", help="only the compiled kernels' sections"
     )
-    parser.add_argument(
+    args_parser.add_argument(
         "--growth", action="store_true", help="only the cost-growth tables (a minute), to stdout"
     )
-    args = parser.parse_args()
+    args = args_parser.parse_args()
     torch.set_num_threads(1)
     if args.growth:
         growth()
@@ -585,7 +587,7 @@ def main() -> None:
     ]
     body += growth()
     body += generation_kernels.sections(growth_run)
-    write_results("generation", head + body)
+    write_results("generation", head + body, args.out)
 
 
 if __name__ == "__main__":

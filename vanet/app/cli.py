@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import math
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from types import ModuleType
 
-from vanet.errors import ConfigError, VanetError
+from vanet.app import signals
+from vanet.errors import VanetError
 
 #: Command name -> module. Modules not present (yet) are left out of the parser.
 COMMANDS = {
@@ -54,87 +53,13 @@ def one_line(message: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
 
 
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """An argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def add_config_arguments(
-    p: argparse.ArgumentParser,
-    out: bool = True,
-    default: str | None = None,
-    example: str = "name=mine",
-) -> None:
-    """CONFIG (positional or ``--config``), ``--set`` overrides and ``--out``: the shared arguments.
-
-    Read the chosen file with :func:`config_path`.
-
-    Args:
-        p: The command's parser.
-        out: Whether the command writes a run directory (``--out``).
-        default: The config used when none is given.
-        example: A valid override of this command's configs, shown in the help of ``--set``.
-    """
-    help_text = "YAML config file" + (f" (default: {default})" if default else "")
-    p.add_argument("config", nargs="?", default=None, help=help_text)
-    p.add_argument("--config", dest="config_option", metavar="CONFIG", help="same as CONFIG")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help=f"override a config value, e.g. --set {example} (repeatable; the value is YAML)",
-    )
-    if out:
-        p.add_argument(
-            "--out",
-            default=None,
-            help="the run directory (default: runs/<name>/): a new or empty directory, or a "
-            "previous vanet run, whose files (only those) are replaced",
-        )
-
-
-def config_path(args: argparse.Namespace, default: str | Path | None = None) -> str:
-    """The config file named by CONFIG or ``--config`` (else ``default``).
-
-    A relative ``default`` is looked up in the current directory, then beside the package (the
-    repository's ``configs/``), so the scripts work from any directory of a checkout.
-    """
-    path = args.config_option or args.config
-    if path is None and default is not None:
-        path = default
-        beside = Path(__file__).resolve().parents[2] / default
-        if not Path(default).is_file() and beside.is_file():
-            path = beside
-    if path is None:
-        raise ConfigError("no config given: pass CONFIG or --config CONFIG")
-    return str(path)
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with one subparser per available command."""
     parser = Parser(
         prog="vanet",
         description=__doc__.splitlines()[0],
-        epilog="exit status: 0 done, 2 refused (one line on stderr says why), 130 interrupted",
+        epilog="exit status: 0 done, 2 refused or failed (one line on stderr says why), 130 "
+        "interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up (SIGHUP)",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, module in available_commands().items():
@@ -159,13 +84,47 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     module = importlib.import_module(COMMANDS[args.command])
     try:
-        return int(module.run(args))
+        with signals.installed():  # SIGTERM and SIGHUP unwind as Ctrl-C does: staging is removed
+            return int(module.run(args))
     except VanetError as exc:
-        print(f"vanet: error: {one_line(str(exc))}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("vanet: interrupted", file=sys.stderr)
-        return 130
+        return fail(str(exc))
+    except KeyboardInterrupt as exc:
+        what = "interrupted" if signals.exit_status(exc) == 130 else f"terminated ({exc})"
+        print(f"vanet: {what}", file=sys.stderr)
+        return signals.exit_status(exc)
+    except MemoryError:
+        return fail(OUT_OF_MEMORY)
+    except RuntimeError as exc:
+        if not out_of_memory(exc):
+            raise
+        return fail(f"{OUT_OF_MEMORY} ({_first_line(exc)})")
+    except OSError as exc:  # the machine, not vanet: a file that cannot be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        return fail(f"{where}{exc.strerror or exc}")
+
+
+#: The line for an allocation that failed.
+OUT_OF_MEMORY = (
+    "out of memory: the run needs more memory than this machine has free; ask for fewer goals, "
+    "postures or samples"
+)
+
+
+def fail(message: str) -> int:
+    """Print ``vanet: error: <message>`` as one line on stderr; the exit status 2."""
+    print(f"vanet: error: {one_line(message)}", file=sys.stderr)
+    return 2
+
+
+def out_of_memory(exc: BaseException) -> bool:
+    """Whether ``exc`` is torch's (or the C++ runtime's) failure to allocate memory."""
+    text = str(exc)
+    return "can't allocate memory" in text or "bad_alloc" in text or "not enough memory" in text
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0][:200] if lines else type(exc).__name__
 
 
 if __name__ == "__main__":

@@ -3,9 +3,9 @@
 Every config file is a mapping checked against a dataclass schema: unknown keys, missing keys, wrong
 types and invalid values are refused with one line naming the file, the key and the reason
 (:class:`~vanet.errors.ConfigError`). Floats may be written as expressions of ``pi`` (``pi/6``,
-``-pi``). A section may name another YAML file instead of a mapping (``arm: arms/planar5.yaml``),
-resolved relative to the including file. Command-line overrides are ``key.sub=value`` strings whose
-value is read as YAML.
+``-pi``). Where the values come from — YAML read strictly, included files, ``--set`` overrides
+(``key.sub=value``, the value read as YAML), and paths relative to the file that gives them — is
+:mod:`vanet.app.config_sources`.
 
 The shared sections live here (:class:`ArmConfig`, :class:`PointConfig`, :class:`SceneConfig`); each
 command's run (:mod:`vanet.app.recipes`) defines its own top-level schema from them. A section converts;
@@ -23,15 +23,15 @@ import types
 import typing
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, Literal, TypeVar, Union
+from typing import Any, ClassVar, Literal, TypeVar, Union
 
 import torch
-import yaml
 
+from vanet.app.config_sources import PathKey, apply_overrides, included, read_yaml
 from vanet.arms.link import Link
 from vanet.arms.planar import PlanarArm
 from vanet.arms.virtual import VirtualArmSet, VirtualPoint
-from vanet.errors import ArgumentError, ArmError, ConfigError
+from vanet.errors import ArgumentError, ArmError, ConfigError, ParameterError
 from vanet.io import dump_yaml, to_dict  # noqa: F401 - the resolved config as data and YAML
 from vanet.limits import MAX_MAGNITUDE
 
@@ -39,8 +39,6 @@ T = TypeVar("T")
 _PI_EXPR = re.compile(r"^[-+*/ ().0-9e]*(pi)?[-+*/ ().0-9e]*$")
 #: Integers in configs are counts, seeds and indices: they must fit in a signed 64-bit integer.
 _INT_BOUND = 2**63
-#: libyaml's safe loader where PyYAML has it (same documents, ~10x faster), else PyYAML's.
-_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: What a run name may be: it names the directory ``runs/<name>/``.
 _NAME = re.compile(r"[^/\\\x00-\x1f.][^/\\\x00-\x1f]*")
 
@@ -122,7 +120,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
         if value not in args:
             choices = ", ".join(repr(a) for a in args)
             raise ValueError(f"{key}: must be one of {choices}, got {value!r}")
-        return value
+        return args[args.index(value)]  # the schema's own value (not a Located string)
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return _build(tp, value, key, base)
     if tp is float:
@@ -140,7 +138,7 @@ def _convert(tp: Any, value: Any, key: str, base: Path | None) -> Any:
     if tp is str:
         if not isinstance(value, str):
             raise ValueError(f"{key}: expected a string, got {value!r}")
-        return value
+        return str(value)
     if origin in (tuple, list):
         if not isinstance(value, (list, tuple)):
             raise ValueError(f"{key}: expected a list, got {value!r}")
@@ -167,11 +165,11 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
     """Build dataclass ``cls`` from a mapping (or an included YAML file's mapping)."""
     if isinstance(value, str) and hasattr(cls, "from_string"):
         value = cls.from_string(value, key)  # type: ignore[attr-defined]
-    elif isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
-        path = (base / value).resolve()
+    elif (path := included(value, base)) is not None:
         if not path.is_file():
-            raise ValueError(f"{key}: included file {value!r} not found (looked in {base})")
-        value = read_yaml(path)
+            where = getattr(value, "base", base)
+            raise ValueError(f"{key}: included file {value!r} not found (looked in {where})")
+        value, base = read_yaml(path), path.parent  # its paths are relative to it
     if not isinstance(value, Mapping):
         raise ValueError(f"{key or 'config'}: expected a mapping, got {value!r}")
     hints = typing.get_type_hints(cls)
@@ -181,9 +179,13 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         if k not in fields:
             raise ValueError(f"{prefix}{k}: unknown key (expected one of: {', '.join(fields)})")
     kwargs = {}
+    paths: dict[str, PathKey] = getattr(cls, "PATHS", {})
     for name, f in fields.items():
         if name in value:
-            kwargs[name] = _convert(hints[name], value[name], f"{prefix}{name}", base)
+            item = value[name]
+            if name in paths and isinstance(item, str):
+                item = paths[name].resolve(item, f"{prefix}{name}", base)
+            kwargs[name] = _convert(hints[name], item, f"{prefix}{name}", base)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ValueError(f"{prefix}{name}: missing required key")
     try:
@@ -191,78 +193,16 @@ def _build(cls: type[T], value: Any, key: str, base: Path | None) -> T:
         check = getattr(obj, "check", None)
         if check is not None:
             check()
-    except ArmError as exc:
+    except ArmError as exc:  # an arm's own message names its part: "key: message"
+        raise ValueError(f"{key or 'config'}: {exc}") from exc
+    except ArgumentError as exc:
+        field = re.split(r"[.\[]", exc.argument, maxsplit=1)[0]
+        if field in fields:  # the record names its field: "key.field[.sub]: reason"
+            raise ValueError(f"{prefix}{exc.argument}: {exc.reason}") from exc
         raise ValueError(f"{key or 'config'}: {exc}") from exc
     except ValueError as exc:
-        msg = str(exc)
-        head = re.split(r"[.\[:]", msg, maxsplit=1)[0]
-        if head in fields:  # "field: reason" -> "key.field: reason"
-            raise ValueError(f"{prefix}{msg}") from exc
-        raise ValueError(f"{key or 'config'}: {msg}") from exc
+        raise ValueError(f"{key or 'config'}: {exc}") from exc
     return obj
-
-
-def read_yaml(path: Path) -> Any:
-    """The YAML document at ``path``; ConfigError (one line) if unreadable or not YAML."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            return yaml.load(fh, Loader=_LOADER)  # noqa: S506 - a safe loader
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file (YAML must be UTF-8)") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}:{where} not valid YAML") from exc
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from exc
-
-
-def _inline(node: Any, key: str, base: Path | None) -> Any:
-    """Replace an included YAML file name at ``node[key]`` by its mapping, so overrides reach it."""
-    value = node[key]
-    if isinstance(value, str) and value.endswith((".yaml", ".yml")) and base is not None:
-        path = (base / value).resolve()
-        if path.is_file():
-            node[key] = read_yaml(path)
-    return node[key]
-
-
-def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = None) -> dict:
-    """Apply ``a.b.c=value`` overrides (value parsed as YAML) to a nested mapping, in place.
-
-    Sections given as included files (relative to ``base``) are inlined first.
-    """
-    for item in overrides:
-        if "=" not in item:
-            raise ConfigError(f"--set {item}: expected key=value")
-        path, raw = item.split("=", 1)
-        keys = path.strip().split(".")
-        node = data
-        for k in keys[:-1]:
-            if isinstance(node, list) and k.isdigit() and int(k) < len(node):
-                node = node[int(k)]
-            elif (
-                isinstance(node, dict)
-                and k in node
-                and isinstance(_inline(node, k, base), (dict, list))
-            ):
-                node = node[k]
-            elif isinstance(node, dict) and k not in node:
-                node = node.setdefault(k, {})
-            else:
-                raise ConfigError(f"--set {item}: {k!r} is not a section")
-        last = keys[-1]
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            raise ConfigError(f"--set {item}: the value {raw!r} is not valid YAML") from None
-        if isinstance(node, list):
-            if not (last.isdigit() and int(last) < len(node)):
-                raise ConfigError(f"--set {item}: {last!r} is not an index of the list")
-            node[int(last)] = value
-        else:
-            node[last] = value
-    return data
 
 
 def load_config(path: str | Path, cls: type[T], overrides: Iterable[str] = ()) -> T:
@@ -308,7 +248,12 @@ def built(factory: Callable[..., T], *args: Any, key: str = "", **kwargs: Any) -
         return factory(*args, **kwargs)
     except ArgumentError as exc:
         where = f"{key}.{exc.argument}" if key else exc.argument
-        raise ValueError(f"{where}: {exc.reason}") from exc
+        raise ParameterError(f"{where}: {exc.reason}") from exc
+
+
+def _link_default(name: str) -> Any:
+    """The default of :class:`~vanet.arms.Link`'s argument ``name``."""
+    return next(f.default for f in dataclasses.fields(Link) if f.name == name)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -316,10 +261,10 @@ class LinkConfig:
     """One link: length [m], mass [kg], centre of mass [m], inertia [kg m^2], limits [rad]."""
 
     length: float
-    mass: float = 1.0
-    com: float | None = None
-    inertia: float | None = None
-    limits: tuple[float, float] = (-math.pi, math.pi)
+    mass: float = _link_default("mass")  # the library's defaults, not a copy of them
+    com: float | None = _link_default("com")
+    inertia: float | None = _link_default("inertia")
+    limits: tuple[float, float] = _link_default("limits")
 
     def check(self) -> None:
         """The :class:`~vanet.arms.Link` checks its parameters."""
@@ -344,6 +289,9 @@ class ArmConfig:
         orientation: Task coordinates include the link angle (l = 3) instead of position only.
     """
 
+    #: ``urdf`` names a file relative to the config that gives it, or a bundled URDF.
+    PATHS: ClassVar[dict[str, PathKey]] = {"urdf": PathKey(bundled=True)}
+
     links: tuple[LinkConfig, ...] = ()
     name: str = "arm"
     backend: Literal["analytic", "urdf"] = "analytic"
@@ -354,9 +302,9 @@ class ArmConfig:
     def check(self) -> None:
         """Refuse an empty planar chain and the URDF backend without a URDF."""
         if self.backend == "analytic" and not self.links:
-            raise ValueError("links: an analytic arm needs at least one link")
+            raise ParameterError("links: an analytic arm needs at least one link")
         if self.backend == "urdf" and self.urdf is None:
-            raise ValueError("urdf: the urdf backend needs a URDF file")
+            raise ParameterError("urdf: the urdf backend needs a URDF file")
         if self.backend == "urdf":
             self.build()  # a missing or broken URDF is a config error
 
@@ -404,21 +352,23 @@ class PointConfig:
         """Read ``end-effector`` / ``end``."""
         if value in ("end-effector", "end"):
             return {"link": -1}
-        raise ValueError(f"{key}: unknown point {value!r} (use end-effector, {{joint: j}}, ...)")
+        raise ParameterError(
+            f"{key}: unknown point {value!r} (use end-effector, {{joint: j}}, ...)"
+        )
 
     def check(self) -> None:
         """Exactly one of link, joint and midpoint."""
         given = [k for k in ("link", "joint", "midpoint") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of link, joint, midpoint")
+            raise ParameterError("give exactly one of link, joint, midpoint")
         if self.joint is not None and self.joint < 2:
-            raise ValueError(f"joint: must be >= 2 (joint 1 is at the base), got {self.joint}")
+            raise ParameterError(f"joint: must be >= 2 (joint 1 is at the base), got {self.joint}")
         if self.link is not None and self.link != -1 and self.link < 1:
-            raise ValueError(f"link: must be >= 1, got {self.link}")
+            raise ParameterError(f"link: must be >= 1, got {self.link}")
         if self.midpoint is not None and self.midpoint < 1:
-            raise ValueError(f"midpoint: must be >= 1, got {self.midpoint}")
+            raise ParameterError(f"midpoint: must be >= 1, got {self.midpoint}")
         if not 0 < self.at <= 1:
-            raise ValueError(f"at: must be in (0, 1], got {self.at}")
+            raise ParameterError(f"at: must be in (0, 1], got {self.at}")
 
     def to_point(self, n_links: int) -> VirtualPoint:
         """The :class:`VirtualPoint` on an ``n_links``-link chain."""
@@ -474,25 +424,25 @@ def check_scene(cfg: Any) -> None:
     """Validate the fields a scene shares (used by every top-level schema with arm/points/theta0)."""
     m = cfg.arm.n_joints
     if not cfg.points:
-        raise ValueError("points: give at least one virtual end-point (one per subsystem)")
+        raise ParameterError("points: give at least one virtual end-point (one per subsystem)")
     for i, p in enumerate(cfg.points):
         try:
             vp = p.to_point(m)
         except ArmError as exc:
-            raise ValueError(f"points[{i}]: {exc}") from exc
+            raise ParameterError(f"points[{i}]: {exc}") from exc
         if p.joint is not None and p.joint > m:
-            raise ValueError(
+            raise ParameterError(
                 f"points[{i}]: joint {p.joint} is outside the {m}-link chain "
                 f"(joints 2..{m}; the tip is end-effector)"
             )
         if vp.link > m:
-            raise ValueError(f"points[{i}]: link {vp.link} is outside the {m}-link chain")
+            raise ParameterError(f"points[{i}]: link {vp.link} is outside the {m}-link chain")
     theta0 = getattr(cfg, "theta0", None)
     if theta0 is not None:
         if len(theta0) != m:
-            raise ValueError(f"theta0: expected {m} joint angles, got {len(theta0)}")
+            raise ParameterError(f"theta0: expected {m} joint angles, got {len(theta0)}")
         for j, (t, (lo, hi)) in enumerate(zip(theta0, cfg.arm.joint_limits())):
             if not lo <= t <= hi:
-                raise ValueError(
+                raise ParameterError(
                     f"theta0[{j}]: {t:g} rad is outside joint {j + 1}'s limits [{lo:g}, {hi:g}]"
                 )

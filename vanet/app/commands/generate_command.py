@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from collections import Counter
 
 import torch
 
-from vanet.app.cli import config_path
+from vanet.app.commands.flags import config_path
 from vanet.app.config import load_config
 from vanet.app.recipes.generate_recipe import (
     SCHEMA,
@@ -27,9 +26,11 @@ from vanet.app.recipes.generate_recipe import (
     position_errors,
 )
 from vanet.app.recipes.generate_recipe import run as run_generation
+from vanet.app.recipes.memory import check_generation
+from vanet.app.run_directory import out_directory, shown
 from vanet.errors import UsageError
 from vanet.generation import Status, Trajectory
-from vanet.io import out_directory
+from vanet.parallel.group import Rank
 
 HELP = "generate a joint trajectory by the subsystems' cooperation and competition (Figs. 8-10)"
 #: Batches up to this size get one summary line per element; larger ones a table.
@@ -74,7 +75,7 @@ def summary(traj: Trajectory, labels: list[str], err: torch.Tensor | None = None
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """CONFIG (also ``--config``), ``--set``, ``--out``, ``--quiet``, ``--nproc``, ``--split``."""
-    from vanet.app.cli import add_config_arguments, positive_float, positive_int
+    from vanet.app.commands.flags import add_config_arguments, positive_int, timeout_seconds
 
     add_config_arguments(p, example="generation.solver.max_steps=500")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -93,9 +94,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=30.0,
-        help="with --nproc: a lost process ends the run [s]",
+        help="with --nproc: a process silent this long [s] ends the run (at least 1 s)",
     )
 
 
@@ -107,7 +108,7 @@ def default_name(cfg: GenerateConfig) -> str:
 
 def check_processes(cfg: GenerateConfig, args: argparse.Namespace, path: str) -> None:
     """Refuse more processes than there are subsystems (or goals, with ``--split goals``)."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
+    world = Rank.from_env().world  # torchrun's WORLD_SIZE
     procs, flag = (world, "WORLD_SIZE") if world > 1 else (args.nproc, "--nproc")
     if procs <= 1:
         return
@@ -128,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
     path = config_path(args)
     cfg = load_config(path, GenerateConfig, args.overrides)
     check_processes(cfg, args, path)
+    check_generation(cfg)  # a batch this machine cannot hold, before any allocation
     out = out_directory(args.out, default_name(cfg))
     answers = run_generation(cfg, out, args.nproc, args.split, args.timeout, not args.quiet)
     if answers is None:  # a torchrun rank that does not write
@@ -144,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"[{b}] {o.value}: {msg}")
     for line in notes(cfg, answers, LINES):
         print(line)
-    print(f"run in {out}/")
+    print(f"run in {shown(out)}")
     return 0
 
 
