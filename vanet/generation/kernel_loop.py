@@ -106,7 +106,13 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
     # expanded θ(0) (stride 0 over the batch) is copied out first.
     state = [t.contiguous() for t in state]
     fixed_inputs = [t.contiguous() for t in fixed_inputs]
-    bar = progress_bar(desc="generation", enabled=progress)
+    b = steps.shape[0]
+    # A batch counts its goals done (a total, hence the time left); one motion its iterations.
+    bar = progress_bar(
+        desc="generation", total=b if b > 1 else None, unit="goal" if b > 1 else "it",
+        enabled=progress,
+    )  # fmt: skip
+    width = len(ids)
     try:
         while True:
             out = kernel(*state, *fixed_inputs)
@@ -114,14 +120,15 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
             rows.add(ids, out[8], out[7])
             running = int(out[9])
             if progress:
-                bar.update(spec.chunk)
+                bar.update(spec.chunk if b == 1 else b - running - bar.n)
                 bar.set_postfix(running=running)
             if running == 0:
                 break
-            if running < compact * len(ids):
+            if running < compact * width:
                 steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
                 keep = (state[4] == RUNNING).nonzero()[:, 0]
                 ids = ids.index_select(0, keep)
+                width = len(ids)
                 state = [t.index_select(0, keep) for t in state]
                 fixed_inputs = [t.index_select(0, keep) for t in fixed_inputs]
     finally:
@@ -151,6 +158,24 @@ class Rows:
         """
         self.parts.append((ids, recorded, rows, True))
 
+    def _joined(self) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]:
+        """The parts, consecutive kernel calls on one working set joined.
+
+        A few operations per compaction instead of per call: one solve of 26 iterations is one
+        part.
+        """
+        out: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]] = []
+        run = self.parts[:1]
+        for part in self.parts[1:]:
+            if part[3] and run[-1][3] and part[0] is run[-1][0]:
+                run.append(part)
+            else:
+                out.append(_join(run))
+                run = [part]
+        if run:
+            out.append(_join(run))
+        return out
+
     def seed(self, record: Recorder) -> None:
         """Begin with what an eager loop recorded (its rows come first, in its layout)."""
         if not record.shapes:
@@ -172,10 +197,11 @@ class Rows:
         self, steps: torch.Tensor, codes: torch.Tensor, arrival: torch.Tensor, backend: str
     ) -> Trajectory:
         """The :class:`Trajectory`: the recorded rows in iteration order, element after element."""
-        ids = torch.cat([i.expand(r.shape[0], -1).reshape(-1) for i, r, _, _ in self.parts])
-        keep = torch.cat([r.reshape(-1) for _, r, _, _ in self.parts])
+        parts = self._joined()
+        ids = torch.cat([i.expand(r.shape[0], -1).reshape(-1) for i, r, _, _ in parts])
+        keep = torch.cat([r.reshape(-1) for _, r, _, _ in parts])
         blocks = [to_record(self.spec, x.flatten(0, 1)) if k else x.flatten(0, 1)
-                  for _, _, x, k in self.parts]  # fmt: skip
+                  for _, _, x, k in parts]  # fmt: skip
         rows = torch.cat(blocks)[keep]
         ids = ids[keep]
         if self.mode == "final":  # each element's first and last row
@@ -193,6 +219,14 @@ class Rows:
         data = _fields(rows, shapes(self.spec, kernel=False))
         status = tuple(CODES[c] for c in codes.tolist())
         return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend)
+
+
+def _join(run: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]):
+    """Consecutive parts of the same working set as one (their K axes concatenated)."""
+    if len(run) == 1:
+        return run[0]
+    ids, _, _, k = run[0]
+    return ids, torch.cat([r for _, r, _, _ in run]), torch.cat([x for _, _, x, _ in run]), k
 
 
 def _fields(rows: torch.Tensor, layout: dict[str, tuple[int, ...]]) -> dict[str, torch.Tensor]:
