@@ -117,7 +117,7 @@ import sys, time
 import vanet.generation.kernel_loop as kl
 drive = kl._drive
 def first(*a, **k):
-    print("FIRST", time.time(), flush=True)
+    print("FIRST", time.time(), time.process_time(), flush=True)
     kl._drive = drive
     return drive(*a, **k)
 kl._drive = first
@@ -128,7 +128,10 @@ sys.exit(main(sys.argv[1:]))
 
 def second_process() -> list[str]:
     """A second process: from its start to its first kernel call, and the whole command."""
-    rows = ["| command | first step after [s] | whole command [s] |", "|---|---:|---:|"]
+    rows = [
+        "| command | first step after [s wall] | its CPU [s] | whole command [s wall] |",
+        "|---|---:|---:|---:|",
+    ]
     out = Path(tempfile.mkdtemp(prefix="vanet-bench-run-"))
     for name, extra in (("fig8a", []), ("iiwa14_pose", [])):
         cmd = [
@@ -140,11 +143,13 @@ def second_process() -> list[str]:
         start = time.time()
         done = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ), cwd=ROOT)
         whole = time.time() - start
-        first = [float(ln.split()[1]) for ln in done.stdout.splitlines() if ln.startswith("FIRST")]
-        step = first[0] - start if first else float("nan")
+        first = [ln.split()[1:] for ln in done.stdout.splitlines() if ln.startswith("FIRST")]
+        step = float(first[0][0]) - start if first else float("nan")
+        cpu = float(first[0][1]) if first else float("nan")
         emit(
             rows,
-            f"| `vanet generate configs/{name}.yaml` (compiled, cached) | {step:.2f} | {whole:.1f} |",
+            f"| `vanet generate configs/{name}.yaml` (compiled, cached) | {step:.2f} | {cpu:.2f} "
+            f"| {whole:.1f} |",
         )
     return rows
 
