@@ -75,6 +75,7 @@ def cold() -> list[str]:
         "| structure and mode | ops per iteration (traced) | compile CPU [s] | compile wall [s] |",
         "|---|---:|---:|---:|",
     ]
+    use_temporary_cache()  # cold: nothing compiled before (the warm runs compiled theirs)
     for label, name, overrides in COLD:
         gen, theta0 = generator(name, overrides, "compiled")
         before = {e.path for e in cache.entries()}

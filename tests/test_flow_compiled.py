@@ -1,8 +1,9 @@
 """The compiled generation kernels: compiling changes nothing beyond rounding, one kernel serves
 every batch size, another process loads it, and ``solver.backend`` chooses it.
 
-Slow: two kernels are compiled (AOTInductor, tens of seconds of CPU each) into the session's
-cache (``tests/conftest.py``), and every test here reuses them. The bounds are those of
+Slow: three kernels are compiled (AOTInductor: fig8a's two modes, tens of seconds of CPU each,
+and iiwa14_pose's, about two minutes: a URDF chain on pose coordinates) into the session's cache
+(``tests/conftest.py``), and every test here reuses them. The bounds are those of
 ``tests/test_flow_kernel.py`` (the eager flow's response to rounding-sized changes).
 """
 
@@ -58,6 +59,12 @@ def test_the_equilibrium_modes_kernel_moves_as_its_eager_loop():
     ref, got, _ = compiled_and_eager("fig8a", overrides)
     assert got.backend == "compiled"
     assert_same_motion(ref, got, bounds("fig8a", overrides, ref))
+
+
+def test_the_pose_kernel_of_a_urdf_chain_moves_as_the_eager_loop():
+    ref, got, _ = compiled_and_eager("iiwa14_pose")  # two points, l = 6, the iiwa's URDF chain
+    assert got.backend == "compiled"
+    assert_same_motion(ref, got, bounds("iiwa14_pose", [], ref))
 
 
 def test_auto_takes_the_cached_kernel_and_another_process_loads_it(kernel_cache):
