@@ -59,6 +59,11 @@ class SolverConfig:
             distributed exchange) are eager under ``auto`` and refused under ``compiled``
             (:mod:`vanet.generation.kernel_spec`).
         compile: Replaced by ``backend``; refused with a hint.
+        composition: How the subsystems' pulls make the motion: ``sum`` (the paper's weighted sum
+            (4), the default) or ``priority`` (beyond the paper: the required subsystems first,
+            the preferences in what they leave free, the posture term last, so that a held
+            point reaches its constrained optimum: :mod:`vanet.generation.priority`; implicit
+            integrators only).
     """
 
     eta: float = 1.0
@@ -78,6 +83,7 @@ class SolverConfig:
     record: Literal["full", "final"] = "full"
     backend: Literal["eager", "compiled", "auto"] = "auto"
     compile: bool | None = None
+    composition: Literal["sum", "priority"] = "sum"
 
     def check(self) -> None:
         """Positive constants, a known integrator, mode, record and stop rule."""
@@ -104,11 +110,17 @@ class SolverConfig:
                 "compile: replaced by solver.backend (eager | compiled | auto): write backend: "
                 f"{'compiled' if self.compile else 'eager'}"
             )
+        if self.composition == "priority" and self.integrator not in ("implicit-euler", "ros34pw2"):
+            raise ValueError(
+                "composition: priority steps with the Gauss-Newton stiffness of the composed "
+                f"field (implicit-euler or ros34pw2), got integrator {self.integrator!r}"
+            )
         for name, allowed in (
             ("mode", ("path", "equilibrium")),
             ("record", ("full", "final")),
             ("stop", ("rest", "goal")),
             ("backend", ("eager", "compiled", "auto")),
+            ("composition", ("sum", "priority")),
         ):
             if getattr(self, name) not in allowed:
                 raise ParameterError(
