@@ -292,7 +292,7 @@ def test_float32_stays_float32():
 
 
 def test_the_old_compile_key_is_refused_with_a_hint():
-    with pytest.raises(ConfigError, match="solver.compile: replaced by solver.backend"):
+    with pytest.raises(ConfigError, match="compile: replaced by solver.backend"):
         load_config(CONFIGS / "fig8a.yaml", GenerateConfig, ["generation.solver.compile=true"])
 
 
@@ -368,3 +368,13 @@ def test_solve_poses_takes_the_backend_and_keeps_its_answers(monkeypatch):
     for k in ("retried", "kept", "success"):
         assert torch.equal(getattr(got, k), getattr(ref, k)), k
     assert_same_motion(ref.trajectory, got.trajectory, probe)
+
+
+def test_the_priority_composition_runs_eager_under_auto_and_is_refused_under_compiled():
+    overrides = ["generation.solver.composition=priority"]
+    gen, theta0 = generator("fig8a", overrides, backend="auto")
+    reason = spec_of(gen)
+    assert isinstance(reason, str) and "composition: priority" in reason
+    gen, _ = generator("fig8a", overrides, backend="compiled")
+    with pytest.raises(ConfigError, match="solver.backend: compiled: no kernel covers this run"):
+        gen.run(theta0)

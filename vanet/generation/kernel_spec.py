@@ -8,8 +8,9 @@ networks (:class:`~vanet.networks.cumulative.SinusoidalNetwork`), the spatial ne
 :class:`~vanet.generation.pose.PoseGroup` (pose coordinates) -- with goal, hold, base and pose
 planners (constant or inverse-distance weights), every integrator and both modes, at most
 :data:`MAX_JOINTS` joints. Not covered (the generator runs eager, and says why): obstacles (the
-potential field's planners), joints that fail during the motion, the multilayer network, several
-holders or the distributed exchange, and any planner, group or network of another class.
+potential field's planners), joints that fail during the motion, the priority composition
+(``solver.composition: priority``), the multilayer network, several holders or the distributed
+exchange, and any planner, group or network of another class.
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ def spec_of(generator: Any, chunk: int = 1) -> FlowSpec | str:
     """
     if not isinstance(generator.exchange, InProcessExchange):
         return "the subsystems are exchanged between processes"
+    if generator.solver.composition != "sum":
+        return f"solver.composition: {generator.solver.composition} (the kernels compose by (4))"
     if generator.failures is not None and bool(torch.isfinite(generator.failures).any()):
         return "joints fail during the motion"
     if len(generator.groups) != 1:
