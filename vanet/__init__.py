@@ -29,7 +29,8 @@ The objects a user composes, importable from here:
   :class:`Trajectory` with a :class:`Status` per element; pose goals of one point:
   :func:`solve_poses` (:func:`pose_goals`, :class:`PoseRetry`, :class:`PoseSolution`);
 - control on the arm's dynamics (Sec. IV): :class:`PlanarDynamics`, :class:`Subsystems`,
-  :class:`Multiplier`, :class:`Controller` and :func:`simulate`, giving a :class:`ControlResult`;
+  :class:`Multiplier`, :class:`Controller` and :func:`simulate` with :class:`ControlOptions`,
+  giving a :class:`ControlResult`; or all of it in one call, :func:`control_arm`;
 - the errors, all :class:`VanetError`; a constructor's bad argument is an :class:`ArgumentError`
   naming it.
 
@@ -50,7 +51,15 @@ from vanet.errors import ArgumentError, ArmError, CheckpointError, ConfigError, 
 
 if TYPE_CHECKING:
     from vanet.arms.chain import ChainArm
-    from vanet.control import Controller, ControlResult, Multiplier, Subsystems, simulate
+    from vanet.control import (
+        Controller,
+        ControlOptions,
+        ControlResult,
+        Multiplier,
+        Subsystems,
+        control_arm,
+        simulate,
+    )
     from vanet.dynamics.planar_dynamics import PlanarDynamics
     from vanet.generation import Generator, SolverConfig, Status, Trajectory
     from vanet.generation.compose import compose, generate
@@ -126,6 +135,8 @@ _LAZY = {
     "Controller": "vanet.control",
     "simulate": "vanet.control",
     "ControlResult": "vanet.control",
+    "ControlOptions": "vanet.control",
+    "control_arm": "vanet.control",
 }
 
 
@@ -157,6 +168,7 @@ __all__ = [
     "CheckpointError",
     "Circle",
     "ConfigError",
+    "ControlOptions",
     "ControlResult",
     "Controller",
     "CumulativeNetwork",
@@ -193,6 +205,7 @@ __all__ = [
     "VirtualPoint",
     "__version__",
     "compose",
+    "control_arm",
     "generate",
     "load_network",
     "pose_goals",

@@ -53,7 +53,7 @@ from vanet.control import (
     simulate_batch,
 )
 from vanet.control.potentials import POTENTIALS
-from vanet.errors import ConfigError
+from vanet.errors import ArgumentError, ConfigError
 from vanet.io import save_npz
 from vanet.networks import ExactNetwork, KinematicsNetwork
 from vanet.viz import planar_plots as viz
@@ -202,19 +202,14 @@ def run_batch(
     cfg = cfgs if isinstance(cfgs, ControlConfig) else cfgs[0]
     controller, theta0, q0 = build_batch(cfgs)
     ctl = cfg.control
-    return simulate_batch(
-        controller,
-        theta0,
-        q0,
-        ctl.integrator.build(),
-        ctl.t_final,
-        record_dt=ctl.record_dt,
-        rest_velocity=ctl.rest_velocity,
-        rest_delta=ctl.rest_delta,
-        progress=progress,
-        goal_tolerance=ctl.goal_tolerance,
-        mode="compiled" if ctl.compile else "eager",
-    )
+    try:
+        return simulate_batch(
+            controller, theta0, q0, ctl.integrator.build(), ctl.options(progress=progress)
+        )
+    except ArgumentError as exc:  # the backend's choice, refused before any step
+        if exc.argument != "backend":
+            raise
+        raise ConfigError(f"{cfg.name}: control.backend: {exc.reason}") from None
 
 
 def run_config(cfg: ControlConfig, progress: bool = False) -> ControlResult:
@@ -242,7 +237,8 @@ def write_outputs(out: Path, cfg: ControlConfig, batch: ControlBatch) -> None:
     else:
         arrays = {**batch.arrays(), "status": [s.value for s in batch.status]}
         meta = {"config": cfg, "status": [s.value for s in batch.status]}
-    save_npz(out / "trajectory.npz", arrays, meta)
+    meta["backend"] = batch.backend_note
+    save_npz(out / "trajectory.npz", {**arrays, "backend": batch.backend}, meta)
     title = f"{cfg.name}: {first.status} at t = {float(first.t[-1]):.2f} s"
     if len(batch) > 1:
         title += f" (run 0 of {len(batch)})"
@@ -293,10 +289,13 @@ def summary(batch: ControlBatch, lines: int = 16) -> list[str]:
 
 
 def _compiled(batch: ControlBatch) -> list[str]:
-    """The compile time of a compiled step (``control.compile``), reported on its own."""
-    if batch.compile_seconds is None:
-        return []
-    return [f"compiled step: {batch.compile_seconds:.1f} s of CPU to compile (the first step)"]
+    """Which backend computed the steps, and a kernel's compile time when this run compiled it."""
+    lines = [f"backend: {batch.backend_note or batch.backend}"]
+    if batch.compile_seconds is not None:
+        lines.append(
+            f"kernel compiled in {batch.compile_seconds:.1f} s of CPU (cached for later runs)"
+        )
+    return lines
 
 
 def run(cfg: ControlConfig, out: Path, progress: bool = False) -> ControlBatch:
