@@ -1,8 +1,9 @@
 """Trajectory-generation speed, steps and storage (issue #14), before and after, in one run.
 
-Run: ``python benchmarks/generation.py`` (about 15 minutes on 2 shared cores; ``--compile`` adds
-the torch.compile section, several minutes of compilation). Writes
-``--out`` (the committed table: ``benchmarks/results/generation.md``).
+Run: ``python benchmarks/generation.py`` (about half an hour on 2 shared cores, the kernels'
+compiles included; ``--kernels``: only the compiled kernels' sections, into
+``benchmarks/results/generation_kernels.md``). Writes ``--out`` (the committed table:
+``benchmarks/results/generation.md``).
 
 1. Headline: the planar 5-link arm (configs/fig8a.yaml, ``random_goals=1024``), the iiwa 14
    (configs/iiwa14_random.yaml, ``random_goals=1024``) and one Fig. 8(a) solve, each from its
@@ -18,8 +19,10 @@ the torch.compile section, several minutes of compilation). Writes
 5. Cost growth: time per goal against the batch size (1 … 16,384; 5 links) and against the
    links (5 … 50; B = 256) on random planar goals (``--growth``: only these tables, to stdout,
    about a minute).
-6. (``--compile``) ``solver.compile: true`` with closed-form kinematics (the arm's analytic
-   Jacobian, as the structured networks provide): compile time and time per run.
+6. The compiled kernels (``solver.backend: compiled``, ``benchmarks/generation_kernels.py``):
+   cold compiles per structure and mode, a second process's start, warm runs beside the eager
+   loop, the tail (time with under 10 % of the goals moving), where a compiled solve's time goes,
+   the cost growth with the kernel.
 """
 
 from __future__ import annotations
@@ -33,12 +36,13 @@ import sys
 import time
 import types
 
+import generation_kernels
 import torch
 from _common import ROOT, emit, machine, parser, write_results
 
 from vanet.app.config import load_config
 from vanet.app.recipes.generate_recipe import GenerateConfig, build
-from vanet.generation import Generator, SubsystemGroup
+from vanet.generation import Generator
 from vanet.networks import ExactNetwork
 
 BASE = "64bbaa8"  # the base this branch merged onto: vanet/generation.py as one module
@@ -62,7 +66,10 @@ def cpu_time(fn, repeats: int = 3):
 
 
 def config(name: str, overrides=()) -> tuple[GenerateConfig, Generator, torch.Tensor]:
-    cfg = load_config(ROOT / "configs" / f"{name}.yaml", GenerateConfig, list(overrides))
+    """The config's run, on the eager loop unless ``overrides`` say otherwise (``auto`` would take
+    a kernel another section put into the cache)."""
+    every = ["generation.solver.backend=eager", *overrides]
+    cfg = load_config(ROOT / "configs" / f"{name}.yaml", GenerateConfig, every)
     gen, theta0 = build(cfg)
     return cfg, gen, theta0
 
@@ -74,7 +81,8 @@ def variant(gen: Generator, **solver) -> Generator:
 
 
 def load_before(rev: str):
-    """``vanet/generation.py`` of revision ``rev`` as a module (None if it has no such file)."""
+    """``vanet/generation.py`` of revision ``rev`` as a module (None if it has no such file, or if
+    it no longer imports against today's package: the package was re-laid out since 64bbaa8)."""
     shown = subprocess.run(
         ["git", "show", f"{rev}:vanet/generation.py"], cwd=ROOT, capture_output=True, text=True
     )
@@ -82,7 +90,11 @@ def load_before(rev: str):
         return None
     module = types.ModuleType("vanet_generation_before")
     sys.modules[module.__name__] = module
-    exec(compile(shown.stdout, f"{rev}:vanet/generation.py", "exec"), module.__dict__)
+    try:
+        exec(compile(shown.stdout, f"{rev}:vanet/generation.py", "exec"), module.__dict__)
+    except ImportError as exc:
+        print(f"--before {rev}: left out, it does not import today ({exc})", file=sys.stderr)
+        return None
     return module
 
 
@@ -167,8 +179,10 @@ def headline(before) -> list[str]:
         cfg, gen, theta0 = config(name, overrides)
         b = theta0.shape[0]
         solvers = {
-            "this branch (path, default)": gen,
+            "this branch (path, default, eager)": gen,
             "equilibrium mode": variant(gen, mode="equilibrium"),
+            "path, compiled": variant(gen, backend="compiled"),
+            "equilibrium, compiled": variant(gen, mode="equilibrium", backend="compiled"),
         }
         if before is not None:
             solvers = {f"before ({BASE})": before_generator(before, gen), **solvers}
@@ -198,20 +212,23 @@ def headline(before) -> list[str]:
                 theta, its, steps = res.solutions[:, 0], res.iterations, "-"
             else:
                 theta = res.theta[:, -1]
-                its = counts[label][0]
+                its = counts[label][0]  # 0 for the compiled loop (no eager iteration)
                 steps = f"{int(res.steps.median())} / {int(res.steps.max())}"
             ok, outside = success(cfg, theta)
+            per = f"{1e3 * seconds / its:.2f}" if its else "–"
             emit(
                 rows,
-                f"| {work} | {label} | {seconds:.3f} | {1e3 * seconds / b:.3f} | {its} | "
-                f"{1e3 * seconds / its:.2f} | {steps} | {ok:.1%} | {outside} |",
+                f"| {work} | {label} | {seconds:.3f} | {1e3 * seconds / b:.3f} | {its or '–'} | "
+                f"{per} | {steps} | {ok:.1%} | {outside} |",
             )
         line = f"- {work}: this branch / PseudoInverseIK "
         line += (
-            f"{med['this branch (path, default)'] / med['PseudoInverseIK']:.2f}x" if peer else "-"
+            f"{med['this branch (path, default, eager)'] / med['PseudoInverseIK']:.2f}x"
+            if peer
+            else "-"
         )
         if before is not None:
-            line += f"; this branch / before {med['this branch (path, default)'] / med[f'before ({BASE})']:.2f}x"
+            line += f"; this branch / before {med['this branch (path, default, eager)'] / med[f'before ({BASE})']:.2f}x"
         line += (
             f"; equilibrium mode / PseudoInverseIK {med['equilibrium mode'] / med['PseudoInverseIK']:.2f}x"
             if peer
@@ -393,7 +410,7 @@ torch.set_num_threads(1)
 from vanet.app.recipes.generate_recipe import GenerateConfig, build
 from vanet.app.config import load_config
 cfg = load_config(sys.argv[1], GenerateConfig, ["generation.random_goals=10000",
-                  "generation.solver.record=" + sys.argv[2]])
+                  "generation.solver.record=" + sys.argv[2], "generation.solver.backend=eager"])
 gen, theta0 = build(cfg)
 def kb(key):
     with open("/proc/self/status") as status:
@@ -441,7 +458,9 @@ GROWTH_LINKS = (5, 10, 20, 50)
 GROWTH_B_LINKS = 256
 
 
-def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, float]:
+def growth_run(
+    m: int, b: int, seed: int, backend: str = "eager"
+) -> tuple[float, int, torch.Tensor, float]:
     """(CPU seconds, iterations, accepted steps (b,), fraction within 1 mm) of b random goals of
     a planar m-link arm of 2 m reach from θ(0) = 1.5/m rad at every joint (the 0.3-rad arc of
     configs/fig8a.yaml for m = 5), with fig8a's solver (λ(0) = 10, the end-effector's subsystem,
@@ -460,7 +479,7 @@ def growth_run(m: int, b: int, seed: int) -> tuple[float, int, torch.Tensor, flo
     )
     goals = arm.points(draw, [end])[:, 0]
     theta0 = torch.full((b, m), 1.5 / m, dtype=torch.float64)
-    solver = SolverConfig(lambda0=10.0, tol=1e-3)
+    solver = SolverConfig(lambda0=10.0, tol=1e-3, backend=backend)
     network = ExactNetwork(arm, [end])
     make = lambda x: Generator.from_network(  # noqa: E731
         network, [GoalPlanner(x, schedule="inverse-distance")], lim, solver
@@ -501,49 +520,14 @@ def growth() -> list[str]:
     return rows
 
 
-# -- compilation ---------------------------------------------------------------------------------
-
-
-class ClosedForm(ExactNetwork):
-    """The exact network with the arm's analytic Jacobian (what closed-form networks provide)."""
-
-    def points_and_jacobian(self, theta):
-        return self.arm.points(theta, self.points), self.arm.jacobian(theta, self.points)
-
-
-def compiled() -> list[str]:
-    rows = [
-        "| work | eager [ms] | compiled [ms] | first compiled run (compilation) [s] | "
-        "max \\|Δθ_end\\| [rad] |",
-        "|---|---:|---:|---:|---:|",
-    ]
-    for work, (name, overrides) in list(WORK.items())[::2]:
-        cfg, gen, theta0 = config(name, overrides)
-        groups = [
-            SubsystemGroup(ClosedForm(g.network.arm, g.network.points), g.planners)
-            for g in gen.groups
-        ]
-        eager = Generator(groups, gen.limits, gen.solver, gen.fixed, None, gen.failures)
-        comp = variant(eager, compile=True)
-        w = time.perf_counter()
-        comp.run(theta0)
-        first = time.perf_counter() - w
-        ref, t_eager = cpu_time(lambda eager=eager, t=theta0: eager.run(t))
-        traj, t_comp = cpu_time(lambda comp=comp, t=theta0: comp.run(t))
-        diff = float((traj.final("theta") - ref.final("theta")).abs().max())
-        emit(
-            rows,
-            f"| {work} | {1e3 * t_eager:.1f} | {1e3 * t_comp:.1f} | {first:.0f} | {diff:.1e} |",
-        )
-    return rows
-
-
 def main() -> None:
     args_parser = parser("generation", __doc__)
     args_parser.add_argument(
         "--before", default=BASE, help="git revision of the 'before' generator"
     )
-    args_parser.add_argument("--compile", action="store_true", help="add the torch.compile section")
+    args_parser.add_argument(
+        "--kernels", action="store_true", help="only the compiled kernels' sections"
+    )
     args_parser.add_argument(
         "--growth", action="store_true", help="only the cost-growth tables (a minute), to stdout"
     )
@@ -552,12 +536,26 @@ def main() -> None:
     if args.growth:
         growth()
         return
+    if args.kernels:
+        head = [
+            "# Generation benchmarks: the compiled kernels",
+            "",
+            f"`python benchmarks/generation.py --kernels` on {machine()}, {os.cpu_count()} cores "
+            f"shared with other work (load average {os.getloadavg()[0]:.1f} at the start), torch "
+            f"{torch.__version__}, one thread, float64, CPU; CPU time of this process unless "
+            "said. Every run ends at the flow's rest (solver.stop: rest, the default) unless its "
+            "label says stop goal.",
+        ]
+        generation_kernels.sections(
+            growth_run, lambda lines: write_results("generation_kernels", head + lines)
+        )
+        return
     before = load_before(args.before) if args.before != "none" else None
     load = os.getloadavg()[0]
     head = [
         "# Generation benchmarks",
         "",
-        f"`python benchmarks/generation.py{' --compile' if args.compile else ''}` on "
+        f"`python benchmarks/generation.py` on "
         f"{machine()}, {os.cpu_count()} cores shared with other "
         f"work (load average {load:.1f} at the start; wall times inflate with it), torch {torch.__version__}, one thread, "
         "float64, CPU (no GPU was available: the code is device-agnostic, CUDA is untested). CPU "
@@ -588,9 +586,7 @@ def main() -> None:
         "",
     ]
     body += growth()
-    if args.compile:
-        body += ["", "## torch.compile (closed-form kinematics)", ""]
-        body += compiled()
+    body += generation_kernels.sections(growth_run)
     write_results("generation", head + body, args.out)
 
 

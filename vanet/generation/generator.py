@@ -15,14 +15,17 @@ is within the path tolerance).
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Sequence
 
 import torch
 
 from vanet.errors import ArmError, ConfigError
+from vanet.generation import kernel_loop
 from vanet.generation.equilibrium import EquilibriumSteps
 from vanet.generation.exchange import Exchange, InProcessExchange
 from vanet.generation.flow import Flow, Motion, Problem
+from vanet.generation.flow_backend import SWITCH_AFTER, Choice, choose, remember, switched
 from vanet.generation.solver import RUNNING, SolverConfig
 from vanet.generation.stop_rule import verdict
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
@@ -88,6 +91,29 @@ class _Batch:
         return _Batch(**fields)
 
 
+@dataclasses.dataclass
+class _Run:
+    """An eager run in progress.
+
+    The working set, its plans and record, and the whole batch's accepted steps, status codes
+    and arrivals (written where elements leave the set).
+    """
+
+    batch: _Batch
+    planning: _Planning
+    optional: torch.Tensor
+    record: Recorder
+    codes: torch.Tensor
+    steps: torch.Tensor
+    arrival: torch.Tensor
+
+    def keep(self) -> None:
+        """Write the working set's codes, steps and arrivals into the whole batch's."""
+        ids = self.batch.ids
+        self.codes[ids], self.steps[ids] = self.batch.code, self.batch.steps
+        self.arrival[ids] = self.batch.arrival
+
+
 class Generator:
     """The trajectory-generation mode of a set of subsystems.
 
@@ -124,12 +150,8 @@ class Generator:
         self._failing = failures is not None and bool(torch.isfinite(failures).any())
         steps = EquilibriumSteps if solver.mode == "equilibrium" else INTEGRATORS[solver.integrator]
         self.integrator = steps(atol=solver.atol, rtol=solver.rtol)
-        self._assess, self._advance = self._assess_eager, self._advance_eager
-        if solver.compile:
-            if not isinstance(self.exchange, InProcessExchange):
-                raise ConfigError("solver.compile: only with the in-process exchange")
-            self._assess = torch.compile(self._assess_eager)
-            self._advance = torch.compile(self._advance_eager)
+        #: The loop the last run took (:func:`vanet.generation.flow_backend.choose`).
+        self.choice = Choice("eager")
         #: The whole system's number of subsystems and the index of the first one held here.
         self.n, self.first = self.exchange.layout(self.motion.slices[-1].stop)
 
@@ -177,26 +199,57 @@ class Generator:
         """
         # The loop runs in inference mode (no autograd bookkeeping per op: a quarter of a small
         # batch's time); the trajectory is built outside it, as ordinary tensors.
-        with torch.inference_mode():
-            record, steps, codes, arrival = self._loop(theta0, lambda0, progress)
-        return record.trajectory(steps, codes, arrival)
-
-    def _loop(self, theta0: torch.Tensor, lambda0, progress: bool):
-        """:meth:`run`'s loop: the recorder, the accepted steps, the status codes, the arrivals."""
         theta0 = theta0.reshape(-1, theta0.shape[-1])
         lambda0 = self.solver.lambda0 if lambda0 is None else lambda0
+        self.choice = choose(self, theta0)
+        with torch.inference_mode():
+            if self.choice.kernel is None:
+                record, steps, codes, arrival = self._eager(theta0, lambda0, progress)
+            else:
+                assert self.choice.spec is not None
+                record, steps, codes, arrival = kernel_loop.run(
+                    self, self.choice.kernel, self.choice.spec, theta0, lambda0, progress, COMPACT
+                )
+        traj = record.trajectory(steps, codes, arrival, self.choice.backend)
+        return dataclasses.replace(traj, backend_reason=self.choice.reason)
+
+    def _eager(self, theta0: torch.Tensor, lambda0, progress: bool):
+        """The eager loop, handing the rest over to a kernel where ``auto`` says so."""
+        run = self._begin(theta0, lambda0)
+        due = time.process_time() + SWITCH_AFTER if self.choice.switch else None
+        if self._loop(run, progress, due):  # the eager loop ran long: compile, go on compiled
+            self.choice = switched(self.choice, theta0)
+            if self.choice.kernel is not None:
+                remember(self, self.choice, theta0)
+                assert self.choice.spec is not None
+                return kernel_loop.resume(
+                    self, self.choice.kernel, self.choice.spec, run, progress, COMPACT
+                )
+            self._loop(run, progress, None)
+        return run.record, run.steps, run.codes, run.arrival
+
+    def _begin(self, theta0: torch.Tensor, lambda0) -> _Run:
+        """An eager run at s = 0."""
         batch = self._start(theta0, lambda0)
-        b = theta0.shape[0]
         required = self.exchange.gather([g.required[None] for g in self.groups])[0]
         optional = ~(required if required.any() else ~required).to(theta0.device)
-        planning = _Planning(self.groups, batch)
-        record = Recorder(self.solver.record, b)
-        codes, steps, arrival = batch.code.clone(), batch.steps.clone(), batch.arrival.clone()
+        return _Run(
+            batch,
+            _Planning(self.groups, batch),
+            optional,
+            Recorder(self.solver.record, theta0.shape[0]),
+            batch.code.clone(),
+            batch.steps.clone(),
+            batch.arrival.clone(),
+        )
 
-        def keep(batch: _Batch) -> None:  # the working set's codes, steps and arrivals
-            codes[batch.ids], steps[batch.ids] = batch.code, batch.steps
-            arrival[batch.ids] = batch.arrival
+    def _loop(self, run: _Run, progress: bool, due: float | None) -> bool:
+        """:meth:`run`'s eager loop on ``run``; whether it stopped to hand the run over.
 
+        It runs until every element has stopped (False) or, with ``due``, the process's CPU time
+        has passed it (True: the run is handed over).
+        """
+        b = run.codes.shape[0]
         # A batch counts its goals done (a total, hence the time left); one motion its steps.
         bar = progress_bar(
             desc="generation", total=b if b > 1 else None, unit="goal" if b > 1 else "it",
@@ -204,35 +257,58 @@ class Generator:
         )  # fmt: skip
         try:
             while True:
-                running = self._iterate(batch, planning, optional, record)
+                running = self._iterate(run.batch, run.planning, run.optional, run.record)
                 bar.update(1 if b == 1 else b - running - bar.n)
                 if progress:
                     bar.set_postfix(running=running)
                 if running == 0:
                     break
-                if running < COMPACT * len(batch.ids):
-                    keep(batch)
-                    batch = batch.select((batch.code == RUNNING).nonzero()[:, 0])
-                    planning.compacted = True
+                if running < COMPACT * len(run.batch.ids):
+                    run.keep()
+                    run.batch = run.batch.select((run.batch.code == RUNNING).nonzero()[:, 0])
+                    run.planning.compacted = True
+                if due is not None and time.process_time() > due:
+                    run.keep()
+                    return True
         except Exception as exc:  # the motion up to the failure, e.g. for a lost rank's file
-            keep(batch)
-            if record.shapes:
+            run.keep()
+            if run.record.shapes:
                 with torch.inference_mode(False):
-                    partial = record.trajectory(steps, codes, arrival)
+                    partial = run.record.trajectory(run.steps, run.codes, run.arrival)
                 exc.partial = partial  # type: ignore[attr-defined]
             raise
         finally:
             bar.close()
-        keep(batch)
-        return record, steps, codes, arrival
+        run.keep()
+        return False
 
-    def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
-        """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
+    def initial(self, theta0: torch.Tensor, lambda0) -> tuple[torch.Tensor, torch.Tensor]:
+        """y(0) = (u(0), Λ(0)) (B, m + n_local) and the fixed joints (B, m) of θ(0) (B, m).
+
+        Raises:
+            ArmError: θ(0) outside the limits, a free joint exactly at one, or a bad λ(0).
+        """
         b, m = theta0.shape
         limits = self.limits.to(theta0)
         fixed = torch.zeros(m, dtype=torch.bool) if self.fixed is None else self.fixed
         fixed = fixed.to(theta0.device).expand(b, m)
         lo, hi = limits[:, 0], limits[:, 1]
+        inside = (theta0 > lo) & (theta0 < hi)
+        if self.fixed is not None:  # a fixed joint may sit at a limit (26)
+            inside = inside | (fixed & (theta0 >= lo) & (theta0 <= hi))
+        if not bool(inside.all()):
+            self._refuse(theta0, lo, hi, fixed)
+        lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
+        if lam.ndim == 1 and lam.numel() not in (1, self.n):
+            each = "" if self.n == 1 else f", or one per subsystem ({self.n})"
+            raise ArmError(f"lambda0: expected one value{each}, got {lam.numel()}")
+        lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
+        local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
+        return torch.cat((self.motion.output.inverse(theta0), local), -1), fixed
+
+    @staticmethod
+    def _refuse(theta0, lo, hi, fixed) -> None:
+        """Raise for the first element of θ(0) outside the limits or at one of a free joint."""
         outside = (theta0 < lo) | (theta0 > hi)
         at_limit = ((theta0 == lo) | (theta0 == hi)) & ~fixed
         for bad, why in ((outside, "outside"), (at_limit, "exactly at")):
@@ -243,13 +319,11 @@ class Generator:
                     f"theta0[{i}][{j}] = {float(theta0[i, j]):g} rad is {why} joint {j + 1}'s "
                     f"limits [{float(lo[j]):g}, {float(hi[j]):g}]{hint}"
                 )
-        lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
-        if lam.ndim == 1 and lam.numel() not in (1, self.n):
-            each = "" if self.n == 1 else f", or one per subsystem ({self.n})"
-            raise ArmError(f"lambda0: expected one value{each}, got {lam.numel()}")
-        lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
-        local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
-        y = torch.cat((self.motion.output.inverse(theta0), local), -1)
+
+    def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
+        """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
+        b, m = theta0.shape
+        y, fixed = self.initial(theta0, lambda0)
         kins = self.kinematics(y[:, :m])
         for g, kin in zip(self.groups, kins):
             g.reset(kin.points)
@@ -282,10 +356,7 @@ class Generator:
         else:
             pending = batch.fail > batch.s[:, None] * (1 + 1e-12)  # joints not failed yet
             free = batch.free * pending
-        fl, row, batch.code, act, batch.arrival = self._assess(
-            batch.y, batch.kins, batch.theta0, free, plans, batch.s, batch.h, batch.steps,
-            batch.code, optional, batch.arrival,
-        )  # fmt: skip
+        fl, row, act = self._assess(batch, free, plans, optional)
         record.add(batch.ids, batch.fresh, row)
         count = int(act.sum())
         if not count:
@@ -297,22 +368,22 @@ class Generator:
             batch.started = True
         if pending is not None:  # a step ends where a joint fails
             h = h.minimum(torch.where(pending, batch.fail - batch.s[:, None], torch.inf).amin(-1))
-        batch.y, batch.kins, batch.s, batch.steps, batch.h, batch.fresh = self._advance(
-            batch.y, batch.kins, batch.s, batch.steps, h, act, batch.theta0, free, plans, fl
-        )
+        self._advance(batch, h, act, free, plans, fl)
         return count
 
-    def _assess_eager(self, y, kins, theta0, free, plans, s, h, steps, code, optional, arrival):
-        """The flow, its record row, the new status codes, the elements that step, the arrivals.
+    def _assess(self, batch: _Batch, free, plans, optional) -> tuple[Flow, dict, torch.Tensor]:
+        """The flow at the working set's state, its record row, and the elements that step.
 
-        An element's arrival is the first s at which every required point is within ``tol``.
+        The set's status codes and arrivals (the first s at which every required point is within
+        ``tol``) are updated.
         """
-        fl = self.motion.flow(y, kins, theta0, free, plans)
+        y, kins, s = batch.y, batch.kins, batch.s
+        fl = self.motion.flow(y, kins, batch.theta0, free, plans)
         points, targets, weights, lam = self.exchange.gather_many(
             [k.points for k in kins],
             [t for t, _ in plans],
             [w for _, w in plans],
-            [y[:, theta0.shape[-1] :]],
+            [y[:, batch.theta0.shape[-1] :]],
         )
         row = {
             "s": s,
@@ -326,19 +397,21 @@ class Generator:
             "targets": targets,
             "weights": weights,
         }
-        running = code == RUNNING
-        done, arrived = self._verdict(fl, optional, steps, h, s)
-        arrival = torch.where(running & arrived & arrival.isnan(), s, arrival)
-        code = torch.where(running & (done >= 0), done, code)
-        return fl, row, code, running & (done < 0), arrival
+        running = batch.code == RUNNING
+        done, arrived = self._verdict(fl, optional, batch.steps, batch.h, s)
+        batch.arrival = torch.where(running & arrived & batch.arrival.isnan(), s, batch.arrival)
+        batch.code = torch.where(running & (done >= 0), done, batch.code)
+        return fl, row, running & (done < 0)
 
-    def _advance_eager(self, y, kins, s, steps, h, act, theta0, free, plans, fl):
-        """One try of a step of size ``h`` for the elements ``act``.
+    def _advance(self, batch: _Batch, h, act, free, plans, fl: Flow) -> None:
+        """One try of a step of size ``h`` (W,) for the elements ``act``, on the working set.
 
-        Accepted where V and the error allow; returns the new (y, kins, s, steps, h, accepted).
+        Accepted where V and the error allow: the set's state, kinematics, s, steps, next step
+        sizes and ``fresh`` (the accepted ones) are updated.
         """
-        m = theta0.shape[-1]
-        problem = Problem(self.motion, theta0, free, plans)
+        y, kins, s = batch.y, batch.kins, batch.s
+        m = batch.theta0.shape[-1]
+        problem = Problem(self.motion, batch.theta0, free, plans)
         prop = self.integrator.step(problem, y, fl, torch.where(act, h, 0.0))
         err = torch.nan_to_num(prop.error, nan=torch.inf)
         change = prop.y - y  # every λ^k changes by the same amount (6)
@@ -363,14 +436,12 @@ class Generator:
             )
             for new, old in zip(prop.at.kins, kins)
         ]
-        return (
-            torch.where(ok[:, None], prop.y, y),
-            kins,
-            torch.where(ok, s + h, s),
-            steps + ok,
-            torch.where(act, self.integrator.resize(h, err, ok), h),
-            ok,
-        )
+        batch.y = torch.where(ok[:, None], prop.y, y)
+        batch.kins = kins
+        batch.s = torch.where(ok, s + h, s)
+        batch.steps = batch.steps + ok
+        batch.h = torch.where(act, self.integrator.resize(h, err, ok), h)
+        batch.fresh = ok
 
     def _verdict(self, fl: Flow, optional, steps, h, s) -> tuple[torch.Tensor, torch.Tensor]:
         """:func:`vanet.generation.stop_rule.verdict` on the flow: (codes, arrived) (B,) each.

@@ -52,6 +52,10 @@ class Trajectory:
         arrival: (B,) the first s at which every required point was within the goal tolerance
             (``solver.tol``), nan if never; with ``solver.stop: rest`` the motion goes on from
             there to the flow's rest, with ``goal`` it ends there.
+        backend: Which loop computed the motion: ``eager`` or ``compiled``
+            (:attr:`~vanet.generation.solver.SolverConfig.backend`); the blocks of
+            :meth:`cat` that differ are joined by ``+``.
+        backend_reason: Why (one line, for a run's summary).
     """
 
     data: Mapping[str, torch.Tensor]
@@ -59,6 +63,8 @@ class Trajectory:
     steps: torch.Tensor
     status: tuple[Status, ...]
     arrival: torch.Tensor
+    backend: str = "eager"
+    backend_reason: str = ""
 
     @property
     def offsets(self) -> torch.Tensor:
@@ -109,10 +115,15 @@ class Trajectory:
             self.steps[b : b + 1],
             (self.status[b],),
             self.arrival[b : b + 1],
+            self.backend,
+            self.backend_reason,
         )
 
     def arrays(self, layout: Literal["padded", "ragged"] = "padded") -> dict[str, object]:
-        """The arrays of ``trajectory.npz``: every field, ``steps``, ``arrival``, ``status`` (strings).
+        """The arrays of ``trajectory.npz``: the fields, steps, statuses and backend.
+
+        Every field, ``steps``, ``arrival``, ``status`` as strings and ``backend``
+        (:attr:`backend`).
 
         ``padded``: the (B, T, ...) views. ``ragged``: the rows (R, ...) and ``counts`` (B,).
         ``lam`` is written ``lambda``.
@@ -125,6 +136,7 @@ class Trajectory:
         out["steps"] = self.steps
         out["arrival"] = self.arrival
         out["status"] = [st.value for st in self.status]
+        out["backend"] = self.backend
         return out
 
     def to(self, device: torch.device | str) -> Trajectory:
@@ -135,6 +147,8 @@ class Trajectory:
             self.steps.to(device),
             self.status,
             self.arrival.to(device),
+            self.backend,
+            self.backend_reason,
         )
 
     @classmethod
@@ -146,6 +160,8 @@ class Trajectory:
             torch.cat([p.steps for p in parts]),
             tuple(st for p in parts for st in p.status),
             torch.cat([p.arrival for p in parts]),
+            "+".join(dict.fromkeys(p.backend for p in parts)),
+            "; ".join(dict.fromkeys(p.backend_reason for p in parts if p.backend_reason)),
         )
 
 
@@ -173,8 +189,12 @@ class Recorder:
     def add(self, ids: torch.Tensor, new: torch.Tensor, row: Mapping[str, torch.Tensor]) -> None:
         """Record ``row`` (each (W, ...)) of elements ``ids`` (W,) where ``new`` (W,) is set."""
         if not self.shapes:
-            self._allocate(row, ids)
+            self.allocate({k: tuple(v.shape[1:]) for k, v in row.items()}, next(iter(row.values())))
         packed = torch.cat([row[k].reshape(len(ids), -1) for k in self.shapes], -1)  # (W, F)
+        self.add_packed(ids, new, packed)
+
+    def add_packed(self, ids: torch.Tensor, new: torch.Tensor, packed: torch.Tensor) -> None:
+        """Record rows already packed (W, F) in the order of :attr:`shapes` (see :meth:`add`)."""
         packed, ids = packed[new], ids[new]
         if self.mode == "full":
             end = self.used + len(ids)
@@ -192,22 +212,29 @@ class Recorder:
             self.rows.view(self.size, 2, -1)[ids, slot] = packed
             self.count.index_add_(0, ids, torch.ones_like(ids))
 
-    def _allocate(self, row: Mapping[str, torch.Tensor], ids: torch.Tensor) -> None:
-        """Buffers in the rows' dtype and device; room for a few rows per element to begin."""
-        self.shapes = {k: tuple(v.shape[1:]) for k, v in row.items()}
-        like = next(iter(row.values()))
+    def allocate(self, shapes: Mapping[str, tuple[int, ...]], like: torch.Tensor) -> None:
+        """Buffers for rows of these fields (their shapes) in ``like``'s dtype and device.
+
+        There is room for a few rows per element to begin with.
+        """
+        self.shapes = dict(shapes)
         self.width = sum(math.prod(s) for s in self.shapes.values())
         rows = 2 * self.size if self.mode == "final" else 8 * self.size
         self.rows = like.new_empty(rows, self.width)
-        self.ids = torch.empty(rows, dtype=torch.long, device=ids.device)
-        self.count = self.count.to(ids.device)
+        self.ids = torch.empty(rows, dtype=torch.long, device=like.device)
+        self.count = self.count.to(like.device)
 
     def trajectory(
-        self, steps: torch.Tensor, codes: torch.Tensor, arrival: torch.Tensor
+        self,
+        steps: torch.Tensor,
+        codes: torch.Tensor,
+        arrival: torch.Tensor,
+        backend: str = "eager",
     ) -> Trajectory:
-        """The rows so far as a :class:`Trajectory` with status codes ``codes`` and ``arrival`` (B,).
+        """The rows so far as a :class:`Trajectory` computed by ``backend``.
 
-        ``arrival``: each element's first s with every required point within the goal tolerance.
+        Its elements end with the status codes ``codes``; ``arrival`` (B,): each element's first
+        s with every required point within the goal tolerance.
         """
         status = tuple(CODES[c] for c in codes.tolist())
         steps = steps.clone()  # ordinary tensors, also after a loop in inference mode
@@ -226,4 +253,4 @@ class Recorder:
             width = math.prod(shape)
             data[name] = take(self.rows[:, at : at + width]).reshape(-1, *shape)
             at += width
-        return Trajectory(data, counts, steps, status, arrival)
+        return Trajectory(data, counts, steps, status, arrival, backend)

@@ -1,0 +1,82 @@
+"""The compiled generation kernels: compiling changes nothing beyond rounding, one kernel serves
+every batch size, another process loads it, and ``solver.backend`` chooses it.
+
+Slow: three kernels are compiled (AOTInductor: fig8a's two modes, tens of seconds of CPU each,
+and iiwa14_pose's, about two minutes: a URDF chain on pose coordinates) into the session's cache
+(``tests/conftest.py``), and every test here reuses them. The bounds are those of
+``tests/test_flow_kernel.py`` (the eager flow's response to rounding-sized changes).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+from conftest import CONFIGS, ROOT
+from test_flow_kernel import assert_same_motion, bounds, generator
+
+from vanet.generation import Generator, SubsystemGroup
+from vanet.kernels import cache
+from vanet.planning.planners import GoalPlanner
+
+pytestmark = pytest.mark.slow
+
+
+def compiled_and_eager(name: str, overrides=()):
+    gen, theta0 = generator(name, overrides)
+    ref = gen.run(theta0)
+    gen, theta0 = generator(name, overrides, backend="compiled")
+    return ref, gen.run(theta0), gen
+
+
+def test_the_compiled_kernel_moves_as_the_eager_loop():
+    ref, got, _ = compiled_and_eager("fig8a")
+    assert got.backend == "compiled"
+    assert_same_motion(ref, got, bounds("fig8a", [], ref))
+
+
+def test_one_kernel_serves_every_batch_size_and_an_element_moves_as_it_does_alone():
+    generator("fig8a", backend="compiled")[0].run(generator("fig8a")[1])  # compiled (or cached)
+    before = cache.STATS["compiled"]
+    overrides = ["generation.random_goals=5"]
+    ref, batch, gen = compiled_and_eager("fig8a", overrides)
+    assert cache.STATS["compiled"] == before  # B = 5 after B = 1: no new compile
+    tol = bounds("fig8a", overrides, ref)
+    assert_same_motion(ref, batch, tol)
+    theta0 = generator("fig8a", overrides)[1]
+    group, pl = gen.groups[0], gen.groups[0].planners[0]
+    for b in range(5):
+        one = GoalPlanner(pl.goal[b], weight=pl.weight, schedule=pl.schedule)
+        alone = Generator([SubsystemGroup(group.network, [one])], gen.limits, gen.solver)
+        assert_same_motion(alone.run(theta0[b : b + 1]), batch.element(b), tol)
+    assert cache.STATS["compiled"] == before
+
+
+def test_the_equilibrium_modes_kernel_moves_as_its_eager_loop():
+    overrides = ["generation.solver.mode=equilibrium"]
+    ref, got, _ = compiled_and_eager("fig8a", overrides)
+    assert got.backend == "compiled"
+    assert_same_motion(ref, got, bounds("fig8a", overrides, ref))
+
+
+def test_the_pose_kernel_of_a_urdf_chain_moves_as_the_eager_loop():
+    ref, got, _ = compiled_and_eager("iiwa14_pose")  # two points, l = 6, the iiwa's URDF chain
+    assert got.backend == "compiled"
+    assert_same_motion(ref, got, bounds("iiwa14_pose", [], ref))
+
+
+def test_auto_takes_the_cached_kernel_and_another_process_loads_it(kernel_cache):
+    generator("fig8a", backend="compiled")[0].run(generator("fig8a")[1])  # compiled (or cached)
+    gen, theta0 = generator("fig8a", backend="auto")
+    traj = gen.run(theta0)
+    assert traj.backend == "compiled" and "from the cache" in traj.backend_reason
+    env = {**os.environ, "PYTHONPATH": str(ROOT), cache.ENV: str(kernel_cache)}
+    out = subprocess.run(
+        [sys.executable, "-m", "vanet.app.cli", "generate", str(CONFIGS / "fig8a.yaml"),
+         "--out", str(kernel_cache.parent / "fig8a-run"), "--quiet"],
+        capture_output=True, text=True, env=env, cwd=ROOT, check=True,
+    )  # fmt: skip
+    assert "backend: compiled (the kernel of this structure, from the cache)" in out.stdout
+    assert "compiling" not in out.stderr

@@ -1,0 +1,174 @@
+"""Which loop runs a generation: eager, or a compiled kernel (``solver.backend``).
+
+- ``eager``: the reference loop of :class:`~vanet.generation.Generator`.
+- ``compiled``: the kernel of the run's structure (:func:`vanet.generation.kernel_spec.spec_of`)
+  from the per-user cache (:mod:`vanet.kernels.cache`), compiled first if it is not there; a run
+  no kernel covers is refused (one line naming the reason).
+- ``auto`` (the default): the kernel if the cache already holds it for this structure and dtype;
+  otherwise the eager loop, which hands the rest of the run over to the kernel (compiling it)
+  once it has spent :data:`SWITCH_AFTER` seconds of CPU, about what a compile costs. This is the
+  rent-or-buy rule: a run that ends sooner never waits for a compile, and a longer one costs at
+  most about twice what it would with the kernel from the start (the eager part, then the
+  compile, then the kernel). A compiled kernel, once in the cache, serves every later run of the
+  structure in any process and at any batch size (the batch axis is dynamic).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import torch
+
+from vanet.errors import ConfigError, VanetError
+from vanet.generation.kernel_spec import spec_of
+from vanet.generation.stop_rule import verdict
+from vanet.kernels import cache
+from vanet.kernels.flow_kernel import build
+from vanet.kernels.flow_spec import FlowSpec
+
+#: ``auto`` hands a run over to a compiled kernel after the eager loop has spent this much CPU
+#: time [s] on it: about the CPU time a compile costs (30-120 s, benchmarks/results/generation.md).
+SWITCH_AFTER = 60.0
+#: The kernel's name in the cache.
+NAME = "generation.flow"
+#: The modules whose source defines the kernel (their digest is part of the cache key).
+MODULES = (
+    "vanet.generation.stop_rule",
+    "vanet.kernels.flow_columns",
+    "vanet.kernels.flow_equations",
+    "vanet.kernels.flow_kernel",
+    "vanet.kernels.flow_kinematics",
+    "vanet.kernels.flow_spec",
+    "vanet.kernels.flow_steps",
+)
+#: inductor options: fused groups of up to 512 operations (the default 64 leaves ~100 buffers per
+#: call: 26 µs at B = 1 for the planar arm against 12 µs; one group of the whole iteration, 4096,
+#: compiles the pose kernel into slower code: 114 µs against 44 µs; benchmarks/results/generation.md).
+OPTIONS = {"max_fusion_size": 512}
+#: Every input of the kernel has the batch on its first axis (dynamic).
+BATCHED = (True,) * 12
+
+
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    """The loop a run takes.
+
+    Attributes:
+        backend: ``eager`` or ``compiled``.
+        kernel: The compiled kernel (``compiled``), else None.
+        spec: The run's kernel structure, if a kernel covers it.
+        key: Its cache key (with ``spec``).
+        reason: Why (one line, for the run's summary).
+        switch: ``auto`` without a cached kernel: the eager loop may hand the run over
+            (:func:`switched`) after :data:`SWITCH_AFTER` s of CPU.
+    """
+
+    backend: str
+    kernel: Any = None
+    spec: FlowSpec | None = None
+    key: cache.KernelKey | None = None
+    reason: str = ""
+    switch: bool = False
+
+
+def choose(generator: Any, theta0: torch.Tensor) -> Choice:
+    """The loop of ``generator`` (a :class:`~vanet.generation.Generator`) for θ(0) (B, m).
+
+    Raises:
+        ConfigError: ``backend: compiled`` for a run no kernel covers, or a failed compile.
+    """
+    wanted = generator.solver.backend
+    if wanted == "eager":
+        return Choice("eager", reason="solver.backend: eager")
+    memo = generator.__dict__.get("_kernels", {})
+    where = (theta0.dtype, theta0.device.type)
+    if where in memo:  # a generator's structure is fixed: its kernel, once found, stays
+        return memo[where]
+    choice = _choose(generator, theta0, wanted)
+    if choice.kernel is not None:
+        remember(generator, choice, theta0)
+    return choice
+
+
+def remember(generator: Any, choice: Choice, like: torch.Tensor) -> None:
+    """Keep ``generator``'s compiled kernel for its later runs (its structure is fixed)."""
+    memo = generator.__dict__.setdefault("_kernels", {})
+    memo[(like.dtype, like.device.type)] = dataclasses.replace(choice, reason=_CACHED)
+
+
+_CACHED = "the kernel of this structure, from the cache"
+
+
+def _choose(generator: Any, theta0: torch.Tensor, wanted: str) -> Choice:
+    """:func:`choose` without the generator's memo."""
+    spec = spec_of(generator)
+    if isinstance(spec, str):
+        if wanted == "compiled":
+            raise ConfigError(f"solver.backend: compiled: no kernel covers this run ({spec})")
+        return Choice("eager", reason=f"auto: no kernel covers this run ({spec})")
+    key = cache.KernelKey(
+        name=NAME,
+        structure=spec.describe(),
+        dtype=theta0.dtype,
+        device=theta0.device.type,
+        batch=None,
+        modules=MODULES,
+        options=OPTIONS,
+    )
+    found = cache.lookup(key, BATCHED)
+    if found is not None:
+        return Choice("compiled", found, spec, key, _CACHED)
+    pending = Choice("eager", None, spec, key, _PENDING, switch=True)
+    if wanted == "auto":
+        return pending
+    try:
+        return compile_now(pending, theta0, "compiled now")
+    except VanetError as exc:
+        raise ConfigError(f"solver.backend: compiled: {exc}") from exc
+
+
+_PENDING = (
+    f"auto: no kernel of this structure in the cache; the run goes compiled after {SWITCH_AFTER:g} "
+    "s of CPU (solver.backend: compiled compiles one now)"
+)
+
+
+def compile_now(choice: Choice, like: torch.Tensor, why: str) -> Choice:
+    """The kernel of ``choice``'s structure, compiled now (or loaded if another process has).
+
+    Raises:
+        VanetError: The compile failed.
+    """
+    assert choice.spec is not None and choice.key is not None
+    spec = choice.spec
+    kernel = cache.compiled(choice.key, build(spec, verdict), examples(spec, like), BATCHED)
+    return Choice("compiled", kernel, spec, choice.key, f"the kernel of this structure, {why}")
+
+
+def switched(choice: Choice, like: torch.Tensor) -> Choice:
+    """``auto``'s hand-over: the compiled kernel, or the eager loop on if compiling failed."""
+    try:
+        return compile_now(choice, like, f"compiled after {SWITCH_AFTER:g} s of CPU eager")
+    except VanetError as exc:
+        return dataclasses.replace(choice, switch=False, reason=f"auto: {exc}")
+
+
+def examples(spec: FlowSpec, like: torch.Tensor) -> list[torch.Tensor]:
+    """Inputs of the kernel's shapes and dtypes, two elements (the batch axis is dynamic)."""
+    m, n, l = spec.m, spec.n, spec.l
+    steps = torch.zeros(2, dtype=torch.int64, device=like.device)
+    return [
+        like.new_zeros(2, m + n),
+        like.new_zeros(2),
+        like.new_zeros(2),
+        steps,
+        steps.clone(),
+        torch.ones(2, dtype=torch.bool, device=like.device),
+        like.new_full((2,), float("nan")),
+        like.new_zeros(2, m),
+        like.new_ones(2, m),
+        like.new_zeros(2, n, spec.anchor_width),
+        like.new_ones(2, n, l),
+        like.new_ones(2, n),
+    ]

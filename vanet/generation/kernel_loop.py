@@ -1,0 +1,261 @@
+"""The generator's loop on a compiled kernel: chunks of iterations, one host sync per chunk.
+
+:func:`run` drives the working set with a kernel of :mod:`vanet.kernels.flow_kernel`
+(:attr:`~vanet.kernels.flow_spec.FlowSpec.chunk` iterations a call), keeps the record rows it
+returns, and compacts the set to its running elements when fewer than ``compact`` of it still run,
+as the eager loop does. The start (θ(0) checked, y(0)) is the eager loop's
+(:meth:`Generator.initial`); the planners of the initial point (hold) are reset there too.
+:func:`resume` takes over an eager run where it stands (``solver.backend: auto``). The trajectory
+is assembled once, at the end, in the eager record's layout.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from vanet.arms import rotations
+from vanet.generation.kernel_spec import inputs
+from vanet.generation.solver import CODES, RUNNING
+from vanet.generation.trajectory import Recorder, Trajectory
+from vanet.kernels.flow_spec import FlowSpec
+from vanet.planning.planners import HoldPlanner
+from vanet.progress import bar as progress_bar
+
+
+def shapes(spec: FlowSpec, kernel: bool = True) -> dict[str, tuple[int, ...]]:
+    """The fields of a row and their shapes, the kernel's or (without ``kernel``) the record's.
+
+    The kernel's points are :attr:`FlowSpec.point_width` wide.
+    """
+    n, l = spec.n, spec.l
+    return {
+        "s": (),
+        "theta": (spec.m,),
+        "points": (n, spec.point_width if kernel else l),
+        "V": (),
+        "E": (n,),
+        "lam": (n,),
+        "A": (),
+        "delta": (),
+        "targets": (n, l),
+        "weights": (n, l),
+    }
+
+
+def run(generator: Any, kernel, spec: FlowSpec, theta0, lambda0, progress: bool, compact: float):
+    """:meth:`Generator.run`'s loop on ``kernel`` from θ(0).
+
+    Args:
+        generator: The :class:`~vanet.generation.Generator` (its start and its groups).
+        kernel: ``kernel(*tensors) -> sequence of tensors``, the chunk of ``spec``.
+        spec: The kernel's structure.
+        theta0: (B, m) θ(0).
+        lambda0: λ(0) as :meth:`Generator.run` takes it.
+        progress: Show a progress bar.
+        compact: Compact the working set when fewer than this fraction of it still run.
+
+    Returns:
+        A :class:`Rows` (what :meth:`Rows.trajectory` turns into the trajectory), the accepted
+        steps (B,), the status codes (B,) and the arrivals (B,).
+    """
+    b = theta0.shape[0]
+    y, fixed = generator.initial(theta0, lambda0)
+    group = generator.groups[0]
+    if any(isinstance(pl, HoldPlanner) for pl in group.planners):
+        group.reset(group.kinematics(generator.motion.output(y[:, : spec.m])).points)
+    ids = torch.arange(b, device=theta0.device)
+    s = theta0.new_zeros(b)
+    steps = torch.zeros(b, dtype=torch.long, device=theta0.device)
+    state = [y, s, torch.zeros_like(s), steps, torch.full_like(steps, RUNNING)]
+    state.append(torch.ones(b, dtype=torch.bool, device=theta0.device))
+    state.append(torch.full_like(s, torch.nan))  # arrival
+    fixed_inputs = [theta0, (~fixed).to(theta0.dtype), *inputs(group, b, theta0)]
+    whole = [state[3].clone(), state[4].clone(), state[6].clone()]  # steps, codes, arrivals
+    rows = Rows(generator.solver.record, b, spec)
+    return _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compact)
+
+
+def resume(generator: Any, kernel, spec: FlowSpec, eager: Any, progress: bool, compact: float):
+    """:func:`run`, from where the eager loop's run ``eager`` stands.
+
+    ``eager`` holds the working set, record, steps, codes and arrivals; returns what :func:`run`
+    returns, for the whole run.
+    """
+    batch = eager.batch
+    b = eager.codes.shape[0]
+    theta0 = batch.theta0
+    group = generator.groups[0]
+    state = [batch.y, batch.s, batch.h, batch.steps, batch.code, batch.fresh, batch.arrival]
+    planned = [t.index_select(0, batch.ids) for t in inputs(group, b, theta0)]
+    fixed_inputs = [theta0, batch.free, *planned]
+    rows = Rows(generator.solver.record, b, spec)
+    rows.seed(eager.record)
+    whole = [eager.steps, eager.codes, eager.arrival]
+    return _drive(kernel, spec, batch.ids, state, fixed_inputs, rows, whole, progress, compact)
+
+
+def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compact):
+    """The kernel's loop over the working set ``ids`` (W,).
+
+    ``whole``: the batch's steps, codes and arrivals, written where the set's elements leave it.
+    """
+    steps, codes, arrival = whole
+    # The kernel reads its inputs as dense row-major arrays (no strides are checked): an
+    # expanded θ(0) (stride 0 over the batch) is copied out first.
+    state = [t.contiguous() for t in state]
+    fixed_inputs = [t.contiguous() for t in fixed_inputs]
+    b = steps.shape[0]
+    # A batch counts its goals done (a total, hence the time left); one motion its iterations.
+    bar = progress_bar(
+        desc="generation", total=b if b > 1 else None, unit="goal" if b > 1 else "it",
+        enabled=progress,
+    )  # fmt: skip
+    width = len(ids)
+    try:
+        while True:
+            out = kernel(*state, *fixed_inputs)
+            state = list(out[:7])
+            rows.add(ids, out[8], out[7])
+            running = int(out[9])
+            if progress:
+                bar.update(spec.chunk if b == 1 else b - running - bar.n)
+                bar.set_postfix(running=running)
+            if running == 0:
+                break
+            if running < compact * width:
+                steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
+                keep = (state[4] == RUNNING).nonzero()[:, 0]
+                ids = ids.index_select(0, keep)
+                width = len(ids)
+                state = [t.index_select(0, keep) for t in state]
+                fixed_inputs = [t.index_select(0, keep) for t in fixed_inputs]
+    finally:
+        bar.close()
+    steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
+    return rows, steps, codes, arrival
+
+
+class Rows:
+    """The record rows of a run, kept per kernel call and assembled once at the end.
+
+    Args:
+        mode: ``full`` (every recorded row) or ``final`` (each element's first and last).
+        size: B.
+        spec: The kernel's structure (its row: :func:`shapes`).
+    """
+
+    def __init__(self, mode: str, size: int, spec: FlowSpec):
+        self.mode, self.size, self.spec = mode, size, spec
+        #: (ids (W,), recorded (K, W), rows (K, W, F), rows in the kernel's layout)
+        self.parts: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]] = []
+
+    def add(self, ids: torch.Tensor, recorded: torch.Tensor, rows: torch.Tensor) -> None:
+        """The kernel's rows (K, W, F) of K iterations of the elements ``ids`` (W,).
+
+        They are recorded where ``recorded`` (K, W).
+        """
+        self.parts.append((ids, recorded, rows, True))
+
+    def _joined(self) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]:
+        """The parts, consecutive kernel calls on one working set joined.
+
+        A few operations per compaction instead of per call: one solve of 26 iterations is one
+        part.
+        """
+        out: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]] = []
+        run = self.parts[:1]
+        for part in self.parts[1:]:
+            if part[3] and run[-1][3] and part[0] is run[-1][0]:
+                run.append(part)
+            else:
+                out.append(_join(run))
+                run = [part]
+        if run:
+            out.append(_join(run))
+        return out
+
+    def seed(self, record: Recorder) -> None:
+        """Begin with what an eager loop recorded (its rows come first, in its layout)."""
+        if not record.shapes:
+            return
+        if record.mode == "full":
+            ids, rows = record.ids[: record.used], record.rows[: record.used]
+            self.parts.append(
+                (ids, torch.ones_like(ids, dtype=torch.bool)[None], rows[None], False)
+            )
+            return
+        both = record.rows.view(record.size, 2, -1)
+        every = torch.arange(record.size, device=record.count.device)
+        for slot in (0, 1):  # each element's first row, then its last so far
+            has = record.count > slot
+            ids = every[has]
+            self.parts.append((ids, has[has][None], both[ids, slot][None], False))
+
+    def trajectory(
+        self, steps: torch.Tensor, codes: torch.Tensor, arrival: torch.Tensor, backend: str
+    ) -> Trajectory:
+        """The :class:`Trajectory`: the recorded rows in iteration order, element after element."""
+        parts = self._joined()
+        ids = torch.cat([i.expand(r.shape[0], -1).reshape(-1) for i, r, _, _ in parts])
+        keep = torch.cat([r.reshape(-1) for _, r, _, _ in parts])
+        blocks = [to_record(self.spec, x.flatten(0, 1)) if k else x.flatten(0, 1)
+                  for _, _, x, k in parts]  # fmt: skip
+        rows = torch.cat(blocks)[keep]
+        ids = ids[keep]
+        if self.mode == "final":  # each element's first and last row
+            at = torch.arange(len(ids), device=ids.device)
+            first = torch.full((self.size,), len(ids), device=ids.device)
+            first = first.scatter_reduce(0, ids, at, "amin")
+            last = torch.full_like(first, -1).scatter_reduce(0, ids, at, "amax")
+            counts = torch.bincount(ids, minlength=self.size).clamp_max(2)
+            pick = torch.stack((first, last), 1)[torch.arange(2) < counts[:, None]]
+            rows = rows[pick]
+        else:
+            counts = torch.bincount(ids, minlength=self.size)
+            if self.size > 1:
+                rows = rows[torch.sort(ids, stable=True).indices]
+        data = _fields(rows, shapes(self.spec, kernel=False))
+        status = tuple(CODES[c] for c in codes.tolist())
+        return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend)
+
+
+def _join(run: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]):
+    """Consecutive parts of the same working set as one (their K axes concatenated)."""
+    if len(run) == 1:
+        return run[0]
+    ids, _, _, k = run[0]
+    return ids, torch.cat([r for _, r, _, _ in run]), torch.cat([x for _, _, x, _ in run]), k
+
+
+def _fields(rows: torch.Tensor, layout: dict[str, tuple[int, ...]]) -> dict[str, torch.Tensor]:
+    """The fields of rows (R, F) in ``layout``."""
+    data, at = {}, 0
+    for name, shape in layout.items():
+        width = 1
+        for d in shape:
+            width *= d
+        data[name] = rows[:, at : at + width].reshape(-1, *shape)
+        at += width
+    return data
+
+
+def to_record(spec: FlowSpec, rows: torch.Tensor) -> torch.Tensor:
+    """The kernel's rows (R, F) in the record's layout.
+
+    On pose coordinates (p, R) becomes (p, φ = log R), and a free orientation's target φ* is the
+    point's own φ (as its planner plans it); elsewhere the layouts are the same.
+    """
+    if spec.kinematics != "pose":
+        return rows
+    data = _fields(rows, shapes(spec))
+    points = data["points"]
+    phi = rotations.log(points[..., 3:].unflatten(-1, (3, 3)))
+    data["points"] = torch.cat((points[..., :3], phi), -1)
+    targets = data["targets"].clone()
+    for i, fixed in enumerate(spec.anchored):
+        if not fixed[3]:
+            targets[:, i, 3:] = phi[:, i]
+    data["targets"] = targets
+    return torch.cat([v.reshape(len(rows), -1) for v in data.values()], -1)
