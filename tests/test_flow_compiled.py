@@ -15,7 +15,7 @@ import sys
 
 import pytest
 from conftest import CONFIGS, ROOT
-from test_flow_kernel import assert_same_motion, bounds, generator
+from flow_cases import assert_same_motion, bounds, generator
 
 from vanet.generation import Generator, SubsystemGroup
 from vanet.kernels import cache

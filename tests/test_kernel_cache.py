@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from cache_cases import TRIVIAL, axpy
 from conftest import ROOT
 
 from vanet.errors import VanetError
@@ -185,14 +186,9 @@ def test_two_processes_asking_at_once_produce_one_artefact(own_cache):
     assert not [p for p in own_cache.iterdir() if p.name.startswith(".tmp-")]
 
 
-def axpy(a: torch.Tensor, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """A small pure tensor function to compile."""
-    return (a[:, None] * x.sin() + 1.0, x.sum(-1))
-
-
 SECOND = """
     import json, torch
-    from test_kernel_cache import axpy, TRIVIAL
+    from cache_cases import axpy, TRIVIAL
     from vanet.kernels import cache
 
     a, x = torch.tensor([2.0, 3.0], dtype=torch.float64), torch.ones(2, 3, dtype=torch.float64)
@@ -200,8 +196,6 @@ SECOND = """
     diff = max(float((g - w).abs().max()) for g, w in zip(got, axpy(a[:1], x[:1])))
     print(json.dumps({"stats": dict(cache.STATS), "diff": diff}))
 """
-
-TRIVIAL = KernelKey("test.axpy", {"columns": 3}, F64, batch=None, modules=("test_kernel_cache",))
 
 
 @pytest.mark.slow

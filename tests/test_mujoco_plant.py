@@ -23,7 +23,7 @@ F64 = torch.float64
 
 @pytest.fixture(scope="module")
 def random_file(tmp_path_factory) -> str:
-    from test_chain_dynamics import random_urdf
+    from chain_cases import random_urdf
 
     path = tmp_path_factory.mktemp("urdf") / "random.urdf"
     path.write_text(random_urdf())
