@@ -12,7 +12,8 @@ BLOCKS = re.findall(r"```python\n(.*?)```", PAGE.read_text(encoding="utf-8"), fl
 
 def test_the_page_has_code_for_each_job():
     code = "\n".join(BLOCKS)
-    for call in ("vanet.train(", "vanet.save_network(", "vanet.load_network(", "vanet.generate("):
+    jobs = ("vanet.train(", "vanet.save_network(", "vanet.load_network(", "vanet.generate(")
+    for call in (*jobs, "vanet.control_arm("):
         assert call in code
     assert "goals=goals" in code and "vanet.solve_poses(" in code
 
