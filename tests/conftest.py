@@ -87,3 +87,15 @@ def iiwa_pose() -> ChainArm:
     arm = load_config(CONFIGS / "arms" / "iiwa14_pose.yaml", ArmConfig).build()
     assert isinstance(arm, ChainArm) and arm.orientation and not arm.planar
     return arm
+
+
+@pytest.fixture
+def own_cache(tmp_path, monkeypatch) -> Path:
+    """An empty kernel cache of this test alone, in-process memo included (the session's cache
+    holds what earlier tests compiled)."""
+    from vanet.kernels import cache
+
+    path = tmp_path / "kernels"
+    monkeypatch.setenv(cache.ENV, str(path))
+    monkeypatch.setattr(cache, "_MEMO", {})
+    return path

@@ -263,7 +263,7 @@ def test_the_block_solve_equals_the_whole_rosenbrock_system():
     )
 
 
-def test_auto_compiles_only_when_the_rest_of_the_run_repays_it(monkeypatch):
+def test_auto_compiles_only_when_the_rest_of_the_run_repays_it(monkeypatch, own_cache):
     from vanet.control import control_backend as backend
 
     cfg, controller, theta0, q0 = closed_loop("fig14a")

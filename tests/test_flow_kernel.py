@@ -210,8 +210,8 @@ def test_auto_hands_a_long_eager_run_over_to_the_kernel_where_it_stands(monkeypa
     assert again.backend == "compiled" and "from the cache" in again.backend_reason
 
 
-def test_auto_runs_eager_without_a_cached_kernel_and_says_so():
-    gen, theta0 = generator("fig9", backend="auto")  # no test compiles fig9's kernel
+def test_auto_runs_eager_without_a_cached_kernel_and_says_so(own_cache):
+    gen, theta0 = generator("fig9", backend="auto")
     traj = gen.run(theta0)  # far shorter than a compile: never handed over
     assert traj.backend == "eager"
     assert "no kernel of this structure in the cache" in traj.backend_reason

@@ -44,15 +44,6 @@ def finished(proc: subprocess.Popen) -> str:
     return out
 
 
-@pytest.fixture
-def own_cache(tmp_path, monkeypatch) -> Path:
-    """A cache directory of this test alone (the store tests count its files)."""
-    path = tmp_path / "kernels"
-    monkeypatch.setenv(cache.ENV, str(path))
-    monkeypatch.setattr(cache, "_MEMO", {})
-    return path
-
-
 def test_the_cache_directory_follows_the_environment(monkeypatch, tmp_path):
     monkeypatch.setenv(cache.ENV, str(tmp_path / "mine"))
     assert cache.cache_dir() == tmp_path / "mine"
