@@ -193,7 +193,9 @@ def _uncompiled(choice, like, why):
 
 
 @pytest.mark.parametrize("record", ["full", "final"])
-def test_auto_hands_a_long_eager_run_over_to_the_kernel_where_it_stands(monkeypatch, record):
+def test_auto_hands_a_long_eager_run_over_to_the_kernel_where_it_stands(
+    monkeypatch, record, own_cache
+):
     from vanet.generation import flow_backend
     from vanet.generation import generator as generator_module
 

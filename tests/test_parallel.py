@@ -234,7 +234,8 @@ def test_sharded_batch_equals_the_single_process_batch(tmp_path):
     one = np.load(tmp_path / "one" / "trajectory.npz")
     two = np.load(tmp_path / "two" / "trajectory.npz")
     assert sorted(one.files) == sorted(two.files)
-    assert list(two["status"]) == list(one["status"])
     for name in one.files:
-        if name != "status":
+        if one[name].dtype.kind in "USO":  # the status, which backend ran and why: the same words
+            assert np.array_equal(two[name], one[name]), name
+        else:
             np.testing.assert_allclose(two[name], one[name], rtol=0, atol=TOL)
