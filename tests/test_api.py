@@ -58,6 +58,7 @@ def config_motion(name: str) -> vanet.Trajectory:
     return generate_recipe.motions(cfg, progress=False).trajectory
 
 
+@pytest.mark.slow
 def test_fig8a_with_the_defaults_is_the_commands_file_bitwise(tmp_path):
     """The issue's case: Fig. 8(a) in Python with the defaults ended 77 mm short of G when the
     goal planner's default was a constant W; now its default is the configs' rule, 1/distance."""
@@ -74,6 +75,7 @@ def test_fig8a_with_the_defaults_is_the_commands_file_bitwise(tmp_path):
     assert float(traj.error[0, -1]) <= SOLVER.tol  # at G within the goal tolerance
 
 
+@pytest.mark.slow
 def test_fig8c_holds_and_fig8d_base_equal_the_configs():
     holds = [vanet.HoldPlanner(weight=0.1) for _ in FIG8C[:-1]] + [vanet.GoalPlanner(G)]
     assert same_motion(
@@ -101,6 +103,7 @@ def test_fig9s_limits_and_a_batch_of_goals_equal_the_configs():
     assert same_motion(batch, generate_recipe.motions(cfg, progress=False).trajectory)
 
 
+@pytest.mark.slow
 def test_fig10a_among_obstacles_equals_the_config():
     discs = [vanet.Circle((0.12, 1.02), 0.14), vanet.Circle((0.2, 0.47), 0.12)]
     discs.append(vanet.Circle((0.75, 1.32), 0.14))
@@ -154,6 +157,7 @@ torch.save({"forward": net(theta), "points": points, "jacobian": jacobian}, sys.
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["recursive", "cumulative", "mlp"])
 def test_a_network_saved_in_python_loads_bitwise_in_a_fresh_process(kind, tmp_path):
     options = vanet.TrainOptions(iterations=2, batch_size=25)
@@ -229,6 +233,7 @@ print(json.dumps({"before": before, "after": after, "all": sorted(vanet.__all__)
 """
 
 
+@pytest.mark.slow
 def test_import_vanet_is_cheap_and_every_public_name_resolves():
     out = subprocess.run(
         [sys.executable, "-c", CHEAP], capture_output=True, text=True, check=True, cwd=ROOT

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from conftest import ROOT
 
 PAGE = ROOT / "docs" / "api.md"
@@ -18,6 +19,7 @@ def test_the_page_has_code_for_each_job():
     assert "goals=goals" in code and "vanet.solve_poses(" in code
 
 
+@pytest.mark.slow
 def test_every_code_block_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {"__name__": "docs_api"}

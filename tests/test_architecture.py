@@ -205,6 +205,7 @@ print(json.dumps({"cheap": cheap, "registered": registered, "built": built}))
 """
 
 
+@pytest.mark.slow
 def test_planner_kinds_parse_in_a_fresh_interpreter_and_import_vanet_is_cheap():
     import vanet.app.recipes.generate_recipe  # noqa: F401 - everything that could register a planner
     from vanet.planning.planners import PLANNERS

@@ -165,6 +165,7 @@ def energy_drift(dyn: ChainDynamics, theta: torch.Tensor, t_final: float, rtol: 
     return drift, kinetic, steps
 
 
+@pytest.mark.slow
 def test_energy_is_conserved_over_10_s_without_torques_or_damping(random_file):
     """The Table I arm swinging in the vertical plane about its hanging posture."""
     dyn, _ = chain("table1", random_file)

@@ -211,6 +211,7 @@ def test_network_and_exact_kinematics_give_the_same_motion():
     torch.testing.assert_close(network.theta, exact.theta, atol=1e-8, rtol=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", FIGURES, ids=lambda spec: spec[0])
 def test_h_never_increases_and_h_plus_dissipation_is_conserved(spec):
     r = run(*spec)
@@ -251,6 +252,7 @@ def test_fig12b_with_the_rules_mu_spent_the_arm_rests_at_the_goal():
     assert ee_error(r) <= REACH.value  # at X*, within the report's 1 mm
 
 
+@pytest.mark.slow
 def test_fig12c_with_the_rules_mu_spent_joint_3_passes_minus_pi_and_the_arm_reaches():
     r = run("fig12c")
     assert float(r.theta[:, 2].min()) < -math.pi

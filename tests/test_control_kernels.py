@@ -118,6 +118,7 @@ RUNS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "overrides"), RUNS)
 def test_the_kernel_loop_takes_the_eager_loops_steps(name, overrides):
     cfg = load_config(CONFIGS / f"{name}.yaml", ControlConfig, overrides)

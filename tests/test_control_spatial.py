@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 
+import pytest
 import torch
 from conftest import CONFIGS
 
@@ -35,6 +36,7 @@ def test_the_flange_heads_for_its_goal_with_h_falling():
     assert float(end) < 0.5 * float(start)
 
 
+@pytest.mark.slow
 def test_a_held_elbow_stays_nearer_its_start_than_a_sent_one(tmp_path):
     held, sent = run("iiwa14_control"), run("iiwa14_control_elbow")
     moved = lambda r: float((r.points[-1, 0] - r.points[0, 0]).norm())  # noqa: E731

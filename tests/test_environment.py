@@ -429,6 +429,7 @@ def test_inverted_urdf_limits_are_blamed_not_theta0(home, capsys):
     assert "has limits lower 1 > upper -1 rad" in line and "theta0" not in line
 
 
+@pytest.mark.slow
 def test_random_goals_of_control_have_their_own_run_directory(home, capsys):
     args = [FIG14A, *CTL_SHORT]
     assert main(["control", *args]) == 0

@@ -75,6 +75,7 @@ NOT_COVERED = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(COVERED))
 def test_the_kernel_equals_the_eager_loop_on_every_covered_config(name):
     overrides = COVERED[name]
@@ -219,6 +220,7 @@ def test_auto_runs_eager_without_a_cached_kernel_and_says_so(own_cache):
     assert "no kernel of this structure in the cache" in traj.backend_reason
 
 
+@pytest.mark.slow
 def test_solve_poses_takes_the_backend_and_keeps_its_answers(monkeypatch):
     """solve_poses through ``backend: compiled`` (the kernel run op by op): the same retries,
     kept answers and successes, and the kept motions within the eager ones' probes."""

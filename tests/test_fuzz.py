@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib.pyplot as plt
+import pytest
 import yaml
 from conftest import CONFIGS
 from hypothesis import HealthCheck, Phase, event, given, settings
@@ -213,6 +214,7 @@ def check_outcome(data: dict, argv: list[str]) -> None:
             assert len(made) == 1 and (made[0] / MARKER).is_file(), made
 
 
+@pytest.mark.slow
 @settings(
     max_examples=int(os.environ.get("FUZZ_INFO", 400)),
     deadline=None,
@@ -227,6 +229,7 @@ def test_info_on_mutated_configs(data):
     check_outcome(config, ["info"])
 
 
+@pytest.mark.slow
 @settings(
     max_examples=int(os.environ.get("FUZZ_RUNS", 25)),
     deadline=None,

@@ -82,6 +82,7 @@ def q_by_fk(theta: np.ndarray, p: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_retry_keeps_the_better_of_two_independent_runs(iiwa_pose, tmp_path, capsys, monkeypatch):
     p_t, r_t = benchmark_goals(iiwa_pose, GOALS)
     goals, p, r, tmp = pose_goals(p_t, r_t).tolist(), p_t.numpy(), r_t.numpy(), tmp_path

@@ -163,6 +163,7 @@ def test_fig8c_virtual_points_are_pulled_toward_the_goal(fig8a):
     assert_v_monotone_and_limits(arm, points, traj)
 
 
+@pytest.mark.slow
 def test_fig8d_virtual_points_end_nearer_the_base_than_in_fig8a(fig8a):
     arm, points, traj = figure("fig8d")
     assert traj.status == (Status.CONVERGED,)
@@ -473,6 +474,7 @@ def test_element_cat_and_the_ragged_arrays_give_back_each_elements_rows(planar5)
             assert (traj.padded(name)[b, len(rows) :] == rows[-1]).all(), name
 
 
+@pytest.mark.slow
 def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
     points = [VirtualPoint.joint(3), *NINE[5:], EE]
     planners = [BasePlanner(weight=0.3) for _ in points[:-1]] + [goal_planner()]
@@ -498,6 +500,7 @@ def test_one_holder_per_subsystem_equals_one_holder_for_all(planar5):
 # -- equilibrium mode --------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["fig8a", "fig8b", "fig8c", "fig8d", "fig9", "iiwa14_generate"])
 def test_equilibrium_mode_reaches_the_same_targets_in_fewer_steps(name):
     """The postures that reach the targets form a set (every shipped config is redundant for its
@@ -608,6 +611,7 @@ def test_trained_checkpoint_and_exact_network_reach_equilibria_within_the_traini
 # -- the command -------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_generate_command_writes_the_run_directory(tmp_path, capsys):
     out = tmp_path / "fig8a"
     assert main(["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(out), "--quiet"]) == 0
@@ -626,6 +630,7 @@ def test_generate_command_writes_the_run_directory(tmp_path, capsys):
     assert "converged" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_random_goal_batch_prints_a_table_and_a_bad_config_leaves_nothing(tmp_path, capsys):
     out = tmp_path / "batch"
     args = ["generate", str(CONFIGS / "fig8a.yaml"), "--out", str(out), "--quiet"]

@@ -166,6 +166,7 @@ PRODUCER = """
 """
 
 
+@pytest.mark.slow
 def test_two_processes_asking_at_once_produce_one_artefact(own_cache):
     code = PRODUCER.format(digest=KEY.digest())
     procs = [run_python(code) for _ in range(2)]

@@ -94,6 +94,7 @@ def fig8c(checkpoint):
     return cfg, gen.run(theta0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nproc", [2, 3])
 def test_distributed_equals_in_process_and_ranks_hold_their_own(fig8c, nproc):
     cfg, ref = fig8c
@@ -122,6 +123,7 @@ def test_distributed_equals_in_process_and_ranks_hold_their_own(fig8c, nproc):
             assert torch.equal(getattr(traj, name), getattr(results[0].trajectory, name)), name
 
 
+@pytest.mark.slow
 def test_distributed_run_to_rest_ends_as_in_process(checkpoint):
     cfg = load_config(FIG8C, command.GenerateConfig, [f"generation.network={checkpoint}"])
     gen, theta0 = command.build(cfg)
@@ -147,6 +149,7 @@ print(json.dumps(t.lost_rank(*sys.argv[1:])))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["die", "stop"])
 def test_lost_rank_ends_the_others_with_the_error_and_a_partial_trajectory(
     fig8c, checkpoint, tmp_path, how
@@ -203,6 +206,7 @@ def late_join(delay: float, timeout: float) -> float:
         return float(x)
 
 
+@pytest.mark.slow
 def test_a_rank_that_joins_later_than_the_timeout_is_waited_for():
     # Starting a rank (importing torch) may take longer than T/2 on a loaded machine: joining
     # waits up to parallel.STARTUP, and only the collectives afterwards wait T/2.
@@ -226,6 +230,7 @@ def test_bad_arguments_are_one_line_config_errors(call, message):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_sharded_batch_equals_the_single_process_batch(tmp_path):
     base = [str(CONFIGS / "fig8a.yaml"), "--set", "generation.random_goals=6", "--quiet"]
     assert main(["generate", *base, "--out", str(tmp_path / "one")]) == 0

@@ -137,6 +137,7 @@ def fig10(name: str, *overrides: str):
     return cfg, traj, joints, judge(cfg, traj)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "fixed"), [("fig10a", ()), ("fig10b", (0,)), ("fig10c", (0, 1))])
 def test_fig10_reaches_the_goal_without_collision_and_fixed_joints_never_move(name, fixed):
     cfg, traj, joints, verdict = fig10(name)
@@ -184,6 +185,7 @@ def test_a_goal_out_of_reach_of_the_working_joints_is_reported_as_unreachable():
     assert "out of reach of the working joints" in verdict.message[0]
 
 
+@pytest.mark.slow
 def test_each_planner_uses_only_its_own_subsystems_information():
     """By construction: replaying each planner on its own recorded points alone gives the plans."""
     cfg, traj, _, _ = fig10("fig10a")
@@ -224,6 +226,7 @@ def test_batched_scenes_equal_looped(planar5):
         torch.testing.assert_close(mine.theta, one.theta, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_joint_that_fails_mid_motion_stops_there_and_the_rest_still_reach_the_goal():
     cfg, traj, joints, verdict = fig10("fig10_failure")
     s, theta3 = traj.s[0], traj.theta[0, :, 2]

@@ -209,6 +209,7 @@ def test_generation_reaches_a_pose_per_element_with_limits_held_and_v_decreasing
             assert v_next <= v_now
 
 
+@pytest.mark.slow
 def test_solve_poses_retries_from_theta0_and_keeps_the_better_answer(iiwa_pose):
     """The retry (vanet.generation.pose_solve): same θ(0), stronger pull, the better answer kept.
 

@@ -46,6 +46,7 @@ def exact_goals(arm) -> tuple[torch.Tensor, torch.Tensor]:
     return theta0, arm.points(posture, [EE])[:, 0]
 
 
+@pytest.mark.slow
 def test_a_held_point_that_can_stay_ends_within_the_goal_tolerance(planar5):
     theta0, goals = exact_goals(planar5)
     tol = 1e-4
@@ -117,6 +118,7 @@ def test_after_its_arrival_the_end_effector_stays_within_tol_while_the_hold_move
         assert float(held[-1]) < 0.1 * float(held[first])
 
 
+@pytest.mark.slow
 def test_batched_equals_looped(planar5):
     theta0, goals = exact_goals(planar5)
     batch = generator(planar5, goals, "priority").run(theta0)
@@ -179,6 +181,7 @@ def test_among_obstacles_the_keep_off_points_come_first_and_nothing_collides(pla
     assert float(verdict.between.min()) > 0
 
 
+@pytest.mark.slow
 def test_a_circle_across_the_path_is_never_reported_as_reached(planar5):
     # The circle on the straight path: the potential field has its local minimum in front of it.
     # Whatever the run does within its steps, no link enters the circle (rows and the certified

@@ -201,12 +201,14 @@ def test_the_quick_start_is_two_commands():
     assert lines[1] == 'pip install torch==2.13.0 && pip install -e ".[test]" && python -m pytest'
 
 
+@pytest.mark.slow
 def test_every_command_of_the_readme_and_the_help_runs(copy, capsys):
     # One sequence on one copy: the quick start's training feeds its generation, and a command
     # in both the README and a --help runs once.
     assert run_all(readme_commands() + help_examples(), copy, capsys) == []
 
 
+@pytest.mark.slow
 def test_the_python_example_runs_and_is_the_commands_run(tmp_path, monkeypatch, capsys):
     blocks = re.findall(r"```python\n(.*?)```", README, re.S)
     assert len(blocks) == 1 and "import vanet" in blocks[0]

@@ -36,6 +36,7 @@ def sections(text: str) -> dict[str, str]:
     return {p.split("\n", 1)[0]: p for p in parts}
 
 
+@pytest.mark.slow
 def test_the_quick_report_has_every_figure_each_with_numbers(quick):
     results, is_quick = rp.read_results(quick / rp.IMAGES / rp.RESULTS)
     assert is_quick
@@ -58,6 +59,7 @@ def test_the_quick_report_has_every_figure_each_with_numbers(quick):
         assert r.verdict.split(":")[0] in ("reproduced", "differs")
 
 
+@pytest.mark.slow
 def test_every_verdict_that_differs_names_the_unmet_checks(quick):
     results, _ = rp.read_results(quick / rp.IMAGES / rp.RESULTS)
     for r in results:
@@ -77,6 +79,7 @@ def test_a_check_beyond_the_paper_is_reported_but_not_judged():
     assert "| beyond the paper | measured | |" in section and "not met" in section
 
 
+@pytest.mark.slow
 def test_the_quick_report_is_the_rendering_of_its_results(quick):
     results, is_quick = rp.read_results(quick / rp.IMAGES / rp.RESULTS)
     assert rp.render(results, is_quick) == (quick / rp.REPORT).read_text()
@@ -93,6 +96,7 @@ def test_the_committed_report_is_the_rendering_of_the_committed_full_run():
         assert (r.setting, r.claim, (r.full, r.quick)) == (fig.setting, fig.claim, fig.commands())
 
 
+@pytest.mark.slow
 def test_figures_that_run_alike_in_both_modes_equal_the_committed_report(quick):
     """Regenerated, the sections of every figure whose quick run is its full run (generation) equal
     the committed report's to the report's precision (:data:`vanet.app.reproduce.DIGITS` digits)."""
@@ -308,11 +312,13 @@ def _threshold_use(results) -> None:
                 assert rp.THRESHOLDS[name].text in c.claim, (r.key, c.claim)
 
 
+@pytest.mark.slow
 def test_every_check_states_the_declared_thresholds_it_uses(quick):
     _threshold_use(rp.read_results(quick / rp.IMAGES / rp.RESULTS)[0])
     _threshold_use(rp.read_results(DOCS / rp.IMAGES / rp.RESULTS)[0])
 
 
+@pytest.mark.slow
 def test_no_threshold_comes_from_the_run_it_checks(quick):
     """A check's claim (which states its thresholds) is the same on different runs: the quick run
     (shortened training and simulations) and the committed full run, and any two motions."""
@@ -367,6 +373,7 @@ def test_a_scene_is_rebuilt_from_its_seed():
     assert float(link_distances(start, a.obstacles).min()) > scenes.MARGIN
 
 
+@pytest.mark.slow
 def test_a_batch_element_is_the_run_of_its_own_config():
     """The batched families and sweeps (vanet.app.reproduce.batch) give each variant its own run."""
     from vanet.app.reproduce import scenes
@@ -402,6 +409,7 @@ def test_a_batch_element_is_the_run_of_its_own_config():
         torch.testing.assert_close(batched.points[-1], alone.points[-1], atol=1e-6, rtol=0)
 
 
+@pytest.mark.slow
 def test_learned_kinematics_are_reported_by_their_true_error(tmp_path):
     from vanet.app.reproduce import learned
 

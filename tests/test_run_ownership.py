@@ -157,6 +157,7 @@ def test_a_file_added_after_a_signal_survives_the_rerun(home, signum):
     assert staging(home) == []
 
 
+@pytest.mark.slow
 def test_a_fresh_training_over_a_trained_model_needs_a_flag(home, capsys):
     args = ["train", TRAIN, *TRAIN_SHORT, "--set", "training.iterations=2"]
     assert main(args) == 0
@@ -172,6 +173,7 @@ def test_a_fresh_training_over_a_trained_model_needs_a_flag(home, capsys):
     assert main([*args, "--overwrite"]) == 0
 
 
+@pytest.mark.slow
 def test_a_comparison_run_over_trained_models_needs_a_flag(home, capsys):
     args = ["train", str(CONFIGS / "fig6.yaml"), *TRAIN_SHORT, "--set", "training.iterations=1"]
     assert main([*args, "--out", "fig6"]) == 0

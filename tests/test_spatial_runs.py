@@ -51,6 +51,7 @@ def pose_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_pose_goal_from_the_cli_is_reached_with_limits_held_and_v_non_increasing(pose_run):
     raw = yaml.safe_load(POSE.read_text())
     goal = raw["generation"]["planners"][1]
@@ -166,6 +167,7 @@ def test_chord_clearance_finds_a_collision_between_two_clear_rows():
     assert verdict.outcome[0].value == "collision"
 
 
+@pytest.mark.slow
 def test_random_pose_goals_are_reachable_poses_and_converged_elements_reach_them():
     cfg = load_config(
         POSE, GenerateConfig, ["generation.random_goals=2", "generation.seed=5", "timing=null"]

@@ -61,6 +61,7 @@ EARLY = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EARLY))
 def test_the_early_stop_gives_the_earlier_versions_trajectories_bitwise(name):
     arm, points, goal = run_config(name, "goal")
@@ -78,6 +79,7 @@ def test_the_early_stop_gives_the_earlier_versions_trajectories_bitwise(name):
 # -- the run to rest ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["fig8c", "fig8d"])
 def test_over_constrained_runs_go_on_to_the_flows_rest_with_v_non_increasing(name):
     arm, points, traj = run_config(name, "rest")
@@ -95,6 +97,7 @@ def test_over_constrained_runs_go_on_to_the_flows_rest_with_v_non_increasing(nam
     assert float((traj.theta[0, -1] - goal.theta[0, -1]).abs().max()) > 0.05
 
 
+@pytest.mark.slow
 def test_fig8d_at_rest_winds_nearer_the_base_than_at_its_first_arrival():
     arm, points, rest = run_config("fig8d", "rest")
     first = run_config("fig8d", "goal")[2]
@@ -119,6 +122,7 @@ def test_a_goal_out_of_reach_never_arrives(planar5):
     assert math.isnan(float(traj.arrival[0]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stop", ["rest", "goal"])
 def test_batched_equals_looped_with_either_stop_rule(planar5, stop):
     """Preferences (base pulls) keep some elements moving after their arrival, another never
@@ -148,6 +152,7 @@ def test_batched_equals_looped_with_either_stop_rule(planar5, stop):
             )
 
 
+@pytest.mark.slow
 def test_the_stop_rule_is_checked_and_written(planar5, tmp_path):
     with pytest.raises(ConfigError, match="solver.stop: must be one of rest, goal, got 'never'"):
         generate(planar5, [EE], [goal_planner()], stop="never")

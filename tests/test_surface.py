@@ -91,6 +91,7 @@ def _as_an_ordinary_user() -> None:
                 raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP)")
 
 
+@pytest.mark.slow
 def test_out_in_a_read_only_parent_is_refused(tmp_path):
     shutil.copytree(CONFIGS, tmp_path / "configs")
     ro = tmp_path / "readonly"
@@ -140,6 +141,7 @@ def test_out_refusals_come_before_any_computation(home, capsys, monkeypatch):
 # -- --out: what is accepted, and that only vanet's files are replaced --------------------------
 
 
+@pytest.mark.slow
 def test_a_rerun_replaces_only_what_vanet_wrote(home, capsys):
     out = home / "runs" / "fig8a"
     assert main(["generate", FIG8A, *SHORT]) == 0
@@ -228,6 +230,7 @@ def test_a_run_in_place_refuses_the_users_file_under_a_name_it_writes(tmp_path):
     assert (out / "history.npz").read_text() == "the user's"
 
 
+@pytest.mark.slow
 def test_training_reruns_keep_the_users_files(home, capsys):
     args = ["train", str(CONFIGS / "train.yaml"), *TRAIN_SHORT]
     assert main(args) == 0
@@ -239,6 +242,7 @@ def test_training_reruns_keep_the_users_files(home, capsys):
     assert tree(home, skip=out) == before
 
 
+@pytest.mark.slow
 def test_a_comparison_run_is_one_vanet_run(home, capsys):
     args = ["train", str(CONFIGS / "fig6.yaml"), *TRAIN_SHORT]
     assert main([*args, "--out", "fig6"]) == 0

@@ -98,6 +98,7 @@ def test_a_resumed_training_logs_every_iteration_once(trained, tmp_path, monkeyp
     assert read(acc, "loss/E_v")[1] == f32(trained.history.loss)
 
 
+@pytest.mark.slow
 def test_generation_scalars_equal_the_trajectory(tmp_path):
     cfg = load_config(CONFIGS / "fig8c.yaml", command.GenerateConfig)  # ten subsystems
     gen, theta0 = command.build(cfg)

@@ -53,6 +53,7 @@ def test_default_config_is_the_papers_setup():
     assert cfg.virtual_points() == PAPER
 
 
+@pytest.mark.slow
 def test_paper_settings_converge_to_the_link_lengths_in_100_iterations(paper_runs):
     for result in paper_runs.values():
         h = result.history
@@ -76,6 +77,7 @@ def test_fig5b_learns_faster_than_fig5a(paper_runs):
     )
 
 
+@pytest.mark.slow
 def test_midpoint_weights_learn_their_share_of_the_link():
     """Fig. 8(c)'s set: a weight ending or starting at a midpoint learns half the link, 0.2 m."""
     points = "[" + ", ".join(f"{{midpoint: {k}}}, {{joint: {k + 1}}}" for k in range(1, 5))
@@ -85,6 +87,7 @@ def test_midpoint_weights_learn_their_share_of_the_link():
     assert ((result.network.learned_link_lengths() - 0.4).abs().nan_to_num() < 1e-3).all()
 
 
+@pytest.mark.slow
 def test_printed_rate_without_momentum_stops_short():
     """The investigation of docs/training.md: lr 1e-5 alone leaves both networks far off."""
     for kind in ("cumulative", "recursive"):
@@ -92,6 +95,7 @@ def test_printed_rate_without_momentum_stops_short():
         assert result.weight_error() > 3e-3  # measured 0.09 m (5(a)) and 6e-3 m (5(b))
 
 
+@pytest.mark.slow
 def test_fig3_network_reaches_its_validation_error():
     cfg = config(
         "network.kind=mlp",
@@ -175,6 +179,7 @@ def test_resume_after_an_interruption_equals_an_uninterrupted_run(
         assert torch.equal(a, b) if a is not None else b is None
 
 
+@pytest.mark.slow
 def test_resume_may_extend_the_iterations(tmp_path):
     full = train(config("training.iterations=8"), progress=False)
     out = tmp_path / "extend"
@@ -247,6 +252,7 @@ def test_resume_refuses_another_config_and_a_missing_checkpoint(short_run, tmp_p
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_script_without_arguments_trains_the_default(tmp_path, monkeypatch, capsys):
     shutil.copytree(CONFIGS, tmp_path / "configs")
     monkeypatch.chdir(tmp_path)
@@ -260,6 +266,7 @@ def test_script_without_arguments_trains_the_default(tmp_path, monkeypatch, caps
     assert read_checkpoint(run / FILE)["iteration"] == 100
 
 
+@pytest.mark.slow
 def test_config_option_and_fig6_comparison(tmp_path):
     out = tmp_path / "fig6"
     args = ["train", "--config", str(CONFIGS / "fig6.yaml"), "--set", "training.iterations=3"]
