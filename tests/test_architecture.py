@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 
@@ -12,12 +13,13 @@ import pytest
 import torch
 from conftest import CONFIGS, ROOT
 
+from vanet.app.commands.flags import flag_message
 from vanet.app.config import load_config
 from vanet.app.recipes.control_recipe import ControlConfig
 from vanet.arms import Link, PlanarArm
 from vanet.control import Multiplier
 from vanet.dynamics.planar_dynamics import JointStops, PlanarDynamics
-from vanet.errors import ArgumentError, ConfigError
+from vanet.errors import ArgumentError, ConfigError, OptionError, OutputError, OverrideError
 from vanet.integrators import Dopri5
 
 PACKAGE = ROOT / "vanet"
@@ -181,6 +183,58 @@ def test_a_library_module_that_imports_the_application_is_caught(tmp_path, monke
 def test_no_module_is_longer_than_the_limit():
     long = {m: n for m, p in MODULES.items() if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert long == {}
+
+
+def _messages(tree: ast.AST):
+    """The string pieces of every raised error and ``print`` call of a module: (line, text)."""
+    for node in ast.walk(tree):
+        calls = []
+        if isinstance(node, ast.Raise) and node.exc is not None:
+            calls.append(node.exc)
+        elif isinstance(node, ast.Call):
+            name = getattr(node.func, "id", getattr(node.func, "attr", ""))
+            if name == "print" or name.endswith("Error"):
+                calls.append(node)
+        for call in calls:
+            for sub in ast.walk(call):
+                if isinstance(sub, ast.Constant) and isinstance(sub.value, str):
+                    yield sub.lineno, sub.value
+
+
+FLAG = re.compile(r"(?<![\w-])--[a-z][a-z-]*")
+
+
+def test_flag_words_live_in_the_interface_layer_only():
+    """Below the interface an error names the option as the library calls it (OptionError's
+    ``option``); vanet.app.commands.flags turns it into the flag."""
+    found = {
+        f"{m}:{line}": text
+        for m, path in MODULES.items()
+        if _layer(m) != "interface"
+        for line, text in _messages(ast.parse(path.read_text()))
+        if FLAG.search(text)
+    }
+    assert found == {}
+
+
+@pytest.mark.parametrize(
+    "error, library, command_line",
+    [
+        (OutputError("runs/x", "is a file"), "out runs/x: is a file", "--out runs/x: is a file"),
+        (OutputError("", "empty path"), "out: empty path", "--out: empty path"),
+        (
+            OverrideError("a", "expected key=value"),
+            "override a: expected key=value",
+            "--set a: expected key=value",
+        ),  # fmt: skip
+        (OptionError("nproc", "2", "no"), "nproc 2: no", "--nproc 2: no"),
+        (OptionError("WORLD_SIZE", "2", "no"), "WORLD_SIZE 2: no", "WORLD_SIZE 2: no"),
+    ],
+)
+def test_an_option_error_names_the_option_and_the_command_line_its_flag(
+    error, library, command_line
+):
+    assert str(error) == library and flag_message(error) == command_line
 
 
 SCRIPT = """

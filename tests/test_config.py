@@ -19,7 +19,7 @@ from vanet.app.config import (
 )
 from vanet.app.config_sources import apply_overrides
 from vanet.arms.virtual import VirtualPoint
-from vanet.errors import ConfigError
+from vanet.errors import ConfigError, OverrideError
 
 BASE = {
     "name": "t",
@@ -137,8 +137,13 @@ def test_overrides_reach_included_files_and_are_checked():
     assert cfg.arm.links[0].length == 0.5 and cfg.theta0 == (0.0, 0.0, 0.0, 0.0, 1.0)
     with pytest.raises(ConfigError, match=r"arm\.links\[0\]\.mass: must be > 0"):
         load_config(CONFIGS / "planar5.yaml", SceneConfig, ["arm.links.0.mass=-1"])
-    with pytest.raises(ConfigError, match="--set theta0: expected key=value"):
+    # The library names the override, not a flag (the command line says --set: test_environment).
+    with pytest.raises(OverrideError, match="^override theta0: expected key=value$") as err:
         apply_overrides({}, ["theta0"])
+    assert isinstance(err.value, ConfigError) and (err.value.option, err.value.value) == (
+        "override",
+        "theta0",
+    )
     with pytest.raises(ConfigError, match="'name' is not a section"):
         apply_overrides({"name": "x"}, ["name.first=1"])
 

@@ -15,7 +15,7 @@ from conftest import CONFIGS, ROOT
 from vanet.app import reproduce as rp
 from vanet.app.cli import main
 from vanet.app.config import load_config
-from vanet.errors import ConfigError
+from vanet.errors import OptionError
 
 DOCS = ROOT / "docs"
 PAPER = ROOT.parent / "shared" / "paper" / "virtual-arms-paper.md"  # beside the repository
@@ -152,8 +152,9 @@ def test_select_by_prefix_with_what_a_figure_uses():
         "fig13",
     ]
     assert rp.select([]) == rp.FIGURES
-    with pytest.raises(ConfigError, match="--only: no figure 'fig7'"):
+    with pytest.raises(OptionError, match="^only: no figure 'fig7'") as err:
         rp.select(["fig7"])
+    assert err.value.option == "only"  # the command line says --only (the next tests)
 
 
 def test_only_the_full_run_of_every_figure_writes_into_docs_by_default():

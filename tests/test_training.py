@@ -167,9 +167,12 @@ def test_resume_after_an_interruption_equals_an_uninterrupted_run(
         iterate(*args)
 
     monkeypatch.setattr(training, "iterate", interrupted)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt) as stopped:
         train(cfg, out, progress=False)
-    assert "keeps the checkpoint of iteration 5 (continue with --resume)" in capsys.readouterr().err
+    # What is kept rides on the interrupt, for the command line to say (with --resume: the CLI test
+    # in test_run_ownership); the library prints nothing.
+    assert stopped.value.kept == f"{out} keeps the checkpoint of iteration 5"  # type: ignore[attr-defined]
+    assert capsys.readouterr().err == ""
     assert read_checkpoint(out / FILE)["iteration"] == 5
     monkeypatch.setattr(training, "iterate", iterate)
     resumed = train(cfg, out, resume=True, progress=False)

@@ -17,8 +17,39 @@ class UsageError(VanetError):
     """A command-line flag is invalid (a value out of range, flags that contradict each other)."""
 
 
-class OutputError(UsageError):
-    """``--out`` names a place vanet may not write a run to (a file, a foreign directory, ...)."""
+class OptionError(UsageError):
+    """A value given for one of a run's options is refused.
+
+    :attr:`option` names the option as the library calls it (``out``, ``override``, ``nproc``),
+    :attr:`value` is the value as given (may be empty) and :attr:`reason` says why. ``str()`` reads
+    ``<option> <value>: <reason>``; the command line names its flag instead
+    (:func:`vanet.app.commands.flags.flag_message`).
+    """
+
+    def __init__(self, option: str, value: str, reason: str):
+        super().__init__(f"{option} {value}: {reason}" if value else f"{option}: {reason}")
+        self.option = option
+        self.value = value
+        self.reason = reason
+
+
+class OutputError(OptionError):
+    """A place vanet may not write a run to (a file, a foreign directory, ...): option ``out``.
+
+    Args:
+        place: The place as given (a path, or its repr where it cannot be printed).
+        reason: Why.
+    """
+
+    def __init__(self, place: object, reason: str):
+        super().__init__("out", str(place), reason)
+
+
+class OverrideError(OptionError, ConfigError):
+    """A ``key=value`` override of a config is malformed: option ``override``, the item as given."""
+
+    def __init__(self, item: str, reason: str):
+        super().__init__("override", item, reason)
 
 
 class ArmError(VanetError):

@@ -17,7 +17,8 @@ from collections.abc import Sequence
 from types import ModuleType
 
 from vanet.app import signals
-from vanet.errors import VanetError
+from vanet.app.commands.flags import flag_message
+from vanet.errors import OptionError, VanetError
 
 #: Command name -> module. Modules not present (yet) are left out of the parser.
 COMMANDS = {
@@ -86,6 +87,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with signals.installed():  # SIGTERM and SIGHUP unwind as Ctrl-C does: staging is removed
             return int(module.run(args))
+    except OptionError as exc:  # the library names the option, the command line its flag
+        return fail(flag_message(exc))
     except VanetError as exc:
         return fail(str(exc))
     except KeyboardInterrupt as exc:

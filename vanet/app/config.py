@@ -3,7 +3,7 @@
 Every config file is a mapping checked against a dataclass schema: unknown keys, missing keys, wrong
 types and invalid values are refused with one line naming the file, the key and the reason
 (:class:`~vanet.errors.ConfigError`). Floats may be written as expressions of ``pi`` (``pi/6``,
-``-pi``). Where the values come from — YAML read strictly, included files, ``--set`` overrides
+``-pi``). Where the values come from — YAML read strictly, included files, ``key=value`` overrides
 (``key.sub=value``, the value read as YAML), and paths relative to the file that gives them — is
 :mod:`vanet.app.config_sources`.
 

@@ -1,10 +1,10 @@
-"""Where a config's values come from: its YAML files, included files, ``--set``, and their paths.
+"""Where a config's values come from: its YAML files, included files, overrides, and their paths.
 
 A config file is read strictly (:mod:`vanet.app.strict_yaml`). A section may name another YAML file
 instead of a mapping (``arm: arms/planar5.yaml``), relative to the file that names it. A key that
 names a file (:class:`PathKey`: ``arm.urdf``, ``generation.network``, ``control.kinematics``) is
 resolved relative to the file that gives it, too — the config, or the included file — and an
-absolute path is taken as given; a value given by ``--set`` is relative to the current directory,
+absolute path is taken as given; a value given by an override (``key=value``) is relative to the current directory,
 as anything typed in a shell. :class:`Located` carries that origin from where a value is read to
 where the schema resolves it.
 """
@@ -20,11 +20,11 @@ from typing import Any
 import yaml
 
 from vanet.app import strict_yaml
-from vanet.errors import ConfigError
+from vanet.errors import ConfigError, OverrideError
 
 
 class Located(str):
-    """A string read from an included file or ``--set``; a relative path in it is from :attr:`base`."""
+    """A string read from an included file or an override; a relative path in it is from :attr:`base`."""
 
     base: Path
 
@@ -127,11 +127,11 @@ def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = No
     """
     for item in overrides:
         if "=" not in item:
-            raise ConfigError(f"--set {item}: expected key=value")
+            raise OverrideError(item, "expected key=value")
         path, raw = item.split("=", 1)
         keys = path.strip().split(".")
         if not all(keys):
-            raise ConfigError(f"--set {item}: expected key=value with a key such as a.b")
+            raise OverrideError(item, "expected key=value with a key such as a.b")
         node = data
         for k in keys[:-1]:
             if isinstance(node, list) and k.isdigit() and int(k) < len(node):
@@ -145,17 +145,17 @@ def apply_overrides(data: dict, overrides: Iterable[str], base: Path | None = No
             elif isinstance(node, dict) and k not in node:
                 node = node.setdefault(k, {})
             else:
-                raise ConfigError(f"--set {item}: {k!r} is not a section")
+                raise OverrideError(item, f"{k!r} is not a section")
         last = keys[-1]
         try:
             value = located(strict_yaml.load(raw), Path.cwd())
         except strict_yaml.YamlRefused as exc:
-            raise ConfigError(f"--set {item}: the value is refused: {exc}") from None
+            raise OverrideError(item, f"the value is refused: {exc}") from None
         except yaml.YAMLError:
-            raise ConfigError(f"--set {item}: the value {raw!r} is not valid YAML") from None
+            raise OverrideError(item, f"the value {raw!r} is not valid YAML") from None
         if isinstance(node, list):
             if not (last.isdigit() and int(last) < len(node)):
-                raise ConfigError(f"--set {item}: {last!r} is not an index of the list")
+                raise OverrideError(item, f"{last!r} is not an index of the list")
             node[int(last)] = value
         else:
             node[last] = value

@@ -1,6 +1,6 @@
 """Run directories: where a command writes, what vanet owns there, and one writer at a time.
 
-The rule for ``--out`` (and the default ``runs/<name>/`` under the current directory): **a run
+The rule for a run directory (given, or the default ``runs/<name>/`` under the current directory): **a run
 never deletes, moves or overwrites anything vanet did not write.** A run directory carries a
 marker, ``.vanet-run``, listing by name the entries vanet wrote there, each added at the moment
 vanet writes it; whatever else is there (your notes, added before, during or after a run, also
@@ -11,7 +11,7 @@ after a crash) is never touched. The run directory may be
 - an empty directory;
 - a previous vanet run (the marker is there): the entries that run wrote are replaced.
 
-Everything else is refused before any computation, with one line naming ``--out`` and the reason
+Everything else is refused before any computation, with one line naming the place and the reason
 (:class:`~vanet.errors.OutputError`): a file, a directory that is not empty and not a vanet run,
 the current directory or one above it, a path under ``/proc``, ``/sys`` or ``/dev``, a missing,
 read-only or non-directory parent, a symbolic link loop, a name longer than the filesystem allows,
@@ -21,7 +21,7 @@ A run writes into a hidden staging sibling (``.<name>.XXXXXXXX.staging``) and mo
 into place only when it succeeds, so an error, Ctrl-C, SIGTERM or SIGHUP never leaves a
 half-written run behind; a staging directory left by a process killed outright (``kill -9``) is
 removed by the next run of the same name there. Training writes into its run directory in place
-(:func:`run_in_place`), so that an interrupted run keeps its checkpoint for ``--resume``. A write
+(:func:`run_in_place`), so that an interrupted run keeps its checkpoint to resume from. A write
 that fails (disk full, permissions) is one line too (:func:`write_failure`); what was complete
 stays complete.
 """
@@ -57,7 +57,7 @@ _INSIDE = 128
 
 
 def default_root() -> Path:
-    """``runs/`` under the current directory: where runs go without ``--out``."""
+    """``runs/`` under the current directory: where runs go when none is given."""
     return Path("runs")
 
 
@@ -67,7 +67,7 @@ def default_out(name: str) -> Path:
 
 
 def out_directory(given: str | None, name: str) -> Path:
-    """The run directory of a command: ``--out`` (``given``) or ``runs/<name>/``, checked up front.
+    """The run directory of a command: ``given`` or ``runs/<name>/``, checked up front.
 
     Raises:
         OutputError: The rule of this module refuses it (see :func:`check_out`).
@@ -96,7 +96,7 @@ def _read_marker(path: Path) -> list[str] | None:
         if not isinstance(entries, list) or not all(isinstance(e, str) for e in entries):
             raise TypeError
     except (OSError, ValueError, KeyError, TypeError):
-        raise OutputError(f"--out {path}: its {MARKER} is unreadable; remove it by hand") from None
+        raise OutputError(path, f"its {MARKER} is unreadable; remove it by hand") from None
     return entries
 
 
@@ -162,8 +162,8 @@ def check_out(out: str | Path, parents: bool = False) -> None:
     """Refuse ``out`` as a run directory, up front and with one line, where the rule forbids it.
 
     Args:
-        out: The run directory (``--out``, or the default ``runs/<name>/``).
-        parents: Create missing parents (the default ``runs/``); an explicit ``--out`` needs an
+        out: The run directory (the one given, or the default ``runs/<name>/``).
+        parents: Create missing parents (the default ``runs/``); a given directory needs an
             existing parent.
 
     Raises:
@@ -174,10 +174,9 @@ def check_out(out: str | Path, parents: bool = False) -> None:
         check_unlocked(real, out)  # the real cause of a refusal below, were it not first
         present = _present(real)
         if owned(real) is None and present:
-            raise OutputError(
-                f"--out {out}: directory is not empty and not a vanet run (holds "
-                f"{_listing(sorted(present))}); name a new or empty directory"
-            )
+            held = _listing(sorted(present))
+            why = f"directory is not empty and not a vanet run (holds {held}); name a new or empty one"
+            raise OutputError(out, why)
 
 
 def _resolved(path: Path, given: str) -> Path:
@@ -185,11 +184,11 @@ def _resolved(path: Path, given: str) -> Path:
     try:
         return path.resolve()
     except RuntimeError:  # Python < 3.13: "Symlink loop from ..."
-        raise OutputError(f"--out {given}: is a symbolic link loop") from None
+        raise OutputError(given, "is a symbolic link loop") from None
     except OSError as exc:
         if exc.errno == errno.ELOOP:
-            raise OutputError(f"--out {given}: is a symbolic link loop") from None
-        raise OutputError(f"--out {given}: {exc.strerror}") from None
+            raise OutputError(given, "is a symbolic link loop") from None
+        raise OutputError(given, f"{exc.strerror}") from None
 
 
 def _exists(path: Path) -> bool:
@@ -211,13 +210,12 @@ def _check_length(real: Path, given: str) -> None:
         size = len(os.fsencode(part))
         if size > name_max:
             raise OutputError(
-                f"--out {given}: a name of {size} bytes; the filesystem allows at most {name_max}"
+                given, f"a name of {size} bytes; the filesystem allows at most {name_max}"
             )
     if len(os.fsencode(str(real))) + _INSIDE > path_max:
-        raise OutputError(
-            f"--out {given}: the path is too long ({len(os.fsencode(str(real)))} bytes; the "
-            f"files inside need it under {path_max - _INSIDE})"
-        )
+        size = len(os.fsencode(str(real)))
+        why = f"the path is too long ({size} bytes; the files inside need it under {path_max - _INSIDE})"
+        raise OutputError(given, why)
 
 
 def check_destination(out: str | Path, parents: bool = False) -> Path:
@@ -231,31 +229,29 @@ def check_destination(out: str | Path, parents: bool = False) -> Path:
         ``out`` resolved through symbolic links.
 
     Raises:
-        OutputError: One line naming ``--out`` and the reason.
+        OutputError: One line naming the directory and the reason.
     """
     given = str(out)
     if not given:
-        raise OutputError("--out: empty path")
+        raise OutputError("", "empty path")
     if "\x00" in given:
-        raise OutputError(f"--out {given!r}: holds a NUL character")
+        raise OutputError(repr(given), "holds a NUL character")
     path = Path(os.path.abspath(out))
     _check_length(path, given)
     real = _resolved(path, given)
     _check_length(real, given)
     for kernel in _KERNEL:
         if real == kernel or kernel in real.parents:
-            raise OutputError(f"--out {given}: under {kernel}, a kernel filesystem, not for files")
+            raise OutputError(given, f"under {kernel}, a kernel filesystem, not for files")
     cwd = Path.cwd().resolve()
     if real == cwd or real in cwd.parents:
-        raise OutputError(
-            f"--out {given}: is the current directory or contains it; name a new directory"
-        )
+        raise OutputError(given, "is the current directory or contains it; name a new directory")
     if path.is_symlink() and not real.exists():
-        raise OutputError(f"--out {given}: is a symbolic link to nothing ({os.readlink(path)})")
+        raise OutputError(given, f"is a symbolic link to nothing ({os.readlink(path)})")
     if real.exists():
         if not real.is_dir():
             raise OutputError(
-                f"--out {given}: is a file, not a directory (vanet overwrites only what it wrote)"
+                given, "is a file, not a directory (vanet overwrites only what it wrote)"
             )
         _probe(real, given)
         _probe(real.parent, given)
@@ -265,9 +261,9 @@ def check_destination(out: str | Path, parents: bool = False) -> Path:
         while not parent.exists():
             parent = parent.parent
     elif not parent.exists():
-        raise OutputError(f"--out {given}: its parent {parent} does not exist (create it first)")
+        raise OutputError(given, f"its parent {parent} does not exist (create it first)")
     if not parent.is_dir():
-        raise OutputError(f"--out {given}: its parent {parent} is not a directory")
+        raise OutputError(given, f"its parent {parent} is not a directory")
     _probe(parent, given)
     return real
 
@@ -277,7 +273,7 @@ def _probe(directory: Path, given: str) -> None:
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".vanet-probe.", dir=directory))
     except OSError as exc:
-        raise OutputError(f"--out {given}: cannot write in {directory} ({exc.strerror})") from None
+        raise OutputError(given, f"cannot write in {directory} ({exc.strerror})") from None
 
 
 # -- staging left by killed runs ---------------------------------------------------------------
@@ -312,7 +308,7 @@ def write_failure(out: str | Path, exc: OSError, kept: str) -> OutputError:
     """
     where = f" [{Path(exc.filename).name}]" if exc.filename else ""
     reason = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
-    return OutputError(f"--out {out}: cannot write the run: {reason}{where}; {kept}")
+    return OutputError(out, f"cannot write the run: {reason}{where}; {kept}")
 
 
 def _prepared(out: str | Path) -> tuple[Path, list[Path]]:
@@ -401,8 +397,9 @@ def _commit(stage: Path, out: Path, given: str | Path) -> None:
         _write_marker(stage, new)  # an ordinary run now, which the next run leaves alone
         os.replace(stage, kept)
         raise OutputError(
-            f"--out {given}: {_listing(clash)} there were not written by vanet; the finished run "
-            f"is kept in {kept}"
+            given,
+            f"{_listing(clash)} there were not written by vanet; the finished run "
+            f"is kept in {kept}",
         )
     _write_marker(out, mine | new)  # listed before they are moved in
     _clear(out, mine)
@@ -433,8 +430,9 @@ class InPlaceRun:
         clash = sorted(n for n in names if os.path.lexists(self.path / n) and n not in mine)
         if clash:
             raise OutputError(
-                f"--out {self.given}: {_listing(clash)} there were not written by vanet; move "
-                "them or name another directory"
+                self.given,
+                f"{_listing(clash)} there were not written by vanet; move "
+                "them or name another directory",
             )
         if not set(names) <= mine:
             listed = set(_read_marker(self.path) or ())
@@ -454,7 +452,7 @@ def run_in_place(
     Args:
         out: The run directory (checked by :func:`check_out`; missing parents are created).
         cfg: The resolved config dataclass, written as ``config.yaml``.
-        fresh: Delete the previous run's entries first (False: continue it, ``--resume``).
+        fresh: Delete the previous run's entries first (False: continue it, as a resumed run does).
         names: The entries the run will write: refused up front if one is there and is not
             vanet's.
 
@@ -470,8 +468,9 @@ def run_in_place(
         clash = sorted(n for n in wanted if os.path.lexists(path / n) and n not in mine)
         if clash:
             raise OutputError(
-                f"--out {out}: {_listing(clash)} there were not written by vanet; move them or "
-                "name another directory"
+                out,
+                f"{_listing(clash)} there were not written by vanet; move them or "
+                "name another directory",
             )
         if fresh:
             _write_marker(path, mine)  # a bare directory becomes a run before anything is deleted

@@ -40,7 +40,7 @@ def locked(path: Path, given: str | Path) -> Iterator[None]:
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError as exc:
-        raise OutputError(f"--out {given}: cannot open {path} ({exc.strerror})") from None
+        raise OutputError(given, f"cannot open {path} ({exc.strerror})") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -58,8 +58,8 @@ def locked(path: Path, given: str | Path) -> Iterator[None]:
 
 def _busy(given: str | Path) -> OutputError:
     return OutputError(
-        f"--out {given}: another vanet process is writing there; wait for it to end or name "
-        "another directory"
+        given,
+        "another vanet process is writing there; wait for it to end or name another directory",
     )
 
 

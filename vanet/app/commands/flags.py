@@ -9,7 +9,10 @@ import argparse
 import math
 from pathlib import Path
 
-from vanet.errors import ConfigError
+from vanet.errors import ConfigError, OptionError
+
+#: The flag of each option the library names in its errors (:class:`~vanet.errors.OptionError`).
+FLAGS = {"out": "--out", "override": "--set", "nproc": "--nproc", "only": "--only"}
 
 
 def positive_int(text: str) -> int:
@@ -98,3 +101,13 @@ def config_path(args: argparse.Namespace, default: str | Path | None = None) -> 
     if path is None:
         raise ConfigError("no config given: pass CONFIG or --config CONFIG")
     return str(path)
+
+
+def flag_message(exc: OptionError) -> str:
+    """The one line of an :class:`~vanet.errors.OptionError` with its option named by its flag.
+
+    ``out runs/x: is a file`` reads ``--out runs/x: is a file``; an option without a flag (an
+    environment variable such as ``WORLD_SIZE``) keeps its name.
+    """
+    flag = FLAGS.get(exc.option, exc.option)
+    return f"{flag} {exc.value}: {exc.reason}" if exc.value else f"{flag}: {exc.reason}"

@@ -6,6 +6,7 @@ The run itself is :mod:`vanet.app.recipes.train_recipe`.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import torch
@@ -92,6 +93,11 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     try:
         return _train(cfg, out, args)
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: say what is kept, and how to go on
+        kept = getattr(exc, "kept", None)
+        if kept is not None:
+            print(f"interrupted: {kept} (continue with --resume)", file=sys.stderr)
+        raise
     finally:
         torch.set_num_threads(threads)
 

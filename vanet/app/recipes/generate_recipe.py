@@ -25,7 +25,7 @@ from vanet.app.recipes.generate_spatial import TimingConfig
 from vanet.app.recipes.named_network import subsystem_network
 from vanet.app.run_directory import run_directory
 from vanet.arms.virtual import VirtualArmSet
-from vanet.errors import ParameterError, UsageError
+from vanet.errors import OptionError, ParameterError
 from vanet.generation import Generator, SolverConfig, Trajectory
 from vanet.generation.compose import compose
 from vanet.generation.exchange import Exchange
@@ -431,14 +431,14 @@ def generate(
         a torchrun rank that holds no result.
 
     Raises:
-        UsageError: ``generation.retry`` with more than one process (it runs in-process).
+        OptionError: ``generation.retry`` with more than one process (it runs in-process).
     """
     world = Rank.from_env().world  # torchrun's WORLD_SIZE
     if nproc <= 1 and world <= 1:
         return motions(cfg, progress)
     if cfg.generation.retry is not None:
-        flag = f"WORLD_SIZE {world}" if world > 1 else f"--nproc {nproc}"
-        raise UsageError(f"{flag}: generation.retry runs in one process (drop one of them)")
+        what = ("WORLD_SIZE", str(world)) if world > 1 else ("nproc", str(nproc))
+        raise OptionError(*what, "generation.retry runs in one process (drop one of them)")
     from vanet import parallel
 
     goals = batch_goals(cfg, cfg.arm.build())

@@ -3,7 +3,7 @@
 A run directory holds ``config.yaml``, ``checkpoint.pt`` (every ``checkpoint_every`` iterations and
 at the end, written atomically), TensorBoard events in ``tb/``, ``history.npz`` and
 ``learning_curve.png``. Training writes into ``runs/<name>/`` directly rather than a staging
-directory, so that an interrupted run keeps its last checkpoint for ``--resume``; everything that
+directory, so that an interrupted run keeps its last checkpoint to resume from; everything that
 can be refused (config, arm, data, network, resumed checkpoint) is checked before anything is
 written. The run itself is :class:`vanet.training.trainer.Trainer` (``vanet.train``).
 """
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import sys
 from pathlib import Path
 from typing import Literal
 
@@ -102,8 +101,8 @@ def _check_resumable(path: Path, payload: dict, cfg: TrainConfig) -> None:
     for key, old, new in differences(payload["run"], to_dict(cfg)):
         if key not in free:
             raise CheckpointError(
-                f"{path}: was trained with {key} = {old!r}, not {new!r}; --resume needs the same "
-                "config"
+                f"{path}: was trained with {key} = {old!r}, not {new!r}; resuming needs the "
+                "same config"
             )
     if payload["iteration"] > cfg.training.iterations:
         raise CheckpointError(
@@ -132,7 +131,7 @@ def train(
     out = None if out is None else Path(out)
     if resume:
         if out is None:
-            raise CheckpointError("--resume needs a run directory")
+            raise CheckpointError("resume needs a run directory (out)")
         _check_resumable(out / FILE, read_checkpoint(out / FILE), cfg)
     job = Trainer(
         cfg.arm.build(),
@@ -153,11 +152,9 @@ def train(
             result = job.run(None if run is None else run.path / "tb", progress)
             if run is not None:
                 _write_outputs(run, cfg, result.network, result.history, result.targets)
-    except KeyboardInterrupt:
-        if out is not None:
-            print(
-                f"interrupted: {out} keeps {_kept(out)} (continue with --resume)", file=sys.stderr
-            )
+    except KeyboardInterrupt as exc:
+        if out is not None:  # what the interrupted run left, for the one who reports it
+            exc.kept = f"{out} keeps {_kept(out)}"  # type: ignore[attr-defined]
         raise
     except OSError as exc:  # e.g. the disk is full
         if out is None:

@@ -59,7 +59,7 @@ def train_networks(configs: Path, out: Path, overrides: Sequence[str] = ()) -> T
     Args:
         configs: The configs directory.
         out: Where the runs (and their checkpoints) go.
-        overrides: ``--set`` overrides of every training config (a test trains briefly).
+        overrides: ``key=value`` overrides of every training config (a test trains briefly).
     """
     from vanet.app.recipes.train_recipe import TrainConfig, train
 

@@ -36,7 +36,7 @@ from vanet.app.reproduce.checks import (
     winds_around_base,
 )
 from vanet.app.reproduce.figures import Family, Figure, Sweep, multiplier, virtual_weight
-from vanet.errors import ConfigError
+from vanet.errors import OptionError
 
 #: The scene families: the quick run keeps the cheap generation families of Figs. 8 and 9 (their
 #: first scenes) and leaves out those of Figs. 10 and 14. Their sizes keep the full run under 15
@@ -360,15 +360,14 @@ def select(only: Iterable[str] = ()) -> tuple[Figure, ...]:
     """The figures whose keys start with any of ``only`` (all if empty), with those they need.
 
     Raises:
-        ConfigError: A name that matches no figure.
+        OptionError: A name that matches no figure (option ``only``).
     """
     names = [n.strip() for item in only for n in item.split(",") if n.strip()]
     keys = {f.key for f in FIGURES}
     for n in names:
         if not any(k.startswith(n) for k in keys):
-            raise ConfigError(
-                f"--only: no figure {n!r} (figures: {', '.join(f.key for f in FIGURES)})"
-            )
+            listed = ", ".join(f.key for f in FIGURES)
+            raise OptionError("only", "", f"no figure {n!r} (figures: {listed})")
     chosen = {f.key for f in FIGURES if not names or any(f.key.startswith(n) for n in names)}
     for f in reversed(FIGURES):  # a figure's needs come before it
         if f.key in chosen:

@@ -188,8 +188,8 @@ def check_out(out: str | Path, parents: bool = False) -> None:
     is a report vanet generated.
 
     Args:
-        out: The directory (``--out``, or the default).
-        parents: Create missing parents (the defaults); an explicit ``--out`` needs its parent.
+        out: The directory (the one given, or the default).
+        parents: Create missing parents (the defaults); a given directory needs its parent.
 
     Raises:
         OutputError: ``out`` or its image directory is refused, or ``out/reproduction.md`` exists
@@ -199,14 +199,13 @@ def check_out(out: str | Path, parents: bool = False) -> None:
     io_check_out(Path(out) / IMAGES, parents=True)
     report = Path(out) / REPORT
     if report.is_symlink() or report.is_dir():
-        raise OutputError(f"--out {out}: {REPORT} there is not a file vanet wrote")
+        raise OutputError(out, f"{REPORT} there is not a file vanet wrote")
     if report.exists():
         with report.open(encoding="utf-8", errors="replace") as f:
             head = f.read(400)
         if GENERATED not in head:
             raise OutputError(
-                f"--out {out}: {REPORT} there was not written by vanet reproduce; name another "
-                "directory"
+                out, f"{REPORT} there was not written by vanet reproduce; name another directory"
             )
 
 
