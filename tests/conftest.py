@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from vanet.app.cli import main
 from vanet.app.config import ArmConfig, load_config
 from vanet.arms import Link, PlanarArm
 from vanet.arms.chain import ChainArm
@@ -30,6 +31,25 @@ def tree(root: Path, skip: Path | None = None) -> dict[str, bytes | None]:
         else:
             found[rel] = None if path.is_dir() else path.read_bytes()
     return found
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch) -> Path:
+    """A user's working directory (the current one) with files of their own."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "thesis").mkdir()
+    (tmp_path / "thesis" / "thesis.tex").write_text("\\documentclass{article}\n")
+    (tmp_path / "notes.txt").write_text("do not lose me\n")
+    return tmp_path
+
+
+def refused(argv: list[str], capsys) -> str:
+    """Run ``vanet argv``; assert exit status 2 and one line on stderr; return that line."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("vanet: error: ")
+    return err[0]
 
 
 TABLE1 = [

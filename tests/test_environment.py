@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS, ROOT, tree
+from conftest import CONFIGS, ROOT, refused, tree
 
 from vanet.app.cli import main
 from vanet.app.recipes import memory
@@ -43,30 +43,11 @@ SHORT = {
 }
 
 
-@pytest.fixture
-def home(tmp_path, monkeypatch) -> Path:
-    """A user's working directory (the current one) with files of their own."""
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "thesis").mkdir()
-    (tmp_path / "thesis" / "thesis.tex").write_text("\\documentclass{article}\n")
-    (tmp_path / "notes.txt").write_text("do not lose me\n")
-    return tmp_path
-
-
 @pytest.fixture(autouse=True)
 def no_figures_left():
     """Runs whose pictures fail to write leave their figures open: close them."""
     yield
     plt.close("all")
-
-
-def refused(argv: list[str], capsys) -> str:
-    """Run ``vanet argv``; assert exit status 2 and one line on stderr; return that line."""
-    assert main(argv) == 2
-    err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1, err
-    assert err[0].startswith("vanet: error: ")
-    return err[0]
 
 
 def staging(root: Path) -> list[Path]:

@@ -105,16 +105,6 @@ def entries(out: Path) -> list[str]:
     return json.loads((out / MARKER).read_text())["entries"]
 
 
-@pytest.fixture
-def home(tmp_path, monkeypatch) -> Path:
-    """A user's working directory (the current one) with files of their own."""
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "thesis").mkdir()
-    (tmp_path / "thesis" / "thesis.tex").write_text("\\documentclass{article}\n")
-    (tmp_path / "notes.txt").write_text("do not lose me\n")
-    return tmp_path
-
-
 # -- the marker lists what vanet wrote, when it wrote it --------------------------------------
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import CONFIGS, ROOT, tree
+from conftest import CONFIGS, ROOT, refused, tree
 
 from vanet import parallel
 from vanet.app.cli import main
@@ -36,23 +36,10 @@ TRAIN_SHORT = ["--set", "training.iterations=1", "--set", "data.grid=[0.0, 1.0]"
 
 
 @pytest.fixture
-def home(tmp_path, monkeypatch) -> Path:
-    """A user's working directory (the current one) with files of their own."""
-    (tmp_path / "thesis").mkdir()
-    (tmp_path / "thesis" / "thesis.tex").write_text("\\documentclass{article}\n")
-    (tmp_path / "notes.txt").write_text("do not lose me\n")
-    (tmp_path / "data.bin").write_bytes(bytes(range(256)))
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
-def refused(argv: list[str], capsys) -> str:
-    """Run ``vanet argv``; assert exit status 2 and one line on stderr; return that line."""
-    assert main(argv) == 2
-    err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1, err
-    assert err[0].startswith("vanet: error: ")
-    return err[0]
+def home(home) -> Path:
+    """conftest's working directory of a user, with a binary file of theirs too."""
+    (home / "data.bin").write_bytes(bytes(range(256)))
+    return home
 
 
 # -- --out: refused up front, nothing touched ---------------------------------------------------

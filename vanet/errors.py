@@ -20,17 +20,22 @@ class UsageError(VanetError):
 class OptionError(UsageError):
     """A value given for one of a run's options is refused.
 
-    :attr:`option` names the option as the library calls it (``out``, ``override``, ``nproc``),
-    :attr:`value` is the value as given (may be empty) and :attr:`reason` says why. ``str()`` reads
-    ``<option> <value>: <reason>``; the command line names its flag instead
-    (:func:`vanet.app.commands.flags.flag_message`).
+    :attr:`option` names the option as the library calls it (``out``, ``override``, ``nproc``,
+    ``only``), :attr:`value` is the value as given (may be empty) and :attr:`reason` says why.
+    ``str()`` reads ``<option> <value>: <reason>``; the command line names its flag instead
+    (:meth:`worded`, :func:`vanet.app.commands.flags.flag_message`).
     """
 
     def __init__(self, option: str, value: str, reason: str):
-        super().__init__(f"{option} {value}: {reason}" if value else f"{option}: {reason}")
         self.option = option
         self.value = value
         self.reason = reason
+        super().__init__(self.worded())
+
+    def worded(self, name: str | None = None) -> str:
+        """The one line with the option called ``name`` (default: the library's name)."""
+        name = self.option if name is None else name
+        return f"{name} {self.value}: {self.reason}" if self.value else f"{name}: {self.reason}"
 
 
 class OutputError(OptionError):

@@ -188,7 +188,7 @@ def _resolved(path: Path, given: str) -> Path:
     except OSError as exc:
         if exc.errno == errno.ELOOP:
             raise OutputError(given, "is a symbolic link loop") from None
-        raise OutputError(given, f"{exc.strerror}") from None
+        raise OutputError(given, str(exc.strerror)) from None
 
 
 def _exists(path: Path) -> bool:

@@ -109,5 +109,4 @@ def flag_message(exc: OptionError) -> str:
     ``out runs/x: is a file`` reads ``--out runs/x: is a file``; an option without a flag (an
     environment variable such as ``WORLD_SIZE``) keeps its name.
     """
-    flag = FLAGS.get(exc.option, exc.option)
-    return f"{flag} {exc.value}: {exc.reason}" if exc.value else f"{flag}: {exc.reason}"
+    return exc.worded(FLAGS.get(exc.option))
