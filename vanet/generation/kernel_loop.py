@@ -11,6 +11,7 @@ is assembled once, at the end, in the eager record's layout.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import torch
@@ -116,7 +117,7 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
     try:
         while True:
             out = kernel(*state, *fixed_inputs)
-            state = list(out[:7])
+            state = out[:7]
             rows.add(ids, out[8], out[7])
             running = int(out[9])
             if progress:
@@ -198,6 +199,13 @@ class Rows:
     ) -> Trajectory:
         """The :class:`Trajectory`: the recorded rows in iteration order, element after element."""
         parts = self._joined()
+        whole = len(parts) == 1 and parts[0][3] and len(parts[0][0]) == self.size
+        if self.mode == "full" and whole:
+            # one working set of the whole batch, in order (no compaction): its rows (K, W, F)
+            # element after element where recorded
+            _, recorded, x, _ = parts[0]
+            rows = to_record(self.spec, x.transpose(0, 1)[recorded.T])
+            return self._trajectory(rows, recorded.sum(0), steps, codes, arrival, backend)
         ids = torch.cat([i.expand(r.shape[0], -1).reshape(-1) for i, r, _, _ in parts])
         keep = torch.cat([r.reshape(-1) for _, r, _, _ in parts])
         blocks = [to_record(self.spec, x.flatten(0, 1)) if k else x.flatten(0, 1)
@@ -216,6 +224,10 @@ class Rows:
             counts = torch.bincount(ids, minlength=self.size)
             if self.size > 1:
                 rows = rows[torch.sort(ids, stable=True).indices]
+        return self._trajectory(rows, counts, steps, codes, arrival, backend)
+
+    def _trajectory(self, rows, counts, steps, codes, arrival, backend) -> Trajectory:
+        """The :class:`Trajectory` of the record rows (R, F), element after element."""
         data = _fields(rows, shapes(self.spec, kernel=False))
         status = tuple(CODES[c] for c in codes.tolist())
         return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend)
@@ -231,14 +243,8 @@ def _join(run: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]):
 
 def _fields(rows: torch.Tensor, layout: dict[str, tuple[int, ...]]) -> dict[str, torch.Tensor]:
     """The fields of rows (R, F) in ``layout``."""
-    data, at = {}, 0
-    for name, shape in layout.items():
-        width = 1
-        for d in shape:
-            width *= d
-        data[name] = rows[:, at : at + width].reshape(-1, *shape)
-        at += width
-    return data
+    parts = rows.split([math.prod(shape) for shape in layout.values()], 1)
+    return {name: x.reshape(-1, *shape) for (name, shape), x in zip(layout.items(), parts)}
 
 
 def to_record(spec: FlowSpec, rows: torch.Tensor) -> torch.Tensor:

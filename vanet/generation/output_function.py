@@ -40,9 +40,8 @@ class OutputFunction:
 
     def inverse(self, theta: torch.Tensor) -> torch.Tensor:
         """The inverse u = ḡ^{-1}(θ) = asin(2 (θ - θ_min)/r - 1) in [-π/2, π/2], (B, m)."""
-        limits = self.limits.to(theta)
-        lo, hi = limits[:, 0], limits[:, 1]
-        return torch.asin((2.0 * (theta - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0))
+        lo, half, _ = self.constants(theta)
+        return torch.asin(((theta - lo) / half - 1.0).clamp(-1.0, 1.0))
 
 
 def output(u: torch.Tensor, limits: torch.Tensor) -> torch.Tensor:
