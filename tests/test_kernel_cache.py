@@ -179,14 +179,15 @@ def test_two_processes_asking_at_once_produce_one_artefact(own_cache):
 
 
 SECOND = """
-    import json, torch
+    import json, sys, torch
     from cache_cases import axpy, TRIVIAL
     from vanet.kernels import cache
 
     a, x = torch.tensor([2.0, 3.0], dtype=torch.float64), torch.ones(2, 3, dtype=torch.float64)
     got = cache.compiled(TRIVIAL, axpy, (a, x), batched=(True, True))(a[:1], x[:1])
     diff = max(float((g - w).abs().max()) for g, w in zip(got, axpy(a[:1], x[:1])))
-    print(json.dumps({"stats": dict(cache.STATS), "diff": diff}))
+    inductor = "torch._inductor" in sys.modules
+    print(json.dumps({"stats": dict(cache.STATS), "diff": diff, "inductor": inductor}))
 """
 
 
@@ -207,6 +208,7 @@ def test_a_second_process_loads_the_compiled_kernel_without_compiling():
     result = json.loads(finished(other))
     assert result["stats"].get("compiled", 0) == 0 and result["stats"]["loaded"] == 1
     assert result["diff"] <= 1e-15  # one row: another batch size on the dynamic batch axis
+    assert not result["inductor"]  # loading needs no compiler: its import alone costs seconds
     changed = KernelKey("test.axpy", {"columns": 4}, F64, batch=None, modules=TRIVIAL.modules)
     assert cache.lookup(changed, (True, True)) is None  # a changed structure is compiled anew
 

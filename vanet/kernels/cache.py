@@ -16,7 +16,7 @@ asks first).
 the kernel's name, its structure (a JSON-able description chosen by its author: link count,
 joint axes, which points are subsystems, l, integrator, ...), dtype, device type, batch bucket
 (or ``dynamic``), the inputs whose first axis is the batch, the inductor options, torch's
-version, the CPU's vector instruction set and platform, and a digest of the source of the
+version, the CPU's vector instruction set, feature flags and platform, and a digest of the source of the
 modules that define the kernel (:attr:`KernelKey.modules`). A changed kernel or structure
 therefore never reuses a stale package; it compiles anew beside the old one.
 
@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
+import functools
 import hashlib
 import importlib.util
 import json
@@ -100,15 +101,32 @@ def bucket(batch: int) -> int:
     return 1 << (batch - 1).bit_length()
 
 
+@functools.cache
 def _platform() -> dict[str, str]:
-    """What a compiled CPU package depends on beyond torch: the machine and its vector ISA."""
-    from torch._inductor import cpu_vec_isa  # deferred: inductor is slow to import
+    """What a compiled CPU package depends on beyond torch: the machine, its vector ISA and CPU.
 
+    The package's C++ is compiled for this CPU (``-march=native``), so the CPU's feature flags
+    (Linux: ``/proc/cpuinfo``; elsewhere the processor's name) are in the key beside ATen's
+    vector capability. Neither asks inductor, whose import and ISA probe (it compiles test
+    programs) cost ~3 s of a process's start.
+    """
     return {
         "machine": platform.machine(),
         "system": platform.system(),
-        "isa": str(cpu_vec_isa.pick_vec_isa()),
+        "isa": torch.backends.cpu.get_cpu_capability(),
+        "cpu": _cpu_features(),
     }
+
+
+def _cpu_features() -> str:
+    """A digest of the CPU's feature flags (Linux), else the processor's name."""
+    try:
+        with open("/proc/cpuinfo") as info:
+            flags = next((ln for ln in info if ln.startswith(("flags", "Features"))), "")
+    except OSError:
+        flags = ""
+    text = " ".join(sorted(flags.partition(":")[2].split())) or platform.processor()
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,10 +186,8 @@ class Kernel:
     """
 
     def __init__(self, path: Path, name: str):
-        from torch._inductor import aoti_load_package  # deferred: inductor is slow to import
-
         self.path, self.name = path, name
-        self._run = aoti_load_package(str(path)).loader.run
+        self._run = _runner(path).run
 
     def __call__(self, *inputs: torch.Tensor) -> list[torch.Tensor]:
         """The kernel's outputs, in the order its function returns them."""
@@ -179,6 +195,22 @@ class Kernel:
 
     def __repr__(self) -> str:
         return f"Kernel({self.name!r}, {self.path.name!r})"
+
+
+def _runner(path: Path) -> Any:
+    """The package's C++ runner, the ``loader`` that ``aoti_load_package`` wraps.
+
+    Made directly (milliseconds): ``aoti_load_package`` first imports inductor and reads the
+    archive's other contents, ~3 s of a process's start. Where this torch has no such class,
+    through ``aoti_load_package``.
+    """
+    make = getattr(getattr(torch._C, "_aoti", None), "AOTIModelPackageLoader", None)
+    if make is None:
+        from torch._inductor import aoti_load_package  # deferred: inductor is slow to import
+
+        return aoti_load_package(str(path)).loader
+    # the package's model "model", not single-threaded, one runner, on the current device
+    return make(str(path), "model", False, 1, -1)
 
 
 _MEMO: dict[str, Kernel] = {}
