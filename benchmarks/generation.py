@@ -547,7 +547,7 @@ def main() -> None:
             "label says stop goal.",
         ]
         generation_kernels.sections(
-            growth_run, lambda lines: write_results("generation_kernels", head + lines)
+            growth_run, lambda lines: write_results("generation_kernels", head + lines, args.out)
         )
         return
     before = load_before(args.before) if args.before != "none" else None

@@ -155,8 +155,9 @@ def second_process() -> list[str]:
     return rows
 
 
-def warm(repeats: int = 5) -> list[str]:
-    """Warm runs: eager and compiled, interleaved, median CPU."""
+def warm(repeats: int = 21) -> list[str]:
+    """Warm runs: eager and compiled, interleaved, median CPU (one run of a batch, ``repeats`` of one
+    goal: a sub-millisecond solve needs many on a shared machine)."""
     rows = [
         "| work | eager CPU [ms] | compiled CPU [ms] | speed-up | per goal eager / compiled [ms] "
         "| steps median / max | same statuses and steps |",
@@ -246,13 +247,17 @@ def timed_run(gen: Generator, theta0: torch.Tensor, backend: str, log: list) -> 
         kernel_loop._drive = drive  # type: ignore[assignment]
 
 
+#: Solves of :func:`where_time_goes` (each under a millisecond).
+REPEATS = 201
+
+
 def where_time_goes() -> list[str]:
     """One compiled Fig. 8(a) solve: the kernel calls, the Python around them, start and end."""
     gen, theta0 = generator("fig8a", [], "compiled")
     gen.run(theta0)
     log: list[tuple[int, float]] = []
     runs = []
-    for _ in range(20):
+    for _ in range(REPEATS):
         log.clear()
         c = time.process_time()
         timed_run(gen, theta0, "compiled", log)
@@ -261,7 +266,7 @@ def where_time_goes() -> list[str]:
     return [
         "| part | CPU [ms] |",
         "|---|---:|",
-        f"| the whole solve (median of 20) | {1e3 * total:.3f} |",
+        f"| the whole solve (median of {REPEATS}) | {1e3 * total:.3f} |",
         f"| its {calls:.0f} kernel calls (an iteration each, the host sync included) | "
         f"{1e3 * kernel:.3f} |",
         f"| the rest: θ(0) check and y(0), the planners' inputs, the loop's Python, the "
