@@ -263,7 +263,25 @@ def where_time_goes() -> list[str]:
         timed_run(gen, theta0, "compiled", log)
         runs.append((time.process_time() - c, sum(t for _, t in log), len(log)))
     total, kernel, calls = (statistics.median(v) for v in zip(*runs))
+    eager, start = generator("fig8a", [], "eager")
+    big = torch.randn(1000, 1000, dtype=torch.float64)
+    after = {
+        "after an eager solve of the same goal": lambda: eager.run(start),
+        "after a 1000 × 1000 matrix product (24 MB through the caches)": lambda: big @ big,
+    }
+    cold = {}
+    for label, work in after.items():
+        times = []
+        for _ in range(41):
+            work()
+            c = time.process_time()
+            gen.run(theta0)
+            times.append(time.process_time() - c)
+        cold[label] = statistics.median(times)
     return [
+        "Solves back to back, as a loop that asks for one solve at a time calls them, and after "
+        "other work (the warm table's one-goal rows alternate with eager runs).",
+        "",
         "| part | CPU [ms] |",
         "|---|---:|",
         f"| the whole solve (median of {REPEATS}) | {1e3 * total:.3f} |",
@@ -271,6 +289,7 @@ def where_time_goes() -> list[str]:
         f"{1e3 * kernel:.3f} |",
         f"| the rest: θ(0) check and y(0), the planners' inputs, the loop's Python, the "
         f"trajectory | {1e3 * (total - kernel):.3f} |",
+        *(f"| the whole solve {k} (median of 41) | {1e3 * v:.3f} |" for k, v in cold.items()),
     ]
 
 
