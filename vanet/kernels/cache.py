@@ -16,9 +16,9 @@ asks first).
 the kernel's name, its structure (a JSON-able description chosen by its author: link count,
 joint axes, which points are subsystems, l, integrator, ...), dtype, device type, batch bucket
 (or ``dynamic``), the inputs whose first axis is the batch, the inductor options, torch's
-version, the CPU's vector instruction set, feature flags and platform, and a digest of the source of the
-modules that define the kernel (:attr:`KernelKey.modules`). A changed kernel or structure
-therefore never reuses a stale package; it compiles anew beside the old one.
+version, the CPU's vector instruction set, feature flags and platform, and a digest of the
+source of the modules that define the kernel (:attr:`KernelKey.modules`). A changed kernel or
+structure therefore never reuses a stale package; it compiles anew beside the old one.
 
 **Two processes.** A package is written to a temporary file in the cache directory and moved
 into place with ``os.replace`` (atomic), so a reader never sees half a file; compiling a key
