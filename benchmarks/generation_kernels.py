@@ -247,8 +247,8 @@ def timed_run(gen: Generator, theta0: torch.Tensor, backend: str, log: list) -> 
         kernel_loop._drive = drive  # type: ignore[assignment]
 
 
-#: Solves of :func:`where_time_goes` (each under a millisecond).
-REPEATS = 201
+#: Solves of :func:`where_time_goes` (each under a millisecond) back to back, and after other work.
+REPEATS, AFTER = 201, 41
 
 
 def where_time_goes() -> list[str]:
@@ -272,7 +272,7 @@ def where_time_goes() -> list[str]:
     cold = {}
     for label, work in after.items():
         times = []
-        for _ in range(41):
+        for _ in range(AFTER):
             work()
             c = time.process_time()
             gen.run(theta0)
@@ -289,7 +289,7 @@ def where_time_goes() -> list[str]:
         f"{1e3 * kernel:.3f} |",
         f"| the rest: θ(0) check and y(0), the planners' inputs, the loop's Python, the "
         f"trajectory | {1e3 * (total - kernel):.3f} |",
-        *(f"| the whole solve {k} (median of 41) | {1e3 * v:.3f} |" for k, v in cold.items()),
+        *(f"| the whole solve {k} (median of {AFTER}) | {1e3 * v:.3f} |" for k, v in cold.items()),
     ]
 
 

@@ -192,16 +192,19 @@ def test_resume_and_overwrite_exclude_each_other(home, capsys):
     ],
 )
 def test_a_second_run_into_a_directory_being_written_is_refused(home, command, args):
-    long = {  # runs that outlast the second process's start
+    long = {  # runs that outlast the second process's start (eager: a kernel in the user's
+        # cache would finish them in a second or two)
         "train": [
             "--set",
             "training.iterations=1000000",
             "--set",
             "training.checkpoint_every=1000000",
         ],
-        "generate": ["--set", "generation.random_goals=2000"],
-        "control": ["--set", "control.random_goals=64"],
-    }[command]
+        "generate": [
+            "--set", "generation.random_goals=2000", "--set", "generation.solver.backend=eager"
+        ],
+        "control": ["--set", "control.random_goals=64", "--set", "control.backend=eager"],
+    }[command]  # fmt: skip
     first = started([command, *args, *long, "--out", "race"], home)
     out = home / "race"
     wait_for(out, first)

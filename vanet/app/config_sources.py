@@ -4,8 +4,8 @@ A config file is read strictly (:mod:`vanet.app.strict_yaml`). A section may nam
 instead of a mapping (``arm: arms/planar5.yaml``), relative to the file that names it. A key that
 names a file (:class:`PathKey`: ``arm.urdf``, ``generation.network``, ``control.kinematics``) is
 resolved relative to the file that gives it, too — the config, or the included file — and an
-absolute path is taken as given; a value given by an override (``key=value``) is relative to the current directory,
-as anything typed in a shell. :class:`Located` carries that origin from where a value is read to
+absolute path is taken as given; a value given by an override (``key=value``) is relative to the
+current directory, as anything typed in a shell. :class:`Located` carries that origin from where a value is read to
 where the schema resolves it.
 """
 
@@ -24,7 +24,7 @@ from vanet.errors import ConfigError, OverrideError
 
 
 class Located(str):
-    """A string read from an included file or an override; a relative path in it is from :attr:`base`."""
+    """A string read from an included file or an override; a relative path in it is from ``base``."""
 
     base: Path
 

@@ -1,7 +1,7 @@
 """Run directories: where a command writes, what vanet owns there, and one writer at a time.
 
-The rule for a run directory (given, or the default ``runs/<name>/`` under the current directory): **a run
-never deletes, moves or overwrites anything vanet did not write.** A run directory carries a
+The rule for a run directory (given, or the default ``runs/<name>/`` under the current
+directory): **a run never deletes, moves or overwrites anything vanet did not write.** A run directory carries a
 marker, ``.vanet-run``, listing by name the entries vanet wrote there, each added at the moment
 vanet writes it; whatever else is there (your notes, added before, during or after a run, also
 after a crash) is never touched. The run directory may be
@@ -175,8 +175,8 @@ def check_out(out: str | Path, parents: bool = False) -> None:
         present = _present(real)
         if owned(real) is None and present:
             held = _listing(sorted(present))
-            why = f"directory is not empty and not a vanet run (holds {held}); name a new or empty one"
-            raise OutputError(out, why)
+            why = f"directory is not empty and not a vanet run (holds {held})"
+            raise OutputError(out, f"{why}; name a new or empty one")
 
 
 def _resolved(path: Path, given: str) -> Path:
@@ -214,8 +214,8 @@ def _check_length(real: Path, given: str) -> None:
             )
     if len(os.fsencode(str(real))) + _INSIDE > path_max:
         size = len(os.fsencode(str(real)))
-        why = f"the path is too long ({size} bytes; the files inside need it under {path_max - _INSIDE})"
-        raise OutputError(given, why)
+        need = f"the files inside need it under {path_max - _INSIDE}"
+        raise OutputError(given, f"the path is too long ({size} bytes; {need})")
 
 
 def check_destination(out: str | Path, parents: bool = False) -> Path:
@@ -296,6 +296,14 @@ def _stale_staging(out: Path) -> list[Path]:
 
 
 # -- writing a run ------------------------------------------------------------------------------
+
+
+def _not_ours(given: str | Path, clash: list[str]) -> OutputError:
+    """The refusal of a run whose entries ``clash`` are in its directory and not vanet's."""
+    return OutputError(
+        given,
+        f"{_listing(clash)} there were not written by vanet; move them or name another directory",
+    )
 
 
 def write_failure(out: str | Path, exc: OSError, kept: str) -> OutputError:
@@ -429,11 +437,7 @@ class InPlaceRun:
         mine = owned(self.path) or set()
         clash = sorted(n for n in names if os.path.lexists(self.path / n) and n not in mine)
         if clash:
-            raise OutputError(
-                self.given,
-                f"{_listing(clash)} there were not written by vanet; move "
-                "them or name another directory",
-            )
+            raise _not_ours(self.given, clash)
         if not set(names) <= mine:
             listed = set(_read_marker(self.path) or ())
             _write_marker(self.path, (listed & _present(self.path)) | set(names))
@@ -467,11 +471,7 @@ def run_in_place(
         wanted = {"config.yaml", *names}
         clash = sorted(n for n in wanted if os.path.lexists(path / n) and n not in mine)
         if clash:
-            raise OutputError(
-                out,
-                f"{_listing(clash)} there were not written by vanet; move them or "
-                "name another directory",
-            )
+            raise _not_ours(out, clash)
         if fresh:
             _write_marker(path, mine)  # a bare directory becomes a run before anything is deleted
             _clear(path, mine)
