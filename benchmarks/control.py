@@ -87,13 +87,15 @@ def with_backend(cfg: ControlConfig, backend: str) -> ControlConfig:
     return dataclasses.replace(cfg, control=dataclasses.replace(cfg.control, backend=backend))
 
 
-def cold_compile(name: str, inductor_dir: Path) -> dict[str, float]:
+def cold_compile(
+    name: str, inductor_dir: Path, overrides: tuple[str, ...] = ()
+) -> dict[str, float]:
     """Compile ``name``'s kernel cold: CPU (this process and the C++ compiler's) and wall seconds.
 
     The kernel cache holds only other structures' kernels, and inductor's own cache
     (``TORCHINDUCTOR_CACHE_DIR``) is the empty ``inductor_dir``, so nothing of this structure's
     compile is reused; the kernel stays in the cache for the warm runs (the run is 0.01 s)."""
-    cfg = with_backend(kernel_case(name, ("control.t_final=0.01",)), "compiled")
+    cfg = with_backend(kernel_case(name, ("control.t_final=0.01", *overrides)), "compiled")
     before = {e.path for e in cache.entries()}
     os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(inductor_dir)
     start = time.perf_counter()
@@ -168,14 +170,17 @@ def second_process(name: str, out: Path) -> float:
     return float(line.split()[-1])
 
 
-def step_costs(name: str, rows: int, repeats: int) -> tuple[float, float]:
-    """CPU time of one step [µs] at B = ``rows``: the compiled kernel's call and the eager loop's
-    ``advance`` (all rows running, the rest test's samples not counted)."""
+def step_costs(name: str, rows: int, repeats: int, single: bool = False) -> tuple[float, float]:
+    """CPU time of one step [µs] at B = ``rows``: the compiled kernel's call (the batch's kernel,
+    or with ``single`` the single-row one) and the eager loop's ``advance`` (all rows running,
+    the rest test's samples not counted)."""
     cfg = kernel_case(name)
     controller, theta0, q0 = build_batch(cfg)
     integrator = cfg.control.integrator.build()
     structure = structure_of(controller, integrator)
-    kernel = cache.lookup(control_key(structure, torch.float64, "cpu"), BATCHED)
+    key = control_key(structure, torch.float64, "cpu")
+    kernel = cache.lookup(cache.for_rows(key, rows) if single else key, BATCHED)
+    assert kernel is not None, f"{name}: no kernel in the cache"
     theta = theta0.expand(rows, -1).contiguous()
     ctl = controller.select(torch.zeros(rows, dtype=torch.long))
     y = torch.cat(
@@ -213,15 +218,23 @@ def kernel_lines(quick: bool) -> list[str]:
         "pictures, TensorBoard; imports and the config's loading not counted), and of the",
         "simulation alone (`run_batch`); each config as shipped (it ends at rest or t_final).",
         "",
-        "| structure | cold compile [s CPU] | wall [s] | target <= 60 s CPU |",
-        "|---|---:|---:|---|",
+        "A single run takes the single-row kernel (a static batch of one, its temporaries on the",
+        "stack), a batch the kernel of a dynamic batch (docs/kernels.md).",
+        "",
+        "| structure | kernel | cold compile [s CPU] | wall [s] | target <= 60 s CPU |",
+        "|---|---|---:|---:|---|",
     ]
     with tempfile.TemporaryDirectory() as tmp:
         os.environ[cache.ENV] = tmp
-        for name in ("fig12a", "fig14a", "iiwa14_control"):
-            c = cold_compile(name, Path(tmp) / f"inductor-{name}")
+        for name, kind, extra in (
+            ("fig12a", "one run", ()),
+            ("fig14a", "one run", ()),
+            ("fig14a", "a batch (dynamic)", ("control.random_goals=3",)),
+            ("iiwa14_control", "one run", ()),
+        ):
+            c = cold_compile(name, Path(tmp) / f"inductor-{name}-{len(extra)}", extra)
             met = "yes" if c["cpu"] <= 60 else "**no**"
-            emit(lines, f"| {name} | {c['cpu']:.0f} | {c['wall']:.0f} | {met} |")
+            emit(lines, f"| {name} | {kind} | {c['cpu']:.0f} | {c['wall']:.0f} | {met} |")
         lines += [
             "",
             "The peer is the same closed loop on pinocchio (`pinocchio_rhs`: C++ kinematics,",
@@ -284,16 +297,19 @@ def kernel_lines(quick: bool) -> list[str]:
             "| B | compiled | eager | speed-up |",
             "|---:|---:|---:|---:|",
         ]
+        comp, eag = step_costs("fig14a", 1, 200 if quick else 1000, single=True)
+        emit(lines, f"| 1, the single-row kernel | {comp:,.1f} | {eag:,.0f} | {eag / comp:.0f}x |")
         for rows in (1, 16, 256, 4096, 16384):
             reps = max(2, (200 if quick else 1000) // rows)
             comp, eag = step_costs("fig14a", rows, reps)
             emit(lines, f"| {rows} | {comp:,.0f} ({comp / rows:.2f}) | {eag:,.0f} ({eag / rows:.2f}) "
                         f"| {eag / comp:.1f}x |")  # fmt: skip
-        comp, eag = step_costs("iiwa14_control", 1, 200 if quick else 1000)
+        comp, eag = step_costs("iiwa14_control", 1, 200 if quick else 1000, single=True)
         lines.append("")
         emit(
             lines,
-            f"iiwa14_control (rodas3) at B = 1: compiled {comp:,.0f} µs a step, eager {eag:,.0f} µs.",
+            f"iiwa14_control (rodas3) at B = 1: compiled (the single-row kernel) {comp:,.1f} µs a "
+            f"step, eager {eag:,.0f} µs.",
         )
         del os.environ[cache.ENV]
     return lines

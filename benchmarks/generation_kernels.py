@@ -36,6 +36,7 @@ COLD = (
     ("planar 5-link, 10 points (fig8c), path", "fig8c", []),
     ("iiwa14, 1 point, positions (iiwa14_random), path", "iiwa14_random", []),
     ("iiwa14, 2 points, pose (iiwa14_pose), path", "iiwa14_pose", []),
+    ("planar 5-link, 1 point (fig8a), path, a batch", "fig8a", ["generation.random_goals=4"]),
 )
 #: Warm runs, eager beside compiled: (label, config, overrides).
 WARM = (
@@ -72,19 +73,22 @@ def use_temporary_cache() -> Path:
 def cold() -> list[str]:
     """CPU time of each structure's first compile (the C++ compiler included, from the sidecar)."""
     rows = [
-        "| structure and mode | ops per iteration (traced) | compile CPU [s] | compile wall [s] |",
-        "|---|---:|---:|---:|",
+        "| structure and mode | kernel | ops per iteration (traced) | compile CPU [s] "
+        "| compile wall [s] |",
+        "|---|---|---:|---:|---:|",
     ]
     use_temporary_cache()  # cold: nothing compiled before (the warm runs compiled theirs)
     for label, name, overrides in COLD:
         gen, theta0 = generator(name, overrides, "compiled")
         before = {e.path for e in cache.entries()}
-        gen.run(theta0)  # the config's batch (one kernel serves every size)
+        gen.run(theta0)  # the config's batch: one element's kernel, or a batch's
         new = [e for e in cache.entries() if e.path not in before]
         sidecar = json.loads(new[0].path.with_suffix(".json").read_text()) if new else {}
+        kind = "one element" if theta0.shape[0] == 1 else "a batch (dynamic)"
         emit(
             rows,
-            f"| {label} | {operations(gen)} | {sidecar.get('cpu_seconds', float('nan')):.0f} | "
+            f"| {label} | {kind} | {operations(gen)} | "
+            f"{sidecar.get('cpu_seconds', float('nan')):.0f} | "
             f"{sidecar.get('wall_seconds', float('nan')):.0f} |",
         )
     return rows
@@ -269,6 +273,7 @@ def where_time_goes() -> list[str]:
         "after an eager solve of the same goal": lambda: eager.run(start),
         "after a 1000 × 1000 matrix product (24 MB through the caches)": lambda: big @ big,
     }
+    batch_kernel = on_the_batch_kernel(theta0)
     cold = {}
     for label, work in after.items():
         times = []
@@ -290,7 +295,27 @@ def where_time_goes() -> list[str]:
         f"| the rest: θ(0) check and y(0), the planners' inputs, the loop's Python, the "
         f"trajectory | {1e3 * (total - kernel):.3f} |",
         *(f"| the whole solve {k} (median of {AFTER}) | {1e3 * v:.3f} |" for k, v in cold.items()),
+        f"| the whole solve on the batch's kernel (a dynamic batch, its temporaries allocated "
+        f"each call; median of {REPEATS}) | {1e3 * batch_kernel:.3f} |",
     ]
+
+
+def on_the_batch_kernel(theta0: torch.Tensor) -> float:
+    """Median CPU time [s] of the Fig. 8(a) solve on the batch's kernel instead of the single-row one."""
+    gen, _ = generator("fig8a", [], "compiled")
+    own = cache.for_rows
+    cache.for_rows = lambda key, rows: key  # type: ignore[assignment]  # every run: the batch's
+    try:
+        gen.run(theta0)  # compiles it if the cache lacks it
+        assert not gen.choice.kernel.reuses_outputs
+        times = []
+        for _ in range(REPEATS):
+            c = time.process_time()
+            gen.run(theta0)
+            times.append(time.process_time() - c)
+    finally:
+        cache.for_rows = own  # type: ignore[assignment]
+    return statistics.median(times)
 
 
 def growth_compiled(growth_run) -> list[str]:

@@ -2,7 +2,8 @@
 
 One step kernel is compiled for the whole module (Fig. 14(a)'s closed loop: the 5-link arm, two
 subsystems, dopri5) into the session's temporary cache (tests/conftest.py), and reused: by the
-batch, by ``auto``, and by a second process, which loads it without compiling. The compiled
+batch, by its runs one by one, by ``auto``, and by a second process, which loads it without
+compiling; and the same step as a single-row kernel (a static batch of one), for one run. The compiled
 right-hand side alone is held against the controller's to 1e-12 on three more shipped configs,
 one for each of the plants' code paths (a cold compile each: ~20-60 s of CPU). The kernel's
 arithmetic against the reference on every shipped config is tests/test_control_kernels.py (run
@@ -22,14 +23,14 @@ import numpy as np
 import pytest
 import torch
 from conftest import CONFIGS, ROOT
-from control_cases import closed_loop, kernel_run, random_states
+from control_cases import F64, closed_loop, kernel_run, random_states
 
 from vanet.app.config import load_config
-from vanet.app.recipes.control_recipe import ControlConfig, run_batch
+from vanet.app.recipes.control_recipe import ControlConfig, build_batch, run_batch
 from vanet.control.compiled_loop import gains
 from vanet.kernels import cache
 from vanet.kernels.control_rhs import Gains, rhs
-from vanet.kernels.control_step import MODULES
+from vanet.kernels.control_step import BATCHED, MODULES, control_key, example_inputs, step_function
 from vanet.kernels.control_structure import structure_of
 
 pytestmark = pytest.mark.slow
@@ -97,6 +98,41 @@ def test_a_compiled_batch_equals_its_runs_one_by_one(compiled_batch):
         torch.testing.assert_close(alone.element(0).theta, mine.theta, rtol=0, atol=tol)
 
 
+def test_one_run_on_the_single_row_kernel_takes_the_eager_loops_steps(compiled_batch):
+    # a static batch of one whose outputs the next call overwrites (the loop copies the samples
+    # it keeps: a lost copy would leave every sample the last one)
+    cfg = fig14a(*SHORT)
+    goal = tuple(compiled_batch.targets[1, -1].tolist())
+    s0, s1 = cfg.control.subsystems
+    ctl = dataclasses.replace(
+        cfg.control,
+        random_goals=0,
+        subsystems=(dataclasses.replace(s0, target=goal), dataclasses.replace(s1, target=goal)),
+    )
+    one = dataclasses.replace(cfg, control=ctl)
+    controller, theta0, _ = build_batch(one)
+    integrator = one.control.integrator.build()
+    key = cache.for_rows(control_key(structure_of(controller, integrator), F64, "cpu"), 1)
+    assert key.batch == 1
+    s = structure_of(controller, integrator)
+    kernel = cache.compiled(key, step_function(s), example_inputs(s, F64, "cpu", rows=1), BATCHED)
+    assert kernel.reuses_outputs
+    inputs = example_inputs(s, F64, "cpu", rows=1)
+    first, second = kernel(*inputs), kernel(*inputs)  # its outputs: in buffers it keeps
+    assert all(a.data_ptr() == b.data_ptr() for a, b in zip(first, second))
+    eager = kernel_run(one, backend_kernel=False)
+    got = run_batch(dataclasses.replace(one, control=dataclasses.replace(ctl, backend="compiled")))
+    assert got.backend == "compiled" and "from the cache" in got.backend_note
+    assert got.status == eager.status
+    assert torch.equal(got.steps, eager.steps) and torch.equal(got.samples, eager.samples)
+    assert len(set(got.t[0].tolist())) == int(got.samples[0])  # every sample its own time
+    for key_ in ("t", "theta", "dtheta", "H"):
+        tol = 10 * yardstick()[key_] + 1e-12
+        torch.testing.assert_close(
+            getattr(got, key_), getattr(eager, key_), rtol=0, atol=tol, equal_nan=True
+        )
+
+
 def test_auto_uses_the_cached_kernel(compiled_batch):
     before = cache.STATS["compiled"]
     run = run_batch(fig14a(*SHORT))  # backend: auto, the default
@@ -111,7 +147,7 @@ from vanet.app.cli import main
 from vanet.control.compiled_loop import gains
 from vanet.kernels import cache
 from vanet.kernels.control_rhs import Gains, rhs
-from vanet.kernels.control_step import MODULES
+from vanet.kernels.control_step import BATCHED, MODULES, control_key, example_inputs, step_function
 from vanet.kernels.control_structure import structure_of
 status = main(sys.argv[1:])
 print(json.dumps({"status": status, "stats": dict(cache.STATS)}))

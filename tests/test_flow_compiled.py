@@ -1,9 +1,10 @@
 """The compiled generation kernels: compiling changes nothing beyond rounding, one kernel serves
 every batch size, another process loads it, and ``solver.backend`` chooses it.
 
-Slow: three kernels are compiled (AOTInductor: fig8a's two modes, tens of seconds of CPU each,
-and iiwa14_pose's, about two minutes: a URDF chain on pose coordinates) into the session's cache
-(``tests/conftest.py``), and every test here reuses them. The bounds are those of
+Slow: four kernels are compiled (AOTInductor: fig8a's two modes for one element and its path
+mode for a batch, tens of seconds of CPU each, and iiwa14_pose's for one element, about a
+minute: a URDF chain on pose coordinates) into the session's cache (``tests/conftest.py``), and
+every test here reuses them. The bounds are those of
 ``tests/test_flow_kernel.py`` (the eager flow's response to rounding-sized changes).
 """
 
@@ -17,7 +18,7 @@ import pytest
 from conftest import CONFIGS, ROOT
 from flow_cases import assert_same_motion, bounds, generator
 
-from vanet.generation import Generator, SubsystemGroup
+from vanet.generation import Generator, SubsystemGroup, flow_backend
 from vanet.kernels import cache
 from vanet.planning.planners import GoalPlanner
 
@@ -31,18 +32,34 @@ def compiled_and_eager(name: str, overrides=()):
     return ref, gen.run(theta0), gen
 
 
+def single_row(gen: Generator, theta0) -> bool:
+    """Whether ``gen``'s run of ``theta0`` took a single-row kernel: a static batch of one whose
+    temporaries are on the stack, so that two calls return their outputs in the same buffers."""
+    choice = flow_backend.choose(gen, theta0)
+    if choice.key is None or choice.key.batch != 1 or not choice.kernel.reuses_outputs:
+        return False
+    assert choice.spec is not None
+    inputs = flow_backend.examples(choice.spec, theta0, rows=1)
+    first, second = choice.kernel(*inputs), choice.kernel(*inputs)
+    return all(a.data_ptr() == b.data_ptr() for a, b in zip(first, second))
+
+
 def test_the_compiled_kernel_moves_as_the_eager_loop():
-    ref, got, _ = compiled_and_eager("fig8a")
+    # one element: the single-row kernel, whose outputs the next call overwrites (the loop
+    # copies the record rows it keeps: a lost copy would leave every row the last one)
+    ref, got, gen = compiled_and_eager("fig8a")
     assert got.backend == "compiled"
+    assert single_row(gen, generator("fig8a")[1])
     assert_same_motion(ref, got, bounds("fig8a", [], ref))
 
 
 def test_one_kernel_serves_every_batch_size_and_an_element_moves_as_it_does_alone():
-    generator("fig8a", backend="compiled")[0].run(generator("fig8a")[1])  # compiled (or cached)
-    before = cache.STATS["compiled"]
     overrides = ["generation.random_goals=5"]
-    ref, batch, gen = compiled_and_eager("fig8a", overrides)
-    assert cache.STATS["compiled"] == before  # B = 5 after B = 1: no new compile
+    ref, batch, gen = compiled_and_eager("fig8a", overrides)  # the batch kernel (or cached)
+    before = cache.STATS["compiled"]
+    three = generator("fig8a", ["generation.random_goals=3"], backend="compiled")
+    assert three[0].run(three[1]).backend == "compiled"
+    assert cache.STATS["compiled"] == before  # B = 3 after B = 5: no new compile
     tol = bounds("fig8a", overrides, ref)
     assert_same_motion(ref, batch, tol)
     theta0 = generator("fig8a", overrides)[1]
@@ -50,6 +67,7 @@ def test_one_kernel_serves_every_batch_size_and_an_element_moves_as_it_does_alon
     for b in range(5):
         one = GoalPlanner(pl.goal[b], weight=pl.weight, schedule=pl.schedule)
         alone = Generator([SubsystemGroup(group.network, [one])], gen.limits, gen.solver)
+        # alone: the single-row kernel if the cache holds it, else the batch's: no compile
         assert_same_motion(alone.run(theta0[b : b + 1]), batch.element(b), tol)
     assert cache.STATS["compiled"] == before
 

@@ -102,6 +102,17 @@ def test_batch_buckets_are_powers_of_two():
         cache.bucket(0)
 
 
+def test_one_row_on_the_cpu_gets_the_single_row_key():
+    one = cache.for_rows(TRIVIAL, 1)
+    assert one.batch == 1 and one.options == {**TRIVIAL.options, **cache.STACK}
+    assert one.digest() != TRIVIAL.digest()
+    assert cache.for_rows(TRIVIAL, 2) is TRIVIAL  # a batch: the dynamic kernel
+    cuda = KernelKey("test.axpy", {"columns": 3}, F64, device="cuda", modules=TRIVIAL.modules)
+    assert cache.for_rows(cuda, 1) is cuda  # inductor stack-allocates CPU buffers only
+    bucketed = KernelKey("test.axpy", {"columns": 3}, F64, batch=4, modules=TRIVIAL.modules)
+    assert cache.for_rows(bucketed, 1) is bucketed  # a fixed bucket stays what it is
+
+
 def write_text(text: str):
     def produce(path: Path) -> dict:
         path.write_text(text)
@@ -211,6 +222,25 @@ def test_a_second_process_loads_the_compiled_kernel_without_compiling():
     assert not result["inductor"]  # loading needs no compiler: its import alone costs seconds
     changed = KernelKey("test.axpy", {"columns": 4}, F64, batch=None, modules=TRIVIAL.modules)
     assert cache.lookup(changed, (True, True)) is None  # a changed structure is compiled anew
+
+
+@pytest.mark.slow
+def test_a_single_row_kernel_keeps_its_temporaries_on_the_stack_after_another_compile(own_cache):
+    # inductor picks its C++ wrapper once per process, at the first compile: the cache sets it
+    # for each compile, so the order of the two kernels does not matter
+    a = torch.tensor([0.5, -1.0, 2.0], dtype=F64)
+    x = torch.linspace(0, 1, 9, dtype=F64).reshape(3, 3)
+    batch = cache.compiled(TRIVIAL, axpy, (a, x), batched=(True, True))
+    key, found = cache.find(TRIVIAL, 1, (True, True))
+    assert found is batch  # only the batch's kernel is cached: it serves one row
+    one = cache.compiled(key, axpy, (a[:1], x[:1]), batched=(True, True))
+    assert one.reuses_outputs and not batch.reuses_outputs
+    assert cache.find(TRIVIAL, 1, (True, True)) == (key, one)
+    first, second = one(a[:1], x[:1]), one(a[2:], x[2:])
+    assert all(f.data_ptr() == g.data_ptr() for f, g in zip(first, second))  # its own buffers
+    torch.testing.assert_close(second[0], axpy(a[2:], x[2:])[0], atol=1e-15, rtol=0)
+    again = batch(a, x)
+    assert again[0].data_ptr() != batch(a, x)[0].data_ptr()  # a batch's: fresh tensors
 
 
 def test_vanet_cache_lists_and_clears(own_cache, capsys):

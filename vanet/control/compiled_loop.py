@@ -4,10 +4,10 @@
 whose samples, statuses and step counts it fills in exactly as the eager loop would) and steps them
 with the kernel of :mod:`vanet.kernels.control_step`, which does the integrator's attempt, each
 run's accept/reject, the next step and sample times and the rest test. The host reads two flags a
-step and acts only when a run reached a sample (it keeps the step's outputs, gathered into
-samples once at the end) or ended or failed: it sets the statuses and drops the runs that ended,
-so that the kernel (whose batch is dynamic) works on the running runs only — the tail of a batch
-costs what its running runs cost.
+step and acts only when a run reached a sample (it keeps the step's outputs, copied where the
+kernel reuses its output buffers, gathered into samples once at the end) or ended or failed: it
+sets the statuses and drops the runs that ended, so that the kernel (whose batch is dynamic)
+works on the running runs only — the tail of a batch costs what its running runs cost.
 """
 
 from __future__ import annotations
@@ -76,6 +76,7 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
         [loop.t_final, loop.record_dt, *options.tests], dtype=y.dtype, device=y.device
     )
     samples: list[tuple[torch.Tensor, ...]] = []  # (rows, code, t, y) of the steps with a sample
+    copy = getattr(kernel, "reuses_outputs", False)  # the next call overwrites its outputs
     try:
         while True:
             t, y, h, slope, t_sample, steps, code, flags = kernel(
@@ -84,7 +85,9 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
             sampled, acted = flags.tolist()
             if not sampled and not acted:
                 continue
-            if len(rows) <= KEEP_WHOLE:
+            if copy:
+                samples.append((rows, code.clone(), t.clone(), y.clone()))
+            elif len(rows) <= KEEP_WHOLE:
                 samples.append((rows, code, t, y))
             else:  # a large batch: only its sampled rows are kept
                 hit = code >= 2

@@ -4,7 +4,10 @@
 - ``compiled``: the kernel of the whole step (:mod:`vanet.kernels.control_step`), loaded from the
   per-user cache (:mod:`vanet.kernels.cache`) or compiled first (tens of seconds of CPU, once per
   structure). Refused in one line for a closed loop no kernel covers
-  (:func:`vanet.kernels.control_structure.structure_of` says why).
+  (:func:`vanet.kernels.control_structure.structure_of` says why). A batch of runs takes the
+  kernel of a dynamic batch; a single run on the CPU takes the single-row kernel (a static batch
+  of one, temporaries on the stack: ~10× cheaper a step), or the batch kernel where the cache
+  holds only that one (:func:`vanet.kernels.cache.find`).
 - ``auto``: the kernel when the cache holds one; else the eager loop, which switches to a kernel
   compiled on the way only when it would repay its compile: once the loop has run
   :data:`PROBE_SECONDS` of CPU, the rest of the run is estimated as if every run went on to
@@ -42,7 +45,8 @@ class Plan:
         options: The simulation's options (``backend``).
         controller: The closed loop.
         integrator: Its integrator.
-        like: A tensor of the state's dtype and device.
+        like: (B, ...) a tensor of the state's dtype and device, a row per run (one run on the
+            CPU gets the single-row kernel, :func:`vanet.kernels.cache.for_rows`).
 
     Raises:
         ArgumentError: ``backend: compiled`` for a closed loop that no kernel covers.
@@ -71,8 +75,8 @@ class Plan:
             self.note = f"eager (no kernel: {found})"
             return
         self.structure = found
-        self._key = control_key(found, like.dtype, like.device.type)
-        self.kernel = cache.lookup(self._key, BATCHED)
+        batch_key = control_key(found, like.dtype, like.device.type)
+        self._key, self.kernel = cache.find(batch_key, like.shape[0], BATCHED)
         if self.kernel is not None:
             self.note = "compiled (kernel from the cache)"
         elif self.requested == "auto":
@@ -94,7 +98,7 @@ class Plan:
         self.kernel = cache.compiled(
             self._key,
             step_function(s),
-            example_inputs(s, self._key.dtype, self._key.device),
+            example_inputs(s, self._key.dtype, self._key.device, rows=self._key.batch or 2),
             BATCHED,
         )
         if cache.STATS["compiled"] > before:

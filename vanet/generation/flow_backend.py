@@ -10,7 +10,10 @@
   rent-or-buy rule: a run that ends sooner never waits for a compile, and a longer one costs at
   most about twice what it would with the kernel from the start (the eager part, then the
   compile, then the kernel). A compiled kernel, once in the cache, serves every later run of the
-  structure in any process and at any batch size (the batch axis is dynamic).
+  structure in any process: a batch's kernel (its batch axis is dynamic) any batch size, one
+  element's (on the CPU: a static batch of one, its temporaries on the stack, ~3× cheaper an
+  iteration; :func:`vanet.kernels.cache.for_rows`) the runs of one element. One element takes
+  the batch's kernel where the cache holds only that one.
 """
 
 from __future__ import annotations
@@ -82,7 +85,7 @@ def choose(generator: Any, theta0: torch.Tensor) -> Choice:
     if wanted == "eager":
         return Choice("eager", reason="solver.backend: eager")
     memo = generator.__dict__.get("_kernels", {})
-    where = (theta0.dtype, theta0.device.type)
+    where = _where(theta0)
     if where in memo:  # a generator's structure is fixed: its kernel, once found, stays
         return memo[where]
     choice = _choose(generator, theta0, wanted)
@@ -94,7 +97,12 @@ def choose(generator: Any, theta0: torch.Tensor) -> Choice:
 def remember(generator: Any, choice: Choice, like: torch.Tensor) -> None:
     """Keep ``generator``'s compiled kernel for its later runs (its structure is fixed)."""
     memo = generator.__dict__.setdefault("_kernels", {})
-    memo[(like.dtype, like.device.type)] = dataclasses.replace(choice, reason=_CACHED)
+    memo[_where(like)] = dataclasses.replace(choice, reason=_CACHED)
+
+
+def _where(like: torch.Tensor) -> tuple[Any, ...]:
+    """The memo's key of a run of θ(0) ``like``: dtype, device type, whether it is one element."""
+    return like.dtype, like.device.type, like.shape[0] == 1
 
 
 _CACHED = "the kernel of this structure, from the cache"
@@ -116,7 +124,7 @@ def _choose(generator: Any, theta0: torch.Tensor, wanted: str) -> Choice:
         modules=MODULES,
         options=OPTIONS,
     )
-    found = cache.lookup(key, BATCHED)
+    key, found = cache.find(key, theta0.shape[0], BATCHED)
     if found is not None:
         return Choice("compiled", found, spec, key, _CACHED)
     pending = Choice("eager", None, spec, key, _PENDING, switch=True)
@@ -142,7 +150,8 @@ def compile_now(choice: Choice, like: torch.Tensor, why: str) -> Choice:
     """
     assert choice.spec is not None and choice.key is not None
     spec = choice.spec
-    kernel = cache.compiled(choice.key, build(spec, verdict), examples(spec, like), BATCHED)
+    rows = choice.key.batch or 2
+    kernel = cache.compiled(choice.key, build(spec, verdict), examples(spec, like, rows), BATCHED)
     return Choice("compiled", kernel, spec, choice.key, f"the kernel of this structure, {why}")
 
 
@@ -154,21 +163,21 @@ def switched(choice: Choice, like: torch.Tensor) -> Choice:
         return dataclasses.replace(choice, switch=False, reason=f"auto: {exc}")
 
 
-def examples(spec: FlowSpec, like: torch.Tensor) -> list[torch.Tensor]:
-    """Inputs of the kernel's shapes and dtypes, two elements (the batch axis is dynamic)."""
-    m, n, l = spec.m, spec.n, spec.l
-    steps = torch.zeros(2, dtype=torch.int64, device=like.device)
+def examples(spec: FlowSpec, like: torch.Tensor, rows: int = 2) -> list[torch.Tensor]:
+    """Inputs of the kernel's shapes and dtypes, ``rows`` elements (>= 2 for a dynamic batch)."""
+    m, n, l, r = spec.m, spec.n, spec.l, rows
+    steps = torch.zeros(r, dtype=torch.int64, device=like.device)
     return [
-        like.new_zeros(2, m + n),
-        like.new_zeros(2),
-        like.new_zeros(2),
+        like.new_zeros(r, m + n),
+        like.new_zeros(r),
+        like.new_zeros(r),
         steps,
         steps.clone(),
-        torch.ones(2, dtype=torch.bool, device=like.device),
-        like.new_full((2,), float("nan")),
-        like.new_zeros(2, m),
-        like.new_ones(2, m),
-        like.new_zeros(2, n, spec.anchor_width),
-        like.new_ones(2, n, l),
-        like.new_ones(2, n),
+        torch.ones(r, dtype=torch.bool, device=like.device),
+        like.new_full((r,), float("nan")),
+        like.new_zeros(r, m),
+        like.new_ones(r, m),
+        like.new_zeros(r, n, spec.anchor_width),
+        like.new_ones(r, n, l),
+        like.new_ones(r, n),
     ]

@@ -114,11 +114,15 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
         enabled=progress,
     )  # fmt: skip
     width = len(ids)
+    copy = getattr(kernel, "reuses_outputs", False)  # the next call overwrites its outputs
     try:
         while True:
             out = kernel(*state, *fixed_inputs)
             state = out[:7]
-            rows.add(ids, out[8], out[7])
+            if copy:
+                rows.add(ids, out[8].clone(), out[7].clone())
+            else:
+                rows.add(ids, out[8], out[7])
             running = int(out[9])
             if progress:
                 bar.update(spec.chunk if b == 1 else b - running - bar.n)

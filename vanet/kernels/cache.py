@@ -94,6 +94,25 @@ def source_digest(modules: Sequence[str]) -> str:
     return sha.hexdigest()
 
 
+#: inductor options of a single-row kernel (:func:`for_rows`): temporaries as C++ stack arrays.
+_STACKED = "aot_inductor.allow_stack_allocation"
+STACK = {_STACKED: True}
+
+
+def for_rows(key: KernelKey, rows: int) -> KernelKey:
+    """The key of the kernel a run of ``rows`` rows compiles: ``key``, or its single-row kernel.
+
+    One row on the CPU gets a kernel of a static batch of one whose temporaries are arrays on
+    the stack (:data:`STACK`; inductor places only static CPU buffers there). A dynamic batch's
+    kernel allocates every temporary (~100 in a step) as a tensor on each call, which is most of
+    a one-row call's time: a fig12a control step 80-120 µs against 8 µs, a fig8a flow iteration
+    17 µs against 5 µs (benchmarks/results/generation_kernels.md, control.md).
+    """
+    if rows != 1 or key.batch is not None or key.device != "cpu":
+        return key
+    return dataclasses.replace(key, batch=1, options={**key.options, **STACK})
+
+
 def bucket(batch: int) -> int:
     """The batch bucket of ``batch`` rows: the next power of two (a kernel of that size serves all)."""
     if batch < 1:
@@ -183,10 +202,15 @@ class Kernel:
     Attributes:
         path: The package's file in the cache directory.
         name: The kernel's name.
+        reuses_outputs: Whether a call overwrites the previous call's outputs. A kernel whose
+            temporaries live on the stack (:data:`STACK`) returns its outputs in buffers it keeps
+            (per thread) and fills anew on each call, after it has read its inputs: an output
+            may be fed back as the next call's input, but one kept past the next call must be
+            copied first.
     """
 
-    def __init__(self, path: Path, name: str):
-        self.path, self.name = path, name
+    def __init__(self, path: Path, name: str, reuses_outputs: bool = False):
+        self.path, self.name, self.reuses_outputs = path, name, reuses_outputs
         self._run = _runner(path).run
 
     def __call__(self, *inputs: torch.Tensor) -> list[torch.Tensor]:
@@ -230,7 +254,7 @@ def lookup(key: KernelKey, batched: Sequence[bool] = ()) -> Kernel | None:
     if not path.is_file():
         return None
     try:
-        kernel = _load(path, key.name)
+        kernel = _load(path, key)
     except Exception as exc:  # a package this torch cannot read: compiled anew by compiled()
         log.warning("kernel %s: could not load %s (%s)", key.name, path, exc)
         return None
@@ -238,9 +262,25 @@ def lookup(key: KernelKey, batched: Sequence[bool] = ()) -> Kernel | None:
     return kernel
 
 
-def _load(path: Path, name: str) -> Kernel:
+def find(
+    key: KernelKey, rows: int, batched: Sequence[bool] = ()
+) -> tuple[KernelKey, Kernel | None]:
+    """The key a run of ``rows`` rows compiles (:func:`for_rows`) and the cached kernel that serves it.
+
+    The single-row kernel if the cache holds it, else ``key``'s (a dynamic batch serves one row
+    too), else None. Never compiles.
+    """
+    own = for_rows(key, rows)
+    found = lookup(own, batched)
+    if found is None and own is not key:
+        found = lookup(key, batched)
+    return own, found
+
+
+def _load(path: Path, key: KernelKey) -> Kernel:
     start = time.perf_counter()
-    kernel = Kernel(path, name)
+    name = key.name
+    kernel = Kernel(path, name, reuses_outputs=bool(key.options.get(_STACKED)))
     STATS["loaded"] += 1
     log.info("kernel %s: loaded %s in %.3f s", name, path.name, time.perf_counter() - start)
     return kernel
@@ -275,7 +315,7 @@ def compiled(
     def produce(path: Path) -> dict[str, Any]:
         return _compile(key, function, example_inputs, batched, path)
 
-    kernel = artefact(digest, produce, lambda p: _load(p, key.name), description)
+    kernel = artefact(digest, produce, lambda p: _load(p, key), description)
     _MEMO[digest] = kernel
     return kernel
 
@@ -296,6 +336,7 @@ def _compile(key, function, example_inputs, batched, path: Path) -> dict[str, An
     wall, cpu = time.perf_counter(), _cpu_seconds()
     log.info("kernel %s: compiling (%s)", key.name, path.name)
     try:
+        _cpu_wrapper(bool(key.options.get(_STACKED)))
         with torch.inference_mode(False):
             program = torch.export.export(
                 Wrapped(),
@@ -319,6 +360,26 @@ def _compile(key, function, example_inputs, batched, path: Path) -> dict[str, An
         cost["cpu_seconds"],
     )
     return cost
+
+
+def _cpu_wrapper(stack: bool) -> None:
+    """Make inductor's C++ wrapper for the CPU the one this compile asks for (:data:`STACK` or not).
+
+    inductor picks that class once per process, from the first compile's
+    ``aot_inductor.allow_stack_allocation`` (its backend registration is cached): without this, a
+    single-row kernel compiled after another kernel in the same process silently keeps its
+    temporaries on the heap, and a dynamic kernel compiled after a single-row one gets the
+    stack-allocating wrapper.
+    """
+    from torch._inductor.codegen import common
+    from torch._inductor.codegen.cpp_wrapper_cpu import CppWrapperCpu
+    from torch._inductor.codegen.cpp_wrapper_cpu_array_ref import CppWrapperCpuArrayRef
+
+    common.init_backend_registration()
+    cpu = common.device_codegens.get("cpu")
+    wanted = CppWrapperCpuArrayRef if stack else CppWrapperCpu
+    if cpu is not None and cpu.cpp_wrapper_codegen is not wanted:
+        common.device_codegens["cpu"] = dataclasses.replace(cpu, cpp_wrapper_codegen=wanted)
 
 
 def _cpu_seconds() -> float:
@@ -470,6 +531,8 @@ __all__ = [
     "KernelKey",
     "artefact",
     "bucket",
+    "find",
+    "for_rows",
     "cache_dir",
     "clear",
     "compiled",
