@@ -484,7 +484,8 @@ def growth_run(
     make = lambda x: Generator.from_network(  # noqa: E731
         network, [GoalPlanner(x, schedule="inverse-distance")], lim, solver
     )
-    make(goals[:1]).run(theta0[:1])  # warm-up
+    w = min(b, 2)  # warm-up: one goal takes the single-row kernel, a batch the batch's
+    make(goals[:w]).run(theta0[:w])
     gen_ = make(goals)
     count = counting(gen_)
     repeats = 5 if b == 1 else 1

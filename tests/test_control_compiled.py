@@ -48,6 +48,28 @@ def compiled_batch():
     return run_batch(fig14a(*SHORT, "control.backend=compiled"))
 
 
+def one_goal(cfg: ControlConfig, goal: tuple[float, ...]) -> ControlConfig:
+    """``cfg`` as a single run to ``goal`` (both subsystems' target)."""
+    s0, s1 = cfg.control.subsystems
+    ctl = dataclasses.replace(
+        cfg.control,
+        random_goals=0,
+        subsystems=(dataclasses.replace(s0, target=goal), dataclasses.replace(s1, target=goal)),
+    )
+    return dataclasses.replace(cfg, control=ctl)
+
+
+@pytest.fixture(scope="module")
+def single_row_kernel():
+    """Fig. 14(a)'s step as a single-row kernel (compiled here if not cached)."""
+    one = one_goal(fig14a(*SHORT), (1.0, 0.5))
+    controller, _, _ = build_batch(one)
+    s = structure_of(controller, one.control.integrator.build())
+    key = cache.for_rows(control_key(s, F64, "cpu"), 1)
+    assert key.batch == 1
+    return s, cache.compiled(key, step_function(s), example_inputs(s, F64, "cpu", 1), BATCHED)
+
+
 @functools.cache
 def yardstick() -> dict[str, float]:
     """The eager loop's own response to rounding on the batch above: its run against its run
@@ -77,18 +99,12 @@ def test_the_compiled_kernel_takes_the_eager_loops_steps(compiled_batch):
         )
 
 
-def test_a_compiled_batch_equals_its_runs_one_by_one(compiled_batch):
-    cfg = fig14a(*SHORT)
+def test_a_compiled_batch_equals_its_runs_one_by_one(compiled_batch, single_row_kernel):
+    cfg = fig14a(*SHORT, "control.backend=compiled")
     goals = [tuple(g) for g in compiled_batch.targets[:, -1].tolist()]
     for b, goal in enumerate(goals):
-        s0, s1 = cfg.control.subsystems
-        ctl = dataclasses.replace(
-            cfg.control,
-            random_goals=0,
-            backend="compiled",
-            subsystems=(dataclasses.replace(s0, target=goal), dataclasses.replace(s1, target=goal)),
-        )
-        alone, mine = run_batch(dataclasses.replace(cfg, control=ctl)), compiled_batch.element(b)
+        # alone: on the single-row kernel, from the cache
+        alone, mine = run_batch(one_goal(cfg, goal)), compiled_batch.element(b)
         assert alone.backend == "compiled" and "from the cache" in alone.backend_note
         assert int(alone.steps[0]) == mine.steps
         assert alone.status[0].value == mine.status
@@ -98,28 +114,18 @@ def test_a_compiled_batch_equals_its_runs_one_by_one(compiled_batch):
         torch.testing.assert_close(alone.element(0).theta, mine.theta, rtol=0, atol=tol)
 
 
-def test_one_run_on_the_single_row_kernel_takes_the_eager_loops_steps(compiled_batch):
+def test_one_run_on_the_single_row_kernel_takes_the_eager_loops_steps(
+    compiled_batch, single_row_kernel
+):
     # a static batch of one whose outputs the next call overwrites (the loop copies the samples
     # it keeps: a lost copy would leave every sample the last one)
-    cfg = fig14a(*SHORT)
-    goal = tuple(compiled_batch.targets[1, -1].tolist())
-    s0, s1 = cfg.control.subsystems
-    ctl = dataclasses.replace(
-        cfg.control,
-        random_goals=0,
-        subsystems=(dataclasses.replace(s0, target=goal), dataclasses.replace(s1, target=goal)),
-    )
-    one = dataclasses.replace(cfg, control=ctl)
-    controller, theta0, _ = build_batch(one)
-    integrator = one.control.integrator.build()
-    key = cache.for_rows(control_key(structure_of(controller, integrator), F64, "cpu"), 1)
-    assert key.batch == 1
-    s = structure_of(controller, integrator)
-    kernel = cache.compiled(key, step_function(s), example_inputs(s, F64, "cpu", rows=1), BATCHED)
+    s, kernel = single_row_kernel
     assert kernel.reuses_outputs
     inputs = example_inputs(s, F64, "cpu", rows=1)
     first, second = kernel(*inputs), kernel(*inputs)  # its outputs: in buffers it keeps
     assert all(a.data_ptr() == b.data_ptr() for a, b in zip(first, second))
+    one = one_goal(fig14a(*SHORT), tuple(compiled_batch.targets[1, -1].tolist()))
+    ctl = one.control
     eager = kernel_run(one, backend_kernel=False)
     got = run_batch(dataclasses.replace(one, control=dataclasses.replace(ctl, backend="compiled")))
     assert got.backend == "compiled" and "from the cache" in got.backend_note

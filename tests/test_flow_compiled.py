@@ -54,8 +54,9 @@ def test_the_compiled_kernel_moves_as_the_eager_loop():
 
 
 def test_one_kernel_serves_every_batch_size_and_an_element_moves_as_it_does_alone():
+    generator("fig8a", backend="compiled")[0].run(generator("fig8a")[1])  # one element's kernel
     overrides = ["generation.random_goals=5"]
-    ref, batch, gen = compiled_and_eager("fig8a", overrides)  # the batch kernel (or cached)
+    ref, batch, gen = compiled_and_eager("fig8a", overrides)  # the batch's kernel
     before = cache.STATS["compiled"]
     three = generator("fig8a", ["generation.random_goals=3"], backend="compiled")
     assert three[0].run(three[1]).backend == "compiled"
@@ -67,7 +68,7 @@ def test_one_kernel_serves_every_batch_size_and_an_element_moves_as_it_does_alon
     for b in range(5):
         one = GoalPlanner(pl.goal[b], weight=pl.weight, schedule=pl.schedule)
         alone = Generator([SubsystemGroup(group.network, [one])], gen.limits, gen.solver)
-        # alone: the single-row kernel if the cache holds it, else the batch's: no compile
+        # alone: on the single-row kernel, from the cache
         assert_same_motion(alone.run(theta0[b : b + 1]), batch.element(b), tol)
     assert cache.STATS["compiled"] == before
 

@@ -232,7 +232,8 @@ def test_a_single_row_kernel_keeps_its_temporaries_on_the_stack_after_another_co
     x = torch.linspace(0, 1, 9, dtype=F64).reshape(3, 3)
     batch = cache.compiled(TRIVIAL, axpy, (a, x), batched=(True, True))
     key, found = cache.find(TRIVIAL, 1, (True, True))
-    assert found is batch  # only the batch's kernel is cached: it serves one row
+    assert found is batch  # only the batch's kernel is cached: it serves one row (auto)
+    assert cache.find(TRIVIAL, 1, (True, True), exact=True) == (key, None)  # compiled: its own
     one = cache.compiled(key, axpy, (a[:1], x[:1]), batched=(True, True))
     assert one.reuses_outputs and not batch.reuses_outputs
     assert cache.find(TRIVIAL, 1, (True, True)) == (key, one)

@@ -6,9 +6,9 @@
   structure). Refused in one line for a closed loop no kernel covers
   (:func:`vanet.kernels.control_structure.structure_of` says why). A batch of runs takes the
   kernel of a dynamic batch; a single run on the CPU takes the single-row kernel (a static batch
-  of one, temporaries on the stack: ~10× cheaper a step), or the batch kernel where the cache
-  holds only that one (:func:`vanet.kernels.cache.find`).
-- ``auto``: the kernel when the cache holds one; else the eager loop, which switches to a kernel
+  of one, temporaries on the stack: ~10× cheaper a step; :func:`vanet.kernels.cache.find`).
+- ``auto``: the kernel when the cache holds one that serves the run (for a single run, the
+  single-row kernel or else the batch's); else the eager loop, which switches to a kernel
   compiled on the way only when it would repay its compile: once the loop has run
   :data:`PROBE_SECONDS` of CPU, the rest of the run is estimated as if every run went on to
   t_final at the pace so far (an upper bound: a run that comes to rest ends earlier), and the
@@ -76,7 +76,8 @@ class Plan:
             return
         self.structure = found
         batch_key = control_key(found, like.dtype, like.device.type)
-        self._key, self.kernel = cache.find(batch_key, like.shape[0], BATCHED)
+        exact = self.requested == "compiled"  # its own kernel; auto: any that serves the run
+        self._key, self.kernel = cache.find(batch_key, like.shape[0], BATCHED, exact)
         if self.kernel is not None:
             self.note = "compiled (kernel from the cache)"
         elif self.requested == "auto":

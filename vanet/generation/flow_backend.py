@@ -12,8 +12,9 @@
   compile, then the kernel). A compiled kernel, once in the cache, serves every later run of the
   structure in any process: a batch's kernel (its batch axis is dynamic) any batch size, one
   element's (on the CPU: a static batch of one, its temporaries on the stack, ~3× cheaper an
-  iteration; :func:`vanet.kernels.cache.for_rows`) the runs of one element. One element takes
-  the batch's kernel where the cache holds only that one.
+  iteration; :func:`vanet.kernels.cache.for_rows`) the runs of one element. Under ``auto`` one
+  element takes the batch's kernel where the cache holds only that one; ``compiled`` compiles
+  its own.
 """
 
 from __future__ import annotations
@@ -124,7 +125,7 @@ def _choose(generator: Any, theta0: torch.Tensor, wanted: str) -> Choice:
         modules=MODULES,
         options=OPTIONS,
     )
-    key, found = cache.find(key, theta0.shape[0], BATCHED)
+    key, found = cache.find(key, theta0.shape[0], BATCHED, exact=wanted == "compiled")
     if found is not None:
         return Choice("compiled", found, spec, key, _CACHED)
     pending = Choice("eager", None, spec, key, _PENDING, switch=True)

@@ -263,16 +263,16 @@ def lookup(key: KernelKey, batched: Sequence[bool] = ()) -> Kernel | None:
 
 
 def find(
-    key: KernelKey, rows: int, batched: Sequence[bool] = ()
+    key: KernelKey, rows: int, batched: Sequence[bool] = (), exact: bool = False
 ) -> tuple[KernelKey, Kernel | None]:
     """The key a run of ``rows`` rows compiles (:func:`for_rows`) and the cached kernel that serves it.
 
-    The single-row kernel if the cache holds it, else ``key``'s (a dynamic batch serves one row
-    too), else None. Never compiles.
+    The single-row kernel if the cache holds it; else, unless ``exact``, ``key``'s (a dynamic
+    batch serves one row too, at its cost); else None. Never compiles.
     """
     own = for_rows(key, rows)
     found = lookup(own, batched)
-    if found is None and own is not key:
+    if found is None and own is not key and not exact:
         found = lookup(key, batched)
     return own, found
 
