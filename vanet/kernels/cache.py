@@ -2,8 +2,8 @@
 
 A kernel is a function of tensors only (no Python state captured, constants as Python floats),
 returning a tuple of tensors. :func:`compiled` exports it (``torch.export``) and compiles it ahead
-of time into an AOTInductor package (C++ through the system compiler: seconds to minutes of
-CPU), stores the package in the cache directory and loads it (milliseconds); a later call with the
+of time into an AOTInductor package (:mod:`vanet.kernels.aot`; C++ through the system compiler:
+seconds to minutes of CPU), stores the package in the cache directory and loads it (milliseconds); a later call with the
 same :class:`KernelKey`, in this process or another, loads the stored package instead of
 compiling. :func:`lookup` loads a stored one without ever compiling (what ``backend: auto``
 asks first).
@@ -41,7 +41,6 @@ import json
 import logging
 import os
 import platform
-import resource
 import tempfile
 import time
 from collections import Counter
@@ -52,6 +51,7 @@ from typing import Any, TypeVar
 import torch
 
 from vanet.errors import VanetError
+from vanet.kernels import aot
 
 #: The environment variable that names the cache directory.
 ENV = "VANET_CACHE_DIR"
@@ -95,7 +95,7 @@ def source_digest(modules: Sequence[str]) -> str:
 
 
 #: inductor options of a single-row kernel (:func:`for_rows`): temporaries as C++ stack arrays.
-_STACKED = "aot_inductor.allow_stack_allocation"
+_STACKED = aot.STACK_OPTION
 STACK = {_STACKED: True}
 
 
@@ -313,79 +313,29 @@ def compiled(
     description = key.description(batched)
 
     def produce(path: Path) -> dict[str, Any]:
-        return _compile(key, function, example_inputs, batched, path)
+        dynamic = key.batch is None and any(batched)
+        log.info("kernel %s: compiling (%s)", key.name, path.name)
+        try:
+            cost = aot.package(
+                function, example_inputs, batched if dynamic else (), key.options, path
+            )
+        except Exception as exc:
+            first = (str(exc).strip().splitlines() or [""])[0]
+            raise VanetError(
+                f"kernel {key.name}: compiling failed ({type(exc).__name__}: {first})"
+            ) from exc
+        STATS["compiled"] += 1
+        log.info(
+            "kernel %s: compiled in %.1f s (%.1f s CPU)",
+            key.name,
+            cost["wall_seconds"],
+            cost["cpu_seconds"],
+        )
+        return cost
 
     kernel = artefact(digest, produce, lambda p: _load(p, key), description)
     _MEMO[digest] = kernel
     return kernel
-
-
-def _compile(key, function, example_inputs, batched, path: Path) -> dict[str, Any]:
-    """Export and AOT-compile ``function`` into the package ``path``; what it cost."""
-    from torch._inductor import aoti_compile_and_package  # deferred: inductor is slow to import
-
-    class Wrapped(torch.nn.Module):
-        def forward(self, *inputs):
-            return tuple(function(*inputs))
-
-    dynamic = None
-    if key.batch is None and any(batched):
-        rows = torch.export.Dim("batch", min=1)
-        dynamic = tuple({0: rows} if b else None for b in batched)
-        dynamic = dynamic + (None,) * (len(example_inputs) - len(dynamic))
-    wall, cpu = time.perf_counter(), _cpu_seconds()
-    log.info("kernel %s: compiling (%s)", key.name, path.name)
-    try:
-        _cpu_wrapper(bool(key.options.get(_STACKED)))
-        with torch.inference_mode(False):
-            program = torch.export.export(
-                Wrapped(),
-                tuple(example_inputs),
-                dynamic_shapes=None if dynamic is None else (dynamic,),
-            )
-            aoti_compile_and_package(
-                program, package_path=str(path), inductor_configs=dict(key.options)
-            )
-    except Exception as exc:
-        first = (str(exc).strip().splitlines() or [""])[0]
-        raise VanetError(
-            f"kernel {key.name}: compiling failed ({type(exc).__name__}: {first})"
-        ) from exc
-    cost = {"wall_seconds": time.perf_counter() - wall, "cpu_seconds": _cpu_seconds() - cpu}
-    STATS["compiled"] += 1
-    log.info(
-        "kernel %s: compiled in %.1f s (%.1f s CPU)",
-        key.name,
-        cost["wall_seconds"],
-        cost["cpu_seconds"],
-    )
-    return cost
-
-
-def _cpu_wrapper(stack: bool) -> None:
-    """Make inductor's C++ wrapper for the CPU the one this compile asks for (:data:`STACK` or not).
-
-    inductor picks that class once per process, from the first compile's
-    ``aot_inductor.allow_stack_allocation`` (its backend registration is cached): without this, a
-    single-row kernel compiled after another kernel in the same process silently keeps its
-    temporaries on the heap, and a dynamic kernel compiled after a single-row one gets the
-    stack-allocating wrapper.
-    """
-    from torch._inductor.codegen import common
-    from torch._inductor.codegen.cpp_wrapper_cpu import CppWrapperCpu
-    from torch._inductor.codegen.cpp_wrapper_cpu_array_ref import CppWrapperCpuArrayRef
-
-    common.init_backend_registration()
-    cpu = common.device_codegens.get("cpu")
-    wanted = CppWrapperCpuArrayRef if stack else CppWrapperCpu
-    if cpu is not None and cpu.cpp_wrapper_codegen is not wanted:
-        common.device_codegens["cpu"] = dataclasses.replace(cpu, cpp_wrapper_codegen=wanted)
-
-
-def _cpu_seconds() -> float:
-    """CPU time of this process and of its finished children (the C++ compiler) [s]."""
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.process_time() + children.ru_utime + children.ru_stime
 
 
 # ----------------------------------------------------------------------------------------------
