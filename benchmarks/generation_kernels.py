@@ -236,7 +236,7 @@ def timed_run(gen: Generator, theta0: torch.Tensor, backend: str, log: list) -> 
     def call(*a):
         c = time.process_time()
         out = kernel(*a)
-        log.append((int(out[9]), time.process_time() - c))
+        log.append((int(out[8]), time.process_time() - c))
         return out
 
     drive = kernel_loop._drive

@@ -298,7 +298,10 @@ class Generator:
             inside = inside | (fixed & (theta0 >= lo) & (theta0 <= hi))
         if not bool(inside.all()):
             self._refuse(theta0, lo, hi, fixed)
-        lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
+        if isinstance(lambda0, (int, float)):  # one value: made at its shape (one operation)
+            lam = theta0.new_full((b, self.n), float(lambda0))
+        else:
+            lam = torch.as_tensor(lambda0, dtype=theta0.dtype, device=theta0.device)
         if lam.ndim == 1 and lam.numel() not in (1, self.n):
             each = "" if self.n == 1 else f", or one per subsystem ({self.n})"
             raise ArmError(f"lambda0: expected one value{each}, got {lam.numel()}")

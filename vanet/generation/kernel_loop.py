@@ -119,11 +119,8 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
         while True:
             out = kernel(*state, *fixed_inputs)
             state = out[:7]
-            if copy:
-                rows.add(ids, out[8].clone(), out[7].clone())
-            else:
-                rows.add(ids, out[8], out[7])
-            running = int(out[9])
+            rows.add(ids, out[7].clone() if copy else out[7])
+            running = int(out[8])
             if progress:
                 bar.update(spec.chunk if b == 1 else b - running - bar.n)
                 bar.set_postfix(running=running)
@@ -138,7 +135,11 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
                 fixed_inputs = [t.index_select(0, keep) for t in fixed_inputs]
     finally:
         bar.close()
-    steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
+    if width == b:  # the whole batch, in order (never compacted)
+        for whole_, part in zip((steps, codes, arrival), (state[3], state[4], state[6])):
+            whole_.copy_(part)
+    else:
+        steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
     return rows, steps, codes, arrival
 
 
@@ -153,23 +154,24 @@ class Rows:
 
     def __init__(self, mode: str, size: int, spec: FlowSpec):
         self.mode, self.size, self.spec = mode, size, spec
-        #: (ids (W,), recorded (K, W), rows (K, W, F), rows in the kernel's layout)
-        self.parts: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]] = []
+        #: (ids (W,), recorded (K, W) or None, rows (K, W, F), rows in the kernel's layout); a
+        #: kernel's part has its recorded flags as its rows' last column (F + 1) until joined
+        self.parts: list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, bool]] = []
 
-    def add(self, ids: torch.Tensor, recorded: torch.Tensor, rows: torch.Tensor) -> None:
-        """The kernel's rows (K, W, F) of K iterations of the elements ``ids`` (W,).
+    def add(self, ids: torch.Tensor, rows: torch.Tensor) -> None:
+        """The kernel's rows (K, W, F + 1) of K iterations of the elements ``ids`` (W,).
 
-        They are recorded where ``recorded`` (K, W).
+        Each is recorded where its last column is 1 (:mod:`vanet.kernels.flow_kernel`).
         """
-        self.parts.append((ids, recorded, rows, True))
+        self.parts.append((ids, None, rows, True))
 
     def _joined(self) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]:
-        """The parts, consecutive kernel calls on one working set joined.
+        """The parts, consecutive kernel calls on one working set joined, their flags split off.
 
         A few operations per compaction instead of per call: one solve of 26 iterations is one
         part.
         """
-        out: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]] = []
+        out = []
         run = self.parts[:1]
         for part in self.parts[1:]:
             if part[3] and run[-1][3] and part[0] is run[-1][0]:
@@ -208,7 +210,7 @@ class Rows:
             # one working set of the whole batch, in order (no compaction): its rows (K, W, F)
             # element after element where recorded
             _, recorded, x, _ = parts[0]
-            rows = to_record(self.spec, x.transpose(0, 1)[recorded.T])
+            rows = to_record(self.spec, x.transpose(0, 1)[recorded.t()])
             return self._trajectory(rows, recorded.sum(0), steps, codes, arrival, backend)
         ids = torch.cat([i.expand(r.shape[0], -1).reshape(-1) for i, r, _, _ in parts])
         keep = torch.cat([r.reshape(-1) for _, r, _, _ in parts])
@@ -234,21 +236,28 @@ class Rows:
         """The :class:`Trajectory` of the record rows (R, F), element after element."""
         data = _fields(rows, shapes(self.spec, kernel=False))
         status = tuple(CODES[c] for c in codes.tolist())
-        return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend)
+        return Trajectory(data, counts, steps, status, arrival, backend)  # the run's own tensors
 
 
-def _join(run: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]):
-    """Consecutive parts of the same working set as one (their K axes concatenated)."""
-    if len(run) == 1:
-        return run[0]
-    ids, _, _, k = run[0]
-    return ids, torch.cat([r for _, r, _, _ in run]), torch.cat([x for _, _, x, _ in run]), k
+def _join(run: list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, bool]]):
+    """Consecutive parts of the same working set as one (their K axes concatenated).
+
+    Returns (ids, recorded (K, W), rows (K, W, F), in the kernel's layout): a kernel's flags (its
+    rows' last column) as ``recorded``.
+    """
+    ids, recorded, x, k = run[0]
+    if len(run) > 1:
+        x = torch.cat([x for _, _, x, _ in run])
+    if recorded is None:
+        return ids, x[..., -1] != 0, x[..., :-1], k
+    return ids, recorded, x, k
 
 
 def _fields(rows: torch.Tensor, layout: dict[str, tuple[int, ...]]) -> dict[str, torch.Tensor]:
     """The fields of rows (R, F) in ``layout``."""
     parts = rows.split([math.prod(shape) for shape in layout.values()], 1)
-    return {name: x.reshape(-1, *shape) for (name, shape), x in zip(layout.items(), parts)}
+    return {name: x if len(shape) == 1 else x.reshape(-1, *shape)  # (R, k) is (R, k) already
+            for (name, shape), x in zip(layout.items(), parts)}  # fmt: skip
 
 
 def to_record(spec: FlowSpec, rows: torch.Tensor) -> torch.Tensor:

@@ -7,16 +7,17 @@ integrator's margin), the local error is within the path tolerance, the state is
 λ^k decreases. :func:`build` returns the function for one :class:`FlowSpec`:
 
 ``chunk(y, s, h, steps, code, fresh, arrival, theta0, free, anchors, weights, floors)`` ->
-``(y, s, h, steps, code, fresh, arrival, rows, recorded, moving)``
+``(y, s, h, steps, code, fresh, arrival, rows, moving)``
 
 with the working set's W elements: y (W, m + n) the state (u, Λ), s and h (W,), steps and code
 (W,) int64, fresh (W,) bool (the state is not recorded yet), arrival (W,) (the first s with every
 required point at its target, nan before), θ(0) and free (W, m), the planners' anchors
-(W, n, :attr:`FlowSpec.anchor_width`), weights (W, n, l) and floors (W, n). ``rows`` (K, W, F) are
-the record rows of the K iterations (the fields of :data:`vanet.generation.FIELDS`, the points
-:attr:`FlowSpec.point_width` wide), recorded where ``recorded`` (K, W); ``moving`` () the number of
-elements that tried a step in the last iteration (0: every element has stopped and its last state
-is recorded).
+(W, n, :attr:`FlowSpec.anchor_width`), weights (W, n, l) and floors (W, n). ``rows`` (K, W, F + 1)
+are the record rows of the K iterations (the fields of :data:`vanet.generation.FIELDS`, the points
+:attr:`FlowSpec.point_width` wide) and, last, 1 where the row is recorded (the state is new), else
+0 (one output, so a loop that must copy what it keeps copies once a call); ``moving`` () the
+number of elements that tried a step in the last iteration (0: every element has stopped and its
+last state is recorded).
 
 An element that has stopped keeps its state (it tries steps of size 0, never accepted), so running
 a chunk past the end changes nothing. The kinematics are computed at the state once per chunk and
@@ -83,8 +84,9 @@ def _iterate(
     """One iteration (module docstring); ``last``: the chunk's last (its kinematics not kept).
 
     Returns:
-        The new (kin, ys, s, h, steps, code, fresh, arrival), the record row (W, F) of the state
-        it started from, and the elements that tried a step.
+        The new (kin, ys, s, h, steps, code, fresh, arrival), the record row (W, F + 1) of the
+        state it started from (its last column: 1 where that state is new, to be recorded), and
+        the elements that tried a step.
     """
     m = spec.m
     x = eq.points(spec, kin)
@@ -93,7 +95,7 @@ def _iterate(
     assert isinstance(fl, Flow)
     sl = fl.slope
     row = [s, *sl.theta, *_flat(x), sl.V, *fl.E, *ys[m:], fl.A, fl.delta,
-           *_flat(pl.targets), *_flat(pl.weights)]  # fmt: skip
+           *_flat(pl.targets), *_flat(pl.weights), fresh.to(s.dtype)]  # fmt: skip
     running = code == spec.codes[4]
     optional = torch.tensor(spec.optional, device=s.device)
     done, arrived = judge(
@@ -148,16 +150,14 @@ def build(spec: FlowSpec, judge: Verdict) -> Callable[..., tuple[torch.Tensor, .
         fx = _fixed(spec, theta0, free, anchors, weights, floors)
         ys = col.columns(y)
         kin = kinematics(spec, eq.output(spec, ys[:m]))
-        rows, recorded, act = [], [], fresh
+        rows, act = [], fresh
         for k in range(spec.chunk):
-            recorded.append(fresh)
             kin, ys, s, h, steps, code, fresh, arrival, row, act = _iterate(
                 spec, judge, fx, kin, ys, s, h, steps, code, fresh, arrival, k == spec.chunk - 1
             )
             rows.append(row)
         return (
-            torch.stack(ys, -1), s, h, steps, code, fresh, arrival, torch.stack(rows),
-            torch.stack(recorded), act.sum(),
+            torch.stack(ys, -1), s, h, steps, code, fresh, arrival, torch.stack(rows), act.sum(),
         )  # fmt: skip
 
     return chunk
