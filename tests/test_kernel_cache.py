@@ -81,15 +81,39 @@ def test_the_key_changes_with_everything_it_stands_for():
     assert KEY.description()["torch"] == torch.__version__
 
 
-def test_a_changed_source_changes_the_key(tmp_path, monkeypatch):
+def test_a_source_edited_while_a_process_runs_keeps_that_process_key(tmp_path, monkeypatch):
+    # the process runs the code it read: a package compiled from it must not be stored under
+    # the edited file's digest (a later process would load the old code as the new)
+    module = tmp_path / "kernel_source_held.py"
+    module.write_text("def f(x):\n    return x + 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    key = KernelKey("test.kernel", {}, F64, modules=("kernel_source_held",))
+    before = key.digest()
+    module.write_text("def f(x):\n    return x + 2.0\n")
+    assert key.digest() == before
+
+
+@pytest.mark.slow
+def test_a_changed_source_changes_the_key_in_a_new_process(tmp_path, monkeypatch):
     module = tmp_path / "kernel_source_probe.py"
     module.write_text("def f(x):\n    return x + 1.0\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    key = KernelKey("test.kernel", {}, F64, modules=("kernel_source_probe",))
-    before = key.digest()
-    assert key.digest() == before
+    before = KernelKey("test.kernel", {}, F64, modules=("kernel_source_probe",)).digest()
     module.write_text("def f(x):\n    return x + 2.0\n")
-    assert key.digest() != before
+    probe = (
+        "import torch; from vanet.kernels.cache import KernelKey; "
+        "print(KernelKey('test.kernel', {}, torch.float64, modules=('kernel_source_probe',)).digest())"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}
+    fresh = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
+    assert fresh.returncode == 0, fresh.stderr
+    assert fresh.stdout.strip() not in ("", before)
+    module.write_text("def f(x):\n    return x + 1.0\n")
+    again = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
+    assert again.stdout.strip() == before  # the same source, the same key
+
+
+def test_a_module_without_a_source_file_is_refused():
     with pytest.raises(VanetError, match="no Python source"):
         KernelKey("t", {}, F64, modules=("no_such_module_here",)).digest()
 

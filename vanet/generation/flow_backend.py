@@ -46,6 +46,7 @@ MODULES = (
     "vanet.kernels.flow_spec",
     "vanet.kernels.flow_steps",
 )
+cache.source_digest(MODULES)  # their sources as imported (above), for every key of this process
 #: inductor options: fused groups of up to 512 operations (the default 64 leaves ~100 buffers per
 #: call: 26 µs at B = 1 for the planar arm against 12 µs; one group of the whole iteration, 4096,
 #: compiles the pose kernel into slower code: 114 µs against 44 µs; benchmarks/results/generation.md).

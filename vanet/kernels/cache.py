@@ -82,16 +82,26 @@ def cache_dir() -> Path:
 def source_digest(modules: Sequence[str]) -> str:
     """A digest of the source files of the named modules (``vanet.kernels.control_step``, ...).
 
+    Each file is read once a process (:func:`_source`), so a key describes the code this process
+    runs even if the file is edited while it runs (a package compiled from the old code must not
+    be stored under the new code's digest); the kernels' backends ask as they are imported.
+
     Raises:
         VanetError: A module has no source file.
     """
     sha = hashlib.sha256()
     for name in sorted(set(modules)):
-        spec = importlib.util.find_spec(name)
-        if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
-            raise VanetError(f"kernel cache: module {name!r} has no Python source to digest")
-        sha.update(name.encode() + b"\0" + Path(spec.origin).read_bytes() + b"\0")
+        sha.update(name.encode() + b"\0" + _source(name) + b"\0")
     return sha.hexdigest()
+
+
+@functools.cache
+def _source(name: str) -> bytes:
+    """The source file of module ``name``, as first read in this process."""
+    spec = importlib.util.find_spec(name)
+    if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+        raise VanetError(f"kernel cache: module {name!r} has no Python source to digest")
+    return Path(spec.origin).read_bytes()
 
 
 #: inductor options of a single-row kernel (:func:`for_rows`): temporaries as C++ stack arrays.

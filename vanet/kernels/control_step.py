@@ -30,7 +30,7 @@ import torch
 from vanet.integrators import ODE_INTEGRATORS
 from vanet.integrators.stepsize import _tolerance, _weighted
 from vanet.integrators.tableaux import ROSENBROCK
-from vanet.kernels.cache import KernelKey
+from vanet.kernels.cache import KernelKey, source_digest
 from vanet.kernels.control_plant import times
 from vanet.kernels.control_rhs import Gains, rest_probe, rhs
 from vanet.kernels.control_structure import ControlStructure, is_rosenbrock
@@ -79,6 +79,7 @@ MODULES = (
     "vanet.integrators.stepsize",
     "vanet.integrators.tableaux",
 )
+source_digest(MODULES)  # their sources as imported (above), for every key of this process
 
 
 class BlockSolve:
