@@ -30,10 +30,10 @@ import torch
 from vanet.integrators import ODE_INTEGRATORS
 from vanet.integrators.stepsize import _tolerance, _weighted
 from vanet.integrators.tableaux import ROSENBROCK
-from vanet.kernels.cache import KernelKey, source_digest
 from vanet.kernels.control_plant import times
 from vanet.kernels.control_rhs import Gains, rest_probe, rhs
 from vanet.kernels.control_structure import ControlStructure, is_rosenbrock
+from vanet.kernels.key import KernelKey, source_digest
 from vanet.kernels.unrolled import inverse
 
 #: The kernel's inputs, in order (B rows; ``settings`` is shared).
