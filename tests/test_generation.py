@@ -382,6 +382,8 @@ def test_out_of_reach_goal_ends_stationary_stretched_toward_it(planar5, lambda0)
 def test_batched_equals_looped(planar5, solver):
     """Elements stop at different times (converged, trap, stationary): the working set is masked,
     then compacted, and every element's motion is the one it has alone."""
+    solver = {**solver, "backend": "eager"}  # the eager loop's batching (a single run would
+    # otherwise take a kernel the session's cache holds; the kernels' own: test_flow_compiled)
     goals = torch.tensor([[-0.2, 0.6], [1.0, 0.5], [0.3, -1.2], [3.0, 4.0]], dtype=torch.float64)
     theta0 = THETA0 + 0.1 * torch.arange(4, dtype=torch.float64)[:, None]
     batch = generate(planar5, [EE], [goal_planner(goals)], theta0, **solver)

@@ -236,7 +236,8 @@ class Rows:
         """The :class:`Trajectory` of the record rows (R, F), element after element."""
         data = _fields(rows, shapes(self.spec, kernel=False))
         status = tuple(CODES[c] for c in codes.tolist())
-        return Trajectory(data, counts, steps, status, arrival, backend)  # the run's own tensors
+        # copies made here, outside the loop's inference mode: ordinary tensors for the caller
+        return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend)
 
 
 def _join(run: list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, bool]]):
