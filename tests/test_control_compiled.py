@@ -153,7 +153,7 @@ from vanet.app.cli import main
 from vanet.control.compiled_loop import gains
 from vanet.kernels import cache
 from vanet.kernels.control_rhs import Gains, rhs
-from vanet.kernels.control_step import BATCHED, MODULES, control_key, example_inputs, step_function
+from vanet.kernels.control_step import MODULES
 from vanet.kernels.control_structure import structure_of
 status = main(sys.argv[1:])
 print(json.dumps({"status": status, "stats": dict(cache.STATS)}))

@@ -263,6 +263,7 @@ def test_a_single_row_kernel_keeps_its_temporaries_on_the_stack_after_another_co
     assert cache.find(TRIVIAL, 1, (True, True)) == (key, one)
     first, second = one(a[:1], x[:1]), one(a[2:], x[2:])
     assert all(f.data_ptr() == g.data_ptr() for f, g in zip(first, second))  # its own buffers
+    # axpy of O(1) numbers: one rounding each, ~1e-16; 1e-15 leaves room for a fused multiply-add
     torch.testing.assert_close(second[0], axpy(a[2:], x[2:])[0], atol=1e-15, rtol=0)
     again = batch(a, x)
     assert again[0].data_ptr() != batch(a, x)[0].data_ptr()  # a batch's: fresh tensors

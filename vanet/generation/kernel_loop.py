@@ -136,8 +136,8 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
     finally:
         bar.close()
     if width == b:  # the whole batch, in order (never compacted)
-        for whole_, part in zip((steps, codes, arrival), (state[3], state[4], state[6])):
-            whole_.copy_(part)
+        for target, part in zip((steps, codes, arrival), (state[3], state[4], state[6])):
+            target.copy_(part)
     else:
         steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
     return rows, steps, codes, arrival

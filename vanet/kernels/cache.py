@@ -3,23 +3,23 @@
 A kernel is a function of tensors only (no Python state captured, constants as Python floats),
 returning a tuple of tensors. :func:`compiled` exports it (``torch.export``) and compiles it ahead
 of time into an AOTInductor package (:mod:`vanet.kernels.aot`; C++ through the system compiler:
-seconds to minutes of CPU), stores the package in the cache directory and loads it (milliseconds); a later call with the
-same :class:`KernelKey`, in this process or another, loads the stored package instead of
-compiling. :func:`lookup` loads a stored one without ever compiling (what ``backend: auto``
-asks first).
+seconds to minutes of CPU), stores the package in the cache directory and loads it
+(milliseconds); a later call with the same :class:`KernelKey`, in this process or another, loads
+the stored package instead of compiling. :func:`lookup` loads a stored one without ever
+compiling (what ``backend: auto`` asks first).
 
 **Where.** ``$VANET_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/vanet/kernels``, else
 ``~/.cache/vanet/kernels`` (:func:`cache_dir`). ``vanet cache`` lists what is there and
 ``vanet cache --clear`` removes it (:func:`clear`: only the files this module writes).
 
 **The key** (:mod:`vanet.kernels.key`). A package is stored under the digest of everything that
-could make it differ:
-the kernel's name, its structure (a JSON-able description chosen by its author: link count,
-joint axes, which points are subsystems, l, integrator, ...), dtype, device type, batch bucket
-(or ``dynamic``), the inputs whose first axis is the batch, the inductor options, torch's
-version, the CPU's vector instruction set, feature flags and platform, and a digest of the
-source of the modules that define the kernel (:attr:`KernelKey.modules`). A changed kernel or
-structure therefore never reuses a stale package; it compiles anew beside the old one.
+could make it differ: the kernel's name, its structure (a JSON-able description chosen by its
+author: link count, joint axes, which points are subsystems, l, integrator, ...), dtype, device
+type, batch bucket (or ``dynamic``), the inputs whose first axis is the batch, the inductor
+options, torch's version, the CPU's vector instruction set, feature flags and platform, and a
+digest of the source of the modules that define the kernel (:attr:`KernelKey.modules`). A
+changed kernel or structure therefore never reuses a stale package; it compiles anew beside the
+old one.
 
 **Two processes.** A package is written to a temporary file in the cache directory and moved
 into place with ``os.replace`` (atomic), so a reader never sees half a file; compiling a key
@@ -153,7 +153,7 @@ def lookup(key: KernelKey, batched: Sequence[bool] = ()) -> Kernel | None:
 def find(
     key: KernelKey, rows: int, batched: Sequence[bool] = (), exact: bool = False
 ) -> tuple[KernelKey, Kernel | None]:
-    """The key a run of ``rows`` rows compiles (:func:`for_rows`) and the cached kernel that serves it.
+    """The key a run of ``rows`` rows compiles (:func:`for_rows`), and the cached kernel serving it.
 
     The single-row kernel if the cache holds it; else, unless ``exact``, ``key``'s (a dynamic
     batch serves one row too, at its cost); else None. Never compiles.
@@ -167,10 +167,9 @@ def find(
 
 def _load(path: Path, key: KernelKey) -> Kernel:
     start = time.perf_counter()
-    name = key.name
-    kernel = Kernel(path, name, reuses_outputs=bool(key.options.get(aot.STACK_OPTION)))
+    kernel = Kernel(path, key.name, reuses_outputs=bool(key.options.get(aot.STACK_OPTION)))
     STATS["loaded"] += 1
-    log.info("kernel %s: loaded %s in %.3f s", name, path.name, time.perf_counter() - start)
+    log.info("kernel %s: loaded %s in %.3f s", key.name, path.name, time.perf_counter() - start)
     return kernel
 
 
