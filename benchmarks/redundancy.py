@@ -84,9 +84,12 @@ GRIDS: dict[str, dict[str, list[dict]]] = {
         "mink": _grid(cost=[0.03, 0.1, 0.3], damping=[1e-3, 1e-2]),
     },
     "clutter": {
-        "vanet (paper)": _grid(influence=[0.1, 0.15, 0.2], gain=[1.0, 3.0]),
+        "vanet (paper)": _grid(influence=[0.1, 0.15, 0.2], gain=[1.0, 3.0], circulation=[0.0, 1.0]),
         "vanet (priority)": _grid(
-            influence=[0.1, 0.15, 0.2], gain=[1.0, 3.0], composition=["priority"]
+            influence=[0.1, 0.15, 0.2],
+            gain=[1.0, 3.0],
+            circulation=[0.0, 1.0],
+            composition=["priority"],
         ),
         "GP": _grid(k1=[1.0], k2=[1.0], eps=[1e-2], influence=[0.1, 0.2], escape=[0.01, 0.03]),
         "TP": _grid(
@@ -156,7 +159,12 @@ def vanet_clutter(s: rt.Setup, gs: rt.GoalSet, p: dict) -> Result:
     """Fig. 10's potential field: virtual end-points along the arm and the end-effector's goal."""
     from vanet.planning.field import CircleBatch
 
-    field = FieldConfig(influence=p["influence"], gain=p["gain"], step=0.05)
+    field = FieldConfig(
+        influence=p["influence"],
+        gain=p["gain"],
+        step=0.05,
+        circulation=p.get("circulation", 0.0),
+    )
     obs = [
         CircleBatch(gs.centers[:, j], gs.radii[:, j] + s.link_radius)
         for j in range(gs.centers.shape[1])

@@ -120,6 +120,8 @@ CASES = [
     ("build_planner.goal", lambda: build_planner(PlannerConfig(goal=(1.0, 2.0, 3.0)), 2), "goal"),
     ("FieldConfig.influence", lambda: FieldConfig(influence=0.0), "influence"),
     ("FieldConfig.gain", lambda: FieldConfig(gain=-1.0), "gain"),
+    ("FieldConfig.circulation", lambda: FieldConfig(circulation=-1.0), "circulation"),
+    ("FieldConfig.circulation nan", lambda: FieldConfig(circulation=float("nan")), "circulation"),
     ("Circle.radius", lambda: Circle((0.0, 0.0), 0.0), "radius"),
     ("Circle.center", lambda: Circle((0.0,), 1.0), "center"),
     ("Capsule.b", lambda: Capsule((0.0, 0.0), (math.inf, 0.0), 0.1), "b"),

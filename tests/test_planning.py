@@ -108,6 +108,36 @@ def test_end_effector_composes_goal_and_repulsion_and_keeps_a_goal_near_an_obsta
     torch.testing.assert_close(force, to / rho + r, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_circulation_turns_the_end_effector_round_an_obstacle_on_the_base_side(side):
+    # The end-effector at (1.2, 0.5 side) heads left for G; a circle of radius 0.1 lies 0.15 m in
+    # front of it (within ρ0 = 0.2). Its normal is +x, the base (origin) lies toward -side in y:
+    # the tangential term is C = c k (ρ0/d - 1) (0, -side), beside the paper's repulsion.
+    x = torch.tensor([[1.2, 0.5 * side]], dtype=torch.float64)
+    goal = torch.tensor([-0.2, 0.5 * side], dtype=torch.float64)
+    obstacle = Circle((0.95, 0.5 * side), 0.1)
+    s = torch.zeros(1, dtype=torch.float64)
+    paper = FieldConfig(influence=0.2, gain=3.0, step=0.05)
+    turned = FieldConfig(influence=0.2, gain=3.0, step=0.05, circulation=2.0)
+    plain = PotentialFieldPlanner([obstacle], goal, paper).plan(x, s)
+    plan = PotentialFieldPlanner([obstacle], goal, turned).plan(x, s)
+    torch.testing.assert_close(plan.weight, plain.weight, rtol=0, atol=0)
+    force = plan.weight[0] * (plan.target[0] - x[0])
+    force0 = plain.weight[0] * (plain.target[0] - x[0])
+    expected = 2.0 * 3.0 * (0.2 / 0.15 - 1.0) * torch.tensor([0.0, -side], dtype=torch.float64)
+    torch.testing.assert_close(force - force0, expected, rtol=1e-12, atol=1e-15)
+    # An obstacle behind (the goal on the other side) or beyond ρ0 adds nothing.
+    for other, g in ((obstacle, torch.tensor([2.5, 0.5 * side])), (Circle((0.8, 0.5), 0.1), goal)):
+        g = g.to(torch.float64)
+        a = PotentialFieldPlanner([other], g, turned).plan(x, s)
+        b = PotentialFieldPlanner([other], g, paper).plan(x, s)
+        torch.testing.assert_close(a.target, b.target, rtol=0, atol=0)
+
+
+def test_the_circulation_beyond_the_paper_is_off_by_default():
+    assert FieldConfig().circulation == 0.0
+
+
 def test_circle_batch_equals_one_circle_per_scene(gen):
     centers = torch.rand(4, 2, generator=gen, dtype=torch.float64)
     radii = 0.1 + 0.1 * torch.rand(4, generator=gen, dtype=torch.float64)

@@ -191,3 +191,39 @@ def test_a_circle_across_the_path_is_never_reported_as_reached(planar5):
     reached = float(verdict.goal_error[0]) <= SolverConfig().tol
     assert (traj.status[0] is Status.CONVERGED) == reached
     assert (verdict.outcome[0] is Outcome.REACHED) == reached
+
+
+#: A scene of the redundancy benchmark's held-out planar clutter (element 3): one circle across
+#: the straight path. With the paper's field the end-effector passes the circle on its far side
+#: from the base and stops above it, the links below (docs/redundancy.md).
+TRAP_THETA0 = torch.tensor([0.5418, 0.2156, 0.2786, 0.4534, 0.1145], dtype=F64)
+TRAP_GOAL = torch.tensor([-0.1437, 0.9791], dtype=F64)
+TRAP = [Circle((0.3642, 1.3603), 0.1023)]
+
+
+def trap_run(arm, field: FieldConfig, max_steps: int = 2000):
+    """The trap scene with ``field`` (influence 0.2 m, gain 3): (run, assessment)."""
+    planners = [PotentialFieldPlanner(TRAP, None, field) for _ in KEEP_OFF]
+    planners.append(PotentialFieldPlanner(TRAP, TRAP_GOAL[None], field))
+    solver = SolverConfig(lambda0=10.0, max_steps=max_steps, composition="priority")
+    net = ExactNetwork(arm, [*KEEP_OFF, EE])
+    traj = Generator.from_network(net, planners, arm.limits(), solver).run(TRAP_THETA0[None])
+    joints = arm.joint_positions(traj.theta[0])[None]
+    reach = arm.lengths().to(F64).flip(0).cumsum(0).flip(0)
+    between = chord_clearance(traj.theta, arm.joint_positions, reach, TRAP, 0.0)
+    return traj, assess(joints, traj.s, TRAP, TRAP_GOAL, between=between, status=traj.status)
+
+
+def test_the_circulation_escapes_a_trap_without_collision(planar5):
+    field = FieldConfig(influence=0.2, gain=3.0, step=0.05, circulation=1.0)
+    traj, verdict = trap_run(planar5, field)
+    assert verdict.outcome[0] is Outcome.REACHED and traj.status[0] is Status.CONVERGED
+    assert float(verdict.min_clearance[0]) > 0 and float(verdict.between.min()) > 0
+
+
+@pytest.mark.slow
+def test_the_paper_field_stays_trapped_there_and_says_so(planar5):
+    traj, verdict = trap_run(planar5, FieldConfig(influence=0.2, gain=3.0, step=0.05))
+    assert float(verdict.goal_error[0]) > 0.1  # the trap the options above escape
+    assert verdict.outcome[0] is not Outcome.REACHED and traj.status[0] is not Status.CONVERGED
+    assert float(verdict.min_clearance[0]) > 0 and float(verdict.between.min()) > 0

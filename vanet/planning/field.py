@@ -37,6 +37,25 @@ Both subsystems thus push with the same units: a pull of size w toward G, a barr
 obstacles the end-effector's planner is exactly the ``goal`` planner with the inverse-distance
 schedule, and a virtual end-point has no target of its own (X^* = X, E = 0). The generator replans
 every accepted step and holds the plan fixed within it (:mod:`vanet.planning.base_planner`).
+
+One option of the end-effector's planner is ours, beyond the paper (off by default, so the field
+is the paper's; why and what it changes: ``docs/redundancy.md``):
+
+- ``circulation`` c > 0: a tangential term beside the repulsion, c times as strong, for the
+  obstacles in the end-effector's way, that turns it round them on the side facing the arm's
+  base (at the task frame's origin; b = −X):
+
+  .. math::
+      C(X) = c \, k \sum_j \left(\frac{ρ_0}{d_j} - 1\right)_+ f_j \, t_j, \qquad
+      t_j = \frac{P_j b}{\max(|P_j b|, |b|/5)}, \quad P_j = I - n_j n_j^T, \quad
+      f_j = \min(1, \max(0, -\hat{g} \cdot n_j)),
+
+  with ĝ the unit direction from the end-effector to G, and R + C replaces R. The
+  links run from the base to the end-effector, so an end-effector that passes an obstacle on its
+  far side from the base wraps the arm round it, where passing on the near side keeps the arm
+  and the end-effector on one side (a choice of homotopy class that no point's repulsion makes).
+  A circulating field is the remedy of Singh, Stephanou and Wen (1996) for the local minima of
+  potential fields; the rule that picks the side is ours.
 """
 
 from __future__ import annotations
@@ -61,12 +80,16 @@ class FieldConfig:
         gain: k, the repulsion gain (dimensionless); 0 switches the obstacle terms off.
         step: L [m]: the farthest a virtual end-point's desired point lies from it.
         floor: Distance floor [m] of the repulsion (d_j is clamped to it, so R stays finite).
+        circulation: c, the end-effector's tangential term's strength relative to the repulsion
+            (dimensionless; ours, not in the paper; module docstring); 0 (the default) switches
+            it off.
     """
 
     influence: float = 0.15
     gain: float = 3.0
     step: float = 0.05
     floor: float = 1e-6
+    circulation: float = 0.0
 
     def __post_init__(self) -> None:
         self.check()
@@ -76,8 +99,9 @@ class FieldConfig:
         for name in ("influence", "step", "floor"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ParameterError(f"{name}: must be > 0, got {getattr(self, name)}")
-        if not (math.isfinite(self.gain) and self.gain >= 0):
-            raise ParameterError(f"gain: must be >= 0, got {self.gain}")
+        for name in ("gain", "circulation"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ParameterError(f"{name}: must be >= 0, got {getattr(self, name)}")
 
 
 #: The field of :class:`FieldConfig`'s defaults.
@@ -137,6 +161,31 @@ class Sensor:
             d.append(dj.detach())
             n.append(nj)
         return torch.cat(d, 1), torch.cat(n, 1)
+
+
+def circulation(
+    x: torch.Tensor, heading: torch.Tensor, sensor: Sensor, field: FieldConfig
+) -> torch.Tensor:
+    """C(X) = c k Σ_j (ρ0/d_j - 1)_+ f_j t_j (module docstring), dimensionless.
+
+    Args:
+        x: (B, l) the end-effector's position [m], the arm's base at the origin.
+        heading: (B, l) the unit direction ĝ to its target.
+        sensor: What it senses.
+        field: c, k, ρ0 and the distance floor.
+
+    Returns:
+        (B, l): toward the base side of the obstacles in the way, zero beyond ρ0 and for an
+        obstacle behind (ĝ · n_j >= 0).
+    """
+    d, n = sensor(x)
+    size = (field.influence / d.clamp_min(field.floor) - 1.0).clamp_min(0.0)  # (B, O)
+    b = -x[:, None, :]  # (B, 1, l) toward the base
+    side = b - (b * n).sum(-1, keepdim=True) * n  # P_j b, (B, O, l)
+    floor = (0.2 * b.norm(dim=-1, keepdim=True)).clamp_min(torch.finfo(x.dtype).tiny)
+    t = side / side.norm(dim=-1, keepdim=True).clamp_min(floor)
+    ahead = (-(heading[:, None, :] * n).sum(-1)).clamp(0.0, 1.0)
+    return field.circulation * field.gain * ((size * ahead)[..., None] * t).sum(1)
 
 
 def repulsion(x: torch.Tensor, sensor: Sensor, field: FieldConfig) -> torch.Tensor:

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import torch
 
 from vanet.planning.base_planner import Plan, Planner, check_values, refuse, scale
-from vanet.planning.field import DEFAULT_FIELD, FieldConfig, Sensor, repulsion
+from vanet.planning.field import DEFAULT_FIELD, FieldConfig, Sensor, circulation, repulsion
 
 
 class PotentialFieldPlanner(Planner):
@@ -29,6 +29,8 @@ class PotentialFieldPlanner(Planner):
     X* = G + ρ min(1, ρ/ρ0) R, W = w / ρ (the equations and their reasons: :mod:`vanet.planning.field`).
     Far from obstacles the end-effector's planner is exactly the ``goal`` planner with the
     inverse-distance schedule, and a virtual end-point has no target of its own (X* = X, E = 0).
+    The field's ``circulation`` (ours, off by default) changes the end-effector's plan only: it
+    turns round an obstacle in its way on the side facing the base.
 
     Args:
         obstacles: What the subsystem senses (objects with ``point_distance``:
@@ -127,6 +129,9 @@ class PotentialFieldPlanner(Planner):
         goal = torch.as_tensor(self.goal, dtype=x.dtype, device=x.device).expand_as(x)
         rho = (goal - x).norm(dim=-1, keepdim=True)
         fade = (rho / self.field.influence).clamp_max(1.0)
+        if self.field.circulation:
+            heading = (goal - x) / rho.clamp_min(torch.finfo(x.dtype).tiny)
+            r = r + circulation(x, heading, self.sensor, self.field)
         if self.schedule == "inverse-distance":
             w = w / rho.clamp_min(self.min_distance)
         return Plan(goal + rho * fade * r, w)
