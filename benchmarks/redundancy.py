@@ -74,6 +74,7 @@ GRIDS: dict[str, dict[str, list[dict]]] = {
             hold=[1.0, 3.0, 10.0, 30.0],
             schedule=["constant", "inverse-distance"],
             composition=["priority"],
+            required_direction=["gradient", "least-squares"],
             tol=[1e-5],
         ),
         "GP": _grid(k1=[1.0], k2=[0.1, 0.3, 1.0], eps=[1e-3, 1e-2, 5e-2]),
@@ -90,6 +91,7 @@ GRIDS: dict[str, dict[str, list[dict]]] = {
             gain=[1.0, 3.0],
             circulation=[0.0, 1.0],
             composition=["priority"],
+            required_direction=["gradient", "least-squares"],
         ),
         "GP": _grid(k1=[1.0], k2=[1.0], eps=[1e-2], influence=[0.1, 0.2], escape=[0.01, 0.03]),
         "TP": _grid(
@@ -146,6 +148,7 @@ def vanet_hold(s: rt.Setup, gs: rt.GoalSet, p: dict) -> Result:
     solver = SolverConfig(
         lambda0=p.get("lambda0", 10.0),
         composition=p.get("composition", "sum"),
+        required_direction=p.get("required_direction", "gradient"),
         tol=p.get("tol", SolverConfig.tol),
     )
     net = ExactNetwork(s.arm, [s.secondary, s.end])
@@ -173,7 +176,12 @@ def vanet_clutter(s: rt.Setup, gs: rt.GoalSet, p: dict) -> Result:
     planners = [PotentialFieldPlanner(obs, None, field) for _ in points]
     planners.append(PotentialFieldPlanner(obs, gs.goals, field))
     lam = 10.0 if s.clutter == "planar" else 100.0
-    solver = SolverConfig(lambda0=lam, max_steps=2000, composition=p.get("composition", "sum"))
+    solver = SolverConfig(
+        lambda0=lam,
+        max_steps=2000,
+        composition=p.get("composition", "sum"),
+        required_direction=p.get("required_direction", "gradient"),
+    )
     gen = Generator.from_network(ExactNetwork(s.arm, [*points, s.end]), planners, s.limits, solver)
     start = time.process_time()
     traj = gen.run(gs.theta0.clone())

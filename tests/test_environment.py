@@ -392,6 +392,10 @@ def test_nothing_to_reproduce_is_refused(home, capsys):
             "generation.solver.lambda0: expected one value, got 3",
         ),
         ("generation.field.circulation=-1", "generation.field.circulation: must be >= 0"),
+        (
+            "generation.solver.required_direction=least-squares",
+            "generation.solver.required_direction: least-squares orders the priority composition",
+        ),
         ("=5", "--set =5: expected key=value with a key such as a.b"),
         ("generation..solver=5", "--set generation..solver=5: expected key=value with a key"),
     ],

@@ -11,7 +11,7 @@ import torch
 from vanet.arms.virtual import VirtualPoint
 from vanet.errors import ConfigError
 from vanet.generation import Generator, SolverConfig, Status
-from vanet.generation.priority import DAMPING
+from vanet.generation.priority import DAMPING, LEAST_SQUARES_DAMPING, least_squares
 from vanet.networks import ExactNetwork
 from vanet.planning.field import FieldConfig, Outcome, assess, chord_clearance
 from vanet.planning.obstacles import Circle
@@ -23,12 +23,14 @@ HELD = VirtualPoint.joint(3)
 EE = VirtualPoint(5)
 
 
-def generator(arm, goal, composition: str, tol: float = 1e-4, hold: float = 3.0) -> Generator:
+def generator(
+    arm, goal, composition: str, tol: float = 1e-4, hold: float = 3.0, direction="gradient"
+) -> Generator:
     planners = [
         HoldPlanner(weight=hold),
         GoalPlanner(goal, weight=1.0, schedule="inverse-distance"),
     ]
-    solver = SolverConfig(composition=composition, tol=tol)
+    solver = SolverConfig(composition=composition, tol=tol, required_direction=direction)
     return Generator.from_network(ExactNetwork(arm, [HELD, EE]), planners, arm.limits(), solver)
 
 
@@ -46,11 +48,15 @@ def exact_goals(arm) -> tuple[torch.Tensor, torch.Tensor]:
     return theta0, arm.points(posture, [EE])[:, 0]
 
 
+DIRECTIONS = ["gradient", "least-squares"]
+
+
 @pytest.mark.slow
-def test_a_held_point_that_can_stay_ends_within_the_goal_tolerance(planar5):
+@pytest.mark.parametrize("direction", DIRECTIONS)
+def test_a_held_point_that_can_stay_ends_within_the_goal_tolerance(planar5, direction):
     theta0, goals = exact_goals(planar5)
     tol = 1e-4
-    traj = generator(planar5, goals, "priority", tol).run(theta0)
+    traj = generator(planar5, goals, "priority", tol, direction=direction).run(theta0)
     assert all(st is Status.CONVERGED for st in traj.status)
     # The run rests when every subsystem is within tol, or when the composed field's Gauss-Newton
     # step would move no point by more than a tenth of tol: either way the held point, whose
@@ -65,7 +71,8 @@ def test_a_held_point_that_can_stay_ends_within_the_goal_tolerance(planar5):
     assert float(held_error(planar5, paper, theta0).min()) > 10 * tol
 
 
-def test_where_the_point_cannot_stay_the_end_is_the_constrained_optimum(planar5):
+@pytest.mark.parametrize("direction", DIRECTIONS)
+def test_where_the_point_cannot_stay_the_end_is_the_constrained_optimum(planar5, direction):
     # Joint 3's point p3 starts 1.71 m from G, farther than links 3-5 reach (1.2 m): the nearest
     # p3 from which they reach G lies on the segment to G, 1.2 m from it (and within links 1-2's
     # 0.8 m of the base), so the smallest held error is |G - p3(0)| - 1.2 (closed form).
@@ -75,7 +82,7 @@ def test_where_the_point_cannot_stay_the_end_is_the_constrained_optimum(planar5)
     nearest = goal[0] + 1.2 * (p3 - goal[0]) / (p3 - goal[0]).norm()
     assert best > 0.3 and float(nearest.norm()) < 0.8
     tol = 1e-4
-    traj = generator(planar5, goal, "priority", tol).run(THETA0[None])
+    traj = generator(planar5, goal, "priority", tol, direction=direction).run(THETA0[None])
     assert traj.status[0] is Status.CONVERGED
     assert float(traj.error[0, 1]) <= tol
     # The end-effector within tol of G moves the optimum by at most tol (it is 1-Lipschitz in G);
@@ -140,6 +147,72 @@ def test_priority_needs_an_implicit_integrator_and_the_sum_stays_the_default(pla
             SolverConfig(composition="lexicographic"),  # type: ignore[arg-type]
         )  # fmt: skip
     assert math.isfinite(DAMPING)
+    assert SolverConfig().required_direction == "gradient"
+    for wrong, match in (
+        (SolverConfig(required_direction="least-squares"), "required_direction: least-squares"),
+        (
+            SolverConfig(composition="priority", required_direction="newton"),  # type: ignore[arg-type]
+            "required_direction: must be one of gradient, least-squares",
+        ),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            Generator.from_network(ExactNetwork(planar5, [EE]), planners, planar5.limits(), wrong)
+
+
+def test_the_least_squares_direction_and_its_stiffness(gen):
+    # q = Jᵀ W e and K = Jᵀ W J (W = I) for a 2 x 5 J with singular values 1 and 0.5: the
+    # damping μ = 1e-2 tr(K)/m shifts J d off e by at most ~μ/σ_min² (cos >= 0.999).
+    J = torch.tensor([[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0, 0.0]], dtype=F64)
+    rot = torch.linalg.qr(torch.randn(5, 5, generator=gen, dtype=F64))[0]
+    J = (J @ rot)[None].expand(6, -1, -1)
+    e = torch.randn(6, 2, generator=gen, dtype=F64)
+    q = (J.transpose(1, 2) @ e[..., None])[..., 0]
+    k = J.transpose(1, 2) @ J
+    eye = torch.eye(5, dtype=F64)
+    d, stiff = least_squares(q, k, eye)
+    kappa = k.diagonal(dim1=-2, dim2=-1).sum(-1) / 5
+    shifted = k + (LEAST_SQUARES_DAMPING * kappa)[:, None, None] * eye
+    torch.testing.assert_close(
+        d, kappa[:, None] * torch.linalg.solve(shifted, q), rtol=1e-12, atol=0
+    )
+    torch.testing.assert_close(stiff, kappa[:, None, None] * torch.linalg.solve(shifted, k))
+    cos = torch.nn.functional.cosine_similarity((J @ d[..., None])[..., 0], e, dim=-1)
+    assert bool((cos >= 0.999).all())
+    cos_q = torch.nn.functional.cosine_similarity((J @ q[..., None])[..., 0], e, dim=-1)
+    assert bool((cos_q < 0.99).any())  # the gradient itself does not move the point along e
+    # An isotropic K = κ I leaves the gradient's size (d = q / (1 + ε)); for an invertible K the
+    # implicit step's Newton limit stiff⁻¹ d is the gradient field's K⁻¹ q.
+    iso, _ = least_squares(q, 2.0 * eye.expand(6, 5, 5), eye)
+    torch.testing.assert_close(iso, q / (1 + LEAST_SQUARES_DAMPING), rtol=1e-12, atol=0)
+    a = torch.randn(6, 5, 5, generator=gen, dtype=F64)
+    spd = a @ a.transpose(1, 2) + 0.1 * eye
+    d, stiff = least_squares(q, spd, eye)
+    torch.testing.assert_close(torch.linalg.solve(stiff, d), torch.linalg.solve(spd, q))
+    zero = torch.zeros(6, 5, 5, dtype=F64)
+    assert all(bool((t == 0).all()) for t in least_squares(q, zero, eye))
+
+
+def test_the_least_squares_direction_moves_the_end_effector_straight(planar5):
+    # Without obstacles the gradient flow sweeps the end-effector round the base (20-45 % of the
+    # distance off the straight line here); the least-squares direction is straight to first
+    # order, so only the damping and the integrator's error move the rows off it: under 5 %.
+    theta0 = torch.tensor([[0.3] * 5, [0.5] * 5, [0.1, 0.4, 0.2, 0.5, 0.3]], dtype=F64)
+    goal = torch.tensor([[-0.2, 0.6], [1.0, -0.5], [-1.0, 0.5]], dtype=F64)
+    off = {}
+    for direction in DIRECTIONS:
+        solver = SolverConfig(composition="priority", required_direction=direction, tol=1e-4)
+        planners = [GoalPlanner(goal, weight=1.0, schedule="inverse-distance")]
+        net = ExactNetwork(planar5, [EE])
+        traj = Generator.from_network(net, planners, planar5.limits(), solver).run(theta0)
+        assert all(st is Status.CONVERGED for st in traj.status)
+        x = planar5.points(traj.theta.reshape(-1, 5), [EE])[:, 0].reshape(3, -1, 2)
+        line = goal[:, None] - x[:, :1]
+        u = line / line.norm(dim=-1, keepdim=True)
+        rel = x - x[:, :1]
+        off[direction] = (rel - (rel * u).sum(-1, keepdim=True) * u).norm(dim=-1).amax(-1)
+        distance = line[:, 0].norm(dim=-1)
+    assert bool((off["gradient"] > 0.2 * distance).all())
+    assert bool((off["least-squares"] < 0.05 * distance).all())
 
 
 #: Fig. 8(c)'s nine virtual end-points, which keep off the obstacles.
@@ -201,11 +274,13 @@ TRAP_GOAL = torch.tensor([-0.1437, 0.9791], dtype=F64)
 TRAP = [Circle((0.3642, 1.3603), 0.1023)]
 
 
-def trap_run(arm, field: FieldConfig, max_steps: int = 2000):
+def trap_run(arm, field: FieldConfig, direction: str = "gradient"):
     """The trap scene with ``field`` (influence 0.2 m, gain 3): (run, assessment)."""
     planners = [PotentialFieldPlanner(TRAP, None, field) for _ in KEEP_OFF]
     planners.append(PotentialFieldPlanner(TRAP, TRAP_GOAL[None], field))
-    solver = SolverConfig(lambda0=10.0, max_steps=max_steps, composition="priority")
+    solver = SolverConfig(
+        lambda0=10.0, max_steps=2000, composition="priority", required_direction=direction
+    )
     net = ExactNetwork(arm, [*KEEP_OFF, EE])
     traj = Generator.from_network(net, planners, arm.limits(), solver).run(TRAP_THETA0[None])
     joints = arm.joint_positions(traj.theta[0])[None]
@@ -214,9 +289,10 @@ def trap_run(arm, field: FieldConfig, max_steps: int = 2000):
     return traj, assess(joints, traj.s, TRAP, TRAP_GOAL, between=between, status=traj.status)
 
 
-def test_the_circulation_escapes_a_trap_without_collision(planar5):
+@pytest.mark.parametrize("direction", DIRECTIONS)
+def test_the_circulation_escapes_a_trap_without_collision(planar5, direction):
     field = FieldConfig(influence=0.2, gain=3.0, step=0.05, circulation=1.0)
-    traj, verdict = trap_run(planar5, field)
+    traj, verdict = trap_run(planar5, field, direction=direction)
     assert verdict.outcome[0] is Outcome.REACHED and traj.status[0] is Status.CONVERGED
     assert float(verdict.min_clearance[0]) > 0 and float(verdict.between.min()) > 0
 

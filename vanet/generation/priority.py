@@ -35,6 +35,14 @@ orthogonal subspaces vanish separately, so q_1 = 0 (the required points at their
 points lowers Σ λ^k E^k of the preferences) and Π_{<3} q_3 = 0 (the posture closest to θ(0) among
 those) — the lexicographic optimum, reached where the paper's composition leaves a compromise.
 
+With ``solver.required_direction: least-squares`` (ours) the required level's pull is its
+damped least-squares direction q_1 ← κ (K_1 + μ I)^{-1} q_1 (κ = tr K_1/m, :func:`least_squares`),
+with the matching stiffness κ (K_1 + μ I)^{-1} K_1 in the step and the rest verdict (the
+projectors keep K_1: what the level holds does not change). The gradient δ turns the base joint
+most and sweeps the end-effector round the base on an arc; the least-squares direction moves it
+straight toward its target, the path of the classic methods. It vanishes where q_1 does, so the
+equilibria are those above.
+
 What replaces the paper's Lyapunov function: V (9) does not decrease along this flow (a lower
 level may raise it). A step is accepted where the local error is within the path tolerance (as in
 the paper's composition) and the *merit* does not increase: the largest required point's error,
@@ -64,6 +72,10 @@ import torch
 
 #: ε of the projectors' damping, relative to each level's mean eigenvalue (tr K_ℓ / m).
 DAMPING = 1e-10
+#: μ of the required level's damped least-squares direction (``required_direction:
+#: least-squares``), relative to its mean eigenvalue: singular values below 0.1 of the typical
+#: one are damped (as in Wampler 1986; Nakamura & Hanafusa 1986).
+LEAST_SQUARES_DAMPING = 1e-2
 #: A moving joint whose cos u is below this sits at a limit of the output function (24).
 AT_LIMIT = 1e-3
 #: At rest when the composed field's Gauss-Newton step would move no point farther than this
@@ -116,6 +128,30 @@ def _scaled(k: torch.Tensor, eye: torch.Tensor) -> torch.Tensor:
     eps = DAMPING * k.diagonal(dim1=-2, dim2=-1).sum(-1) / m
     safe = torch.where(eps > 0, eps, torch.ones_like(eps))
     return torch.where((eps > 0)[:, None, None], k / safe[:, None, None], 0 * eye)
+
+
+def least_squares(
+    q: torch.Tensor, k: torch.Tensor, eye: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """A level's pull ``q`` (B, m) turned into its damped least-squares direction, and its stiffness.
+
+    With K = ``k`` (B, m, m) the level's Gauss-Newton block, κ = tr(K)/m its mean eigenvalue and
+    μ = :data:`LEAST_SQUARES_DAMPING` κ:
+
+        d = κ (K + μ I)^{-1} q,     ∂d/∂u ≈ −κ (K + μ I)^{-1} K,
+
+    so that J d ∝ the weighted errors for a full-rank J (the points move straight toward their
+    targets, to first order) at the gradient's speed where K is isotropic (K = κ I: d = q/(1 + ε)),
+    and the implicit step's Newton limit, (κ (K + μ I)^{-1} K)^{-1} d = K^{-1} q, is the gradient
+    field's own. Where K = 0, (0, 0).
+    """
+    m = q.shape[-1]
+    kappa = k.diagonal(dim1=-2, dim2=-1).sum(-1) / m
+    safe = torch.where(kappa > 0, kappa, torch.ones_like(kappa))
+    shifted = k + (LEAST_SQUARES_DAMPING * safe)[:, None, None] * eye
+    both = torch.linalg.solve(shifted, torch.cat((q[..., None], k), -1))
+    gain = torch.where(kappa > 0, kappa, torch.zeros_like(kappa))[:, None, None]
+    return (gain * both[..., :1])[..., 0], gain * both[..., 1:]
 
 
 def levels(group) -> torch.Tensor:
@@ -183,6 +219,9 @@ def compose(motion, y, kins, theta0, free, plans, full: bool) -> Composed:
         gns.append(sandwich * gn.reshape(-1, m, m))
     pulls.append(scaled * (theta0 - theta))  # the posture term, last
     gns.append(torch.diag_embed(scaled * scaled))
+    stiffness = list(gns)  # each level's Gauss-Newton ∂u̇/∂u (the projectors use gns)
+    if opt.required_direction == "least-squares":
+        pulls[1], stiffness[1] = least_squares(pulls[1], gns[1], eye)
     sum_e = sums[:, 2 * m]
     # Π_<ℓ = (I + Σ_{j<ℓ} K_j/ε_j)^{-1}: each level in what the levels above leave free.
     composed = pulls[0]
@@ -214,7 +253,7 @@ def compose(motion, y, kins, theta0, free, plans, full: bool) -> Composed:
     gauss_newton = gns[0]
     for ell in range(1, 4):
         proj = torch.linalg.lu_solve(*projectors[ell - 1], eye.expand_as(gns[0]))
-        gauss_newton = gauss_newton + proj @ gns[ell] @ proj
+        gauss_newton = gauss_newton + proj @ stiffness[ell] @ proj
     stiff = -(opt.eta * gauss_newton)
     size = torch.linalg.vector_norm(composed, dim=-1)
     # At rest: the Gauss-Newton step of the composed field, which points at its equilibrium,

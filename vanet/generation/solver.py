@@ -64,6 +64,11 @@ class SolverConfig:
             the preferences in what they leave free, the posture term last, so that a held
             point reaches its constrained optimum: :mod:`vanet.generation.priority`; implicit
             integrators only).
+        required_direction: With ``composition: priority``, the direction of the required
+            level's pull: ``gradient`` (the subsystems' δ, as in the paper; the default) or
+            ``least-squares`` (ours: its damped least-squares direction, which moves the
+            required points straight toward their targets; for runs among obstacles,
+            ``docs/redundancy.md``).
     """
 
     eta: float = 1.0
@@ -84,6 +89,7 @@ class SolverConfig:
     backend: Literal["eager", "compiled", "auto"] = "auto"
     compile: bool | None = None
     composition: Literal["sum", "priority"] = "sum"
+    required_direction: Literal["gradient", "least-squares"] = "gradient"
 
     def check(self) -> None:
         """Positive constants, a known integrator, mode, record and stop rule."""
@@ -115,12 +121,18 @@ class SolverConfig:
                 "composition: priority steps with the Gauss-Newton stiffness of the composed "
                 f"field (implicit-euler or ros34pw2), got integrator {self.integrator!r}"
             )
+        if self.required_direction != "gradient" and self.composition != "priority":
+            raise ParameterError(
+                f"required_direction: {self.required_direction} orders the priority composition's "
+                f"levels (composition: priority), got composition {self.composition!r}"
+            )
         for name, allowed in (
             ("mode", ("path", "equilibrium")),
             ("record", ("full", "final")),
             ("stop", ("rest", "goal")),
             ("backend", ("eager", "compiled", "auto")),
             ("composition", ("sum", "priority")),
+            ("required_direction", ("gradient", "least-squares")),
         ):
             if getattr(self, name) not in allowed:
                 raise ParameterError(
