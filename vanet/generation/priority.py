@@ -141,9 +141,9 @@ def least_squares(
         d = κ (K + μ I)^{-1} q,     ∂d/∂u ≈ −κ (K + μ I)^{-1} K,
 
     so that J d ∝ the weighted errors for a full-rank J (the points move straight toward their
-    targets, to first order) at the gradient's speed where K is isotropic (K = κ I: d = q/(1 + ε)),
-    and the implicit step's Newton limit, (κ (K + μ I)^{-1} K)^{-1} d = K^{-1} q, is the gradient
-    field's own. Where K = 0, (0, 0).
+    targets, to first order) at the gradient's speed where K is isotropic (K = κ I:
+    d = q / (1 + :data:`LEAST_SQUARES_DAMPING`)), and the implicit step's Newton limit,
+    (κ (K + μ I)^{-1} K)^{-1} d = K^{-1} q, is the gradient field's own. Where K = 0, (0, 0).
     """
     m = q.shape[-1]
     kappa = k.diagonal(dim1=-2, dim2=-1).sum(-1) / m
