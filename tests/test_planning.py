@@ -125,6 +125,8 @@ def test_circulation_turns_the_end_effector_round_an_obstacle_on_the_base_side(s
     force = plan.weight[0] * (plan.target[0] - x[0])
     force0 = plain.weight[0] * (plain.target[0] - x[0])
     expected = 2.0 * 3.0 * (0.2 / 0.15 - 1.0) * torch.tensor([0.0, -side], dtype=torch.float64)
+    # O(1) forces recovered from targets and weights: a few roundings (the x-component is 0 up
+    # to 1e-15)
     torch.testing.assert_close(force - force0, expected, rtol=1e-12, atol=1e-15)
     # An obstacle behind (the goal on the other side) or beyond ρ0 adds nothing.
     for other, g in ((obstacle, torch.tensor([2.5, 0.5 * side])), (Circle((0.8, 0.5), 0.1), goal)):

@@ -172,6 +172,7 @@ def test_the_least_squares_direction_and_its_stiffness(gen):
     d, stiff = least_squares(q, k, eye)
     kappa = k.diagonal(dim1=-2, dim2=-1).sum(-1) / 5
     shifted = k + (LEAST_SQUARES_DAMPING * kappa)[:, None, None] * eye
+    # The same solve written out: rounding only (1e-12 relative leaves room for another LU).
     torch.testing.assert_close(
         d, kappa[:, None] * torch.linalg.solve(shifted, q), rtol=1e-12, atol=0
     )
@@ -187,6 +188,7 @@ def test_the_least_squares_direction_and_its_stiffness(gen):
     a = torch.randn(6, 5, 5, generator=gen, dtype=F64)
     spd = a @ a.transpose(1, 2) + 0.1 * eye
     d, stiff = least_squares(q, spd, eye)
+    # float64's default tolerance (1e-7 relative): two solves with condition numbers of 15-104 here
     torch.testing.assert_close(torch.linalg.solve(stiff, d), torch.linalg.solve(spd, q))
     zero = torch.zeros(6, 5, 5, dtype=F64)
     assert all(bool((t == 0).all()) for t in least_squares(q, zero, eye))
@@ -221,6 +223,23 @@ KEEP_OFF = [VirtualPoint.midpoint(1)] + [
 ]
 
 
+def field_run(arm, theta0, goal, obs, field: FieldConfig, max_steps=2000, direction="gradient"):
+    """A priority run from ``theta0`` (1, 5) to ``goal`` (2,) among ``obs`` with Fig. 8(c)'s
+    keep-off points and the end-effector's potential field: (run, assessment, chords certified)."""
+    planners = [PotentialFieldPlanner(obs, None, field) for _ in KEEP_OFF]
+    planners.append(PotentialFieldPlanner(obs, goal[None], field))
+    solver = SolverConfig(
+        lambda0=10.0, max_steps=max_steps, composition="priority", required_direction=direction
+    )
+    net = ExactNetwork(arm, [*KEEP_OFF, EE])
+    traj = Generator.from_network(net, planners, arm.limits(), solver).run(theta0)
+    path = traj.theta  # (1, T, 5)
+    joints = arm.joint_positions(path[0])[None]
+    reach = arm.lengths().to(F64).flip(0).cumsum(0).flip(0)
+    between = chord_clearance(path, arm.joint_positions, reach, obs, 0.0)
+    return traj, assess(joints, traj.s, obs, goal, between=between, status=traj.status)
+
+
 def among_obstacles(arm, offset: float, max_steps: int):
     """A run from θ(0) = 0.3 rad to G = (-0.2, 1.6) with a 0.1 m circle at the straight path's
     middle moved ``offset`` [m] along its normal; the field's influence 0.15 m: (run, assessment)."""
@@ -231,17 +250,7 @@ def among_obstacles(arm, offset: float, max_steps: int):
     normal = torch.stack((-line[1], line[0])) / line.norm()
     obs = [Circle(tuple(map(float, 0.5 * (x0 + goal) + offset * normal)), 0.1)]
     field = FieldConfig(influence=0.15, gain=3.0, step=0.05)
-    planners = [PotentialFieldPlanner(obs, None, field) for _ in KEEP_OFF]
-    planners.append(PotentialFieldPlanner(obs, goal[None], field))
-    solver = SolverConfig(lambda0=10.0, max_steps=max_steps, composition="priority")
-    net = ExactNetwork(arm, [*KEEP_OFF, EE])
-    traj = Generator.from_network(net, planners, arm.limits(), solver).run(theta0)
-    path = traj.theta  # (1, T, 5)
-    joints = arm.joint_positions(path[0])[None]
-    reach = arm.lengths().to(F64).flip(0).cumsum(0).flip(0)
-    between = chord_clearance(path, arm.joint_positions, reach, obs, 0.0)
-    verdict = assess(joints, traj.s, obs, goal, between=between, status=traj.status)
-    return traj, verdict
+    return field_run(arm, theta0, goal, obs, field, max_steps)
 
 
 def test_among_obstacles_the_keep_off_points_come_first_and_nothing_collides(planar5):
@@ -276,17 +285,7 @@ TRAP = [Circle((0.3642, 1.3603), 0.1023)]
 
 def trap_run(arm, field: FieldConfig, direction: str = "gradient"):
     """The trap scene with ``field`` (influence 0.2 m, gain 3): (run, assessment)."""
-    planners = [PotentialFieldPlanner(TRAP, None, field) for _ in KEEP_OFF]
-    planners.append(PotentialFieldPlanner(TRAP, TRAP_GOAL[None], field))
-    solver = SolverConfig(
-        lambda0=10.0, max_steps=2000, composition="priority", required_direction=direction
-    )
-    net = ExactNetwork(arm, [*KEEP_OFF, EE])
-    traj = Generator.from_network(net, planners, arm.limits(), solver).run(TRAP_THETA0[None])
-    joints = arm.joint_positions(traj.theta[0])[None]
-    reach = arm.lengths().to(F64).flip(0).cumsum(0).flip(0)
-    between = chord_clearance(traj.theta, arm.joint_positions, reach, TRAP, 0.0)
-    return traj, assess(joints, traj.s, TRAP, TRAP_GOAL, between=between, status=traj.status)
+    return field_run(arm, TRAP_THETA0[None], TRAP_GOAL, TRAP, field, direction=direction)
 
 
 @pytest.mark.parametrize("direction", DIRECTIONS)

@@ -163,36 +163,43 @@ class Sensor:
         return torch.cat(d, 1), torch.cat(n, 1)
 
 
+def _strength(d: torch.Tensor, field: FieldConfig) -> torch.Tensor:
+    """(ρ0/d_j - 1)_+ (B, O) of sensed distances ``d`` [m], d clamped at the field's floor."""
+    return (field.influence / d.clamp_min(field.floor) - 1.0).clamp_min(0.0)
+
+
+def push(d: torch.Tensor, n: torch.Tensor, field: FieldConfig) -> torch.Tensor:
+    """R = k Σ_j (ρ0/d_j - 1)_+ n_j (B, l) from sensed distances (B, O) and normals (B, O, l)."""
+    return field.gain * (_strength(d, field)[..., None] * n).sum(1)
+
+
+def repulsion(x: torch.Tensor, sensor: Sensor, field: FieldConfig) -> torch.Tensor:
+    """R(X) = k Σ_j (ρ0/d_j - 1)_+ n_j, (B, l) -> (B, l), dimensionless."""
+    return push(*sensor(x), field)
+
+
 def circulation(
-    x: torch.Tensor, heading: torch.Tensor, sensor: Sensor, field: FieldConfig
+    x: torch.Tensor, heading: torch.Tensor, d: torch.Tensor, n: torch.Tensor, field: FieldConfig
 ) -> torch.Tensor:
     """C(X) = c k Σ_j (ρ0/d_j - 1)_+ f_j t_j (module docstring), dimensionless.
 
     Args:
         x: (B, l) the end-effector's position [m], the arm's base at the origin.
         heading: (B, l) the unit direction ĝ to its target.
-        sensor: What it senses.
+        d, n: (B, O) distances [m] and (B, O, l) outward normals it senses at ``x``.
         field: c, k, ρ0 and the distance floor.
 
     Returns:
         (B, l): toward the base side of the obstacles in the way, zero beyond ρ0 and for an
         obstacle behind (ĝ · n_j >= 0).
     """
-    d, n = sensor(x)
-    size = (field.influence / d.clamp_min(field.floor) - 1.0).clamp_min(0.0)  # (B, O)
     b = -x[:, None, :]  # (B, 1, l) toward the base
     side = b - (b * n).sum(-1, keepdim=True) * n  # P_j b, (B, O, l)
     floor = (0.2 * b.norm(dim=-1, keepdim=True)).clamp_min(torch.finfo(x.dtype).tiny)
     t = side / side.norm(dim=-1, keepdim=True).clamp_min(floor)
     ahead = (-(heading[:, None, :] * n).sum(-1)).clamp(0.0, 1.0)
-    return field.circulation * field.gain * ((size * ahead)[..., None] * t).sum(1)
-
-
-def repulsion(x: torch.Tensor, sensor: Sensor, field: FieldConfig) -> torch.Tensor:
-    """R(X) = k Σ_j (ρ0/d_j - 1)_+ n_j, (B, l) -> (B, l), dimensionless."""
-    d, n = sensor(x)
-    size = (field.influence / d.clamp_min(field.floor) - 1.0).clamp_min(0.0)
-    return field.gain * (size[..., None] * n).sum(1)
+    size = _strength(d, field) * ahead
+    return field.circulation * field.gain * (size[..., None] * t).sum(1)
 
 
 @dataclasses.dataclass(frozen=True)

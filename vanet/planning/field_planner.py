@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import torch
 
 from vanet.planning.base_planner import Plan, Planner, check_values, refuse, scale
-from vanet.planning.field import DEFAULT_FIELD, FieldConfig, Sensor, circulation, repulsion
+from vanet.planning.field import DEFAULT_FIELD, FieldConfig, Sensor, circulation, push
 
 
 class PotentialFieldPlanner(Planner):
@@ -122,7 +122,8 @@ class PotentialFieldPlanner(Planner):
 
     def _position(self, x: torch.Tensor, w: torch.Tensor) -> Plan:
         """The plan of Fig. 10 for positions ``x`` (B, p) with weights ``w`` (B, p)."""
-        r = repulsion(x, self.sensor, self.field)  # (B, p)
+        d, n = self.sensor(x)  # sensed once, for the repulsion and the circulation
+        r = push(d, n, self.field)  # R(X), (B, p)
         if self.goal is None:
             size = r.norm(dim=-1, keepdim=True).clamp_min(1.0)
             return Plan(x + self.field.step * r / size, w * size / self.field.step)
@@ -131,7 +132,7 @@ class PotentialFieldPlanner(Planner):
         fade = (rho / self.field.influence).clamp_max(1.0)
         if self.field.circulation:
             heading = (goal - x) / rho.clamp_min(torch.finfo(x.dtype).tiny)
-            r = r + circulation(x, heading, self.sensor, self.field)
+            r = r + circulation(x, heading, d, n, self.field)
         if self.schedule == "inverse-distance":
             w = w / rho.clamp_min(self.min_distance)
         return Plan(goal + rho * fade * r, w)
