@@ -14,7 +14,6 @@ is within the path tolerance).
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -30,6 +29,7 @@ from vanet.generation.solver import RUNNING, SolverConfig
 from vanet.generation.stop_rule import verdict
 from vanet.generation.subsystems import Kinematics, SubsystemGroup
 from vanet.generation.trajectory import Recorder, Trajectory
+from vanet.generation.working_set import Batch, Planning, Run
 from vanet.integrators import INTEGRATORS
 from vanet.networks.base import KinematicsNetwork
 from vanet.planning.base_planner import Planner
@@ -39,79 +39,6 @@ from vanet.progress import bar as progress_bar
 DEFAULT = SolverConfig()
 #: The working set is compacted to its running elements when fewer than this fraction still run.
 COMPACT = 0.5
-
-
-@dataclasses.dataclass
-class _Batch:
-    """The working set: W of the B elements, stepped together.
-
-    Attributes:
-        ids: (W,) their indices in the batch.
-        y: (W, m + n_local) state (u, Λ).
-        kins: Each holder's kinematics at θ = ḡ(u).
-        s: (W,) time variable.
-        h: (W,) next step size (0 before the first step).
-        steps: (W,) accepted steps.
-        code: (W,) status code (:data:`RUNNING` while the element runs).
-        arrival: (W,) first s at which every required point was within the goal tolerance (nan:
-            not yet).
-        fresh: (W,) the state is new (not yet recorded).
-        theta0: (W, m) θ(0).
-        free: (W, m) 1 for the joints that move, 0 for the fixed ones (26).
-        fail: (W, m) s at which each joint fails (inf: never).
-        started: Every element has a step size (after the first iteration).
-    """
-
-    ids: torch.Tensor
-    y: torch.Tensor
-    kins: list[Kinematics]
-    s: torch.Tensor
-    h: torch.Tensor
-    steps: torch.Tensor
-    code: torch.Tensor
-    arrival: torch.Tensor
-    fresh: torch.Tensor
-    theta0: torch.Tensor
-    free: torch.Tensor
-    fail: torch.Tensor
-    started: bool = False
-
-    def select(self, keep: torch.Tensor) -> _Batch:
-        """The elements at positions ``keep`` (K,) of the set."""
-        fields: dict = {"started": self.started}
-        for f in dataclasses.fields(self):
-            if f.name == "started":
-                continue
-            v = getattr(self, f.name)
-            fields[f.name] = (
-                [Kinematics(*(t.index_select(0, keep) for t in k)) for k in v]
-                if f.name == "kins"
-                else v.index_select(0, keep)
-            )
-        return _Batch(**fields)
-
-
-@dataclasses.dataclass
-class _Run:
-    """An eager run in progress.
-
-    The working set, its plans and record, and the whole batch's accepted steps, status codes
-    and arrivals (written where elements leave the set).
-    """
-
-    batch: _Batch
-    planning: _Planning
-    optional: torch.Tensor
-    record: Recorder
-    codes: torch.Tensor
-    steps: torch.Tensor
-    arrival: torch.Tensor
-
-    def keep(self) -> None:
-        """Write the working set's codes, steps and arrivals into the whole batch's."""
-        ids = self.batch.ids
-        self.codes[ids], self.steps[ids] = self.batch.code, self.batch.steps
-        self.arrival[ids] = self.batch.arrival
 
 
 class Generator:
@@ -210,8 +137,7 @@ class Generator:
                 record, steps, codes, arrival = kernel_loop.run(
                     self, self.choice.kernel, self.choice.spec, theta0, lambda0, progress, COMPACT
                 )
-        traj = record.trajectory(steps, codes, arrival, self.choice.backend)
-        return dataclasses.replace(traj, backend_reason=self.choice.reason)
+        return record.trajectory(steps, codes, arrival, self.choice.backend, self.choice.reason)
 
     def _eager(self, theta0: torch.Tensor, lambda0, progress: bool):
         """The eager loop, handing the rest over to a kernel where ``auto`` says so."""
@@ -228,14 +154,14 @@ class Generator:
             self._loop(run, progress, None)
         return run.record, run.steps, run.codes, run.arrival
 
-    def _begin(self, theta0: torch.Tensor, lambda0) -> _Run:
+    def _begin(self, theta0: torch.Tensor, lambda0) -> Run:
         """An eager run at s = 0."""
         batch = self._start(theta0, lambda0)
         required = self.exchange.gather([g.required[None] for g in self.groups])[0]
         optional = ~(required if required.any() else ~required).to(theta0.device)
-        return _Run(
+        return Run(
             batch,
-            _Planning(self.groups, batch),
+            Planning(self.groups, batch),
             optional,
             Recorder(self.solver.record, theta0.shape[0]),
             batch.code.clone(),
@@ -243,7 +169,7 @@ class Generator:
             batch.arrival.clone(),
         )
 
-    def _loop(self, run: _Run, progress: bool, due: float | None) -> bool:
+    def _loop(self, run: Run, progress: bool, due: float | None) -> bool:
         """:meth:`run`'s eager loop on ``run``; whether it stopped to hand the run over.
 
         It runs until every element has stopped (False) or, with ``due``, the process's CPU time
@@ -289,12 +215,10 @@ class Generator:
             ArmError: θ(0) outside the limits, a free joint exactly at one, or a bad λ(0).
         """
         b, m = theta0.shape
-        limits = self.limits.to(theta0)
-        fixed = torch.zeros(m, dtype=torch.bool) if self.fixed is None else self.fixed
-        fixed = fixed.to(theta0.device).expand(b, m)
-        lo, hi = limits[:, 0], limits[:, 1]
+        lo, hi, fixed, some_fixed = self._bounds(theta0)
+        fixed = fixed.expand(b, m)
         inside = (theta0 > lo) & (theta0 < hi)
-        if self.fixed is not None:  # a fixed joint may sit at a limit (26)
+        if some_fixed:  # a fixed joint may sit at a limit (26)
             inside = inside | (fixed & (theta0 >= lo) & (theta0 <= hi))
         if not bool(inside.all()):
             self._refuse(theta0, lo, hi, fixed)
@@ -306,8 +230,29 @@ class Generator:
             each = "" if self.n == 1 else f", or one per subsystem ({self.n})"
             raise ArmError(f"lambda0: expected one value{each}, got {lam.numel()}")
         lam = lam.expand(b, self.n) if lam.ndim < 2 else lam
-        local = lam[:, self.first : self.first + self.motion.slices[-1].stop]  # the held ones'
-        return torch.cat((self.motion.output.inverse(theta0), local), -1), fixed
+        held = self.motion.slices[-1].stop
+        if (self.first, held) != (0, self.n):  # the held ones' (a holder of some subsystems)
+            lam = lam[:, self.first : self.first + held]
+        return torch.cat((self.motion.output.inverse(theta0), lam), -1), fixed
+
+    def _bounds(self, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]:
+        """θ_min and θ_max (m,), the fixed joints ((m,) or (B, m) bool) and whether any is fixed.
+
+        In ``like``'s dtype and device, kept (a loop that asks for one motion at a time pays for
+        the conversions once) while :attr:`limits` and :attr:`fixed` are the same objects.
+        """
+        kept = self.__dict__.setdefault("_kept_bounds", {})
+        key = (like.dtype, like.device)
+        entry = kept.get(key)
+        if entry is None or entry[0] is not self.limits or entry[1] is not self.fixed:
+            with torch.inference_mode(False):  # ordinary tensors, also when first asked inside
+                limits = self.limits.to(like)
+                m = limits.shape[0]
+                fixed = torch.zeros(m, dtype=torch.bool) if self.fixed is None else self.fixed
+                fixed = fixed.to(like.device)
+                bounds = (limits[:, 0], limits[:, 1], fixed, bool(fixed.any()))
+            entry = kept[key] = (self.limits, self.fixed, bounds)
+        return entry[2]
 
     @staticmethod
     def _refuse(theta0, lo, hi, fixed) -> None:
@@ -323,7 +268,7 @@ class Generator:
                     f"limits [{float(lo[j]):g}, {float(hi[j]):g}]{hint}"
                 )
 
-    def _start(self, theta0: torch.Tensor, lambda0) -> _Batch:
+    def _start(self, theta0: torch.Tensor, lambda0) -> Batch:
         """The whole batch at s = 0: y(0) = (u(0), Λ(0)), the kinematics there, planners reset."""
         b, m = theta0.shape
         y, fixed = self.initial(theta0, lambda0)
@@ -335,7 +280,7 @@ class Generator:
             fail = fail.minimum(self.failures.to(theta0))
         s = torch.zeros(b, dtype=theta0.dtype, device=theta0.device)
         steps = torch.zeros(b, dtype=torch.long, device=theta0.device)
-        return _Batch(
+        return Batch(
             ids=torch.arange(b, device=theta0.device),
             y=y,
             kins=kins,
@@ -350,7 +295,7 @@ class Generator:
             fail=fail,
         )
 
-    def _iterate(self, batch: _Batch, planning: _Planning, optional, record: Recorder) -> int:
+    def _iterate(self, batch: Batch, planning: Planning, optional, record: Recorder) -> int:
         """One iteration on the working set, updated in place; returns how many still run."""
         opt = self.solver
         plans = planning.plans(batch)
@@ -374,7 +319,7 @@ class Generator:
         self._advance(batch, h, act, free, plans, fl)
         return count
 
-    def _assess(self, batch: _Batch, free, plans, optional) -> tuple[Flow, dict, torch.Tensor]:
+    def _assess(self, batch: Batch, free, plans, optional) -> tuple[Flow, dict, torch.Tensor]:
         """The flow at the working set's state, its record row, and the elements that step.
 
         The set's status codes and arrivals (the first s at which every required point is within
@@ -406,7 +351,7 @@ class Generator:
         batch.code = torch.where(running & (done >= 0), done, batch.code)
         return fl, row, running & (done < 0)
 
-    def _advance(self, batch: _Batch, h, act, free, plans, fl: Flow) -> None:
+    def _advance(self, batch: Batch, h, act, free, plans, fl: Flow) -> None:
         """One try of a step of size ``h`` (W,) for the elements ``act``, on the working set.
 
         Accepted where V and the error allow: the set's state, kinematics, s, steps, next step
@@ -457,30 +402,3 @@ class Generator:
             stop=opt.stop, tol=opt.tol, stationary_tol=opt.stationary_tol,
             min_step=opt.min_step, eta=opt.eta, max_steps=opt.max_steps,
         )  # fmt: skip
-
-
-class _Planning:
-    """Each holder's plan for the working set.
-
-    Planners keep per-element state for the whole batch (X(0), goals), so once the set is
-    compacted they are asked for the whole batch: the set's points are written into the whole
-    batch's (the others keep their last) and the set's plans read back.
-    """
-
-    def __init__(self, groups: Sequence[SubsystemGroup], batch: _Batch):
-        self.groups = groups
-        self.compacted = False
-        self.points = [k.points.clone() for k in batch.kins]
-        self.s = batch.s.clone()
-
-    def plans(self, batch: _Batch) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """(targets, weights) (W, n_h, l) of each holder."""
-        if not self.compacted:
-            return [g.plan(k.points, batch.s) for g, k in zip(self.groups, batch.kins)]
-        self.s.index_copy_(0, batch.ids, batch.s)
-        plans = []
-        for g, k, whole in zip(self.groups, batch.kins, self.points):
-            whole.index_copy_(0, batch.ids, k.points)
-            targets, weights = g.plan(whole, self.s)
-            plans.append((targets.index_select(0, batch.ids), weights.index_select(0, batch.ids)))
-        return plans

@@ -19,7 +19,7 @@ import torch
 from vanet.arms import rotations
 from vanet.generation.kernel_spec import inputs
 from vanet.generation.solver import CODES, RUNNING
-from vanet.generation.trajectory import Recorder, Trajectory
+from vanet.generation.trajectory import Fields, Recorder, Trajectory
 from vanet.kernels.flow_spec import FlowSpec
 from vanet.planning.planners import HoldPlanner
 from vanet.progress import bar as progress_bar
@@ -66,16 +66,37 @@ def run(generator: Any, kernel, spec: FlowSpec, theta0, lambda0, progress: bool,
     group = generator.groups[0]
     if any(isinstance(pl, HoldPlanner) for pl in group.planners):
         group.reset(group.kinematics(generator.motion.output(y[:, : spec.m])).points)
-    ids = torch.arange(b, device=theta0.device)
-    s = theta0.new_zeros(b)
-    steps = torch.zeros(b, dtype=torch.long, device=theta0.device)
-    state = [y, s, torch.zeros_like(s), steps, torch.full_like(steps, RUNNING)]
-    state.append(torch.ones(b, dtype=torch.bool, device=theta0.device))
-    state.append(torch.full_like(s, torch.nan))  # arrival
+    state = [y, *_start(b, theta0)]
+    ids = state[-1]
     fixed_inputs = [theta0, (~fixed).to(theta0.dtype), *inputs(group, b, theta0)]
-    whole = [state[3].clone(), state[4].clone(), state[6].clone()]  # steps, codes, arrivals
     rows = Rows(generator.solver.record, b, spec)
-    return _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compact)
+    return _drive(kernel, spec, ids, state[:-1], fixed_inputs, rows, None, progress, compact)
+
+
+#: The last batch size, dtype and device :func:`_start` was asked for, and its tensors.
+_STARTS: dict[tuple, tuple[torch.Tensor, ...]] = {}
+
+
+def _start(b: int, like: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """The state at s = 0 without y, and the working set's ids (B,).
+
+    s, h (B,) 0, steps (B,) 0 and codes (B,) running (int64), fresh (B,) True, arrivals (B,) nan.
+
+    A kernel never writes its inputs and the loop writes only the kernel's outputs, so these are
+    made once per B, dtype and device (a loop that asks for one motion at a time reuses them).
+    """
+    key = (b, like.dtype, like.device)
+    entry = _STARTS.get(key)
+    if entry is None:
+        steps = torch.zeros(b, dtype=torch.long, device=like.device)
+        entry = (
+            like.new_zeros(b), like.new_zeros(b), steps, torch.full_like(steps, RUNNING),
+            torch.ones(b, dtype=torch.bool, device=like.device),
+            like.new_full((b,), torch.nan), torch.arange(b, device=like.device),
+        )  # fmt: skip
+        _STARTS.clear()
+        _STARTS[key] = entry
+    return entry
 
 
 def resume(generator: Any, kernel, spec: FlowSpec, eager: Any, progress: bool, compact: float):
@@ -98,16 +119,18 @@ def resume(generator: Any, kernel, spec: FlowSpec, eager: Any, progress: bool, c
 
 
 def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compact):
-    """The kernel's loop over the working set ``ids`` (W,).
+    """The kernel's loop over the working set ``ids`` (W,) of a batch of B.
 
-    ``whole``: the batch's steps, codes and arrivals, written where the set's elements leave it.
+    ``whole``: the batch's steps, codes and arrivals (B,), written where the set's elements leave
+    it; None: ``ids`` is the whole batch in order (they are made when the set is first
+    compacted). Where the set was never compacted, what is returned is the kernel's last
+    outputs, which its next call may overwrite: read them first.
     """
-    steps, codes, arrival = whole
     # The kernel reads its inputs as dense row-major arrays (no strides are checked): an
     # expanded θ(0) (stride 0 over the batch) is copied out first.
     state = [t.contiguous() for t in state]
     fixed_inputs = [t.contiguous() for t in fixed_inputs]
-    b = steps.shape[0]
+    b = len(ids) if whole is None else whole[0].shape[0]
     # A batch counts its goals done (a total, hence the time left); one motion its iterations.
     bar = progress_bar(
         desc="generation", total=b if b > 1 else None, unit="goal" if b > 1 else "it",
@@ -127,7 +150,9 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
             if running == 0:
                 break
             if running < compact * width:
-                steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
+                if whole is None:
+                    whole = [state[3].new_empty(b), state[4].new_empty(b), state[6].new_empty(b)]
+                whole[0][ids], whole[1][ids], whole[2][ids] = state[3], state[4], state[6]
                 keep = (state[4] == RUNNING).nonzero()[:, 0]
                 ids = ids.index_select(0, keep)
                 width = len(ids)
@@ -135,12 +160,10 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
                 fixed_inputs = [t.index_select(0, keep) for t in fixed_inputs]
     finally:
         bar.close()
-    if width == b:  # the whole batch, in order (never compacted)
-        for target, part in zip((steps, codes, arrival), (state[3], state[4], state[6])):
-            target.copy_(part)
-    else:
-        steps[ids], codes[ids], arrival[ids] = state[3], state[4], state[6]
-    return rows, steps, codes, arrival
+    if whole is None:  # the whole batch, in order (never compacted)
+        return rows, state[3], state[4], state[6]
+    whole[0][ids], whole[1][ids], whole[2][ids] = state[3], state[4], state[6]
+    return rows, *whole
 
 
 class Rows:
@@ -154,33 +177,33 @@ class Rows:
 
     def __init__(self, mode: str, size: int, spec: FlowSpec):
         self.mode, self.size, self.spec = mode, size, spec
-        #: (ids (W,), recorded (K, W) or None, rows (K, W, F), rows in the kernel's layout); a
-        #: kernel's part has its recorded flags as its rows' last column (F + 1) until joined
-        self.parts: list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, bool]] = []
+        #: [ids (W,), recorded (K, W) or None, the rows (each (K_i, W, F)), in the kernel's
+        #: layout]: consecutive kernel calls on one working set are one part; a kernel's part has
+        #: its recorded flags as its rows' last column (F + 1) until joined
+        self.parts: list[list] = []
 
     def add(self, ids: torch.Tensor, rows: torch.Tensor) -> None:
         """The kernel's rows (K, W, F + 1) of K iterations of the elements ``ids`` (W,).
 
         Each is recorded where its last column is 1 (:mod:`vanet.kernels.flow_kernel`).
         """
-        self.parts.append((ids, None, rows, True))
+        last = self.parts[-1] if self.parts else None
+        if last is not None and last[3] and last[0] is ids:
+            last[2].append(rows)
+        else:
+            self.parts.append([ids, None, [rows], True])
 
     def _joined(self) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]]:
-        """The parts, consecutive kernel calls on one working set joined, their flags split off.
+        """The parts, each (ids, recorded (K, W), rows (K, W, F), in the kernel's layout).
 
-        A few operations per compaction instead of per call: one solve of 26 iterations is one
-        part.
+        One concatenation per part: one solve of 26 iterations is one part.
         """
         out = []
-        run = self.parts[:1]
-        for part in self.parts[1:]:
-            if part[3] and run[-1][3] and part[0] is run[-1][0]:
-                run.append(part)
-            else:
-                out.append(_join(run))
-                run = [part]
-        if run:
-            out.append(_join(run))
+        for ids, recorded, blocks, kernel in self.parts:
+            x = blocks[0] if len(blocks) == 1 else torch.cat(blocks)
+            if recorded is None:  # a kernel's: its flags are the last column
+                recorded, x = x[..., -1].to(torch.bool), x[..., :-1]  # 0 or 1
+            out.append((ids, recorded, x, kernel))
         return out
 
     def seed(self, record: Recorder) -> None:
@@ -190,7 +213,7 @@ class Rows:
         if record.mode == "full":
             ids, rows = record.ids[: record.used], record.rows[: record.used]
             self.parts.append(
-                (ids, torch.ones_like(ids, dtype=torch.bool)[None], rows[None], False)
+                [ids, torch.ones_like(ids, dtype=torch.bool)[None], [rows[None]], False]
             )
             return
         both = record.rows.view(record.size, 2, -1)
@@ -198,12 +221,16 @@ class Rows:
         for slot in (0, 1):  # each element's first row, then its last so far
             has = record.count > slot
             ids = every[has]
-            self.parts.append((ids, has[has][None], both[ids, slot][None], False))
+            self.parts.append([ids, has[has][None], [both[ids, slot][None]], False])
 
     def trajectory(
-        self, steps: torch.Tensor, codes: torch.Tensor, arrival: torch.Tensor, backend: str
-    ) -> Trajectory:
-        """The :class:`Trajectory`: the recorded rows in iteration order, element after element."""
+        self, steps: torch.Tensor, codes: torch.Tensor, arrival: torch.Tensor, backend: str,
+        reason: str = "",
+    ) -> Trajectory:  # fmt: skip
+        """The :class:`Trajectory`: the recorded rows in iteration order, element after element.
+
+        ``reason``: why ``backend`` ran (:attr:`Trajectory.backend_reason`).
+        """
         parts = self._joined()
         whole = len(parts) == 1 and parts[0][3] and len(parts[0][0]) == self.size
         if self.mode == "full" and whole:
@@ -211,7 +238,7 @@ class Rows:
             # element after element where recorded
             _, recorded, x, _ = parts[0]
             rows = to_record(self.spec, x.transpose(0, 1)[recorded.t()])
-            return self._trajectory(rows, recorded.sum(0), steps, codes, arrival, backend)
+            return self._trajectory(rows, recorded.sum(0), steps, codes, arrival, backend, reason)
         ids = torch.cat([i.expand(r.shape[0], -1).reshape(-1) for i, r, _, _ in parts])
         keep = torch.cat([r.reshape(-1) for _, r, _, _ in parts])
         blocks = [to_record(self.spec, x.flatten(0, 1)) if k else x.flatten(0, 1)
@@ -230,28 +257,17 @@ class Rows:
             counts = torch.bincount(ids, minlength=self.size)
             if self.size > 1:
                 rows = rows[torch.sort(ids, stable=True).indices]
-        return self._trajectory(rows, counts, steps, codes, arrival, backend)
+        return self._trajectory(rows, counts, steps, codes, arrival, backend, reason)
 
-    def _trajectory(self, rows, counts, steps, codes, arrival, backend) -> Trajectory:
-        """The :class:`Trajectory` of the record rows (R, F), element after element."""
-        data = _fields(rows, shapes(self.spec, kernel=False))
+    def _trajectory(self, rows, counts, steps, codes, arrival, backend, reason) -> Trajectory:
+        """The :class:`Trajectory` of the record rows (R, F), element after element.
+
+        ``rows`` is a new tensor, made outside the loop's inference mode (an ordinary tensor).
+        """
+        data = Fields(rows, shapes(self.spec, kernel=False))
         status = tuple(CODES[c] for c in codes.tolist())
         # copies made here, outside the loop's inference mode: ordinary tensors for the caller
-        return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend)
-
-
-def _join(run: list[tuple[torch.Tensor, torch.Tensor | None, torch.Tensor, bool]]):
-    """Consecutive parts of the same working set as one (their K axes concatenated).
-
-    Returns (ids, recorded (K, W), rows (K, W, F), in the kernel's layout): a kernel's flags (its
-    rows' last column) as ``recorded``.
-    """
-    ids, recorded, x, k = run[0]
-    if len(run) > 1:
-        x = torch.cat([x for _, _, x, _ in run])
-    if recorded is None:
-        return ids, x[..., -1] != 0, x[..., :-1], k
-    return ids, recorded, x, k
+        return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend, reason)
 
 
 def _fields(rows: torch.Tensor, layout: dict[str, tuple[int, ...]]) -> dict[str, torch.Tensor]:

@@ -217,11 +217,14 @@ def inputs(group: SubsystemGroup, b: int, like: torch.Tensor) -> tuple[torch.Ten
         w = torch.as_tensor(pl.weight, dtype=like.dtype, device=like.device)
         weights.append(w.expand(b, l))
         floors.append(like.new_full((b,), float(pl.min_distance)))
-    anchor = torch.stack(anchors, 1)
+    anchor = _stack(anchors)
     if l == POSE_DIM:
         anchor = torch.cat((anchor, rotations.exp(anchor[..., 3:]).flatten(-2)), -1)
-    return (
-        anchor.contiguous(),
-        torch.stack(weights, 1).contiguous(),
-        torch.stack(floors, 1).contiguous(),
-    )
+    return anchor.contiguous(), _stack(weights), _stack(floors)
+
+
+def _stack(parts: list[torch.Tensor]) -> torch.Tensor:
+    """``torch.stack(parts, 1)``, contiguous; one part's a view where it can be (one operation)."""
+    if len(parts) == 1:
+        return parts[0].unsqueeze(1).contiguous()
+    return torch.stack(parts, 1)

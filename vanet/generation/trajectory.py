@@ -20,6 +20,47 @@ from vanet.generation.solver import CODES, Status
 FIELDS = ("s", "theta", "points", "V", "E", "lam", "A", "delta", "targets", "weights")
 
 
+class Fields(Mapping[str, torch.Tensor]):
+    """:attr:`Trajectory.data` over packed rows: each field a view of its columns of the rows.
+
+    A field's view is made when it is first read (one operation, kept), so that a caller who
+    reads only θ does not pay for the other nine.
+
+    Args:
+        rows: (R, F) the packed rows.
+        layout: Each field's shape after R, in the rows' column order (F = Σ their sizes).
+    """
+
+    def __init__(self, rows: torch.Tensor, layout: Mapping[str, tuple[int, ...]]):
+        self.rows, self.layout = rows, layout
+        self._views: dict[str, torch.Tensor] = {}
+        self._columns: dict[str, tuple[int, int]] = {}
+        at = 0
+        for name, shape in layout.items():
+            self._columns[name] = (at, at + math.prod(shape))
+            at += math.prod(shape)
+        if at != rows.shape[-1]:
+            raise ValueError(f"rows of {rows.shape[-1]} columns for a layout of {at}")
+
+    def __getitem__(self, name: str) -> torch.Tensor:
+        view = self._views.get(name)
+        if view is None:
+            lo, hi = self._columns[name]  # KeyError for a name that is not a field
+            shape = self.layout[name]
+            if len(shape) < 2:  # (R,) or (R, k)
+                view = self.rows[:, lo] if not shape else self.rows[:, lo:hi]
+            else:
+                view = self.rows[:, lo:hi].unflatten(1, shape)
+            self._views[name] = view
+        return view
+
+    def __iter__(self):
+        return iter(self.layout)
+
+    def __len__(self) -> int:
+        return len(self.layout)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Trajectory:
     """A generated motion of B batch elements, each with its own number of rows.
@@ -230,8 +271,9 @@ class Recorder:
         codes: torch.Tensor,
         arrival: torch.Tensor,
         backend: str = "eager",
+        reason: str = "",
     ) -> Trajectory:
-        """The rows so far as a :class:`Trajectory` computed by ``backend``.
+        """The rows so far as a :class:`Trajectory` computed by ``backend`` (for ``reason``).
 
         Its elements end with the status codes ``codes``; ``arrival`` (B,): each element's first
         s with every required point within the goal tolerance.
@@ -253,4 +295,4 @@ class Recorder:
             width = math.prod(shape)
             data[name] = take(self.rows[:, at : at + width]).reshape(-1, *shape)
             at += width
-        return Trajectory(data, counts, steps, status, arrival, backend)
+        return Trajectory(data, counts, steps, status, arrival, backend, reason)
