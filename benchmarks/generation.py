@@ -1,4 +1,4 @@
-"""Trajectory-generation speed, steps and storage (issue #14), before and after, in one run.
+"""Trajectory-generation speed, steps and storage, before and after, in one run.
 
 Run: ``python benchmarks/generation.py`` (about half an hour on 2 shared cores, the kernels'
 compiles included; ``--kernels``: only the compiled kernels' sections, into

@@ -239,6 +239,7 @@ def timed_run(gen: Generator, theta0: torch.Tensor, backend: str, log: list) -> 
         log.append((int(out[8]), time.process_time() - c))
         return out
 
+    call.reuses_outputs = getattr(kernel, "reuses_outputs", False)  # type: ignore[attr-defined]
     drive = kernel_loop._drive
 
     def wrapped(_, *rest):
@@ -259,14 +260,12 @@ def where_time_goes() -> list[str]:
     """One compiled Fig. 8(a) solve: the kernel calls, the Python around them, start and end."""
     gen, theta0 = generator("fig8a", [], "compiled")
     gen.run(theta0)
-    log: list[tuple[int, float]] = []
-    runs = []
-    for _ in range(REPEATS):
-        log.clear()
+    plain = []
+    for _ in range(REPEATS):  # as a caller runs it: the solve and its final posture
         c = time.process_time()
-        timed_run(gen, theta0, "compiled", log)
-        runs.append((time.process_time() - c, sum(t for _, t in log), len(log)))
-    total, kernel, calls = (statistics.median(v) for v in zip(*runs))
+        gen.run(theta0).final("theta")
+        plain.append(time.process_time() - c)
+    parts = split_solve(gen, theta0)
     eager, start = generator("fig8a", [], "eager")
     big = torch.randn(1000, 1000, dtype=torch.float64)
     after = {
@@ -280,24 +279,70 @@ def where_time_goes() -> list[str]:
         for _ in range(AFTER):
             work()
             c = time.process_time()
-            gen.run(theta0)
+            gen.run(theta0).final("theta")
             times.append(time.process_time() - c)
         cold[label] = statistics.median(times)
     return [
-        "Solves back to back, as a loop that asks for one solve at a time calls them, and after "
-        "other work (the warm table's one-goal rows alternate with eager runs).",
+        "Solves back to back, as a loop that asks for one solve at a time calls them (the solve and "
+        "its final posture, `run(θ0).final('theta')`), and after other work (the warm table's "
+        "one-goal rows alternate with eager runs). The parts: medians of a second set of solves "
+        "with each part timed (the timers add to the whole).",
         "",
         "| part | CPU [ms] |",
         "|---|---:|",
-        f"| the whole solve (median of {REPEATS}) | {1e3 * total:.3f} |",
-        f"| its {calls:.0f} kernel calls (an iteration each, the host sync included) | "
-        f"{1e3 * kernel:.3f} |",
-        f"| the rest: θ(0) check and y(0), the planners' inputs, the loop's Python, the "
-        f"trajectory | {1e3 * (total - kernel):.3f} |",
+        f"| the whole solve (median of {REPEATS}) | {1e3 * statistics.median(plain):.3f} |",
+        *(f"| {k} | {1e3 * v:.3f} |" for k, v in parts.items()),
         *(f"| the whole solve {k} (median of {AFTER}) | {1e3 * v:.3f} |" for k, v in cold.items()),
         f"| the whole solve on the batch's kernel (a dynamic batch, its temporaries allocated "
         f"each call; median of {REPEATS}) | {1e3 * batch_kernel:.3f} |",
     ]
+
+
+def split_solve(gen: Generator, theta0: torch.Tensor) -> dict[str, float]:
+    """Median CPU time [s] of the parts of a compiled solve, each timed in the same solves."""
+    log: list[tuple[int, float]] = []
+    spent: dict[str, float] = {}
+
+    def timed(name, f):
+        def part(*a, **k):
+            c = time.process_time()
+            out = f(*a, **k)
+            spent[name] = spent.get(name, 0.0) + time.process_time() - c
+            return out
+
+        return part
+
+    names = {
+        "θ(0) checked and y(0) (`Generator.initial`)": (gen, "initial"),
+        "the planners' inputs (`kernel_spec.inputs`)": (kernel_loop, "inputs"),
+        "the trajectory assembled (`Rows.trajectory`)": (kernel_loop.Rows, "trajectory"),
+    }
+    kept = {name: getattr(obj, attr) for name, (obj, attr) in names.items()}
+    for name, (obj, attr) in names.items():
+        setattr(obj, attr, timed(name, kept[name]))
+    runs: list[dict[str, float]] = []
+    try:
+        for _ in range(REPEATS):
+            log.clear()
+            spent.clear()
+            c = time.process_time()
+            timed_run(gen, theta0, "compiled", log)
+            whole = time.process_time() - c
+            kernel = sum(t for _, t in log)
+            calls = f"its {len(log)} kernel calls (an iteration each, the host sync included)"
+            row = {calls: kernel}
+            row.update(spent)
+            row["the rest: the loop's Python (a copy of each call's record row), the choice of "
+                "kernel, the working set's start"] = whole - kernel - sum(spent.values())  # fmt: skip
+            runs.append(row)
+    finally:
+        for name, (obj, attr) in names.items():
+            if obj is gen:
+                del gen.initial  # type: ignore[method-assign]
+            else:
+                setattr(obj, attr, kept[name])
+    every = dict.fromkeys(k for r in runs for k in r)  # the calls' count: the same in every solve
+    return {k: statistics.median(r[k] for r in runs if k in r) for k in every}
 
 
 def on_the_batch_kernel(theta0: torch.Tensor) -> float:
@@ -311,7 +356,7 @@ def on_the_batch_kernel(theta0: torch.Tensor) -> float:
         times = []
         for _ in range(REPEATS):
             c = time.process_time()
-            gen.run(theta0)
+            gen.run(theta0).final("theta")
             times.append(time.process_time() - c)
     finally:
         cache.for_rows = own  # type: ignore[assignment]
