@@ -15,6 +15,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 from conftest import CONFIGS, ROOT
 from flow_cases import assert_same_motion, bounds, generator
 
@@ -51,6 +52,16 @@ def test_the_compiled_kernel_moves_as_the_eager_loop():
     assert got.backend == "compiled"
     assert single_row(gen, generator("fig8a")[1])
     assert_same_motion(ref, got, bounds("fig8a", [], ref))
+    # the trajectory owns its tensors: another run on the same kernel (its output buffers and
+    # the loop's start tensors reused) changes nothing in it, and none is an inference tensor
+    kept = {k: v.clone() for k, v in got.data.items()}, got.steps.clone(), got.arrival.clone()
+    other = gen.run(generator("fig8a")[1] * 0.9)
+    assert not torch.equal(other.final("theta"), got.final("theta"))  # another motion
+    assert all(torch.equal(kept[0][k], got.data[k]) for k in kept[0])
+    assert torch.equal(kept[1], got.steps)
+    assert torch.allclose(kept[2], got.arrival, rtol=0, atol=0, equal_nan=True)
+    assert not any(t.is_inference() for t in [*got.data.values(), got.steps, got.counts])
+    assert_same_motion(ref, gen.run(generator("fig8a")[1]), bounds("fig8a", [], ref))
 
 
 def test_one_kernel_serves_every_batch_size_and_an_element_moves_as_it_does_alone():

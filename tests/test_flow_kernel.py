@@ -48,6 +48,7 @@ from vanet.generation import (
 )
 from vanet.generation.kernel_spec import spec_of
 from vanet.generation.stop_rule import verdict
+from vanet.generation.trajectory import Fields
 from vanet.kernels.flow_kernel import build as build_kernel
 from vanet.networks import RecursiveNetwork
 from vanet.planning.planners import GoalPlanner
@@ -261,3 +262,30 @@ def test_the_priority_composition_runs_eager_under_auto_and_is_refused_under_com
     gen, _ = generator("fig8a", overrides, backend="compiled")
     with pytest.raises(ConfigError, match="solver.backend: compiled: no kernel covers this run"):
         gen.run(theta0)
+
+
+def test_the_trajectorys_fields_are_views_of_its_rows_made_when_read():
+    layout = {"s": (), "theta": (3,), "points": (2, 2)}
+    rows = torch.arange(4 * 8, dtype=torch.float64).reshape(4, 8)
+    fields = Fields(rows, layout)
+    assert list(fields) == ["s", "theta", "points"] and len(fields) == 3
+    assert torch.equal(fields["s"], rows[:, 0])
+    assert torch.equal(fields["theta"], rows[:, 1:4])
+    assert torch.equal(fields["points"], rows[:, 4:].reshape(4, 2, 2))
+    assert fields["theta"] is fields["theta"]  # made once
+    assert fields["points"].data_ptr() == rows[:, 4:].data_ptr()  # a view, not a copy
+    with pytest.raises(KeyError):
+        fields["lam"]
+    with pytest.raises(ValueError, match="7 columns for a layout of 8"):
+        Fields(rows[:, :7], layout)
+
+
+def test_repeated_kernel_runs_of_one_generator_do_not_share_their_results():
+    # the loop's start tensors are made once per batch size and reused
+    gen, theta0 = generator("fig8a")
+    first = kernel_run(gen, theta0)
+    kept = {k: v.clone() for k, v in first.data.items()}
+    second = kernel_run(gen, theta0 * 0.9)
+    assert not torch.equal(second.final("theta"), first.final("theta"))  # another motion
+    assert all(torch.equal(kept[k], first.data[k]) for k in kept)
+    assert torch.equal(kernel_run(gen, theta0).data["theta"], first.data["theta"])

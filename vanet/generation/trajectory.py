@@ -60,6 +60,9 @@ class Fields(Mapping[str, torch.Tensor]):
     def __len__(self) -> int:
         return len(self.layout)
 
+    def __repr__(self) -> str:
+        return f"Fields({len(self.rows)} rows: {', '.join(self.layout)})"
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Trajectory:
