@@ -89,7 +89,8 @@ class Trajectory:
     and kept: they cost B T rows; :meth:`final` and :meth:`element` do not).
 
     Attributes:
-        data: The rows by name, element after element.
+        data: The rows by name, element after element (from a compiled loop a :class:`Fields`:
+            each field a view of the packed rows' columns).
         counts: (B,) rows of each element.
         steps: (B,) accepted steps of each element.
         status: How each element ended.
