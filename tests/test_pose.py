@@ -7,9 +7,12 @@ import math
 import numpy as np
 import pytest
 import torch
+from conftest import CONFIGS
 from iiwa_reference import benchmark_goals, reference_frames, within_limits
 from scipy.spatial.transform import Rotation
 
+from vanet.app.config import load_config
+from vanet.app.recipes.generate_recipe import GenerateConfig, build
 from vanet.arms import rotations as so3
 from vanet.arms.chain import ChainArm
 from vanet.arms.virtual import VirtualPoint
@@ -328,3 +331,48 @@ def test_kept_residuals_leave_the_motion_unchanged(iiwa_pose):
         torch.testing.assert_close(
             getattr(runs[0], name), getattr(runs[1], name), rtol=0, atol=1e-12, equal_nan=True
         )
+
+
+def test_the_shipped_pose_configs_hold_ends_where_its_elbow_moves_least(iiwa_pose):
+    """configs/iiwa14_pose.yaml (the paper's weighted sum, beyond the paper's planar arms): the
+    flange's pose goal takes 6 of the 7 joints, the elbow's hold (a preference) picks the swivel
+    that is left. Its end is the best achievable to within the config's solver.tol (1 mm): the
+    least elbow displacement of any posture at the goal pose within the limits (SLSQP, scipy,
+    from θ(0), the posture vanet ended at and three random ones). Measured: 0.08 mm above it
+    (0.01 mm at hold weight 1, 0.12 mm at 0.001: the posture term θ(0) − θ (4) alone nearly picks
+    this swivel, so the priority composition, the recommendation for holds, is not needed here)."""
+    from scipy.optimize import minimize
+
+    cfg = load_config(CONFIGS / "iiwa14_pose.yaml", GenerateConfig)
+    gen, theta0 = build(cfg)
+    traj = gen.run(theta0)
+    assert traj.status == (Status.CONVERGED,)
+    elbow, flange = cfg.virtual_points()
+    start = iiwa_pose.points(theta0.reshape(1, 7), [elbow])[0, 0, :3]
+    goal = traj.final("targets")[0, 1]  # (p*, φ*): the flange's goal pose
+    goal_r = Rotation.from_rotvec(goal[3:].numpy())
+
+    def moved(th):
+        x = iiwa_pose.points(torch.from_numpy(th)[None], [elbow])[0, 0, :3]
+        return float((x - start).norm())
+
+    def off_the_goal(th):  # the flange's position error [m] and rotation error [rad] (6,)
+        x = iiwa_pose.points(torch.from_numpy(th)[None], [flange])[0, 0].numpy()
+        rot = (goal_r.inv() * Rotation.from_rotvec(x[3:])).as_rotvec()
+        return np.concatenate((x[:3] - goal[:3].numpy(), rot))
+
+    lims = iiwa_pose.limits().numpy()
+    rng = np.random.default_rng(0)
+    starts = [theta0.reshape(7).numpy(), traj.final("theta")[0].numpy()]
+    starts += [lims[:, 0] + (lims[:, 1] - lims[:, 0]) * rng.random(7) for _ in range(3)]
+    best = math.inf
+    for x0 in starts:
+        res = minimize(
+            lambda th: moved(th) ** 2, x0, method="SLSQP", bounds=lims,
+            constraints=[{"type": "eq", "fun": off_the_goal}],
+            options={"maxiter": 300, "ftol": 1e-12},
+        )  # fmt: skip
+        if np.abs(off_the_goal(res.x)).max() < 1e-6:
+            best = min(best, moved(res.x))
+    assert math.isfinite(best)
+    assert moved(traj.final("theta")[0].numpy()) <= best + cfg.generation.solver.tol
