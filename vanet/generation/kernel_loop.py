@@ -11,7 +11,6 @@ is assembled once, at the end, in the eager record's layout.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import torch
@@ -270,13 +269,6 @@ class Rows:
         return Trajectory(data, counts, steps.clone(), status, arrival.clone(), backend, reason)
 
 
-def _fields(rows: torch.Tensor, layout: dict[str, tuple[int, ...]]) -> dict[str, torch.Tensor]:
-    """The fields of rows (R, F) in ``layout``."""
-    parts = rows.split([math.prod(shape) for shape in layout.values()], 1)
-    return {name: x if len(shape) == 1 else x.reshape(-1, *shape)  # (R, k) is (R, k) already
-            for (name, shape), x in zip(layout.items(), parts)}  # fmt: skip
-
-
 def to_record(spec: FlowSpec, rows: torch.Tensor) -> torch.Tensor:
     """The kernel's rows (R, F) in the record's layout.
 
@@ -285,7 +277,7 @@ def to_record(spec: FlowSpec, rows: torch.Tensor) -> torch.Tensor:
     """
     if spec.kinematics != "pose":
         return rows
-    data = _fields(rows, shapes(spec))
+    data = dict(Fields(rows, shapes(spec)))
     points = data["points"]
     phi = rotations.log(points[..., 3:].unflatten(-1, (3, 3)))
     data["points"] = torch.cat((points[..., :3], phi), -1)
