@@ -28,6 +28,7 @@ from vanet.errors import ConfigError, VanetError
 from vanet.generation.kernel_spec import spec_of
 from vanet.generation.stop_rule import verdict
 from vanet.kernels import cache
+from vanet.kernels.flow_columns import BATCH_AXIS, to_kernel
 from vanet.kernels.flow_kernel import build
 from vanet.kernels.flow_spec import FlowSpec
 
@@ -51,8 +52,8 @@ cache.source_digest(MODULES)  # their sources as imported (above), for every key
 #: call: 26 µs at B = 1 for the planar arm against 12 µs; one group of the whole iteration, 4096,
 #: compiles the pose kernel into slower code: 114 µs against 44 µs; benchmarks/results/generation.md).
 OPTIONS = {"max_fusion_size": 512}
-#: Every input of the kernel has the batch on its first axis (dynamic).
-BATCHED = (True,) * 12
+#: Every input of the kernel has the batch on its last axis (dynamic; flow_columns.BATCH_AXIS).
+BATCHED = (BATCH_AXIS,) * 12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,10 +167,13 @@ def switched(choice: Choice, like: torch.Tensor) -> Choice:
 
 
 def examples(spec: FlowSpec, like: torch.Tensor, rows: int = 2) -> list[torch.Tensor]:
-    """Inputs of the kernel's shapes and dtypes, ``rows`` elements (>= 2 for a dynamic batch)."""
+    """Inputs of the kernel's shapes and dtypes, ``rows`` elements (>= 2 for a dynamic batch).
+
+    In the kernel's layout (the batch last, :func:`~vanet.kernels.flow_columns.to_kernel`).
+    """
     m, n, l, r = spec.m, spec.n, spec.l, rows
     steps = torch.zeros(r, dtype=torch.int64, device=like.device)
-    return [
+    batch_first = [
         like.new_zeros(r, m + n),
         like.new_zeros(r),
         like.new_zeros(r),
@@ -183,3 +187,4 @@ def examples(spec: FlowSpec, like: torch.Tensor, rows: int = 2) -> list[torch.Te
         like.new_ones(r, n, l),
         like.new_ones(r, n),
     ]
+    return [to_kernel(t) for t in batch_first]

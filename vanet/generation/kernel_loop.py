@@ -19,6 +19,7 @@ from vanet.arms import rotations
 from vanet.generation.kernel_spec import inputs
 from vanet.generation.solver import CODES, RUNNING
 from vanet.generation.trajectory import Fields, Recorder, Trajectory
+from vanet.kernels.flow_columns import to_kernel
 from vanet.kernels.flow_spec import FlowSpec
 from vanet.planning.planners import HoldPlanner
 from vanet.progress import bar as progress_bar
@@ -65,9 +66,10 @@ def run(generator: Any, kernel, spec: FlowSpec, theta0, lambda0, progress: bool,
     group = generator.groups[0]
     if any(isinstance(pl, HoldPlanner) for pl in group.planners):
         group.reset(group.kinematics(generator.motion.output(y[:, : spec.m])).points)
-    state = [y, *_start(b, theta0)]
+    state = [to_kernel(y), *_start(b, theta0)]
     ids = state[-1]
     fixed_inputs = [theta0, (~fixed).to(theta0.dtype), *inputs(group, b, theta0)]
+    fixed_inputs = [to_kernel(t) for t in fixed_inputs]
     rows = Rows(generator.solver.record, b, spec)
     return _drive(kernel, spec, ids, state[:-1], fixed_inputs, rows, None, progress, compact)
 
@@ -110,7 +112,8 @@ def resume(generator: Any, kernel, spec: FlowSpec, eager: Any, progress: bool, c
     group = generator.groups[0]
     state = [batch.y, batch.s, batch.h, batch.steps, batch.code, batch.fresh, batch.arrival]
     planned = [t.index_select(0, batch.ids) for t in inputs(group, b, theta0)]
-    fixed_inputs = [theta0, batch.free, *planned]
+    state = [to_kernel(t) for t in state]
+    fixed_inputs = [to_kernel(t) for t in (theta0, batch.free, *planned)]
     rows = Rows(generator.solver.record, b, spec)
     rows.seed(eager.record)
     whole = [eager.steps, eager.codes, eager.arrival]
@@ -125,10 +128,8 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
     compacted). Where the set was never compacted, what is returned is the kernel's last
     outputs, which its next call may overwrite: read them first.
     """
-    # The kernel reads its inputs as dense row-major arrays (no strides are checked): an
-    # expanded θ(0) (stride 0 over the batch) is copied out first.
-    state = [t.contiguous() for t in state]
-    fixed_inputs = [t.contiguous() for t in fixed_inputs]
+    # The kernel reads its inputs (the batch last, flow_columns.to_kernel) as dense row-major
+    # arrays: no strides are checked.
     b = len(ids) if whole is None else whole[0].shape[0]
     # A batch counts its goals done (a total, hence the time left); one motion its iterations.
     bar = progress_bar(
@@ -155,8 +156,8 @@ def _drive(kernel, spec, ids, state, fixed_inputs, rows, whole, progress, compac
                 keep = (state[4] == RUNNING).nonzero()[:, 0]
                 ids = ids.index_select(0, keep)
                 width = len(ids)
-                state = [t.index_select(0, keep) for t in state]
-                fixed_inputs = [t.index_select(0, keep) for t in fixed_inputs]
+                state = [t.index_select(-1, keep) for t in state]
+                fixed_inputs = [t.index_select(-1, keep) for t in fixed_inputs]
     finally:
         bar.close()
     if whole is None:  # the whole batch, in order (never compacted)
@@ -182,9 +183,9 @@ class Rows:
         self.parts: list[list] = []
 
     def add(self, ids: torch.Tensor, rows: torch.Tensor) -> None:
-        """The kernel's rows (K, W, F + 1) of K iterations of the elements ``ids`` (W,).
+        """The kernel's rows (K, F + 1, W) of K iterations of the elements ``ids`` (W,).
 
-        Each is recorded where its last column is 1 (:mod:`vanet.kernels.flow_kernel`).
+        Each is recorded where its last field is 1 (:mod:`vanet.kernels.flow_kernel`).
         """
         last = self.parts[-1] if self.parts else None
         if last is not None and last[3] and last[0] is ids:
@@ -200,7 +201,8 @@ class Rows:
         out = []
         for ids, recorded, blocks, kernel in self.parts:
             x = blocks[0] if len(blocks) == 1 else torch.cat(blocks)
-            if recorded is None:  # a kernel's: its flags are the last column
+            if recorded is None:  # a kernel's (K, F + 1, W): its flags are the last field
+                x = x.transpose(1, 2)
                 recorded, x = x[..., -1].to(torch.bool), x[..., :-1]  # 0 or 1
             out.append((ids, recorded, x, kernel))
         return out

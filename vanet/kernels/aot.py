@@ -25,7 +25,7 @@ STACK_OPTION = "aot_inductor.allow_stack_allocation"
 def package(
     function: Callable[..., Sequence[torch.Tensor]],
     example_inputs: Sequence[torch.Tensor],
-    dynamic: Sequence[bool],
+    dynamic: Sequence[bool | int | None],
     options: Mapping[str, Any],
     path: Path,
 ) -> dict[str, float]:
@@ -34,8 +34,9 @@ def package(
     Args:
         function: ``(*tensors) -> sequence of tensors``, pure (nothing captured but constants).
         example_inputs: Inputs of the shapes, dtypes and device it will be called with.
-        dynamic: Per input, whether its first axis is a dynamic batch (>= 1 rows; the examples
-            need at least two there); empty: every shape static.
+        dynamic: Per input, its dynamic batch axis (>= 1 rows; the examples need at least two
+            there): True the first, an int that axis (negative from the last), False or None
+            none; empty: every shape static.
         options: inductor's options (``inductor_configs``); :data:`STACK_OPTION` selects the
             C++ wrapper that keeps temporaries on the stack.
         path: Where the package is written.
@@ -53,16 +54,26 @@ def package(
             return tuple(function(*inputs))
 
     shapes = None
-    if any(dynamic):
+    if any(batch_axis(d) is not None for d in dynamic):
         rows = torch.export.Dim("batch", min=1)
-        axes = tuple({0: rows} if d else None for d in dynamic)
-        shapes = (axes + (None,) * (len(example_inputs) - len(axes)),)
+        axes = []
+        for d, t in zip(dynamic, example_inputs):
+            axis = batch_axis(d)
+            axes.append(None if axis is None else {axis % t.ndim: rows})
+        shapes = (tuple(axes) + (None,) * (len(example_inputs) - len(axes)),)
     wall, cpu = time.perf_counter(), _cpu_seconds()
     _cpu_wrapper(bool(options.get(STACK_OPTION)))
     with torch.inference_mode(False):
         program = torch.export.export(Wrapped(), tuple(example_inputs), dynamic_shapes=shapes)
         aoti_compile_and_package(program, package_path=str(path), inductor_configs=dict(options))
     return {"wall_seconds": time.perf_counter() - wall, "cpu_seconds": _cpu_seconds() - cpu}
+
+
+def batch_axis(batched: bool | int | None) -> int | None:
+    """An input's batch axis from its ``batched`` entry: True the first, an int that one."""
+    if batched is None or batched is False:
+        return None
+    return 0 if batched is True else int(batched)
 
 
 def _cpu_wrapper(stack: bool) -> None:

@@ -132,7 +132,7 @@ def _path(digest: str) -> Path:
     return cache_dir() / f"{digest}{_ARTEFACT}"
 
 
-def lookup(key: KernelKey, batched: Sequence[bool] = ()) -> Kernel | None:
+def lookup(key: KernelKey, batched: Sequence[bool | int] = ()) -> Kernel | None:
     """The kernel of ``key`` if this process has it or the cache directory holds it; never compiles."""
     digest = key.digest(batched)
     if digest in _MEMO:
@@ -151,7 +151,7 @@ def lookup(key: KernelKey, batched: Sequence[bool] = ()) -> Kernel | None:
 
 
 def find(
-    key: KernelKey, rows: int, batched: Sequence[bool] = (), exact: bool = False
+    key: KernelKey, rows: int, batched: Sequence[bool | int] = (), exact: bool = False
 ) -> tuple[KernelKey, Kernel | None]:
     """The key a run of ``rows`` rows compiles (:func:`for_rows`), and the cached kernel serving it.
 
@@ -177,7 +177,7 @@ def compiled(
     key: KernelKey,
     function: Callable[..., tuple[torch.Tensor, ...]],
     example_inputs: Sequence[torch.Tensor],
-    batched: Sequence[bool] = (),
+    batched: Sequence[bool | int] = (),
 ) -> Kernel:
     """The kernel of ``key``: from this process's memo, else the cache directory, else compiled now.
 
@@ -186,8 +186,9 @@ def compiled(
         function: The pure tensor function ``(*tensors) -> tuple of tensors``.
         example_inputs: Inputs of the shapes, dtypes and device it will be called with (for a
             batch bucket, ``key.batch`` rows in the batched ones).
-        batched: Per input, whether its first axis is the batch: with ``key.batch`` None, that
-            axis is dynamic (any number of rows >= 1; give at least two rows in the examples).
+        batched: Per input, its batch axis (True: the first; an int: that axis; False: none):
+            with ``key.batch`` None, that axis is dynamic (any number of rows >= 1; give at least
+            two rows in the examples).
 
     Raises:
         VanetError: Exporting or compiling failed (a missing C++ compiler, an unsupported
@@ -200,7 +201,7 @@ def compiled(
     description = key.description(batched)
 
     def produce(path: Path) -> dict[str, Any]:
-        dynamic = key.batch is None and any(batched)
+        dynamic = key.batch is None and any(aot.batch_axis(b) is not None for b in batched)
         log.info("kernel %s: compiling (%s)", key.name, path.name)
         try:
             cost = aot.package(

@@ -8,6 +8,11 @@ one long sequence of elementwise operations on (W,) tensors, which it fuses into
 the batch, with no library call for the small matrices (the m × m factorisation is unrolled here).
 
 Matrices are nested lists (rows of columns), vectors are lists.
+
+A kernel's tensors have the batch on their last axis (:data:`BATCH_AXIS`): a (k, W) input is k
+contiguous columns, so that the compiler's loops over the batch read and write contiguous memory,
+which it vectorizes (with the batch first, every column is strided and inductor keeps the loops
+scalar: 1.4-1.7× slower per iteration at W = 1024, benchmarks/results/generation_kernels.md).
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ import torch
 
 #: A column (W,) or a constant shared by the batch.
 Num = torch.Tensor | float
+#: The axis of a kernel's inputs and outputs that holds the batch.
+BATCH_AXIS = -1
 
 
 def _const(x: Num) -> bool:
@@ -99,14 +106,24 @@ def as_column(x: Num, like: torch.Tensor) -> torch.Tensor:
     return torch.full_like(like, float(x))
 
 
+def to_kernel(t: torch.Tensor) -> torch.Tensor:
+    """A batch-first tensor (W, ...) in a kernel's layout (..., W), contiguous."""
+    return (t.movedim(0, -1) if t.ndim > 1 else t).contiguous()
+
+
+def from_kernel(t: torch.Tensor) -> torch.Tensor:
+    """A kernel's (..., W) tensor batch-first (W, ...) (a view)."""
+    return t.movedim(-1, 0) if t.ndim > 1 else t
+
+
 def columns(t: torch.Tensor) -> list[torch.Tensor]:
-    """The columns of a (W, k) tensor."""
-    return list(t.unbind(-1))
+    """The k columns (W,) of a (k, W) tensor (the batch on the last axis, :data:`BATCH_AXIS`)."""
+    return list(t.unbind(0))
 
 
 def stack(cols: Sequence[Num], like: torch.Tensor) -> torch.Tensor:
-    """Columns (constants broadcast) as a (W, k) tensor."""
-    return torch.stack([as_column(c, like) for c in cols], -1)
+    """Columns (constants broadcast) as a (k, W) tensor (the batch on the last axis)."""
+    return torch.stack([as_column(c, like) for c in cols], 0)
 
 
 # -- small symmetric positive-definite systems -------------------------------------------------

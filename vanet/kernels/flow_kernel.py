@@ -9,15 +9,16 @@ integrator's margin), the local error is within the path tolerance, the state is
 ``chunk(y, s, h, steps, code, fresh, arrival, theta0, free, anchors, weights, floors)`` ->
 ``(y, s, h, steps, code, fresh, arrival, rows, moving)``
 
-with the working set's W elements: y (W, m + n) the state (u, Λ), s and h (W,), steps and code
-(W,) int64, fresh (W,) bool (the state is not recorded yet), arrival (W,) (the first s with every
-required point at its target, nan before), θ(0) and free (W, m), the planners' anchors
-(W, n, :attr:`FlowSpec.anchor_width`), weights (W, n, l) and floors (W, n). ``rows`` (K, W, F + 1)
-are the record rows of the K iterations (the fields of :data:`vanet.generation.FIELDS`, the points
-:attr:`FlowSpec.point_width` wide) and, last, 1 where the row is recorded (the state is new), else
-0 (one output, so a loop that must copy what it keeps copies once a call); ``moving`` () the
-number of elements that tried a step in the last iteration (0: every element has stopped and its
-last state is recorded).
+with the working set's W elements on the last axis of every tensor
+(:data:`~vanet.kernels.flow_columns.BATCH_AXIS`): y (m + n, W) the state (u, Λ), s and h (W,),
+steps and code (W,) int64, fresh (W,) bool (the state is not recorded yet), arrival (W,) (the
+first s with every required point at its target, nan before), θ(0) and free (m, W), the
+planners' anchors (n, :attr:`FlowSpec.anchor_width`, W), weights (n, l, W) and floors (n, W).
+``rows`` (K, F + 1, W) are the record rows of the K iterations (the fields of
+:data:`vanet.generation.FIELDS`, the points :attr:`FlowSpec.point_width` wide) and, last, 1 where
+the row is recorded (the state is new), else 0 (one output, so a loop that must copy what it
+keeps copies once a call); ``moving`` () the number of elements that tried a step in the last
+iteration (0: every element has stopped and its last state is recorded).
 
 An element that has stopped keeps its state (it tries steps of size 0, never accepted), so running
 a chunk past the end changes nothing. The kinematics are computed at the state once per chunk and
@@ -61,8 +62,8 @@ def _fixed(spec: FlowSpec, theta0, free, anchors, weights, floors) -> _Fixed:
     return _Fixed(
         col.columns(theta0),
         col.columns(free),
-        [[anchors[:, i, c] for c in range(anchors.shape[-1])] for i in range(n)],
-        [[weights[:, i, c] for c in range(l)] for i in range(n)],
+        [[anchors[i, c] for c in range(anchors.shape[1])] for i in range(n)],
+        [[weights[i, c] for c in range(l)] for i in range(n)],
         col.columns(floors),
     )
 
@@ -84,7 +85,7 @@ def _iterate(
     """One iteration (module docstring); ``last``: the chunk's last (its kinematics not kept).
 
     Returns:
-        The new (kin, ys, s, h, steps, code, fresh, arrival), the record row (W, F + 1) of the
+        The new (kin, ys, s, h, steps, code, fresh, arrival), the record row (F + 1, W) of the
         state it started from (its last column: 1 where that state is new, to be recorded), and
         the elements that tried a step.
     """
@@ -157,7 +158,7 @@ def build(spec: FlowSpec, judge: Verdict) -> Callable[..., tuple[torch.Tensor, .
             )
             rows.append(row)
         return (
-            torch.stack(ys, -1), s, h, steps, code, fresh, arrival, torch.stack(rows), act.sum(),
+            torch.stack(ys), s, h, steps, code, fresh, arrival, torch.stack(rows), act.sum(),
         )  # fmt: skip
 
     return chunk

@@ -131,7 +131,7 @@ class KernelKey:
     modules: tuple[str, ...] = ()
     options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
-    def description(self, batched: Sequence[bool] = ()) -> dict[str, Any]:
+    def description(self, batched: Sequence[bool | int] = ()) -> dict[str, Any]:
         """Everything the key stands for, as JSON-able values (the sidecar's ``key``)."""
         return {
             "format": FORMAT,
@@ -140,14 +140,15 @@ class KernelKey:
             "dtype": str(self.dtype).removeprefix("torch."),
             "device": self.device,
             "batch": "dynamic" if self.batch is None else self.batch,
-            "batched": [bool(b) for b in batched],
+            # True: the first axis (the form of the earlier keys); an int: that axis
+            "batched": [b if type(b) is int else bool(b) for b in batched],
             "options": json.loads(json.dumps(self.options, sort_keys=True)),
             "torch": torch.__version__,
             "platform": _platform() if self.device == "cpu" else {"machine": platform.machine()},
             "sources": source_digest(self.modules) if self.modules else "",
         }
 
-    def digest(self, batched: Sequence[bool] = ()) -> str:
+    def digest(self, batched: Sequence[bool | int] = ()) -> str:
         """The file name stem of this key's package: a digest of :meth:`description`."""
         text = json.dumps(self.description(batched), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:DIGEST_CHARS]
