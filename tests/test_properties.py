@@ -192,10 +192,13 @@ def test_networks_batched_equal_looped(theta):
 def test_generation_batched_equals_looped(reach):
     """Bitwise: the motion to each goal of a batch is the motion to that goal alone (each
     element has its own step size and stops on its own). The goals are the end-effector's
-    positions at random postures, so reachable."""
+    positions at random postures, so reachable. The eager loop, the reference: under ``auto`` a
+    batch may run on the batch kernel and one goal on the single-row kernel, whose sin and cos
+    differ in the last bit (vectorized against libm's; tests/test_flow_compiled.py holds those
+    to the eager loop's response to rounding)."""
     goals = torch.cat([ARM.points(th, [EE])[:, 0] for th in reach])
     planner = [vanet.GoalPlanner((-0.2, 0.6))]
-    solver = vanet.SolverConfig(lambda0=10.0)
+    solver = vanet.SolverConfig(lambda0=10.0, backend="eager")
     batch = vanet.generate(ARM, [EE], planner, [0.3] * 5, goals=goals, solver=solver)
     for b in range(goals.shape[0]):
         alone = vanet.generate(ARM, [EE], planner, [0.3] * 5, goals=goals[b : b + 1], solver=solver)
