@@ -372,6 +372,7 @@ def test_the_shipped_pose_configs_hold_ends_where_its_elbow_moves_least(iiwa_pos
             constraints=[{"type": "eq", "fun": off_the_goal}],
             options={"maxiter": 300, "ftol": 1e-12},
         )  # fmt: skip
+        # an answer counts only at the goal pose: 1 µm and 1 µrad, far inside the 1 mm compared
         if np.abs(off_the_goal(res.x)).max() < 1e-6:
             best = min(best, moved(res.x))
     assert math.isfinite(best)

@@ -111,11 +111,6 @@ def to_kernel(t: torch.Tensor) -> torch.Tensor:
     return (t.movedim(0, -1) if t.ndim > 1 else t).contiguous()
 
 
-def from_kernel(t: torch.Tensor) -> torch.Tensor:
-    """A kernel's (..., W) tensor batch-first (W, ...) (a view)."""
-    return t.movedim(-1, 0) if t.ndim > 1 else t
-
-
 def columns(t: torch.Tensor) -> list[torch.Tensor]:
     """The k columns (W,) of a (k, W) tensor (the batch on the last axis, :data:`BATCH_AXIS`)."""
     return list(t.unbind(0))
