@@ -280,8 +280,13 @@ class _Loop:
         return ahead.clamp_max(self.t_final)
 
 
+#: The samples evaluated per call in :func:`_result`: large enough that torch's per-call cost is
+#: small, small enough that the evaluation's temporaries stay in the CPU's cache.
+RESULT_CHUNK = 8192
+
+
 def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor, plan: Plan) -> ControlBatch:
-    """Evaluate every sample in one batched call and lay the runs side by side."""
+    """Evaluate the samples (:data:`RESULT_CHUNK` at a time) and lay the runs side by side."""
     b = theta0.shape[0]
     rows = torch.cat([r for r, _, _ in loop.samples])
     order = torch.sort(rows, stable=True).indices  # by run, in time within each run
@@ -290,10 +295,35 @@ def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor, plan: Pla
     ys = torch.cat([y for _, _, y in loop.samples])[order]
     counts = torch.bincount(rows, minlength=b)
     slot = torch.arange(len(rows)) - (torch.cumsum(counts, 0) - counts)[rows]  # index in its run
+    span = int(counts.max())
+    fields: dict[str, torch.Tensor] = {}
+    for start in range(0, len(rows), RESULT_CHUNK):
+        part = slice(start, start + RESULT_CHUNK)
+        values = _values(controller, rows[part], t[part], ys[part], theta0)
+        for name in SAMPLED:
+            v = values[name]
+            if name not in fields:
+                fields[name] = torch.full((b, span, *v.shape[1:]), math.nan, dtype=v.dtype)
+            fields[name][rows[part], slot[part]] = v
+    targets = controller.subsystems.targets.expand(b, -1, -1)
+    status = tuple(s if s is not None else Status.TIME_CAP for s in loop.status)
+    return ControlBatch(
+        fields, targets, counts, status, loop.steps, plan.compile_seconds, plan.backend, plan.note
+    )
+
+
+def _values(
+    controller: Controller,
+    rows: torch.Tensor,
+    t: torch.Tensor,
+    ys: torch.Tensor,
+    theta0: torch.Tensor,
+) -> dict[str, torch.Tensor]:
+    """The sampled fields (:data:`SAMPLED`) at the states ``ys`` (k, d) of the runs ``rows`` (k,)."""
     theta, dtheta, q = controller.split(ys)
     st: ControlState = controller.select(rows).evaluate(theta, dtheta, q)
     arm = controller.dynamics.arm
-    values = {
+    return {
         "t": t,
         "theta": theta,
         "dtheta": dtheta,
@@ -313,18 +343,6 @@ def _result(controller: Controller, loop: _Loop, theta0: torch.Tensor, plan: Pla
         "displacement": joint_displacement(theta, theta0[rows]),
         "manipulability": manipulability(arm, theta),
     }
-    span = int(counts.max())
-    fields = {}
-    for name in SAMPLED:
-        v = values[name]
-        out = torch.full((b, span, *v.shape[1:]), math.nan, dtype=v.dtype)
-        out[rows, slot] = v
-        fields[name] = out
-    targets = controller.subsystems.targets.expand(b, -1, -1)
-    status = tuple(s if s is not None else Status.TIME_CAP for s in loop.status)
-    return ControlBatch(
-        fields, targets, counts, status, loop.steps, plan.compile_seconds, plan.backend, plan.note
-    )
 
 
 __all__ = ["simulate", "simulate_batch"]
