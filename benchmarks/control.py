@@ -191,7 +191,8 @@ def step_costs(name: str, rows: int, repeats: int, single: bool = False) -> tupl
         loop = _Loop(ctl, integrator, 1e9, 1e9, y)
         loop.t_sample[:] = 1e9
         start = (loop.t, loop.y, loop.h, loop.slope, loop.fresh)
-        inputs = [loop.t, loop.y, loop.h, ctl.rhs(loop.t, loop.y), loop.t_sample, loop.steps,
+        columns = loop.y.T.contiguous(), ctl.rhs(loop.t, loop.y).T.contiguous()  # runs as columns
+        inputs = [loop.t, columns[0], loop.h, columns[1], loop.t_sample, loop.steps,
                   *gains(ctl, rows, y), torch.tensor([1e9, 1e9, 1e-4, 1e-4, 1e-3], dtype=y.dtype)]  # fmt: skip
 
         def eager_step() -> None:  # every repeat the same first step (the loop replaces its state)

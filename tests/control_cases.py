@@ -43,7 +43,7 @@ def random_states(
 
 
 def attempt_inputs(cfg, controller, y):
-    """The kernel's inputs for one attempt from the states ``y`` (no sample due)."""
+    """The kernel's inputs for one attempt from the states ``y`` (B, d) (no sample due), as columns."""
     b = y.shape[0]
     c = cfg.control
     settings = torch.tensor(
@@ -52,8 +52,8 @@ def attempt_inputs(cfg, controller, y):
     slope = controller.rhs(None, y)
     h = torch.full((b,), 2e-4, dtype=F64)
     far = torch.full((b,), 1e9, dtype=F64)
-    return (torch.zeros(b, dtype=F64), y, h, slope, far, torch.zeros(b, dtype=torch.long),
-            *gains(controller, b, y), settings)  # fmt: skip
+    return (torch.zeros(b, dtype=F64), y.T.contiguous(), h, slope.T.contiguous(), far,
+            torch.zeros(b, dtype=torch.long), *gains(controller, b, y), settings)  # fmt: skip
 
 
 class Nudged(Controller):

@@ -197,9 +197,11 @@ def test_the_compiled_right_hand_side_equals_the_controllers(name):
     y = random_states(controller, theta0.expand(4, -1), q0.expand(4))
     g = gains(controller, 4, y)
     key = cache.KernelKey("control.rhs", s.description(), torch.float64, "cpu", None, MODULES)
-    kernel = cache.compiled(key, lambda y, *g: (rhs(s, y, Gains(*g)),), [y, *g], (True,) * 7)
+    kernel = cache.compiled(
+        key, lambda y, *g: (rhs(s, y, Gains(*g)),), [y.T.contiguous(), *g], (-1,) * 7
+    )
     with torch.inference_mode():
-        got, want = kernel(y, *g)[0], controller.rhs(None, y)
+        got, want = kernel(y.T.contiguous(), *g)[0].T, controller.rhs(None, y)
     assert got.dtype == torch.float64
     m = theta0.shape[-1]
     acc = slice(m, 2 * m)

@@ -53,7 +53,7 @@ def test_the_kernels_right_hand_side_equals_the_controllers(name, overrides):
         y[:, 0] = 3.4  # joint 1 beyond its limit π: the stops push
     with torch.inference_mode():
         want = controller.rhs(None, y)
-        got = rhs(s, y, Gains(*gains(controller, y.shape[0], y)))
+        got = rhs(s, y.T, Gains(*gains(controller, y.shape[0], y))).T  # the kernel's columns
     # the issue's bar, 1e-12: the same formulas, mostly in the same order (~1e-16 per
     # operation), amplified in θ̈ = M⁻¹(...) by cond(M): ~60 (fig12), ~1.5e3 (fig14), ~5e3
     # (iiwa14), so 1e-12 holds only while the solve's rounding stays well below its bound
@@ -72,7 +72,7 @@ def test_one_kernel_step_equals_the_integrators_attempt(name, overrides):
     with torch.inference_mode():
         args = attempt_inputs(cfg, controller, y)
         t, y_new, h_next, _, _, steps, code, _ = step_function(s)(*args)
-        slope, h = args[3], args[2]
+        y_new, slope, h = y_new.T, args[3].T, args[2]  # the kernel's columns as rows
         jac = controller.jacobian(args[0], y, slope) if integrator.needs_jacobian else None
         want = integrator.attempt(controller.rhs, args[0], y, h, slope, jac)
     ok = want.error <= 1.0
@@ -147,7 +147,7 @@ def test_the_kernel_keeps_float32():
     s = structure_of(controller, cfg.control.integrator.build())
     y = random_states(controller, theta0, q0).float()
     g = [x.float() for x in gains(controller, 1, y)]
-    out = rhs(s, y, Gains(*g))
+    out = rhs(s, y.T, Gains(*g)).T
     assert out.dtype == torch.float32
     want = controller.rhs(None, y.double())
     # float32 arithmetic: ~1e-7 relative per operation, amplified by M⁻¹ (≤ 1e3)
@@ -231,17 +231,21 @@ def test_the_unrolled_solves_equal_torch(m):
     a = torch.randn(4, m, m, generator=gen, dtype=F64)
     spd = a @ a.mT + 0.1 * torch.eye(m, dtype=F64)  # symmetric positive definite, as M is
     b = torch.randn(4, m, generator=gen, dtype=F64)
+
+    def last(x):  # the kernels' layout: the batch last
+        return x.movedim(0, -1)
+
     # condition numbers here are below ~1e4: the solves agree to ~1e-12 relative
     torch.testing.assert_close(
-        cholesky_solve(spd, b),
-        torch.linalg.solve(spd, b),
+        cholesky_solve(last(spd), last(b)),
+        last(torch.linalg.solve(spd, b)),
         atol=1e-10,
         rtol=1e-10,
     )
     if m > 1:
         a[:, 0, 0] = 0.0  # a zero first pivot: only row exchanges solve this one
-    got = (inverse(a) * b[:, None, :]).sum(-1)
-    torch.testing.assert_close(got, torch.linalg.solve(a, b), atol=1e-10, rtol=1e-10)
+    got = (inverse(last(a)) * last(b)[None]).sum(1)
+    torch.testing.assert_close(got, last(torch.linalg.solve(a, b)), atol=1e-10, rtol=1e-10)
 
 
 def test_the_block_solve_equals_the_whole_rosenbrock_system():
@@ -259,9 +263,8 @@ def test_the_block_solve_equals_the_whole_rosenbrock_system():
     r = torch.randn(1, y.shape[1], generator=torch.Generator().manual_seed(3), dtype=F64)
     g = torch.eye(y.shape[1], dtype=F64) * a[:, None, None] - jac
     # the same linear system solved by elimination in another order: cond(G) ~1e4 here
-    torch.testing.assert_close(
-        BlockSolve(jac, a, m).solve(r), torch.linalg.solve(g, r), rtol=1e-10, atol=1e-12
-    )
+    got = BlockSolve(jac.movedim(0, -1), a, m).solve(r.T).T  # the kernels' columns
+    torch.testing.assert_close(got, torch.linalg.solve(g, r), rtol=1e-10, atol=1e-12)
 
 
 def test_auto_compiles_only_when_the_rest_of_the_run_repays_it(monkeypatch, own_cache):

@@ -7,7 +7,9 @@ run's accept/reject, the next step and sample times and the rest test. The host 
 step and acts only when a run reached a sample (it keeps the step's outputs, copied where the
 kernel reuses its output buffers, gathered into samples once at the end) or ended or failed: it
 sets the statuses and drops the runs that ended, so that the kernel (whose batch is dynamic)
-works on the running runs only — the tail of a batch costs what its running runs cost.
+works on the running runs only — the tail of a batch costs what its running runs cost. The
+kernel holds a run's state as a column (its batch last): the runs' rows are turned once at the
+start, and the samples back into rows as they are kept.
 """
 
 from __future__ import annotations
@@ -28,20 +30,25 @@ ENDS = {3: Status.AT_GOAL, 4: Status.AT_REST_ELSEWHERE, 5: Status.TIME_CAP}
 
 
 def gains(controller: Controller, b: int, like: torch.Tensor) -> list[torch.Tensor]:
-    """The kernel's gain inputs for every run of a batch of ``b`` (shared gains repeated)."""
+    """The kernel's gain inputs for every run of a batch of ``b``, the batch last (shared gains repeated).
+
+    As :class:`vanet.kernels.control_rhs.Gains`: targets, weights (n, l, b), damping (m, b),
+    γ_max, α (b,) and θ(0) (m, b).
+    """
     subs, mult = controller.subsystems, controller.multiplier
 
-    def rows(value: Any, ndim: int) -> torch.Tensor:
+    def columns(value: Any, ndim: int) -> torch.Tensor:
         v = torch.as_tensor(value, dtype=like.dtype, device=like.device)
-        return (v.expand(b, *v.shape) if v.ndim == ndim else v).contiguous()
+        v = v.expand(b, *v.shape) if v.ndim == ndim else v  # (b, ...)
+        return v.movedim(0, -1).contiguous()
 
     return [
-        rows(subs.targets, 2),
-        rows(subs.weights, 2),
-        rows(controller.damping, 1),
-        rows(mult.gamma_max, 0),
-        rows(mult.alpha, 0),
-        rows(controller.potential.theta0, 1),
+        columns(subs.targets, 2),
+        columns(subs.weights, 2),
+        columns(controller.damping, 1),
+        columns(mult.gamma_max, 0),
+        columns(mult.alpha, 0),
+        columns(controller.potential.theta0, 1),
     ]
 
 
@@ -63,15 +70,16 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
     """
     ctl: Controller = loop.controller
     rows = loop.running.nonzero()[:, 0]
-    y, t, h = loop.y[rows], loop.t[rows], loop.h[rows]
+    t, h = loop.t[rows], loop.h[rows]
+    y = loop.y[rows].T.contiguous()  # the kernel's layout: a run per column
     if not hands_on_slope(loop.integrator):
         slope = torch.zeros_like(y)  # the kernel computes its own
     elif bool(loop.fresh[rows].all()):
-        slope = loop.slope[rows]
+        slope = loop.slope[rows].T.contiguous()
     else:
-        slope = ctl.select(rows).rhs(t, y)
+        slope = ctl.select(rows).rhs(t, loop.y[rows]).T.contiguous()
     t_sample, steps = loop.t_sample[rows], loop.steps[rows]
-    extra = [g[rows] for g in gains(ctl, loop.y.shape[0], y)]
+    extra = [g[..., rows].contiguous() for g in gains(ctl, loop.y.shape[0], y)]
     settings = torch.tensor(
         [loop.t_final, loop.record_dt, *options.tests], dtype=y.dtype, device=y.device
     )
@@ -86,12 +94,12 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
             if not sampled and not acted:
                 continue
             if copy:
-                samples.append((rows, code.clone(), t.clone(), y.clone()))
+                samples.append((rows, code.clone(), t.clone(), y.T.clone()))
             elif len(rows) <= KEEP_WHOLE:
-                samples.append((rows, code, t, y))
-            else:  # a large batch: only its sampled rows are kept
+                samples.append((rows, code, t, y.T))
+            else:  # a large batch: only its sampled runs are kept
                 hit = code >= 2
-                samples.append((rows[hit], code[hit], t[hit], y[hit]))
+                samples.append((rows[hit], code[hit], t[hit], y[:, hit].T))
             if not acted:
                 continue
             if bool((code < 0).any()):
@@ -104,10 +112,9 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
             keep = ~ended
             if not bool(keep.any()):
                 return
-            rows, t, y, h, slope, t_sample, steps = (
-                v[keep] for v in (rows, t, y, h, slope, t_sample, steps)
-            )
-            extra = [g[keep] for g in extra]
+            rows, t, h, t_sample, steps = (v[keep] for v in (rows, t, h, t_sample, steps))
+            y, slope = y[:, keep].contiguous(), slope[:, keep].contiguous()
+            extra = [g[..., keep].contiguous() for g in extra]
             if options.progress:
                 bar.update(float(t.min()) - bar.n)
     finally:

@@ -118,6 +118,7 @@ class ODEIntegrator:
         h: torch.Tensor,
         slope: torch.Tensor,
         jacobian: torch.Tensor | None = None,
+        state_axis: int = -1,
     ) -> Attempt:
         """Try one step per row: row b from (t_b, y_b) over h_b, on its own (nothing is accepted).
 
@@ -128,9 +129,11 @@ class ODEIntegrator:
             h: (B,) steps [s].
             slope: (B, d) f(t, y).
             jacobian: Unused by explicit methods.
+            state_axis: The axis of ``y``, ``slope`` and f's states that holds a state: -1 as
+                above, 0 for states as columns (d, B) (the compiled kernels' layout).
         """
         tab = self.tableau
-        hh = h[:, None]
+        hh = h[:, None] if state_axis == -1 else h
         k = [slope]
         for c, row in zip(tab.c[1:], tab.a):
             k.append(f(t + c * h, y + _weighted(hh, row, k)))
@@ -140,7 +143,7 @@ class ODEIntegrator:
         if len(tab.e) > len(k):  # the slope at the new state (FSAL)
             k.append(f(t + h, y_new))
         scale = _tolerance(y, y_new, self.atol, self.rtol)
-        error = (_weighted(hh, tab.e, k) / scale).square().mean(-1).sqrt()
+        error = (_weighted(hh, tab.e, k) / scale).square().mean(state_axis).sqrt()
         return Attempt(y_new, error, k[-1] if len(k) > len(tab.b) else None)
 
     def resize(self, h: torch.Tensor, error: torch.Tensor) -> torch.Tensor:
@@ -197,10 +200,17 @@ class Rosenbrock(ODEIntegrator):
         h: torch.Tensor,
         slope: torch.Tensor,
         jacobian: torch.Tensor | None = None,
+        state_axis: int = -1,
     ) -> Attempt:
-        """Try one step per row (as :meth:`ODEIntegrator.attempt`), with J = ∂f/∂y (B, d, d) at y."""
+        """Try one step per row (as :meth:`ODEIntegrator.attempt`), with J = ∂f/∂y (B, d, d) at y.
+
+        States as rows only (``state_axis`` -1): the compiled kernels solve the stages
+        themselves (:func:`vanet.kernels.control_step.rosenbrock_attempt`).
+        """
         if jacobian is None:
             raise VanetError(f"{type(self).__name__} needs the Jacobian df/dy")
+        if state_axis != -1:
+            raise VanetError(f"{type(self).__name__} takes states as rows (state_axis -1)")
         tab = self.rosenbrock
         hh = h[:, None]
         eye = torch.eye(y.shape[-1], dtype=y.dtype, device=y.device)

@@ -12,6 +12,11 @@ fuses the whole step into loops. The formulas are those of the eager reference, 
   as :meth:`vanet.arms.planar.PlanarArm.points_and_jacobian`;
 - a URDF chain: :mod:`vanet.kernels.control_chain`;
 - the joint stops (:class:`~vanet.dynamics.planar_dynamics.JointStops`).
+
+Every batched quantity has the batch on its last axis (θ (m, B), M (m, m, B), ...), and a
+constant a batch axis of one (:func:`constant`): the innermost loop of every fused operation is
+then the loop over the batch, contiguous in memory, which inductor vectorizes (with the batch
+first, the innermost loops would run over the joints, 2 to 7 long, one element at a time).
 """
 
 from __future__ import annotations
@@ -24,12 +29,12 @@ from vanet.kernels.control_structure import ControlStructure
 
 
 class Kinematics(NamedTuple):
-    """The points and their Jacobians at one θ, and what the plant shares with them.
+    """The points and their Jacobians at one θ, and what the plant shares with them (batch last).
 
     Attributes:
-        points: (B, n, l) X_v^i.
-        jacobian: (B, n, l, m) ∂X_v^i/∂θ.
-        frames: The plant's frames at θ (planar: φ (B, m) and the joints (B, m + 1, 2); chain:
+        points: (n, l, B) X_v^i.
+        jacobian: (n, l, m, B) ∂X_v^i/∂θ.
+        frames: The plant's frames at θ (planar: φ (m, B) and the joints (m + 1, 2, B); chain:
             :class:`vanet.kernels.control_chain.Frames`).
     """
 
@@ -39,13 +44,25 @@ class Kinematics(NamedTuple):
 
 
 def constant(values, like: torch.Tensor) -> torch.Tensor:
-    """A constant of the structure (nested Python numbers) in ``like``'s dtype and device."""
-    return torch.tensor(values, dtype=like.dtype, device=like.device)
+    """A constant of the structure (nested Python numbers) in ``like``'s dtype and device.
+
+    Its shape is that of ``values`` and a batch axis of one last, so that it broadcasts against
+    the batch: ``[[1, 2], [3, 4]]`` is (2, 2, 1).
+    """
+    return torch.tensor(values, dtype=like.dtype, device=like.device)[..., None]
 
 
 def times(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """A B over the last two axes as a broadcast sum (no matrix-product call): (..., r, s) (..., s, c)."""
-    return (a[..., :, :, None] * b[..., None, :, :]).sum(-2)
+    """A B over the two axes before the batch, as a broadcast sum (no matrix-product call).
+
+    ``a`` (..., r, s, B), ``b`` (..., s, c, B) -> (..., r, c, B); either may be a constant.
+    """
+    return (a[..., :, :, None, :] * b[..., None, :, :, :]).sum(-3)
+
+
+def transpose(a: torch.Tensor) -> torch.Tensor:
+    """Aᵀ over the two axes before the batch: (..., r, s, B) -> (..., s, r, B)."""
+    return a.transpose(-3, -2)
 
 
 def _lower(m: int) -> list[list[float]]:
@@ -54,25 +71,25 @@ def _lower(m: int) -> list[list[float]]:
 
 
 def planar_kinematics(s: ControlStructure, theta: torch.Tensor) -> Kinematics:
-    """The subsystems' points and Jacobians on a planar arm ((20)-(23)); frames: φ, the joints."""
+    """The subsystems' points and Jacobians on a planar arm ((20)-(23)) at θ (m, B); frames: φ, the joints."""
     m = s.m
-    tri = constant(_lower(m), theta)
-    phi = (tri * theta[:, None, :]).sum(-1)  # (B, m)
-    turn = torch.stack((phi.cos(), phi.sin()), -1)  # (B, m, 2)
+    tri = constant(_lower(m), theta)  # (m, m, 1)
+    phi = (tri * theta[None]).sum(1)  # (m, B)
+    turn = torch.stack((phi.cos(), phi.sin()), 1)  # (m, 2, B)
     seg = constant(s.lengths, theta)[:, None] * turn
-    tips = (tri[None, :, :, None] * seg[:, None, :, :]).sum(2)  # P_1 .. P_m, (B, m, 2)
-    joints = torch.cat((torch.zeros_like(tips[:, :1]), tips), 1)  # P_0 .. P_m
+    tips = (tri[:, :, None] * seg[None]).sum(1)  # P_1 .. P_m, (m, 2, B)
+    joints = torch.cat((torch.zeros_like(tips[:1]), tips), 0)  # P_0 .. P_m
     link = [int(p[0]) - 1 for p in s.points]
-    reach = constant([p[1] * s.lengths[k] for p, k in zip(s.points, link)], theta)  # a l_k, (n,)
+    reach = constant([p[1] * s.lengths[k] for p, k in zip(s.points, link)], theta)  # a l_k, (n, 1)
     index = torch.tensor(link, device=theta.device)
-    x = joints[:, index] + reach[:, None] * turn[:, index]  # (B, n, 2)
-    diff = x[:, :, None, :] - joints[:, None, :-1, :]  # X − P_{j−1}, (B, n, m, 2)
-    moves = constant([[1.0 if j <= k else 0.0 for j in range(m)] for k in link], theta)  # (n, m)
-    rows = [-diff[..., 1] * moves, diff[..., 0] * moves]
+    x = joints[index] + reach[:, None] * turn[index]  # (n, 2, B)
+    diff = x[:, None] - joints[None, :-1]  # X − P_{j−1}, (n, m, 2, B)
+    moves = constant([[1.0 if j <= k else 0.0 for j in range(m)] for k in link], theta)  # (n, m, 1)
+    rows = [-diff[:, :, 1] * moves, diff[:, :, 0] * moves]  # (n, m, B) each
     if s.orientation:
-        x = torch.cat((x, phi[:, index, None]), -1)
+        x = torch.cat((x, phi[index][:, None]), 1)
         rows.append(moves.expand_as(rows[0]))
-    return Kinematics(x, torch.stack(rows, -2), (phi, joints))
+    return Kinematics(x, torch.stack(rows, 1), (phi, joints))
 
 
 def _planar_constants(s: ControlStructure) -> list[list[float]]:
@@ -96,21 +113,21 @@ def _planar_constants(s: ControlStructure) -> list[list[float]]:
 def planar_plant(
     s: ControlStructure, frames: tuple, dtheta: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """M (B, m, m) and h (B, m) of a planar arm at its frames (φ, ...) and θ̇."""
+    """M (m, m, B) and h (m, B) of a planar arm at its frames (φ, ...) and θ̇ (m, B)."""
     phi = frames[0]
     a = constant(_planar_constants(s), phi)
     tri = constant(_lower(s.m), phi)
-    diff = phi[:, :, None] - phi[:, None, :]  # φ_i − φ_j
-    mass = times(tri.T, times(a * diff.cos(), tri))  # Tᵀ (A ∘ cos) T
-    rate = (tri * dtheta[:, None, :]).sum(-1)  # φ̇ = T θ̇
-    h_phi = (a * diff.sin() * (rate * rate)[:, None, :]).sum(-1)
-    return mass, (h_phi[:, :, None] * tri).sum(1)  # Tᵀ h_φ
+    diff = phi[:, None] - phi[None]  # φ_i − φ_j, (m, m, B)
+    mass = times(transpose(tri), times(a * diff.cos(), tri))  # Tᵀ (A ∘ cos) T
+    rate = (tri * dtheta[None]).sum(1)  # φ̇ = T θ̇
+    h_phi = (a * diff.sin() * (rate * rate)[None]).sum(1)
+    return mass, (h_phi[:, None] * tri).sum(0)  # Tᵀ h_φ
 
 
 def stops(
     s: ControlStructure, theta: torch.Tensor, dtheta: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """The stops' torque (B, m) and dissipation −(θ̇ᵀτ + U̇) (B,), or None without stops.
+    """The stops' torque (m, B) and dissipation −(θ̇ᵀτ + U̇) (B,), or None without stops.
 
     Beyond a limit, with penetration p: τ = push · [push p <= 0], push = −(k p + c |p| θ̇).
     Computed everywhere: within the limits p = 0 and τ = 0 exactly.
@@ -123,7 +140,7 @@ def stops(
     p = theta - torch.minimum(torch.maximum(theta, lower), upper)
     push = -(k * p + c * p.abs() * dtheta)
     torque = push * (push * p <= 0)
-    return torque, -((torque + k * p) * dtheta).sum(-1)
+    return torque, -((torque + k * p) * dtheta).sum(0)
 
 
 __all__ = [
@@ -133,4 +150,5 @@ __all__ = [
     "planar_plant",
     "stops",
     "times",
+    "transpose",
 ]

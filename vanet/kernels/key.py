@@ -26,8 +26,13 @@ from vanet.kernels import aot
 
 #: The layout of what the cache stores; part of every key.
 FORMAT = 1
-#: inductor options of a single-row kernel (:func:`for_rows`): temporaries as C++ stack arrays.
-STACK = {aot.STACK_OPTION: True}
+#: The inductor option that vectorizes a loop's remainder (its last elements short of a whole
+#: vector) with masked loads and stores instead of scalar code.
+TAIL_OPTION = "cpp.enable_loop_tail_vec"
+#: inductor options of a single-row kernel (:func:`for_rows`): temporaries as C++ stack arrays,
+#: and the remainders vectorized (its loops run over joints and coordinates, 2 to 12 long: all
+#: remainder), whatever the batch kernel of its key does with them.
+STACK = {aot.STACK_OPTION: True, TAIL_OPTION: True}
 
 #: Hex characters of a package's file name stem (:meth:`KernelKey.digest`).
 DIGEST_CHARS = 24
