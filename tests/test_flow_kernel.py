@@ -214,6 +214,28 @@ def test_auto_hands_a_long_eager_run_over_to_the_kernel_where_it_stands(
     assert again.backend == "compiled" and "from the cache" in again.backend_reason
 
 
+def test_one_elements_kernel_runs_as_many_iterations_a_call_as_its_budget_allows(own_cache):
+    from vanet.generation import flow_backend
+
+    for name, overrides in (
+        ("fig8a", []),
+        ("iiwa14_pose", []),
+        ("fig8a", ["generation.random_goals=3"]),
+    ):
+        gen, theta0 = generator(name, overrides, backend="auto")
+        choice = flow_backend.choose(gen, theta0)  # nothing cached: the key it would compile
+        assert choice.spec is not None and choice.key is not None
+        assert choice.key.structure["chunk"] == choice.spec.chunk
+        if theta0.shape[0] > 1:  # a batch's kernel: one iteration a call
+            assert choice.key.batch is None and choice.spec.chunk == 1
+            continue
+        calls = flow_backend._operations(dataclasses.replace(choice.spec, chunk=1))
+        # as many whole iterations as fit in the budget of torch calls, at least one
+        assert choice.key.batch == 1
+        assert choice.spec.chunk == max(1, flow_backend.CHUNK_OPERATIONS // calls)
+        assert (choice.spec.chunk > 1) == (name == "fig8a")  # ~1,000 calls; the pose ~4,000
+
+
 def test_auto_runs_eager_without_a_cached_kernel_and_says_so(own_cache):
     gen, theta0 = generator("fig9", backend="auto")
     traj = gen.run(theta0)  # far shorter than a compile: never handed over

@@ -20,9 +20,11 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import torch
+from torch.overrides import TorchFunctionMode
 
 from vanet.errors import ConfigError, VanetError
 from vanet.generation.kernel_spec import spec_of
@@ -52,6 +54,15 @@ cache.source_digest(MODULES)  # their sources as imported (above), for every key
 #: call: 26 µs at B = 1 for the planar arm against 12 µs; one group of the whole iteration, 4096,
 #: compiles the pose kernel into slower code: 114 µs against 44 µs; benchmarks/results/generation.md).
 OPTIONS = {"max_fusion_size": 512}
+#: One element's kernel (the single-row kernel) runs as many iterations a call as keep the torch
+#: calls of one call within this many: its cost a call is mostly the host's, ~10 µs, and its
+#: compile grows with the operations it holds (~15-20 s of CPU a thousand). 4,096 is about one
+#: iteration of the pose kernel (iiwa14_pose, 3,913), the largest the shipped configs compile;
+#: fig8a's iteration (977) runs 4 a call, fig8c's (2,330) and iiwa14_generate's (2,128) one
+#: (benchmarks/results/generation_kernels.md).
+CHUNK_OPERATIONS = 4096
+#: The most iterations a call of one element's kernel.
+MAX_CHUNK = 8
 #: Every input of the kernel has the batch on its last axis (dynamic; flow_columns.BATCH_AXIS).
 BATCHED = (BATCH_AXIS,) * 12
 
@@ -113,30 +124,63 @@ _CACHED = "the kernel of this structure, from the cache"
 
 def _choose(generator: Any, theta0: torch.Tensor, wanted: str) -> Choice:
     """:func:`choose` without the generator's memo."""
-    spec = spec_of(generator)
-    if isinstance(spec, str):
+    one = spec_of(generator)  # one iteration a call
+    if isinstance(one, str):
         if wanted == "compiled":
-            raise ConfigError(f"solver.backend: compiled: no kernel covers this run ({spec})")
-        return Choice("eager", reason=f"auto: no kernel covers this run ({spec})")
-    key = cache.KernelKey(
-        name=NAME,
-        structure=spec.describe(),
-        dtype=theta0.dtype,
-        device=theta0.device.type,
-        batch=None,
-        modules=MODULES,
-        options=OPTIONS,
-    )
-    key, found = cache.find(key, theta0.shape[0], BATCHED, exact=wanted == "compiled")
+            raise ConfigError(f"solver.backend: compiled: no kernel covers this run ({one})")
+        return Choice("eager", reason=f"auto: no kernel covers this run ({one})")
+    batch_key, rows = _key(one, theta0), theta0.shape[0]
+    single = cache.for_rows(batch_key, rows) is not batch_key
+    spec = dataclasses.replace(one, chunk=single_row_chunk(one)) if single else one
+    own, found = cache.find(_key(spec, theta0), rows, BATCHED, exact=True)
+    if found is None and single and wanted == "auto":  # a batch's kernel serves one element too
+        found = cache.lookup(batch_key, BATCHED)
+        if found is not None:
+            return Choice("compiled", found, one, batch_key, _CACHED)
     if found is not None:
-        return Choice("compiled", found, spec, key, _CACHED)
-    pending = Choice("eager", None, spec, key, _PENDING, switch=True)
+        return Choice("compiled", found, spec, own, _CACHED)
+    pending = Choice("eager", None, spec, own, _PENDING, switch=True)
     if wanted == "auto":
         return pending
     try:
         return compile_now(pending, theta0, "compiled now")
     except VanetError as exc:
         raise ConfigError(f"solver.backend: compiled: {exc}") from exc
+
+
+def _key(spec: FlowSpec, like: torch.Tensor) -> cache.KernelKey:
+    """The cache key of ``spec``'s kernel of a dynamic batch (:func:`cache.for_rows`: one row's)."""
+    return cache.KernelKey(
+        name=NAME,
+        structure=spec.describe(),
+        dtype=like.dtype,
+        device=like.device.type,
+        batch=None,
+        modules=MODULES,
+        options=OPTIONS,
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _operations(spec: FlowSpec) -> int:
+    """The torch calls one iteration of ``spec``'s kernel makes (run eagerly at W = 2, ~10 ms)."""
+    count = [0]
+
+    class Count(TorchFunctionMode):
+        def __torch_function__(self, func, types, args=(), kwargs=None):
+            count[0] += 1
+            return func(*args, **(kwargs or {}))
+
+    inputs = examples(spec, torch.zeros(2, dtype=torch.float64))
+    with torch.inference_mode(), Count():
+        build(spec, verdict)(*inputs)
+    return count[0]
+
+
+def single_row_chunk(spec: FlowSpec) -> int:
+    """Iterations a call of one element's kernel (:data:`CHUNK_OPERATIONS`' rule), 1 to :data:`MAX_CHUNK`."""
+    per_iteration = _operations(dataclasses.replace(spec, chunk=1))  # a spec is hashable
+    return max(1, min(MAX_CHUNK, CHUNK_OPERATIONS // per_iteration))
 
 
 _PENDING = (
