@@ -54,7 +54,7 @@ from vanet.arms.chain import ASSETS
 from vanet.arms.urdf import planar_urdf
 from vanet.arms.virtual import VirtualPoint
 from vanet.control import ControlBatch, Controller, Multiplier, Subsystems
-from vanet.control.compiled_loop import gains
+from vanet.control.compiled_loop import gains, step_runs
 from vanet.control.potentials import Constant
 from vanet.control.simulation import _Loop
 from vanet.dynamics.chain_dynamics import ChainDynamics
@@ -200,7 +200,9 @@ def step_costs(name: str, rows: int, repeats: int, single: bool = False) -> tupl
             loop.advance()
 
         eager = best_of(eager_step, repeats, rounds=3)
-        compiled = best_of(lambda: kernel(*inputs), repeats, rounds=3)
+        compiled = best_of(
+            lambda: step_runs(kernel, tuple(inputs[:-1]), inputs[-1]), repeats, rounds=3
+        )
     return compiled, eager
 
 
@@ -293,7 +295,8 @@ def kernel_lines(quick: bool) -> list[str]:
         lines += [
             "",
             "One step's CPU time [µs] at batch B, every row running (Fig. 14(a)'s loop, dopri5):",
-            "the compiled kernel's call and the eager loop's step; per row in brackets.",
+            "the compiled loop's kernel call (in slices of 4,096 runs beyond) and the eager loop's",
+            "step; per row in brackets.",
             "",
             "| B | compiled | eager | speed-up |",
             "|---:|---:|---:|---:|",

@@ -298,6 +298,23 @@ def test_a_large_batch_keeps_only_its_sampled_rows(monkeypatch):
         assert torch.equal(getattr(gathered, key).nan_to_num(), getattr(whole, key).nan_to_num())
 
 
+def test_a_batch_stepped_in_slices_takes_the_steps_of_one_call(monkeypatch):
+    from vanet.control import compiled_loop
+
+    cfg = load_config(CONFIGS / "fig14a.yaml", ControlConfig, RUNS[1][1])  # three runs
+    whole = kernel_run(cfg)
+    monkeypatch.setattr(compiled_loop, "SLICE", 2)  # two calls a step: runs (0, 1) and (2)
+    sliced = kernel_run(cfg)
+    assert sliced.status == whole.status
+    assert torch.equal(sliced.steps, whole.steps)
+    assert torch.equal(sliced.samples, whole.samples)
+    for key in ("t", "theta", "H"):
+        # each run's arithmetic is its own; eager torch may order a reduction over the joints
+        # differently at another batch size (rounding, 1e-16 relative, through ~50 steps)
+        a, b = getattr(sliced, key), getattr(whole, key)
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12, equal_nan=True)
+
+
 def test_a_config_asking_for_a_kernel_that_does_not_exist_is_refused():
     from vanet.app.recipes.control_recipe import run_batch
 

@@ -25,6 +25,11 @@ from vanet.errors import VanetError
 
 #: Up to this many running rows a step's outputs are kept whole (gathered once at the end).
 KEEP_WHOLE = 64
+#: The most runs one kernel call steps: a larger batch is stepped in slices of this many, which
+#: keep a step's arrays within the CPU's caches (Fig. 14(a)'s step: 2.6 µs a run at B = 4,096,
+#: 7.8 µs at 16,384 in one call; benchmarks/results/control.md). Each run's step is its own, so
+#: slicing changes nothing in it.
+SLICE = 4096
 #: The statuses of the kernel's end codes (:data:`vanet.kernels.control_step.CODES`).
 ENDS = {3: Status.AT_GOAL, 4: Status.AT_REST_ELSEWHERE, 5: Status.TIME_CAP}
 
@@ -87,8 +92,8 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
     copy = getattr(kernel, "reuses_outputs", False)  # the next call overwrites its outputs
     try:
         while True:
-            t, y, h, slope, t_sample, steps, code, flags = kernel(
-                t, y, h, slope, t_sample, steps, *extra, settings
+            t, y, h, slope, t_sample, steps, code, flags = step_runs(
+                kernel, (t, y, h, slope, t_sample, steps, *extra), settings
             )
             sampled, acted = flags.tolist()
             if not sampled and not acted:
@@ -121,6 +126,19 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
         _record(loop, samples)
 
 
+def step_runs(kernel, batched: tuple[torch.Tensor, ...], settings: torch.Tensor) -> tuple:
+    """One step of every run: one kernel call, or one a slice of :data:`SLICE` runs, joined."""
+    b = batched[0].shape[-1]
+    if b <= SLICE:
+        return kernel(*batched, settings)
+    parts = [
+        kernel(*(v[..., i : i + SLICE].contiguous() for v in batched), settings)
+        for i in range(0, b, SLICE)
+    ]
+    *outputs, flags = zip(*parts)
+    return (*(torch.cat(o, -1) for o in outputs), torch.stack(flags).any(0))
+
+
 def _record(loop, samples: list[tuple[torch.Tensor, ...]]) -> None:
     """Append the sampled rows of the kernel's steps to the loop's samples, in one gather."""
     if not samples:
@@ -146,4 +164,4 @@ def _raise(loop, rows: torch.Tensor, code: torch.Tensor, t: torch.Tensor) -> Non
         raise VanetError(f"the simulation{where} diverged at t = {at} s (try a smaller dt)")
 
 
-__all__ = ["ENDS", "KEEP_WHOLE", "gains", "hands_on_slope", "run_kernel"]
+__all__ = ["ENDS", "KEEP_WHOLE", "SLICE", "gains", "hands_on_slope", "run_kernel", "step_runs"]
