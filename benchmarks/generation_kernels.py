@@ -329,7 +329,11 @@ def split_solve(gen: Generator, theta0: torch.Tensor) -> dict[str, float]:
             timed_run(gen, theta0, "compiled", log)
             whole = time.process_time() - c
             kernel = sum(t for _, t in log)
-            calls = f"its {len(log)} kernel calls (an iteration each, the host sync included)"
+            chunk = gen.choice.spec.chunk if gen.choice.spec is not None else 1
+            calls = (
+                f"its {len(log)} kernel calls ({chunk} iteration{'s' * (chunk > 1)} each, "
+                "the host sync included)"
+            )
             row = {calls: kernel}
             row.update(spent)
             row["the rest: the loop's Python (a copy of each call's record row), the choice of "
