@@ -75,14 +75,14 @@ def run_kernel(loop, kernel, options: ControlOptions, bar) -> None:
     """
     ctl: Controller = loop.controller
     rows = loop.running.nonzero()[:, 0]
-    t, h = loop.t[rows], loop.h[rows]
-    y = loop.y[rows].T.contiguous()  # the kernel's layout: a run per column
+    t, h, start = loop.t[rows], loop.h[rows], loop.y[rows]
+    y = start.T.contiguous()  # the kernel's layout: a run per column
     if not hands_on_slope(loop.integrator):
         slope = torch.zeros_like(y)  # the kernel computes its own
     elif bool(loop.fresh[rows].all()):
         slope = loop.slope[rows].T.contiguous()
     else:
-        slope = ctl.select(rows).rhs(t, loop.y[rows]).T.contiguous()
+        slope = ctl.select(rows).rhs(t, start).T.contiguous()
     t_sample, steps = loop.t_sample[rows], loop.steps[rows]
     extra = [g[..., rows].contiguous() for g in gains(ctl, loop.y.shape[0], y)]
     settings = torch.tensor(

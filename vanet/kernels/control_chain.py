@@ -2,8 +2,8 @@
 
 The formulas of :class:`~vanet.dynamics.chain_dynamics.ChainDynamics` and
 :class:`~vanet.dynamics.chain_points.ChainPoints`, over all joints at once (joint-first tensors,
-(m, ..., B), the batch last as everywhere in the control kernels), with the structure's constants (the joints' fixed frames X_k, axes a_k, the bodies'
-inertials) as Python floats and the sums over joints as products with constant triangular masks
+(m, ..., B), the batch last as everywhere in the control kernels), with the structure's
+constants (the joints' fixed frames X_k, axes a_k, the bodies' inertials) as Python floats and the sums over joints as products with constant triangular masks
 (broadcast sums, no matrix-product or cumulative-sum calls):
 
 .. math::
@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import torch
 
-from vanet.kernels.control_plant import Kinematics, constant, times, transpose
+from vanet.kernels.control_plant import Kinematics, constant, identity, times, transpose
 from vanet.kernels.control_structure import ControlStructure
 
 
@@ -125,7 +125,7 @@ def chain_plant(
     )
     c = fr.origins + _mv(r, constant([list(lk[20:23]) for lk in s.links], like))  # centres of mass
     turned = times(times(r, about), transpose(r))  # R I_c Rᵀ
-    eye = constant([[1.0 if i == j else 0.0 for j in range(3)] for i in range(3)], like)
+    eye = identity(3, like)
     square = (c * c).sum(-2)[:, None, None]
     phi = turned + mass[..., None] * (square * eye - c[:, :, None] * c[:, None, :])
     first = mass * c

@@ -52,6 +52,11 @@ def constant(values, like: torch.Tensor) -> torch.Tensor:
     return torch.tensor(values, dtype=like.dtype, device=like.device)[..., None]
 
 
+def identity(n: int, like: torch.Tensor) -> torch.Tensor:
+    """The n × n identity as a constant (:func:`constant`): (n, n, 1)."""
+    return constant([[float(i == j) for j in range(n)] for i in range(n)], like)
+
+
 def times(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """A B over the two axes before the batch, as a broadcast sum (no matrix-product call).
 
@@ -146,6 +151,7 @@ def stops(
 __all__ = [
     "Kinematics",
     "constant",
+    "identity",
     "planar_kinematics",
     "planar_plant",
     "stops",

@@ -33,7 +33,7 @@ import torch
 from vanet.integrators import ODE_INTEGRATORS
 from vanet.integrators.stepsize import _tolerance, _weighted
 from vanet.integrators.tableaux import ROSENBROCK
-from vanet.kernels.control_plant import constant, times
+from vanet.kernels.control_plant import identity, times
 from vanet.kernels.control_rhs import Gains, rest_probe, rhs
 from vanet.kernels.control_structure import ControlStructure, is_rosenbrock
 from vanet.kernels.key import TAIL_OPTION, KernelKey, source_digest
@@ -107,7 +107,7 @@ class BlockSolve:
         r = slice(m, 2 * m + 1)
         self.j_rp, self.j_pr = jac[r, :m], jac[:m, r]
         self.j_d = jac[-1, : 2 * m + 1]  # D's row over (P, R)
-        eye = constant([[float(i == j) for j in range(m + 1)] for i in range(m + 1)], jac)
+        eye = identity(m + 1, jac)
         reduced = eye * a - jac[r, r] - times(self.j_rp, self.j_pr) / a
         self.inverse = inverse(reduced)
 
@@ -159,7 +159,7 @@ def slope_and_jacobian(
     """
     d, b = y.shape
     step = torch.finfo(y.dtype).eps ** 0.5 * y.abs().clamp_min(1.0)  # (d, B)
-    eye = constant([[float(i == j) for j in range(d)] for i in range(d)], y)
+    eye = identity(d, y)
     moved = (y[:, None] + eye * step[None]).reshape(d, d * b)  # column j B + b: y_b moved along e_j
     both = Gains(*(torch.cat((g, g.repeat(*(1,) * (g.ndim - 1), d)), -1) for g in gains))
     rates = rhs(s, torch.cat((y, moved), -1), both)
